@@ -1,0 +1,114 @@
+"""A multi-layer perceptron built from the functional layers in ``wdail_np.layers``.
+
+``MLP`` only describes the architecture (sizes and activations); the parameters are a plain dict
+``{"W0", "b0", "W1", "b1", ...}`` that the caller owns, so the object has no hidden state::
+
+    net = MLP((11, 64, 64, 1), activation="tanh")
+    params = net.init(rng)                 # orthogonal, gain √2 hidden, out_gain on the head
+    y, cache = net.forward(params, x)      # x (N, 11) -> y (N, 1)
+    dx, grads = net.backward(dy, cache)    # grads keyed like params
+
+The cache keeps, per layer ℓ, its input h_ℓ and pre-activation z_ℓ = h_ℓ W_ℓ + b_ℓ; the critic's
+double backprop (``wdail_np.critic``) reads it too.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .layers import get_activation
+
+
+def orthogonal(shape: tuple[int, int], gain: float, rng: np.random.Generator, dtype=np.float64):
+    """A (rows, cols) matrix with orthonormal rows or columns, scaled by ``gain``.
+
+    As torch.nn.init.orthogonal_: QR of a standard-normal matrix, signs fixed by diag(R) so
+    the result is uniformly distributed over orthogonal matrices.
+    """
+    rows, cols = shape
+    a = rng.standard_normal((max(rows, cols), min(rows, cols)))
+    q, r = np.linalg.qr(a)
+    q = q * np.sign(np.diag(r))
+    if rows < cols:
+        q = q.T
+    return (gain * q).astype(dtype)
+
+
+@dataclass(frozen=True)
+class MLP:
+    """Architecture of a fully connected network: ``sizes = (in, hidden..., out)``."""
+
+    sizes: tuple[int, ...]
+    activation: str = "tanh"
+    out_activation: str = "identity"
+
+    def __post_init__(self):
+        object.__setattr__(self, "sizes", tuple(int(s) for s in self.sizes))
+        if len(self.sizes) < 2 or min(self.sizes) < 1:
+            raise ValueError(f"MLP sizes must be at least (in, out), all positive; got {self.sizes}")
+        get_activation(self.activation)
+        get_activation(self.out_activation)
+
+    @property
+    def num_layers(self) -> int:
+        return len(self.sizes) - 1
+
+    def activations(self):
+        """The activation of every layer: hidden ones, then the output one."""
+        hidden = get_activation(self.activation)
+        return [hidden] * (self.num_layers - 1) + [get_activation(self.out_activation)]
+
+    def init(self, rng: np.random.Generator, init: str = "orthogonal", hidden_gain: float = np.sqrt(2.0),
+             out_gain: float = 1.0, dtype=np.float64) -> dict[str, np.ndarray]:
+        """Fresh parameters.
+
+        init="orthogonal": orthogonal weights (gain ``hidden_gain`` for hidden layers, ``out_gain``
+        for the last one, e.g. 0.01 for a policy mean head, 1 for a value head), zero biases.
+        init="uniform": W, b ~ U(-1/√fan_in, 1/√fan_in), the plain fan-in rule.
+        """
+        params = {}
+        for i in range(self.num_layers):
+            fan_in, fan_out = self.sizes[i], self.sizes[i + 1]
+            if init == "orthogonal":
+                gain = out_gain if i == self.num_layers - 1 else hidden_gain
+                params[f"W{i}"] = orthogonal((fan_in, fan_out), gain, rng, dtype)
+                params[f"b{i}"] = np.zeros(fan_out, dtype=dtype)
+            elif init == "uniform":
+                bound = 1.0 / np.sqrt(fan_in)
+                params[f"W{i}"] = rng.uniform(-bound, bound, (fan_in, fan_out)).astype(dtype)
+                params[f"b{i}"] = rng.uniform(-bound, bound, fan_out).astype(dtype)
+            else:
+                raise ValueError(f"unknown init {init!r}; valid: ['orthogonal', 'uniform']")
+        return params
+
+    def forward(self, params: dict, x: np.ndarray):
+        """y = f_L(... f_1(x W_0 + b_0) ...). Returns (y, cache); cache = (hs, zs)."""
+        hs, zs = [], []
+        h = x
+        for i, act in enumerate(self.activations()):
+            z = h @ params[f"W{i}"] + params[f"b{i}"]  # (N, size[i+1])
+            hs.append(h)
+            zs.append(z)
+            h = act.f(z)
+        return h, (hs, zs, params)
+
+    def predict(self, params: dict, x: np.ndarray) -> np.ndarray:
+        """Forward pass without keeping a cache (for rollouts and evaluation)."""
+        h = x
+        for i, act in enumerate(self.activations()):
+            h = act.f(h @ params[f"W{i}"] + params[f"b{i}"])
+        return h
+
+    def backward(self, dy: np.ndarray, cache):
+        """Reverse sweep: dz = dh ⊙ f'(z); dW = hᵀ dz; db = Σ dz; dh_below = dz Wᵀ."""
+        hs, zs, params = cache
+        assert dy.shape == zs[-1].shape, f"dy {dy.shape} vs output {zs[-1].shape}"
+        grads = {}
+        dh = dy
+        for i, act in reversed(list(enumerate(self.activations()))):
+            dz = dh * act.df(zs[i])  # (N, size[i+1])
+            grads[f"W{i}"] = hs[i].T @ dz
+            grads[f"b{i}"] = dz.sum(axis=0)
+            dh = dz @ params[f"W{i}"].T
+        return dh, grads
