@@ -1,0 +1,101 @@
+"""Running statistics: the observation normaliser and the discounted-return reward scaler.
+
+``RunningMeanStd`` merges batch moments with Chan et al.'s parallel formula, so updating with
+one batch of n equals updating n times with one sample.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class RunningMeanStd:
+    """Running mean and variance of a stream of vectors shaped ``shape``."""
+
+    def __init__(self, shape=(), epsilon: float = 1e-4):
+        self.mean = np.zeros(shape, dtype=np.float64)
+        self.var = np.ones(shape, dtype=np.float64)
+        self.count = float(epsilon)
+
+    def update(self, x: np.ndarray) -> None:
+        x = np.asarray(x, dtype=np.float64).reshape((-1,) + self.mean.shape)
+        b_mean, b_var, b_count = x.mean(axis=0), x.var(axis=0), x.shape[0]
+        delta = b_mean - self.mean
+        total = self.count + b_count
+        self.mean = self.mean + delta * b_count / total
+        m2 = self.var * self.count + b_var * b_count + delta * delta * self.count * b_count / total
+        self.var = m2 / total
+        self.count = total
+
+
+class ObsNormalizer:
+    """(obs − mean) / √(var + eps), clipped to ±clip; statistics can be frozen.
+
+    The same object normalises the learner's states and the expert's states (REFERENCE §3:
+    the expert must be seen through the learner's statistics). Saved with the policy.
+    """
+
+    def __init__(self, obs_dim: int, clip: float = 10.0, eps: float = 1e-8):
+        self.rms = RunningMeanStd((obs_dim,))
+        self.clip = float(clip)
+        self.eps = float(eps)
+        self.frozen = False
+
+    def update(self, obs: np.ndarray) -> None:
+        if not self.frozen:
+            self.rms.update(obs)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        z = (np.asarray(obs, dtype=np.float64) - self.rms.mean) / np.sqrt(self.rms.var + self.eps)
+        return np.clip(z, -self.clip, self.clip)
+
+    def state_dict(self, prefix: str = "obs_norm/") -> dict[str, np.ndarray]:
+        return {f"{prefix}mean": self.rms.mean.copy(), f"{prefix}var": self.rms.var.copy(),
+                f"{prefix}count": np.array(self.rms.count), f"{prefix}clip": np.array(self.clip),
+                f"{prefix}frozen": np.array(self.frozen)}
+
+    def load_state_dict(self, state: dict, prefix: str = "obs_norm/") -> None:
+        self.rms.mean = np.array(state[f"{prefix}mean"], dtype=np.float64)
+        self.rms.var = np.array(state[f"{prefix}var"], dtype=np.float64)
+        self.rms.count = float(state[f"{prefix}count"])
+        self.clip = float(state[f"{prefix}clip"])
+        self.frozen = bool(state[f"{prefix}frozen"])
+
+
+class ReturnNormalizer:
+    """Divides rewards by the running std of the discounted return (as VecNormalize / the
+    authors' optional reward normalisation): R ← γ R + r, r̃ = r / √(Var[R] + eps), clipped.
+
+    ``scale(rewards, dones)`` processes a time-ordered batch from one env; ``dones`` (episode
+    ended after this step) resets the running return.
+    """
+
+    def __init__(self, gamma: float = 0.99, clip: float = 10.0, eps: float = 1e-8):
+        self.rms = RunningMeanStd(())
+        self.gamma = float(gamma)
+        self.clip = float(clip)
+        self.eps = float(eps)
+        self.ret = 0.0
+
+    def scale(self, rewards: np.ndarray, dones: np.ndarray, update: bool = True) -> np.ndarray:
+        rewards = np.asarray(rewards, dtype=np.float64)
+        returns = np.empty_like(rewards)
+        ret = self.ret
+        for t in range(rewards.shape[0]):  # a scalar recurrence over T steps, once per batch
+            ret = self.gamma * ret + rewards[t]
+            returns[t] = ret
+            if dones[t]:
+                ret = 0.0
+        self.ret = ret
+        if update:
+            self.rms.update(returns)
+        return np.clip(rewards / np.sqrt(self.rms.var + self.eps), -self.clip, self.clip)
+
+    def state_dict(self, prefix: str = "ret_norm/") -> dict[str, np.ndarray]:
+        return {f"{prefix}mean": np.array(self.rms.mean), f"{prefix}var": np.array(self.rms.var),
+                f"{prefix}count": np.array(self.rms.count), f"{prefix}ret": np.array(self.ret)}
+
+    def load_state_dict(self, state: dict, prefix: str = "ret_norm/") -> None:
+        self.rms.mean = np.array(state[f"{prefix}mean"], dtype=np.float64)
+        self.rms.var = np.array(state[f"{prefix}var"], dtype=np.float64)
+        self.rms.count = float(state[f"{prefix}count"])
+        self.ret = float(state[f"{prefix}ret"])
