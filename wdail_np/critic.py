@@ -1,0 +1,437 @@
+"""The WDAIL critic (WGAN-GP), the GAIL discriminator, and the double backprop behind the penalty.
+
+Paper equations (numbering of the compiled paper):
+
+    L_wd = mean_E D(x) − mean_π D(x)                               (paper Eq. 11)
+    L_gp = mean_n (‖∇_x D(x̂_n)‖₂ − 1)²,  x̂ = ε x_π + (1−ε) x_E,  ε ~ U[0,1] per sample  (Eq. 12)
+    max_w  L_wd − λ L_gp   (the critic);  min_θ L_wd  (the policy, through the reward)   (Eq. 13)
+
+Here x = (s, a) concatenated and already normalised. The critic *minimises*
+``loss = −L_wd + λ L_gp``. ∂L_gp/∂w needs the derivative of the input gradient ∇_x D with
+respect to the weights: ``input_gradient`` is the first sweep (it computes g = ∂D/∂x),
+``input_gradient_backward`` the second (it pushes ∂P/∂g back to every parameter). Both are
+written out by hand; the second is exact for smooth activations (tanh), where f″ ≠ 0.
+
+Layout (about 400 lines):
+
+- functional core: ``input_gradient``, ``input_gradient_backward``, ``gradient_penalty``,
+  ``interpolate``, ``wgan_gp_loss``, ``gail_loss``, ``clip_weights``;
+- containers for the training loop: ``Critic`` (WDAIL) and ``Discriminator`` (GAIL), each
+  holding the MLP spec, its parameters, an Adam optimiser and the settings, with
+  ``loss_and_grads``, ``update`` (one minibatch step), ``fit`` (epochs over a policy buffer),
+  ``values``, ``reward`` and ``state_dict`` / ``load_state_dict``.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .layers import Activation
+from .losses import bce_with_logits
+from .mlp import MLP
+from .optim import Adam, global_norm
+
+# ---------------------------------------------------------------------------------------------
+# First sweep: the input gradient g = ∂D/∂x
+# ---------------------------------------------------------------------------------------------
+
+
+class InputGradCache(NamedTuple):
+    """Everything the second sweep reads. Per layer ℓ = 0 … L−1 of the MLP:
+
+    hs[ℓ] (N, n_ℓ)     input of layer ℓ (hs[0] = x)
+    zs[ℓ] (N, n_ℓ₊₁)   pre-activation z_ℓ = h_ℓ W_ℓ + b_ℓ
+    ss[ℓ] (N, n_ℓ₊₁)   s_ℓ = u_ℓ₊₁ ⊙ f′_ℓ(z_ℓ)
+    us[ℓ] (N, n_ℓ)     u_ℓ = ∂D/∂h_ℓ; us[L] = 1 is the seed, us[0] = g
+    """
+
+    hs: list
+    zs: list
+    ss: list
+    us: list
+    params: dict
+    acts: list
+    D: np.ndarray  # (N,) the critic values D(x)
+
+
+def input_gradient(net: MLP, params: dict, x: np.ndarray):
+    """g = ∂D/∂x for every row of x, by hand. x (N, d) -> g (N, d), cache.
+
+    D must be scalar (``net.sizes[-1] == 1``). Forward: z_ℓ = h_ℓ W_ℓ + b_ℓ, h_ℓ₊₁ = f_ℓ(z_ℓ),
+    D = h_L. Backward from the seed u_L = ∂D/∂h_L = 1 (samples do not interact, so one
+    batched sweep gives every per-sample gradient):
+
+        s_ℓ = u_ℓ₊₁ ⊙ f′_ℓ(z_ℓ)        (N, n_ℓ₊₁)
+        u_ℓ = s_ℓ W_ℓᵀ                (N, n_ℓ)      =  ∂D/∂h_ℓ
+        g   = u_0
+
+    This is ``MLP.backward`` with dy = 1, keeping s_ℓ and u_ℓ (and skipping dW, db).
+    """
+    assert net.sizes[-1] == 1, f"the input gradient needs a scalar critic, got sizes {net.sizes}"
+    x = np.asarray(x, dtype=np.float64)
+    assert x.ndim == 2 and x.shape[1] == net.sizes[0], f"x {x.shape} vs input size {net.sizes[0]}"
+    D, (hs, zs, _) = net.forward(params, x)  # D (N, 1)
+    acts = net.activations()
+    L = net.num_layers
+    us = [None] * (L + 1)
+    ss = [None] * L
+    us[L] = np.ones_like(D)  # u_L = ∂D/∂D = 1                       (N, 1)
+    for l in reversed(range(L)):
+        ss[l] = us[l + 1] * acts[l].df(zs[l])  # s = u ⊙ f′(z)       (N, n_ℓ₊₁)
+        us[l] = ss[l] @ params[f"W{l}"].T  # u_ℓ = s Wᵀ              (N, n_ℓ)
+    return us[0], InputGradCache(hs, zs, ss, us, params, acts, D[:, 0])
+
+
+# ---------------------------------------------------------------------------------------------
+# Second sweep: double backprop of a scalar P(g)
+# ---------------------------------------------------------------------------------------------
+def input_gradient_backward(dg: np.ndarray, cache: InputGradCache, second_derivative: bool = True):
+    """Gradient of a scalar P(g) with respect to every parameter (and x), given dg = ∂P/∂g.
+
+    Returns ``(dx, grads)``, grads keyed like the parameters. The first sweep (see
+    ``input_gradient``) is a computation graph z_ℓ → s_ℓ → u_ℓ built on top of the forward
+    pass; the second sweep runs its adjoints, bars denoting ∂P/∂(·):
+
+    (a) up the layers, ℓ = 0 … L−1, starting from ū_0 = ∂P/∂g (REFERENCE.md §7):
+
+        s̄_ℓ   = ū_ℓ W_ℓ                     from u_ℓ = s_ℓ W_ℓᵀ     (N, n_ℓ₊₁)
+        W̄_ℓ  += ū_ℓᵀ s_ℓ                    (same product, the W factor)
+        ū_ℓ₊₁ = s̄_ℓ ⊙ f′_ℓ(z_ℓ)             from s_ℓ = u_ℓ₊₁ ⊙ f′_ℓ(z_ℓ), the u factor
+        z̄_ℓ   = s̄_ℓ ⊙ u_ℓ₊₁ ⊙ f″_ℓ(z_ℓ)     the same product, the f′(z) factor
+
+       ū_L is the adjoint of the constant seed u_L = 1 and is dropped.
+
+    (b) down the layers, ℓ = L−1 … 0: an ordinary backward pass through the forward graph
+        z_ℓ = h_ℓ W_ℓ + b_ℓ, h_ℓ₊₁ = f_ℓ(z_ℓ), with z̄_ℓ injected at every layer:
+
+        dz_ℓ  = z̄_ℓ + dh_ℓ₊₁ ⊙ f′_ℓ(z_ℓ)     (dh_L = 0: P does not read D itself)
+        W̄_ℓ  += h_ℓᵀ dz_ℓ;   b̄_ℓ += Σ_n dz_ℓ;   dh_ℓ = dz_ℓ W_ℓᵀ;   dx = dh_0
+
+    The z̄ terms carry f″. They vanish for ReLU (f″ = 0 almost everywhere), which is why an
+    implementation that forgets them passes every ReLU test and is wrong for tanh.
+    ``second_derivative=False`` drops them on purpose (z̄_ℓ = 0): that wrong version exists
+    only so tests and notebook 02 can show that a tanh check catches it and a ReLU one does not.
+    """
+    hs, zs, ss, us, params, acts = cache.hs, cache.zs, cache.ss, cache.us, cache.params, cache.acts
+    assert dg.shape == us[0].shape, f"dg {dg.shape} vs g {us[0].shape}"
+    L = len(zs)
+    grads = {k: np.zeros_like(p) for k, p in params.items()}
+
+    # (a) the adjoint of the first sweep, bottom to top
+    dz_direct = [None] * L
+    du = dg  # ū_0 = ∂P/∂g                                             (N, n_0)
+    for l in range(L):
+        act: Activation = acts[l]
+        W = params[f"W{l}"]
+        ds = du @ W  # s̄ = ū W                                         (N, n_ℓ₊₁)
+        grads[f"W{l}"] += du.T @ ss[l]  # W̄ += ūᵀ s                      (n_ℓ, n_ℓ₊₁)
+        if second_derivative:
+            dz_direct[l] = ds * us[l + 1] * act.d2f(zs[l])  # z̄ = s̄ ⊙ u ⊙ f″(z)
+        else:
+            dz_direct[l] = np.zeros_like(ds)  # the deliberate bug: no f″ term
+        du = ds * act.df(zs[l])  # ū_ℓ₊₁ = s̄ ⊙ f′(z)                    (N, n_ℓ₊₁)
+
+    # (b) ordinary backward through the forward pass, top to bottom
+    dh = np.zeros_like(us[L])  # dh_L = ∂P/∂D = 0                         (N, 1)
+    for l in reversed(range(L)):
+        dz = dz_direct[l] + dh * acts[l].df(zs[l])  # (N, n_ℓ₊₁)
+        grads[f"W{l}"] += hs[l].T @ dz
+        grads[f"b{l}"] += dz.sum(axis=0)
+        dh = dz @ params[f"W{l}"].T  # (N, n_ℓ)
+    return dh, grads
+
+
+# ---------------------------------------------------------------------------------------------
+# The penalty and the interpolates
+# ---------------------------------------------------------------------------------------------
+def gradient_penalty(g: np.ndarray, lam: float = 1.0, tiny: float = 1e-12):
+    """P = λ · mean_n (‖g_n‖ − 1)² and dP/dg = (2λ/N)(‖g_n‖ − 1) g_n / ‖g_n‖.  g (N, d).
+
+    With λ = 1 this is L_gp (paper Eq. 12). At ‖g_n‖ = 0 the norm has no gradient; g_n/‖g_n‖
+    is then taken as 0 (the guard ``max(‖g‖, tiny)``), so the row contributes P but no
+    gradient and nothing is NaN.
+    """
+    assert g.ndim == 2, f"g must be (N, d), got {g.shape}"
+    norm = np.sqrt(np.sum(g * g, axis=1, keepdims=True))  # (N, 1)
+    gap = norm - 1.0
+    P = lam * float(np.mean(gap * gap))
+    dg = (2.0 * lam / g.shape[0]) * gap * g / np.maximum(norm, tiny)  # (N, d); 0 where ‖g‖ = 0
+    return P, dg
+
+
+def interpolate(x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator):
+    """x̂ = ε x_π + (1 − ε) x_E, one ε ~ U[0, 1] per row (paper Eq. 12, Algorithm 1).
+
+    Rows are paired in order, so both batches must have the same shape (``pair_batches``).
+    Returns (x̂, ε) with ε shaped (N, 1).
+    """
+    assert x_expert.shape == x_policy.shape, f"pairs needed: {x_expert.shape} vs {x_policy.shape}"
+    eps = rng.uniform(0.0, 1.0, size=(x_expert.shape[0], 1))
+    return eps * x_policy + (1.0 - eps) * x_expert, eps
+
+
+def sample_rows(x: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """n rows of x: without replacement if x has at least n rows, else with replacement.
+
+    The second case is the paper's smallest setting (1 expert trajectory subsampled every
+    20th step gives ~50 pairs, fewer than a batch of 128), where the authors' code crashes.
+    """
+    m = x.shape[0]
+    if m == 0:
+        raise ValueError("cannot sample from an empty batch")
+    idx = rng.choice(m, size=n, replace=False) if m >= n else rng.integers(0, m, size=n)
+    return x[idx]
+
+
+def pair_batches(x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator):
+    """Bring two batches to the same size max(N_E, N_π) for the interpolates: the larger one is
+    kept in order, the smaller one resampled with replacement."""
+    n = max(x_expert.shape[0], x_policy.shape[0])
+    xe = x_expert if x_expert.shape[0] == n else x_expert[rng.integers(0, x_expert.shape[0], size=n)]
+    xp = x_policy if x_policy.shape[0] == n else x_policy[rng.integers(0, x_policy.shape[0], size=n)]
+    return xe, xp
+
+
+# ---------------------------------------------------------------------------------------------
+# The two losses (deterministic given x̂, so they can be gradient-checked)
+# ---------------------------------------------------------------------------------------------
+def _add(total: dict, grads: dict, scale: float = 1.0) -> None:
+    for k, g in grads.items():
+        total[k] += scale * g
+
+
+def _penalty_terms(net: MLP, params: dict, x_hat, lam: float, grads: dict):
+    """λ L_gp on x̂, its parameter gradients added into ``grads``; returns (L_gp, mean ‖g‖)."""
+    if x_hat is None or lam == 0.0:
+        return 0.0, float("nan")
+    g, cache = input_gradient(net, params, x_hat)  # first sweep               (N, d)
+    gp, dg = gradient_penalty(g)  # L_gp, ∂L_gp/∂g
+    _, gp_grads = input_gradient_backward(dg, cache)  # second sweep
+    _add(grads, gp_grads, lam)
+    return gp, float(np.mean(np.linalg.norm(g, axis=1)))
+
+
+def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray,
+                 x_hat: np.ndarray | None, lam: float = 10.0):
+    """The critic's loss −L_wd + λ L_gp (to minimise; the negative of paper Eq. 13's inner max).
+
+    x_expert (N_E, d) and x_policy (N_π, d) may differ in size; x_hat (M, d) are the
+    interpolates (``None`` or λ = 0: no penalty, e.g. for weight clipping). Returns
+    ``(loss, parts, grads)``, parts = {"w_estimate": L_wd (Eq. 11), "gp": L_gp (Eq. 12),
+    "input_grad_norm": mean ‖∇_x D(x̂)‖, "d_expert", "d_policy"}.
+
+    One forward pass on [x_E; x_π]; ∂(−L_wd)/∂D is −1/N_E on expert rows, +1/N_π on policy rows.
+    """
+    nE, nP = x_expert.shape[0], x_policy.shape[0]
+    D, cache = net.forward(params, np.concatenate([x_expert, x_policy]))  # (N_E + N_π, 1)
+    d_expert, d_policy = float(np.mean(D[:nE])), float(np.mean(D[nE:]))
+    w = d_expert - d_policy  # L_wd, Eq. 11
+    dD = np.concatenate([np.full((nE, 1), -1.0 / nE), np.full((nP, 1), 1.0 / nP)])
+    _, grads = net.backward(dD, cache)
+    gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads)
+    parts = {"w_estimate": w, "gp": gp, "input_grad_norm": gnorm, "d_expert": d_expert,
+             "d_policy": d_policy}
+    return -w + lam * gp, parts, grads
+
+
+def gail_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray,
+              x_hat: np.ndarray | None = None, lam: float = 0.0):
+    """GAIL discriminator loss: BCE(z_E, 1) + BCE(z_π, 0) [+ λ L_gp], z = net(x) the logit.
+
+    Label convention: **expert = 1, policy = 0**, so σ(z) = D(s, a) is the probability that a
+    pair is expert's, and the policy's reward −log(1 − D) = softplus(z) (``rewards.gail``)
+    grows towards the expert. (The paper's Eq. 3 writes the opposite convention, D → 1 on
+    the policy, whose reward is then −log D; the two are the same with D ↔ 1 − D.) Each side
+    is averaged separately, so the classes weigh the same whatever N_E and N_π are. The
+    optional penalty is the same L_gp on the logit's input gradient (λ = 0: off).
+
+    Returns ``(loss, parts, grads)``, parts = {"bce", "gp", "w_estimate" (mean logit gap
+    z_E − z_π, for logging alongside the critic), "expert_acc", "policy_acc", "input_grad_norm",
+    "d_expert", "d_policy"}.
+    """
+    nE = x_expert.shape[0]
+    z, cache = net.forward(params, np.concatenate([x_expert, x_policy]))  # (N_E + N_π, 1)
+    zE, zP = z[:nE], z[nE:]
+    lE, dzE = bce_with_logits(zE, np.ones_like(zE))  # expert = 1
+    lP, dzP = bce_with_logits(zP, np.zeros_like(zP))  # policy = 0
+    _, grads = net.backward(np.concatenate([dzE, dzP]), cache)
+    gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads)
+    parts = {"bce": lE + lP, "gp": gp, "w_estimate": float(np.mean(zE) - np.mean(zP)),
+             "expert_acc": float(np.mean(zE > 0)), "policy_acc": float(np.mean(zP < 0)),
+             "input_grad_norm": gnorm, "d_expert": float(np.mean(zE)), "d_policy": float(np.mean(zP))}
+    return lE + lP + lam * gp, parts, grads
+
+
+def clip_weights(params: dict, c: float) -> None:
+    """The original WGAN's Lipschitz device (Arjovsky et al. 2017): every parameter to [−c, c]."""
+    for p in params.values():
+        np.clip(p, -c, c, out=p)
+
+
+# ---------------------------------------------------------------------------------------------
+# Containers used by the training loop
+# ---------------------------------------------------------------------------------------------
+class _Adversary:
+    """What the critic and the discriminator share: MLP spec, parameters, Adam, settings."""
+
+    kind = ""
+
+    def __init__(self, input_dim: int, rng: np.random.Generator, hidden=(100, 100),
+                 activation: str = "tanh", lr: float = 1e-3, batch_size: int = 128,
+                 gp_lambda: float = 10.0, zero_output: bool = False):
+        self.net = MLP((int(input_dim), *hidden, 1), activation=activation)
+        # U(±1/√fan_in) for W and b: the PyTorch nn.Linear default the authors' critic uses
+        self.params = self.net.init(rng, init="uniform")
+        if zero_output:  # D ≡ 0 at the start (see Critic)
+            last = self.net.num_layers - 1
+            self.params[f"W{last}"][...] = 0.0
+            self.params[f"b{last}"][...] = 0.0
+        self.adam = Adam(self.params, lr=lr)
+        self.batch_size = int(batch_size)
+        self.gp_lambda = float(gp_lambda)
+
+    # -- the loss (subclasses) --------------------------------------------------------------
+    def loss_and_grads(self, x_expert, x_policy, rng):
+        raise NotImplementedError
+
+    def _after_step(self) -> None:
+        pass
+
+    # -- training ---------------------------------------------------------------------------
+    def update(self, x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator,
+               batch_size: int | None = None) -> dict[str, float]:
+        """One Adam step on ``batch_size`` expert and ``batch_size`` policy rows drawn from the
+        given arrays (without replacement, or with replacement for a side that has fewer rows
+        than the batch). Returns the metrics of that minibatch, measured before the step:
+        ``loss``, ``w_estimate``, ``gp`` (L_gp, unscaled), ``grad_norm`` (global norm of the
+        parameter gradient), ``input_grad_norm`` and the loss-specific parts."""
+        bs = self.batch_size if batch_size is None else int(batch_size)
+        xe = sample_rows(np.asarray(x_expert, dtype=np.float64), bs, rng)
+        xp = sample_rows(np.asarray(x_policy, dtype=np.float64), bs, rng)
+        loss, parts, grads = self.loss_and_grads(xe, xp, rng)
+        metrics = {"loss": loss, **parts, "grad_norm": global_norm(grads)}
+        self.adam.step(self.params, grads)
+        self._after_step()
+        return metrics
+
+    def fit(self, x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator,
+            epochs: int = 1, batch_size: int | None = None) -> dict[str, float]:
+        """``epochs`` passes over the policy buffer in shuffled minibatches, each paired with a
+        fresh expert minibatch (Algorithm 1's J critic updates; the authors use 5 epochs, 100
+        in the first 10 iterations). Returns the metrics averaged over all steps."""
+        bs = self.batch_size if batch_size is None else int(batch_size)
+        x_expert = np.asarray(x_expert, dtype=np.float64)
+        x_policy = np.asarray(x_policy, dtype=np.float64)
+        history = []
+        for _ in range(int(epochs)):
+            perm = rng.permutation(x_policy.shape[0])
+            for start in range(0, len(perm), bs):
+                xp = x_policy[perm[start:start + bs]]
+                xe = sample_rows(x_expert, xp.shape[0], rng)
+                history.append(self.update(xe, xp, rng, batch_size=xp.shape[0]))
+        return {k: float(np.mean([h[k] for h in history])) for k in history[0]} if history else {}
+
+    # -- inference --------------------------------------------------------------------------
+    def values(self, x: np.ndarray) -> np.ndarray:
+        """D(x) (critic) or the logit z(x) (discriminator) for x (N, d) -> (N,); no cache."""
+        return self.net.predict(self.params, np.asarray(x, dtype=np.float64))[:, 0]
+
+    def reward(self, x: np.ndarray, shape: str) -> np.ndarray:
+        """f(D(x)) for a reward shape of ``wdail_np.rewards`` -> (N,)."""
+        from .rewards import compute_reward
+        return compute_reward(shape, self.values(x))
+
+    # -- checkpoints ------------------------------------------------------------------------
+    def state_dict(self, prefix: str | None = None) -> dict[str, np.ndarray]:
+        """Flat dict of arrays (for ``np.savez``): sizes, parameters, Adam state."""
+        p = f"{self.kind}/" if prefix is None else prefix
+        out = {f"{p}sizes": np.array(self.net.sizes)}
+        out.update({f"{p}params/{k}": v.copy() for k, v in self.params.items()})
+        out.update(self.adam.state_dict(prefix=f"{p}adam/"))
+        return out
+
+    def load_state_dict(self, state: dict, prefix: str | None = None) -> None:
+        p = f"{self.kind}/" if prefix is None else prefix
+        sizes = tuple(int(s) for s in state[f"{p}sizes"])
+        if sizes != self.net.sizes:
+            raise ValueError(f"checkpoint has sizes {sizes}, this {self.kind} has {self.net.sizes}")
+        for k in self.params:
+            self.params[k][...] = state[f"{p}params/{k}"]
+        self.adam.load_state_dict(state, prefix=f"{p}adam/")
+
+
+class Critic(_Adversary):
+    """The WDAIL critic D_w(s, a): an MLP (default 100-100 tanh, linear output) trained with
+    Adam (lr 1e-3) on minibatches of 128 expert and 128 policy pairs to maximise
+    L_wd − λ L_gp (paper Eq. 11–13, λ = 10): the authors' settings.
+
+    ``lipschitz`` chooses how the 1-Lipschitz constraint is approximated:
+    "gp" (gradient penalty, the paper), "clip" (weight clipping to [−clip_value, clip_value]
+    after each step, the original WGAN; no penalty) or "none".
+
+    ``zero_output=True`` zeroes the output layer, so training starts from D ≡ 0: then g = 0,
+    the penalty's gradient is 0 (the ‖g‖ = 0 guard) and the first step follows L_wd alone,
+    giving D the right orientation (higher on the expert). This matters in 1-D: there the
+    penalty cannot turn the slope D′ around without crossing D′ = 0, a barrier of height λ,
+    so from a random start with the wrong sign the critic settles at |D′| ≈ 1 − W/2λ,
+    pointing the wrong way, and reports w ≈ −W(1 − W/2λ) (notebook 03). In higher
+    dimensions g can rotate around 0. The default (False) keeps the authors' PyTorch
+    initialisation, where every parameter moves from the first step on.
+
+    The estimate is biased upwards: with the penalty the optimum trades a little slope for
+    L_wd. For a 1-D shift by W the best critic has |D′| = 1 + W/2λ, so w ≈ W(1 + W/2λ):
+    5 % high at W = 1, λ = 10.
+    """
+
+    kind = "critic"
+
+    def __init__(self, input_dim: int, rng: np.random.Generator, hidden=(100, 100),
+                 activation: str = "tanh", lr: float = 1e-3, gp_lambda: float = 10.0,
+                 batch_size: int = 128, lipschitz: str = "gp", clip_value: float = 0.01,
+                 zero_output: bool = False):
+        if lipschitz not in ("gp", "clip", "none"):
+            raise ValueError(f"unknown lipschitz {lipschitz!r}; valid: ['gp', 'clip', 'none']")
+        super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output)
+        self.lipschitz = lipschitz
+        self.clip_value = float(clip_value)
+        if lipschitz == "clip":
+            clip_weights(self.params, self.clip_value)
+
+    def loss_and_grads(self, x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator):
+        """``(loss, parts, grads)`` of ``wgan_gp_loss`` with fresh interpolates drawn from rng
+        (batches of different sizes are paired by resampling the smaller one)."""
+        x_expert = np.asarray(x_expert, dtype=np.float64)
+        x_policy = np.asarray(x_policy, dtype=np.float64)
+        lam = self.gp_lambda if self.lipschitz == "gp" else 0.0
+        x_hat = None
+        if lam > 0.0:
+            x_hat, _ = interpolate(*pair_batches(x_expert, x_policy, rng), rng)
+        return wgan_gp_loss(self.net, self.params, x_expert, x_policy, x_hat, lam)
+
+    def _after_step(self) -> None:
+        if self.lipschitz == "clip":
+            clip_weights(self.params, self.clip_value)
+
+
+class Discriminator(_Adversary):
+    """The GAIL discriminator: the same MLP as the critic, read as a logit z(s, a) with
+    σ(z) = P(expert | s, a) (label expert = 1, policy = 0; see ``gail_loss``). Trained with
+    BCE; ``gp_lambda`` > 0 adds the critic's gradient penalty on the logit (default off).
+    ``values`` returns the logit; ``reward(x, "gail")`` = −log(1 − σ(z))."""
+
+    kind = "discriminator"
+
+    def __init__(self, input_dim: int, rng: np.random.Generator, hidden=(100, 100),
+                 activation: str = "tanh", lr: float = 1e-3, gp_lambda: float = 0.0,
+                 batch_size: int = 128, zero_output: bool = False):
+        super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output)
+
+    def loss_and_grads(self, x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator):
+        """``(loss, parts, grads)`` of ``gail_loss`` (interpolates only if gp_lambda > 0)."""
+        x_expert = np.asarray(x_expert, dtype=np.float64)
+        x_policy = np.asarray(x_policy, dtype=np.float64)
+        x_hat = None
+        if self.gp_lambda > 0.0:
+            x_hat, _ = interpolate(*pair_batches(x_expert, x_policy, rng), rng)
+        return gail_loss(self.net, self.params, x_expert, x_policy, x_hat, self.gp_lambda)
