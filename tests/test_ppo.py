@@ -1,0 +1,112 @@
+"""PPO: hand-written loss gradients, GAE, the rollout's termination/truncation handling, and a
+short learning test on InvertedPendulum-v5."""
+import numpy as np
+import pytest
+
+from wdail_np.buffer import Runner, gae
+from wdail_np.envs import make_env
+from wdail_np.gradcheck import TOLERANCE
+from wdail_np.ppo import PPOConfig, ppo_loss_and_grads
+from wdail_np.ppo_checks import _check, ppo_problem
+
+
+@pytest.mark.parametrize("clip_value_loss", [True, False])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_ppo_loss_gradients(seed, clip_value_loss):
+    rng = np.random.default_rng(seed)
+    pol, vnet, vparams, mb, cfg = ppo_problem(np.random.default_rng(seed), clip_value_loss=clip_value_loss)
+    m, _ = ppo_loss_and_grads(pol, vnet, vparams, mb, cfg)
+    assert 0.0 < m["clip_frac"] < 1.0, "the problem must mix clipped and unclipped samples"
+    errs = _check(rng, clip_value_loss)
+    assert errs and max(errs.values()) <= TOLERANCE, errs
+
+
+def test_clipped_samples_have_zero_surrogate_gradient():
+    pol, vnet, vparams, mb, cfg = ppo_problem(np.random.default_rng(3))
+    cfg.ent_coef = 0.0
+    mb["adv"] = np.abs(mb["adv"]) + 0.1                          # Â > 0 ...
+    mb["logp_old"] = pol.log_prob(mb["obs_n"], mb["actions"]) - 1.0  # ... and r = e ≫ 1 + ε
+    m, grads = ppo_loss_and_grads(pol, vnet, vparams, mb, cfg)
+    assert m["clip_frac"] == 1.0
+    for k, g in grads.items():
+        if k.startswith("pi/"):
+            assert np.all(g == 0.0), k
+    # one unclipped sample brings the gradient back
+    mb["logp_old"][0] = pol.log_prob(mb["obs_n"][:1], mb["actions"][:1])[0]
+    _, grads = ppo_loss_and_grads(pol, vnet, vparams, mb, cfg)
+    assert np.any(grads["pi/W0"] != 0.0)
+
+
+def naive_gae(rewards, values, next_values, terminated, truncated, gamma, lam):
+    """O(T²) reference: Â_t = Σ_k (γλ)^k δ_{t+k}, summed until the episode ends."""
+    T = len(rewards)
+    deltas = rewards + gamma * (1 - terminated) * next_values - values
+    adv = np.zeros(T)
+    for t in range(T):
+        for k in range(t, T):
+            adv[t] += (gamma * lam) ** (k - t) * deltas[k]
+            if terminated[k] or truncated[k]:
+                break
+    return adv
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_gae_matches_naive_reference(seed):
+    rng = np.random.default_rng(seed)
+    T = 60
+    r, v, nv = rng.standard_normal(T), rng.standard_normal(T), rng.standard_normal(T)
+    ends = rng.random(T)
+    terminated = ends < 0.08
+    truncated = (ends > 0.92) & ~terminated
+    assert terminated.any() and truncated.any()
+    adv, ret = gae(r, v, nv, terminated, truncated, 0.97, 0.9)
+    np.testing.assert_allclose(adv, naive_gae(r, v, nv, terminated.astype(float), truncated, 0.97, 0.9),
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(ret, adv + v)
+
+
+def test_gae_bootstraps_on_truncation_not_termination():
+    r = np.zeros(2); v = np.zeros(2); nv = np.array([5.0, 5.0])
+    adv_trunc, _ = gae(r, v, nv, np.array([False, False]), np.array([True, True]), 0.9, 1.0)
+    adv_term, _ = gae(r, v, nv, np.array([True, True]), np.array([False, False]), 0.9, 1.0)
+    np.testing.assert_allclose(adv_trunc, [4.5, 4.5])
+    np.testing.assert_allclose(adv_term, [0.0, 0.0])
+
+
+def test_runner_keeps_true_final_observation_on_truncation():
+    env = make_env("InvertedPendulum-v5", seed=0, max_episode_steps=5)
+    from wdail_np.policy import GaussianPolicy
+    pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0), log_std_init=-5.0)
+    ro = Runner(env).collect(pol, 12, np.random.default_rng(0))
+    assert ro.truncated[4] and ro.truncated[9] and not ro.terminated[:10].any()
+    assert not np.allclose(ro.next_obs[4], ro.obs[5]), "next_obs at a truncation must be the final obs"
+    np.testing.assert_allclose(ro.next_obs[:4], ro.obs[1:5])
+    assert ro.episode_lengths == [5, 5]
+
+
+def test_runner_marks_termination():
+    env = make_env("InvertedPendulum-v5", seed=0)
+    from wdail_np.policy import GaussianPolicy
+    pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0), log_std_init=1.0)
+    ro = Runner(env).collect(pol, 200, np.random.default_rng(0))
+    assert ro.terminated.any() and not ro.truncated.any()
+    assert not (ro.terminated & ro.truncated).any()
+
+
+def test_actions_are_clipped_for_the_env_but_stored_unclipped():
+    env = make_env("InvertedPendulum-v5", seed=0)
+    from wdail_np.policy import GaussianPolicy
+    pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0), log_std_init=2.0)  # σ ≈ 7.4 > bound 3
+    ro = Runner(env).collect(pol, 100, np.random.default_rng(0))
+    assert np.abs(ro.actions).max() > env.action_space.high[0]
+
+
+def test_ppo_learns_inverted_pendulum():
+    """Deterministic mean return ≥ 900 from a fixed seed in ~60k steps (about 15 s)."""
+    from wdail_np.evaluation import evaluate_policy
+    from wdail_np.experts import train_ppo
+    agent, best, rows, info = train_ppo("InvertedPendulum-v5", 61_440, 0, PPOConfig(), eval_every=10**9,
+                                        log=lambda s: None)
+    ev = evaluate_policy("InvertedPendulum-v5", agent.policy, episodes=5, seed=123)
+    assert ev["mean_return"] >= 900, ev
+    assert {"policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "explained_variance"} <= set(rows[-1])

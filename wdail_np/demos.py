@@ -1,0 +1,196 @@
+"""Expert demonstrations: the shipped npz format, and a validating loader.
+
+File layout (one npz, no pickles; written by ``python -m wdail_np expert``):
+
+| key | shape / type | meaning |
+|---|---|---|
+| ``obs`` | (S, obs_dim) float32 | every state s_t of every episode, episodes back to back |
+| ``actions`` | (S, act_dim) float32 | the expert's (clipped, deterministic) action a_t |
+| ``rewards`` | (S,) float64 | the env reward r_t |
+| ``terminated`` / ``truncated`` | (S,) bool | how each step ended (True only on an episode's last step) |
+| ``episode_starts`` | (E + 1,) int64 | episode i is rows ``episode_starts[i]:episode_starts[i+1]`` |
+| ``ep_returns`` / ``ep_lengths`` | (E,) | per-episode return and length |
+| ``expert_return_mean`` / ``_std`` | () float64 | over the E recorded episodes |
+| ``random_return_mean`` / ``_std`` | () float64 | uniform-random actions, E episodes, same env |
+| ``meta`` | () str | JSON: format, version, env_id, obs_dim, act_dim, seed, command, ... |
+| ``expert/…`` | | the expert policy itself (``policy.policy_from_arrays(arrays, "expert/")``) |
+
+``load_demos`` also reads the OpenAI-baselines GAIL layout: ``obs`` (N, T, obs_dim), ``acs``
+(N, T, act_dim), ``rews`` (N, T), ``ep_rets`` (N,) — every one of the N trajectories (the
+authors' loader kept only the first).
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from .policy import read_npz
+
+DATA_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
+
+
+def shipped_demos_path(env_id: str) -> str:
+    """Path of the demonstrations shipped for ``env_id`` (raises if none ship)."""
+    path = os.path.join(DATA_DIR, f"{env_id}.npz")
+    if not os.path.exists(path):
+        have = sorted(f[:-4] for f in os.listdir(DATA_DIR) if f.endswith(".npz")) if os.path.isdir(DATA_DIR) else []
+        raise FileNotFoundError(f"no shipped demonstrations for {env_id!r}; shipped: {', '.join(have) or 'none'}"
+                                " (pass --demos FILE)")
+    return path
+
+
+class DemoError(ValueError):
+    """A demonstration file that cannot be used; the message names the problem."""
+
+
+@dataclass
+class Demos:
+    """Expert (s, a) pairs ready for imitation, plus what is needed for normalised scores."""
+
+    obs: np.ndarray            # (M, obs_dim) float64, raw (un-normalised) states
+    actions: np.ndarray        # (M, act_dim) float64
+    traj_ids: np.ndarray       # (M,) which picked trajectory each pair came from
+    num_trajs: int
+    env_id: str | None
+    expert_return: float | None
+    random_return: float | None
+    picked: np.ndarray         # indices of the picked trajectories in the file
+    picked_returns: np.ndarray
+
+    def __len__(self) -> int:
+        return self.obs.shape[0]
+
+
+def _episodes_native(a: dict, path: str):
+    need = ["obs", "actions", "rewards", "terminated", "truncated", "episode_starts", "ep_returns", "ep_lengths"]
+    missing = [k for k in need if k not in a]
+    if missing:
+        raise DemoError(f"demo file {path!r} is missing key(s) {missing}")
+    obs, act, starts = a["obs"], a["actions"], a["episode_starts"]
+    if obs.ndim != 2 or act.ndim != 2:
+        raise DemoError(f"demo file {path!r}: 'obs' and 'actions' must be 2-D, got {obs.shape} and {act.shape}")
+    if obs.shape[0] != act.shape[0] or a["rewards"].shape != (obs.shape[0],):
+        raise DemoError(f"demo file {path!r}: obs {obs.shape}, actions {act.shape} and rewards "
+                        f"{a['rewards'].shape} disagree on the number of steps")
+    if starts.ndim != 1 or starts.size < 2 or not np.issubdtype(starts.dtype, np.integer):
+        raise DemoError(f"demo file {path!r}: 'episode_starts' must be a 1-D integer array of E+1 offsets")
+    if starts[0] != 0 or starts[-1] != obs.shape[0] or np.any(np.diff(starts) <= 0):
+        raise DemoError(f"demo file {path!r}: 'episode_starts' must rise from 0 to {obs.shape[0]}")
+    E = starts.size - 1
+    if a["ep_returns"].shape != (E,) or a["ep_lengths"].shape != (E,):
+        raise DemoError(f"demo file {path!r}: ep_returns/ep_lengths must have {E} entries")
+    if np.any(np.diff(starts) != a["ep_lengths"]):
+        raise DemoError(f"demo file {path!r}: ep_lengths do not match episode_starts")
+    eps = [(obs[s:e], act[s:e]) for s, e in zip(starts[:-1], starts[1:])]
+    return eps, np.asarray(a["ep_returns"], dtype=np.float64)
+
+
+def _episodes_baselines(a: dict, path: str):
+    missing = [k for k in ("obs", "acs", "rews", "ep_rets") if k not in a]
+    if missing:
+        raise DemoError(f"baselines-layout demo file {path!r} is missing key(s) {missing}")
+    obs, act = a["obs"], a["acs"]
+    if obs.ndim != 3 or act.ndim != 3 or obs.shape[:2] != act.shape[:2]:
+        raise DemoError(f"baselines-layout demo file {path!r}: obs {obs.shape} and acs {act.shape} "
+                        "must be (N, T, dim) with the same N, T")
+    N, T = obs.shape[:2]
+    if a["rews"].shape != (N, T) or a["ep_rets"].shape != (N,):
+        raise DemoError(f"baselines-layout demo file {path!r}: rews must be {(N, T)} and ep_rets {(N,)}")
+    lens = a.get("ep_lens", np.full(N, T))
+    eps = [(obs[i, :int(lens[i])], act[i, :int(lens[i])]) for i in range(N)]
+    return eps, np.asarray(a["ep_rets"], dtype=np.float64)
+
+
+def read_demo_file(path: str) -> dict:
+    """All arrays of a demo file, after the checks that need no env."""
+    try:
+        return read_npz(path, "demo file")
+    except FileNotFoundError as e:
+        raise DemoError(str(e)) from None
+    except ValueError as e:
+        raise DemoError(str(e)) from None
+
+
+def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng: np.random.Generator | None = None,
+               env=None, env_id: str | None = None) -> Demos:
+    """Load and validate a demo file, pick ``num_trajs`` trajectories (at random with ``rng``,
+    else the first ones), and keep every ``subsample``-th pair of each from a random offset.
+
+    With ``env`` (or ``env_id``), obs/action dims are checked against it. Every problem raises
+    ``DemoError`` with a message naming it.
+    """
+    a = read_demo_file(path)
+    baselines = "acs" in a and "actions" not in a
+    eps, ep_returns = (_episodes_baselines if baselines else _episodes_native)(a, path)
+    for key in (("obs", "acs", "rews", "ep_rets") if baselines else ("obs", "actions", "rewards", "ep_returns")):
+        arr = a[key]
+        if not np.issubdtype(arr.dtype, np.number):
+            raise DemoError(f"demo file {path!r}: {key!r} has dtype {arr.dtype}, expected numbers")
+        if not np.all(np.isfinite(arr)):
+            raise DemoError(f"demo file {path!r}: {key!r} contains NaN or inf values")
+    meta = {}
+    if "meta" in a:
+        try:
+            meta = json.loads(str(a["meta"]))
+        except ValueError:
+            raise DemoError(f"demo file {path!r}: 'meta' is not valid JSON") from None
+    obs_dim, act_dim = eps[0][0].shape[1], eps[0][1].shape[1]
+    if env is None and env_id is not None:
+        from .envs import make_env
+        env = make_env(env_id)
+    if env is not None:
+        from .envs import env_dims
+        od, ad = env_dims(env)
+        name = env.spec.id if env.spec is not None else "the env"
+        if (obs_dim, act_dim) != (od, ad):
+            raise DemoError(f"demo file {path!r} has obs_dim={obs_dim}, act_dim={act_dim} "
+                            f"(recorded on {meta.get('env_id', 'an unknown env')}); {name} has obs_dim={od}, act_dim={ad}")
+    E = len(eps)
+    if num_trajs is None:
+        num_trajs = E
+    if not isinstance(num_trajs, (int, np.integer)) or num_trajs < 1:
+        raise DemoError(f"num_trajs must be a positive integer, got {num_trajs!r}")
+    if num_trajs > E:
+        raise DemoError(f"asked for {num_trajs} trajectories but demo file {path!r} holds only {E}")
+    if not isinstance(subsample, (int, np.integer)) or subsample < 1:
+        raise DemoError(f"subsample must be a positive integer, got {subsample!r}")
+    picked = np.sort(rng.choice(E, size=num_trajs, replace=False)) if rng is not None else np.arange(num_trajs)
+    obs_l, act_l, ids = [], [], []
+    for j, i in enumerate(picked):
+        o, ac = eps[i]
+        start = int(rng.integers(subsample)) if (rng is not None and subsample > 1) else 0
+        start = min(start, o.shape[0] - 1)
+        obs_l.append(o[start::subsample])
+        act_l.append(ac[start::subsample])
+        ids.append(np.full(obs_l[-1].shape[0], j))
+    def scalar(k):
+        return float(a[k]) if k in a else None
+    return Demos(obs=np.concatenate(obs_l).astype(np.float64), actions=np.concatenate(act_l).astype(np.float64),
+                 traj_ids=np.concatenate(ids), num_trajs=int(num_trajs), env_id=meta.get("env_id"),
+                 expert_return=scalar("expert_return_mean") if "expert_return_mean" in a else float(ep_returns.mean()),
+                 random_return=scalar("random_return_mean"), picked=picked, picked_returns=ep_returns[picked])
+
+
+def save_demos(path: str, trajs: list[dict], random_returns: np.ndarray, meta: dict, expert_arrays: dict) -> None:
+    """Write the native format from recorded trajectories (dicts of obs/actions/rewards/...)."""
+    from .policy import save_npz_atomic
+    lengths = np.array([t["obs"].shape[0] for t in trajs], dtype=np.int64)
+    returns = np.array([float(np.sum(t["rewards"])) for t in trajs])
+    arrays = {
+        "obs": np.concatenate([t["obs"] for t in trajs]).astype(np.float32),
+        "actions": np.concatenate([t["actions"] for t in trajs]).astype(np.float32),
+        "rewards": np.concatenate([t["rewards"] for t in trajs]).astype(np.float64),
+        "terminated": np.concatenate([t["terminated"] for t in trajs]).astype(bool),
+        "truncated": np.concatenate([t["truncated"] for t in trajs]).astype(bool),
+        "episode_starts": np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        "ep_returns": returns, "ep_lengths": lengths,
+        "expert_return_mean": np.array(returns.mean()), "expert_return_std": np.array(returns.std()),
+        "random_return_mean": np.array(np.mean(random_returns)), "random_return_std": np.array(np.std(random_returns)),
+        "random_returns": np.asarray(random_returns, dtype=np.float64),
+        "meta": np.array(json.dumps(meta)),
+    }
+    arrays.update({f"expert/{k}": v for k, v in expert_arrays.items()})
+    save_npz_atomic(path, arrays, compress=True)

@@ -1,0 +1,56 @@
+"""Deterministic evaluation and the normalised score.
+
+normalised score = (R − R_random) / (R_expert − R_random): 0 is the uniform-random policy,
+1 the expert, using the returns stored in the demonstration file.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .envs import clip_action, make_env
+
+
+def run_episodes(env, policy, episodes: int, deterministic: bool = True, rng=None, record=False):
+    """Run whole episodes; returns (returns, lengths[, trajectories]). ``policy=None`` acts
+    uniformly at random from the (seeded) action space."""
+    returns, lengths, trajs = [], [], []
+    for _ in range(episodes):
+        o, _ = env.reset()
+        done, R, L = False, 0.0, 0
+        traj = {k: [] for k in ("obs", "actions", "rewards", "terminated", "truncated")}
+        while not done:
+            if policy is None:
+                a = env.action_space.sample()
+            else:
+                a = clip_action(env, policy.act(o, rng, deterministic=deterministic))
+            o2, r, term, trunc, _ = env.step(a)
+            if record:
+                traj["obs"].append(o); traj["actions"].append(a); traj["rewards"].append(r)
+                traj["terminated"].append(term); traj["truncated"].append(trunc and not term)
+            R += r
+            L += 1
+            o = o2
+            done = term or trunc
+        returns.append(R)
+        lengths.append(L)
+        if record:
+            trajs.append({k: np.asarray(v) for k, v in traj.items()})
+    out = (np.asarray(returns), np.asarray(lengths))
+    return out + (trajs,) if record else out
+
+
+def evaluate_policy(env_id: str, policy, episodes: int = 10, seed: int = 10_000, fixed_horizon: bool = False):
+    """Mean and std of the deterministic policy's return over ``episodes`` on a fresh env
+    seeded separately from training."""
+    env = make_env(env_id, seed=seed, fixed_horizon=fixed_horizon)
+    try:
+        rets, lens = run_episodes(env, policy, episodes, deterministic=True)
+    finally:
+        env.close()
+    return {"mean_return": float(rets.mean()), "std_return": float(rets.std()),
+            "mean_length": float(lens.mean()), "episodes": int(episodes)}
+
+
+def normalized_score(R: float, random_return: float, expert_return: float) -> float:
+    """(R − R_random) / (R_expert − R_random)."""
+    return float((R - random_return) / (expert_return - random_return))

@@ -1,0 +1,145 @@
+"""The Gaussian policy π(a|s) = N(μ_θ(norm(s)), diag(e^{2ℓ})), its value network, and the
+``policy.npz`` checkpoint.
+
+A policy is three things that must travel together: the mean network's parameters, the
+state-independent log-std ℓ, and the observation normaliser's statistics (a policy loaded
+without its normaliser sees inputs on the wrong scale).
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+
+import numpy as np
+
+from . import __version__
+from .distributions import gaussian_log_prob, gaussian_sample
+from .mlp import MLP
+from .normalizers import ObsNormalizer
+
+
+class GaussianPolicy:
+    """Mean MLP + log-std + observation normaliser. ``params`` holds ``W*``/``b*`` of the mean
+    network and ``log_std``, so one dict (and one Adam) covers all policy parameters."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden=(64, 64), activation: str = "tanh",
+                 rng: np.random.Generator | None = None, init: str = "orthogonal", log_std_init: float = 0.0,
+                 out_gain: float = 1.0, obs_clip: float = 10.0, dtype=np.float64):
+        self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
+        self.hidden = tuple(int(h) for h in hidden)
+        self.net = MLP((self.obs_dim, *self.hidden, self.act_dim), activation=activation)
+        rng = rng if rng is not None else np.random.default_rng(0)
+        self.params = self.net.init(rng, init=init, out_gain=out_gain, dtype=dtype)
+        self.params["log_std"] = np.full(self.act_dim, log_std_init, dtype=dtype)
+        self.init = init
+        self.obs_norm = ObsNormalizer(self.obs_dim, clip=obs_clip)
+
+    # -- acting -----------------------------------------------------------------------------
+    def mean(self, obs_n: np.ndarray) -> np.ndarray:
+        """μ(s) for already-normalised observations (N, obs_dim) -> (N, act_dim)."""
+        return self.net.predict(self.params, obs_n)
+
+    def act(self, obs: np.ndarray, rng: np.random.Generator | None = None, deterministic: bool = False):
+        """Raw observation(s) -> action(s). Deterministic: the mean; else a Gaussian sample."""
+        obs = np.asarray(obs, dtype=np.float64)
+        single = obs.ndim == 1
+        mu = self.mean(self.obs_norm(obs.reshape(-1, self.obs_dim)))
+        a = mu if deterministic else gaussian_sample(mu, self.params["log_std"], rng)
+        return a[0] if single else a
+
+    def log_prob(self, obs_n: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        return gaussian_log_prob(actions, self.mean(obs_n), self.params["log_std"])
+
+    # -- checkpoint ---------------------------------------------------------------------------
+    def metadata(self, env_id: str | None = None, **extra) -> dict:
+        return {"format": "wdail_np.policy", "version": __version__, "env_id": env_id,
+                "obs_dim": self.obs_dim, "act_dim": self.act_dim, "hidden": list(self.hidden),
+                "activation": self.net.activation, "init": self.init, **extra}
+
+    def state_dict(self, prefix: str = "pi/") -> dict[str, np.ndarray]:
+        out = {f"{prefix}{k}": v.copy() for k, v in self.params.items()}
+        out.update(self.obs_norm.state_dict())
+        return out
+
+    def load_state_dict(self, state: dict, prefix: str = "pi/") -> None:
+        for k in self.params:
+            key = f"{prefix}{k}"
+            if key not in state:
+                raise ValueError(f"policy checkpoint is missing {key!r}")
+            if state[key].shape != self.params[k].shape:
+                raise ValueError(f"policy checkpoint {key!r} has shape {state[key].shape}, "
+                                 f"expected {self.params[k].shape}")
+            self.params[k] = np.array(state[key], dtype=self.params[k].dtype)
+        self.obs_norm.load_state_dict(state)
+
+    def save(self, path: str, env_id: str | None = None, **extra_meta) -> None:
+        """Write ``policy.npz`` atomically: weights, log-std, normaliser, JSON metadata."""
+        arrays = self.state_dict()
+        arrays["meta"] = np.array(json.dumps(self.metadata(env_id, **extra_meta)))
+        save_npz_atomic(path, arrays)
+
+
+def save_npz_atomic(path: str, arrays: dict, compress: bool = False) -> None:
+    """np.savez to a temporary file in the same folder, then rename: a crash never leaves a
+    half-written file under ``path``."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp.npz")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            (np.savez_compressed if compress else np.savez)(f, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
+def read_npz(path: str, what: str = "file") -> dict[str, np.ndarray]:
+    """Load every array of an npz without pickle, with errors that name the problem."""
+    if not os.path.exists(path):
+        raise FileNotFoundError(f"{what} {path!r} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except ValueError as e:
+        if "pickle" in str(e).lower():
+            raise ValueError(f"{what} {path!r} contains pickled objects; refusing to load it "
+                             "(only plain numeric/string arrays are allowed)") from None
+        raise ValueError(f"{what} {path!r} is not a valid npz file: {e}") from None
+    except (OSError, EOFError) as e:
+        raise ValueError(f"{what} {path!r} is not a valid npz file ({type(e).__name__}: {e})") from None
+    except Exception as e:  # zipfile.BadZipFile and friends
+        raise ValueError(f"{what} {path!r} is not a valid npz file ({type(e).__name__}: {e})") from None
+
+
+def policy_from_arrays(arrays: dict, prefix: str = "", what: str = "policy") -> tuple[GaussianPolicy, dict]:
+    """Rebuild a policy from checkpoint arrays: a policy.npz (prefix ""), or the expert stored
+    inside a demo file (prefix "expert/")."""
+    sub = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
+    if "meta" not in sub:
+        raise ValueError(f"{what} has no {prefix + 'meta'!r} entry: not a wdail_np policy checkpoint")
+    try:
+        meta = json.loads(str(sub["meta"]))
+        pol = GaussianPolicy(meta["obs_dim"], meta["act_dim"], hidden=meta["hidden"],
+                             activation=meta["activation"])
+    except (KeyError, TypeError, ValueError) as e:
+        raise ValueError(f"{what} has unreadable metadata ({type(e).__name__}: {e})") from None
+    try:
+        pol.load_state_dict(sub)
+    except KeyError as e:
+        raise ValueError(f"{what} is missing {e}") from None
+    return pol, meta
+
+
+def load_policy(path: str, env=None) -> tuple[GaussianPolicy, dict]:
+    """Load ``policy.npz``; with ``env``, check its dims and say clearly what does not match."""
+    pol, meta = policy_from_arrays(read_npz(path, "policy file"), what=f"policy file {path!r}")
+    if env is not None:
+        from .envs import env_dims
+        od, ad = env_dims(env)
+        if (od, ad) != (pol.obs_dim, pol.act_dim):
+            raise ValueError(f"policy {path!r} was trained on {meta.get('env_id')} with obs_dim={pol.obs_dim}, "
+                             f"act_dim={pol.act_dim}; this env has obs_dim={od}, act_dim={ad}")
+    return pol, meta

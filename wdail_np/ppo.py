@@ -1,0 +1,255 @@
+"""Proximal Policy Optimisation (Schulman et al. 2017), every gradient by hand.
+
+The policy step of WDAIL (paper Eq. 10, L^CLIP):
+
+    r_t(θ) = π_θ(a_t|s_t) / π_θold(a_t|s_t)
+    L^CLIP = E[ min(r_t Â_t, clip(r_t, 1−ε, 1+ε) Â_t) ]               (maximised)
+
+We minimise  L = −L^CLIP + c_v L^V − c_H H  with, when ``clip_value_loss`` is on,
+
+    L^V = ½ E[ max((V − R)², (V_old + clip(V − V_old, −ε, ε) − R)²) ].
+
+Backward, per sample (n = minibatch size):
+    ∂L/∂r   = −Â · 1[r Â ≤ clip(r) Â] / n     (zero exactly where the clip is active)
+    ∂L/∂logπ = r · ∂L/∂r,   then the Gaussian's ∂logπ/∂μ, ∂logπ/∂ℓ (``distributions``)
+    ∂L/∂V   = c_v (V − R)/n where the unclipped term is the larger, else
+              c_v (V_clip − R) 1[|V − V_old| < ε] / n
+    ∂L/∂ℓ  −= c_H   (H = Σ ℓ + const)
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .buffer import Rollout, Runner, gae
+from .distributions import gaussian_entropy, gaussian_log_prob, gaussian_log_prob_backward
+from .mlp import MLP
+from .normalizers import ReturnNormalizer
+from .optim import Adam, clip_grad_norm, linear_schedule
+from .policy import GaussianPolicy
+
+
+@dataclass
+class PPOConfig:
+    """PPO settings. Defaults are the WDAIL authors' (REFERENCE §2)."""
+
+    rollout_steps: int = 2048
+    """T: environment steps collected per iteration (one env)."""
+    epochs: int = 10
+    """K: passes over the rollout per iteration."""
+    minibatch_size: int = 64
+    """Samples per gradient step; the rollout is split into rollout_steps // minibatch_size."""
+    lr: float = 3e-4
+    """Adam learning rate (policy, log-std and value net share one optimiser)."""
+    anneal_lr: bool = True
+    """Decay the learning rate linearly to 0 over the whole run."""
+    adam_eps: float = 1e-5
+    """Adam's epsilon (1e-5 as in the authors' and CleanRL's PPO, not the 1e-8 default)."""
+    clip: float = 0.2
+    """ε of the clipped surrogate (Eq. 10), also the value-clipping range."""
+    clip_value_loss: bool = True
+    """Use the clipped value loss max((V−R)², (V_clip−R)²)."""
+    vf_coef: float = 0.5
+    """c_v: weight of the value loss."""
+    ent_coef: float = 0.0
+    """c_H: weight of the entropy bonus."""
+    max_grad_norm: float = 0.5
+    """Global gradient-norm clip over all parameters."""
+    gamma: float = 0.99
+    """Discount γ."""
+    gae_lambda: float = 0.95
+    """GAE λ."""
+    norm_adv: str = "batch"
+    """Advantage normalisation: 'batch' (whole rollout, the authors'), 'minibatch' (CleanRL) or 'none'."""
+    hidden: tuple = (64, 64)
+    """Hidden widths of the policy mean network and of the value network."""
+    activation: str = "tanh"
+    """Hidden activation of both networks."""
+    init: str = "orthogonal"
+    """'orthogonal' (gain √2 hidden, pi_out_gain / 1 on the heads) or 'uniform' fan-in."""
+    pi_out_gain: float = 1.0
+    """Orthogonal gain of the policy mean head."""
+    log_std_init: float = 0.0
+    """Initial state-independent log-std ℓ."""
+    norm_reward: bool = False
+    """Divide rewards by a running std of the discounted return (VecNormalize-style)."""
+    obs_clip: float = 10.0
+    """Normalised observations are clipped to ±obs_clip."""
+    freeze_obs_norm_after: int | None = None
+    """Stop updating the observation statistics after this many iterations (None: never)."""
+
+    def __post_init__(self):
+        self.hidden = tuple(int(h) for h in self.hidden)
+        for name in ("rollout_steps", "epochs", "minibatch_size"):
+            if int(getattr(self, name)) <= 0:
+                raise ValueError(f"PPOConfig.{name} must be positive; got {getattr(self, name)}")
+        if self.minibatch_size > self.rollout_steps:
+            raise ValueError(f"minibatch_size {self.minibatch_size} > rollout_steps {self.rollout_steps}")
+        if self.norm_adv not in ("batch", "minibatch", "none"):
+            raise ValueError(f"norm_adv must be 'batch', 'minibatch' or 'none'; got {self.norm_adv!r}")
+
+    @property
+    def num_minibatches(self) -> int:
+        return self.rollout_steps // self.minibatch_size
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["hidden"] = list(self.hidden)
+        return d
+
+
+def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dict, cfg: PPOConfig):
+    """Loss L = −L^CLIP + c_v L^V − c_H H on one minibatch, and its gradient.
+
+    ``mb`` holds obs_n (n, D), actions (n, A), logp_old (n,), adv (n,), returns (n,),
+    values_old (n,). Returns (metrics, grads) with grads keyed "pi/<k>" and "vf/<k>".
+    """
+    obs_n, actions, adv = mb["obs_n"], mb["actions"], mb["adv"]
+    n = obs_n.shape[0]
+    eps = cfg.clip
+    log_std = policy.params["log_std"]
+    # policy forward
+    mu, pcache = policy.net.forward(policy.params, obs_n)              # (n, A)
+    logp = gaussian_log_prob(actions, mu, log_std)                     # (n,)
+    log_ratio = logp - mb["logp_old"]
+    ratio = np.exp(log_ratio)                                          # r_t (Eq. 10)
+    clipped = np.clip(ratio, 1.0 - eps, 1.0 + eps)
+    surr1, surr2 = ratio * adv, clipped * adv
+    policy_loss = -np.mean(np.minimum(surr1, surr2))
+    entropy = gaussian_entropy(log_std)
+    # value forward
+    v, vcache = vnet.forward(vparams, obs_n)
+    v = v[:, 0]                                                        # (n,)
+    R = mb["returns"]
+    if cfg.clip_value_loss:
+        v_old = mb["values_old"]
+        v_clip = v_old + np.clip(v - v_old, -eps, eps)
+        l1, l2 = (v - R) ** 2, (v_clip - R) ** 2
+        value_loss = 0.5 * np.mean(np.maximum(l1, l2))
+        use1 = l1 >= l2
+        dv = np.where(use1, v - R, (v_clip - R) * (np.abs(v - v_old) < eps)) / n
+    else:
+        value_loss = 0.5 * np.mean((v - R) ** 2)
+        dv = (v - R) / n
+    loss = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * entropy
+
+    # backward: surrogate -> ratio -> log π -> (μ, ℓ)
+    dratio = -adv * (surr1 <= surr2) / n                               # zero where the clip binds
+    dlogp = dratio * ratio
+    dmu, dlog_std = gaussian_log_prob_backward(dlogp, actions, mu, log_std)
+    _, gpi = policy.net.backward(dmu, pcache)
+    gpi["log_std"] = dlog_std - cfg.ent_coef                           # ∂(−c_H H)/∂ℓ = −c_H
+    _, gvf = vnet.backward((cfg.vf_coef * dv)[:, None], vcache)
+    grads = {f"pi/{k}": g for k, g in gpi.items()}
+    grads.update({f"vf/{k}": g for k, g in gvf.items()})
+    metrics = {
+        "loss": float(loss),
+        "policy_loss": float(policy_loss),
+        "value_loss": float(value_loss),
+        "entropy": float(entropy),
+        "approx_kl": float(np.mean((ratio - 1.0) - log_ratio)),        # k3 estimator
+        "clip_frac": float(np.mean(np.abs(ratio - 1.0) > eps)),
+    }
+    return metrics, grads
+
+
+def explained_variance(pred: np.ndarray, target: np.ndarray) -> float:
+    """1 − Var[target − pred] / Var[target]: 1 is perfect, 0 is no better than a constant."""
+    var = np.var(target)
+    return float("nan") if var == 0 else float(1.0 - np.var(target - pred) / var)
+
+
+class PPO:
+    """Policy, value network, one Adam, and the update of Algorithm 1's policy step.
+
+    Order (Spinning Up): networks → optimiser → ``collect`` → ``update``. The reward used for
+    learning is passed to ``update`` explicitly, so WDAIL can hand in f(D(s, a)) instead of the
+    environment's reward.
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, cfg: PPOConfig, rng: np.random.Generator, total_iters: int):
+        self.cfg = cfg
+        self.policy = GaussianPolicy(obs_dim, act_dim, cfg.hidden, cfg.activation, rng, init=cfg.init,
+                                     log_std_init=cfg.log_std_init, out_gain=cfg.pi_out_gain, obs_clip=cfg.obs_clip)
+        self.vnet = MLP((obs_dim, *cfg.hidden, 1), activation=cfg.activation)
+        self.vparams = self.vnet.init(rng, init=cfg.init, out_gain=1.0)
+        self.opt = Adam(self.all_params(), lr=cfg.lr, eps=cfg.adam_eps)
+        self.ret_norm = ReturnNormalizer(cfg.gamma) if cfg.norm_reward else None
+        self.total_iters = max(int(total_iters), 1)
+        self.iteration = 0
+
+    def all_params(self) -> dict:
+        """One flat view ("pi/…", "vf/…") over the same arrays, for the optimiser and clipping."""
+        d = {f"pi/{k}": v for k, v in self.policy.params.items()}
+        d.update({f"vf/{k}": v for k, v in self.vparams.items()})
+        return d
+
+    def collect(self, runner: Runner, rng: np.random.Generator) -> Rollout:
+        """Roll out T steps, then update (unless frozen) the observation statistics."""
+        ro = runner.collect(self.policy, self.cfg.rollout_steps, rng)
+        freeze = self.cfg.freeze_obs_norm_after
+        if freeze is not None and self.iteration >= freeze:
+            self.policy.obs_norm.frozen = True
+        self.policy.obs_norm.update(ro.obs)
+        return ro
+
+    def values(self, obs_n: np.ndarray) -> np.ndarray:
+        return self.vnet.predict(self.vparams, obs_n)[:, 0]
+
+    def update(self, ro: Rollout, rewards: np.ndarray, rng: np.random.Generator) -> dict:
+        """GAE on ``rewards`` then K epochs of shuffled minibatch steps. Returns debug metrics."""
+        cfg = self.cfg
+        if self.ret_norm is not None:
+            rewards = self.ret_norm.scale(rewards, ro.dones)
+        values = self.values(ro.obs_n)
+        next_values = self.values(ro.next_obs_n)
+        adv, returns = gae(rewards, values, next_values, ro.terminated, ro.truncated, cfg.gamma, cfg.gae_lambda)
+        if cfg.norm_adv == "batch":
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        logp_old = self.policy.log_prob(ro.obs_n, ro.actions)
+        lr = linear_schedule(cfg.lr, self.iteration / self.total_iters) if cfg.anneal_lr else cfg.lr
+        T, mbs = cfg.rollout_steps, cfg.minibatch_size
+        params = self.all_params()
+        sums: dict[str, float] = {}
+        count = 0
+        for _ in range(cfg.epochs):
+            perm = rng.permutation(T)
+            for start in range(0, cfg.num_minibatches * mbs, mbs):
+                idx = perm[start:start + mbs]
+                a = adv[idx]
+                if cfg.norm_adv == "minibatch":
+                    a = (a - a.mean()) / (a.std() + 1e-8)
+                mb = {"obs_n": ro.obs_n[idx], "actions": ro.actions[idx], "logp_old": logp_old[idx],
+                      "adv": a, "returns": returns[idx], "values_old": values[idx]}
+                m, grads = ppo_loss_and_grads(self.policy, self.vnet, self.vparams, mb, cfg)
+                m["grad_norm"] = clip_grad_norm(grads, cfg.max_grad_norm)
+                self.opt.step(params, grads, lr=lr)
+                for k, val in m.items():
+                    sums[k] = sums.get(k, 0.0) + val
+                count += 1
+        self.iteration += 1
+        metrics = {k: v / count for k, v in sums.items()}
+        metrics["explained_variance"] = explained_variance(values, returns)
+        metrics["lr"] = lr
+        metrics["log_std_mean"] = float(np.mean(self.policy.params["log_std"]))
+        return metrics
+
+    # -- checkpoint --------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, np.ndarray]:
+        out = self.policy.state_dict()
+        out.update({f"vf/{k}": v.copy() for k, v in self.vparams.items()})
+        out.update(self.opt.state_dict(prefix="ppo_adam/"))
+        if self.ret_norm is not None:
+            out.update(self.ret_norm.state_dict())
+        out["ppo/iteration"] = np.array(self.iteration)
+        return out
+
+    def load_state_dict(self, state: dict) -> None:
+        self.policy.load_state_dict(state)
+        for k in self.vparams:
+            self.vparams[k] = np.array(state[f"vf/{k}"])
+        self.opt.load_state_dict(state, prefix="ppo_adam/")
+        if self.ret_norm is not None:
+            self.ret_norm.load_state_dict(state)
+        self.iteration = int(state["ppo/iteration"])
