@@ -100,6 +100,10 @@ def read_npz(path: str, what: str = "file") -> dict[str, np.ndarray]:
     """Load every array of an npz without pickle, with errors that name the problem."""
     if not os.path.exists(path):
         raise FileNotFoundError(f"{what} {path!r} does not exist")
+    with open(path, "rb") as f:
+        magic = f.read(4)
+    if magic != b"PK\x03\x04":
+        raise ValueError(f"{what} {path!r} is not a valid npz file (it does not start like a zip archive)")
     try:
         with np.load(path, allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
