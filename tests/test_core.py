@@ -524,3 +524,11 @@ def test_running_mean_std_batches_equal_numpy_moments():
         default.update(b)
     np.testing.assert_allclose(default.mean, data.mean(axis=0), rtol=1e-5)
     np.testing.assert_allclose(default.var, data.var(axis=0), rtol=1e-5)
+
+
+@pytest.mark.parametrize("name", sorted(ACTIVATIONS))
+def test_df_from_output_matches_df(name):
+    """MLP.backward reads f'(z) from the output y = f(z); it must equal f'(z) itself."""
+    act = ACTIVATIONS[name]
+    z = np.random.default_rng(0).standard_normal((5, 4)) * 2
+    np.testing.assert_allclose(act.df_y(act.f(z)), act.df(z), rtol=1e-12, atol=1e-15)

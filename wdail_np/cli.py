@@ -16,6 +16,15 @@ def _expert(args) -> int:
     return expert_main(args.env, args.steps, args.seed, args.out, episodes=args.episodes)
 
 
+def _train(args) -> int:
+    from .train import train_main
+    train_main(args.algo, args.env, args.out, reward_shape=args.reward_shape, num_trajs=args.num_trajs,
+               subsample=args.subsample, steps=args.steps, seed=args.seed, demos=args.demos,
+               overwrite=args.overwrite, **({"eval_every": args.eval_every} if args.eval_every else {}),
+               **({"fixed_horizon": True} if args.fixed_horizon else {}))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m wdail_np", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -30,6 +39,22 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", required=True, help="demo file to write (.npz)")
     e.add_argument("--episodes", type=int, default=50, help="expert episodes to record")
     e.set_defaults(func=_expert)
+
+    t = sub.add_parser("train", help="imitate an expert with WDAIL, GAIL or BC")
+    t.add_argument("--algo", required=True, help="wdail, gail or bc")
+    t.add_argument("--env", required=True, help="gymnasium id, e.g. Hopper-v5")
+    t.add_argument("--reward-shape", default="exp", help="WDAIL reward shape (see rewards.py)")
+    t.add_argument("--num-trajs", type=int, default=4, help="expert trajectories to imitate")
+    t.add_argument("--subsample", type=int, default=20, help="keep every k-th expert pair")
+    t.add_argument("--steps", type=int, default=None,
+                   help="env steps (wdail, gail; default 1000000) or gradient steps (bc; default 10000)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--demos", default=None, help="demo file (default: the one shipped for --env)")
+    t.add_argument("--out", required=True, help="output folder")
+    t.add_argument("--eval-every", type=int, default=None, help="env steps between evaluations")
+    t.add_argument("--fixed-horizon", action="store_true", help="train without termination (survival-bias study)")
+    t.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
+    t.set_defaults(func=_train)
     return p
 
 

@@ -35,12 +35,14 @@ from .runlog import fmt_line, rng_state, set_rng_state, write_csv
 # log-std −2, 512-step rollouts, observation and reward normalisation, constant lr).
 _ZOO = dict(hidden=(256, 256), activation="relu", init="uniform", log_std_init=-2.0, rollout_steps=512,
             norm_reward=True, anneal_lr=False, clip_value_loss=False, norm_adv="minibatch")
+# The authors' PPO (64-64 tanh, 2048-step rollouts, annealed lr) plus reward normalisation, as
+# CleanRL's ppo_continuous_action. On Hopper the zoo settings stood still at return ~1000 for
+# 250k steps in our first run (seed 0), so Hopper uses this one.
+_AUTHORS_NORM = dict(norm_reward=True)
 EXPERT_PRESETS: dict[str, dict] = {
     "InvertedPendulum-v5": dict(),
-    "Hopper-v5": dict(_ZOO, minibatch_size=32, epochs=5, lr=9.80828e-05, ent_coef=0.00229519, clip=0.2,
-                      gamma=0.999, gae_lambda=0.99, max_grad_norm=0.7, vf_coef=0.835671),
-    "Walker2d-v5": dict(_ZOO, minibatch_size=32, epochs=20, lr=5.05041e-05, ent_coef=0.000585045, clip=0.1,
-                        gamma=0.99, gae_lambda=0.95, max_grad_norm=1.0, vf_coef=0.871923),
+    "Hopper-v5": dict(_AUTHORS_NORM),
+    "Walker2d-v5": dict(_AUTHORS_NORM),
     "HalfCheetah-v5": dict(_ZOO, minibatch_size=64, epochs=20, lr=2.0633e-05, ent_coef=0.000401762, clip=0.1,
                            gamma=0.98, gae_lambda=0.92, max_grad_norm=0.8, vf_coef=0.58096),
 }

@@ -106,8 +106,11 @@ class MLP:
         assert dy.shape == zs[-1].shape, f"dy {dy.shape} vs output {zs[-1].shape}"
         grads = {}
         dh = dy
+        L = self.num_layers
         for i, act in reversed(list(enumerate(self.activations()))):
-            dz = dh * act.df(zs[i])  # (N, size[i+1])
+            # f'(z) from the layer's output where we kept it (hs[i+1] = f(z_i)), else from z
+            fprime = act.df_y(hs[i + 1]) if i + 1 < L else act.df(zs[i])
+            dz = dh * fprime  # (N, size[i+1])
             grads[f"W{i}"] = hs[i].T @ dz
             grads[f"b{i}"] = dz.sum(axis=0)
             dh = dz @ params[f"W{i}"].T

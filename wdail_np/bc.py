@@ -1,0 +1,91 @@
+"""Behavioural cloning: maximum likelihood of the Gaussian policy on the expert pairs.
+
+    min_θ,ℓ  L(θ, ℓ) = −mean_i log π(a_i | norm(s_i))
+
+with the observation normaliser fitted once on the expert states and frozen. A random 10 % of
+the pairs (at least one) is held out for a validation loss; training keeps the parameters with
+the best validation loss. The policy is saved in the same ``policy.npz`` format as PPO's.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .demos import Demos
+from .distributions import gaussian_log_prob, gaussian_log_prob_backward
+from .optim import Adam
+from .policy import GaussianPolicy
+
+
+@dataclass
+class BCConfig:
+    """Behavioural-cloning settings."""
+
+    hidden: tuple = (64, 64)
+    """Hidden widths of the policy mean network (as the PPO policy, so checkpoints match)."""
+    activation: str = "tanh"
+    """Hidden activation."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    batch_size: int = 64
+    """Expert pairs per gradient step (with replacement when fewer pairs exist)."""
+    updates: int = 10_000
+    """Gradient steps."""
+    val_fraction: float = 0.1
+    """Share of pairs held out for the validation loss."""
+    log_every: int = 500
+    """Gradient steps between progress rows."""
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["hidden"] = list(self.hidden)
+        return d
+
+
+def bc_loss_and_grads(policy: GaussianPolicy, obs_n: np.ndarray, actions: np.ndarray):
+    """L = −mean log π(a|s) and its gradient for every policy parameter (mean net and ℓ)."""
+    mu, cache = policy.net.forward(policy.params, obs_n)
+    logp = gaussian_log_prob(actions, mu, policy.params["log_std"])
+    n = obs_n.shape[0]
+    dmu, dlog_std = gaussian_log_prob_backward(np.full(n, -1.0 / n), actions, mu, policy.params["log_std"])
+    _, grads = policy.net.backward(dmu, cache)
+    grads["log_std"] = dlog_std
+    return float(-np.mean(logp)), grads
+
+
+def split_pairs(n: int, val_fraction: float, rng: np.random.Generator):
+    perm = rng.permutation(n)
+    n_val = max(1, int(round(val_fraction * n))) if n > 1 else 0
+    return perm[n_val:], perm[:n_val]
+
+
+def train_bc(demos: Demos, cfg: BCConfig, rng: np.random.Generator, on_log=None):
+    """Fit a policy to ``demos``. ``on_log(update, train_loss, val_loss, policy)`` is called every
+    ``log_every`` steps and may return extra columns. Returns (best policy, rows)."""
+    od, ad = demos.obs.shape[1], demos.actions.shape[1]
+    policy = GaussianPolicy(od, ad, cfg.hidden, cfg.activation, rng)
+    policy.obs_norm.update(demos.obs)
+    policy.obs_norm.frozen = True
+    obs_n = policy.obs_norm(demos.obs)
+    tr, va = split_pairs(len(demos), cfg.val_fraction, rng)
+    opt = Adam(policy.params, lr=cfg.lr)
+    best_val, best, rows, run_loss = np.inf, None, [], []
+    for u in range(1, cfg.updates + 1):
+        idx = tr[rng.integers(0, tr.size, size=cfg.batch_size)]
+        loss, grads = bc_loss_and_grads(policy, obs_n[idx], demos.actions[idx])
+        opt.step(policy.params, grads)
+        run_loss.append(loss)
+        if u % cfg.log_every == 0 or u == cfg.updates:
+            val = (float(-np.mean(policy.log_prob(obs_n[va], demos.actions[va]))) if va.size else float("nan"))
+            if not np.isfinite(loss):
+                raise FloatingPointError(f"non-finite BC loss in the policy at update {u}; lower --lr")
+            if va.size == 0 or val < best_val:
+                best_val, best = val, {k: v.copy() for k, v in policy.params.items()}
+            row = {"updates": u, "train_loss": float(np.mean(run_loss)), "val_loss": val}
+            run_loss = []
+            if on_log is not None:
+                row.update(on_log(u, policy) or {})
+            rows.append(row)
+    policy.params = best
+    return policy, rows

@@ -1,0 +1,200 @@
+"""WDAIL (paper Algorithm 1) and GAIL on one loop.
+
+One iteration::
+
+    collect T transitions with π_θold                         (Algorithm 1, lines 2–6)
+    J critic updates on minibatches of policy and expert pairs,
+        fresh interpolates every time (``critic.Critic.fit``)   (lines 7–13, Eq. 11–13)
+    relabel every stored reward r_t = f(D(s_t, a_t))           (lines 14–18)
+    GAE, then K PPO epochs (``ppo.PPO.update``)                 (lines 19–24, Eq. 10)
+
+The critic sees x = (norm(s), a): the learner's observation normaliser is applied to the
+expert's states too (REFERENCE §3), recomputed every iteration while the statistics move; the
+actions are those the env executed (clipped to the bounds; the expert's are too). The env's
+reward is never used for learning, only reported. GAIL swaps the critic for a BCE
+discriminator and the shape for −log(1 − D).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .buffer import Runner
+from .critic import Critic, Discriminator
+from .demos import Demos, load_demos, shipped_demos_path
+from .envs import env_dims, make_env
+from .evaluation import evaluate_policy, normalized_score
+from .ppo import PPO, PPOConfig
+from .rewards import SHAPES, compute_reward
+
+
+def authors_ppo() -> PPOConfig:
+    """The authors' PPO settings, with observation statistics frozen after 10 iterations."""
+    return PPOConfig(freeze_obs_norm_after=10)
+
+
+@dataclass
+class ImitationConfig:
+    """Settings of one imitation run. Defaults are the authors' (REFERENCE §2)."""
+
+    algo: str = "wdail"
+    """'wdail' (Wasserstein critic + reward shape) or 'gail' (BCE discriminator, −log(1−D))."""
+    env_id: str = "Hopper-v5"
+    """Gymnasium task."""
+    reward_shape: str = "exp"
+    """WDAIL's f in r = f(D(s, a)): one of rewards.PAPER_SHAPES. GAIL always uses 'gail'."""
+    num_trajs: int = 4
+    """Expert trajectories used (picked at random from the demo file)."""
+    subsample: int = 20
+    """Keep every k-th expert pair of each trajectory, from a random offset."""
+    steps: int = 1_000_000
+    """Environment steps of the whole run."""
+    seed: int = 0
+    """Seeds the Generator, the training env and (offset) the evaluation env."""
+    demos: str | None = None
+    """Demo file; None: the file shipped for env_id."""
+    critic_hidden: tuple = (100, 100)
+    """Hidden widths of the critic / discriminator (tanh)."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critic."""
+    gp_lambda: float = 10.0
+    """λ of the gradient penalty (Eq. 13). GAIL: 0 (no penalty) unless set."""
+    critic_batch: int = 128
+    """Policy pairs (and as many expert pairs) per critic step."""
+    critic_epochs: int = 5
+    """Passes over the rollout per iteration: J = critic_epochs · T / critic_batch."""
+    warmup_iters: int = 10
+    """During the first warmup_iters iterations the critic trains warmup_epochs passes."""
+    warmup_epochs: int = 100
+    """Critic passes per iteration during warm-up (the authors' 100)."""
+    eval_every: int = 50_000
+    """Evaluate the deterministic policy every this many env steps (and at the end)."""
+    eval_episodes: int = 10
+    """Episodes per evaluation."""
+    fixed_horizon: bool = False
+    """Train without termination (terminate_when_unhealthy=False); evaluation keeps it."""
+    ppo: PPOConfig = field(default_factory=authors_ppo)
+    """The policy step's settings."""
+
+    def __post_init__(self):
+        if isinstance(self.ppo, dict):
+            self.ppo = PPOConfig(**self.ppo)
+        self.critic_hidden = tuple(int(h) for h in self.critic_hidden)
+        if self.algo not in ("wdail", "gail"):
+            raise ValueError(f"unknown algo {self.algo!r} for the adversarial loop; valid: ['wdail', 'gail']")
+        if self.algo == "gail":
+            self.reward_shape = "gail"
+        if self.reward_shape not in SHAPES:
+            raise ValueError(f"unknown reward shape {self.reward_shape!r}; valid: {list(SHAPES)}")
+        for name in ("steps", "num_trajs", "subsample", "critic_batch", "eval_every", "eval_episodes"):
+            if int(getattr(self, name)) <= 0:
+                raise ValueError(f"{name} must be positive; got {getattr(self, name)}")
+        if self.critic_epochs < 0 or self.warmup_epochs < 0:
+            raise ValueError("critic_epochs and warmup_epochs must be >= 0")
+
+    @property
+    def iterations(self) -> int:
+        return max(self.steps // self.ppo.rollout_steps, 1)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["critic_hidden"] = list(self.critic_hidden)
+        d["ppo"] = self.ppo.to_dict()
+        return d
+
+
+def critic_inputs(policy, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """x = (norm(s), a) through the learner's current normaliser. (N, obs_dim + act_dim)."""
+    return np.concatenate([policy.obs_norm(obs), actions], axis=1)
+
+
+class AdversarialImitation:
+    """State of a WDAIL / GAIL run (seed → env → demos → networks → optimisers) and its
+    ``iteration``; ``train`` drives it."""
+
+    def __init__(self, cfg: ImitationConfig, demos: Demos | None = None):
+        self.cfg = cfg
+        self.rng = np.random.default_rng(cfg.seed)
+        self.env = make_env(cfg.env_id, seed=cfg.seed, fixed_horizon=cfg.fixed_horizon)
+        od, ad = env_dims(self.env)
+        self.low, self.high = self.env.action_space.low, self.env.action_space.high
+        path = cfg.demos or shipped_demos_path(cfg.env_id)
+        self.demos = demos or load_demos(path, cfg.num_trajs, cfg.subsample, self.rng, env=self.env)
+        self.agent = PPO(od, ad, cfg.ppo, self.rng, cfg.iterations)
+        kind = Critic if cfg.algo == "wdail" else Discriminator
+        lam = cfg.gp_lambda if cfg.algo == "wdail" else 0.0
+        self.adversary = kind(od + ad, self.rng, hidden=cfg.critic_hidden, lr=cfg.critic_lr,
+                              gp_lambda=lam, batch_size=cfg.critic_batch)
+        self.runner = Runner(self.env)
+        self.next_eval = cfg.eval_every
+        self.timing = {"rollout": 0.0, "critic": 0.0, "ppo": 0.0, "eval": 0.0}
+
+    @property
+    def env_steps(self) -> int:
+        return self.agent.iteration * self.cfg.ppo.rollout_steps
+
+    def expert_inputs(self) -> np.ndarray:
+        return critic_inputs(self.agent.policy, self.demos.obs, self.demos.actions)
+
+    def iteration(self) -> dict:
+        """One pass of Algorithm 1's outer loop; returns the progress row (without wall time)."""
+        cfg, rng, agent = self.cfg, self.rng, self.agent
+        t0 = time.perf_counter()
+        ro = agent.collect(self.runner, rng)                                      # lines 2–6
+        t1 = time.perf_counter()
+        x_pi = critic_inputs(agent.policy, ro.obs, np.clip(ro.actions, self.low, self.high))
+        x_E = self.expert_inputs()
+        epochs = cfg.warmup_epochs if agent.iteration < cfg.warmup_iters else cfg.critic_epochs
+        cm = self.adversary.fit(x_E, x_pi, rng, epochs=epochs) if epochs > 0 else {}  # lines 7–13
+        rewards = compute_reward(cfg.reward_shape, self.adversary.values(x_pi))   # lines 14–18
+        t2 = time.perf_counter()
+        pm = agent.update(ro, rewards, rng)                                      # lines 19–24
+        t3 = time.perf_counter()
+        for k, dt in zip(("rollout", "critic", "ppo"), (t1 - t0, t2 - t1, t3 - t2)):
+            self.timing[k] += dt
+        row = {"iteration": agent.iteration, "env_steps": self.env_steps,
+               "train_return": float(np.mean(ro.episode_returns)) if ro.episode_returns else float("nan"),
+               "train_episode_length": float(np.mean(ro.episode_lengths)) if ro.episode_lengths else float("nan"),
+               "eval_return": float("nan"), "normalized_score": float("nan"),
+               "reward_mean": float(np.mean(rewards)), "reward_std": float(np.std(rewards)),
+               "critic_epochs": epochs}
+        row.update({k: cm.get(k, float("nan")) for k in ("w_estimate", "gp", "loss", "grad_norm",
+                                                          "input_grad_norm", "d_expert", "d_policy")})
+        row["critic_loss"] = row.pop("loss")
+        row["critic_grad_norm"] = row.pop("grad_norm")
+        row.update({k: pm[k] for k in ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac",
+                                       "explained_variance", "lr", "log_std_mean")})
+        self.check_finite(row, rewards)
+        if self.env_steps >= self.next_eval or agent.iteration >= cfg.iterations:
+            while self.next_eval <= self.env_steps:
+                self.next_eval += cfg.eval_every
+            row.update(self.evaluate())
+        return row
+
+    def check_finite(self, row: dict, rewards: np.ndarray) -> None:
+        """Stop with a message naming where training diverged."""
+        where = None
+        if not np.all(np.isfinite(rewards)) or not np.isfinite(row["critic_loss"] if row["critic_epochs"] else 0.0):
+            where = "critic"
+        elif not all(np.all(np.isfinite(v)) for v in self.adversary.params.values()):
+            where = "critic"
+        elif not np.isfinite(row["policy_loss"]) or not all(np.all(np.isfinite(v)) for v in self.agent.policy.params.values()):
+            where = "policy"
+        elif not np.isfinite(row["value_loss"]) or not all(np.all(np.isfinite(v)) for v in self.agent.vparams.values()):
+            where = "value"
+        if where:
+            raise FloatingPointError(f"non-finite values in the {where} at iteration {self.agent.iteration} "
+                                     f"(env step {self.env_steps}); lower the learning rate or check the inputs")
+
+    def evaluate(self) -> dict:
+        t = time.perf_counter()
+        ev = evaluate_policy(self.cfg.env_id, self.agent.policy, self.cfg.eval_episodes, seed=self.cfg.seed + 10_000)
+        self.timing["eval"] += time.perf_counter() - t
+        out = {"eval_return": ev["mean_return"], "eval_return_std": ev["std_return"],
+               "eval_episode_length": ev["mean_length"]}
+        if self.demos.expert_return is not None and self.demos.random_return is not None:
+            out["normalized_score"] = normalized_score(ev["mean_return"], self.demos.random_return,
+                                                       self.demos.expert_return)
+        return out
