@@ -1,4 +1,4 @@
-"""Reward shapes r = f(x) of the critic output x = D(s, a) (paper §3.3, Fig. 2), and GAIL's reward.
+"""Reward shapes r = f(x) of the critic output x = D(s, a) (paper §3.3 and Fig. 1), and GAIL's reward.
 
 The six shapes of the paper, under the names the CLI uses, plus GAIL's:
 
@@ -111,7 +111,7 @@ SHAPES: dict[str, RewardShape] = {s.name: s for s in (
     RewardShape("log_sigmoid", log_sigmoid, "negative", "log σ(x)"),
     RewardShape("gail", gail, "positive", "−log(1−D), D = σ(logit)"),
 )}
-PAPER_SHAPES = ("linear", "sigmoid", "exp", "softplus", "neg_exp", "log_sigmoid")  # Fig. 2
+PAPER_SHAPES = ("linear", "sigmoid", "exp", "softplus", "neg_exp", "log_sigmoid")  # paper Fig. 1, in the order of §3.3
 
 
 def reward_fn(name: str) -> Callable[[np.ndarray], np.ndarray]:
