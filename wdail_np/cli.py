@@ -25,6 +25,36 @@ def _train(args) -> int:
     return 0
 
 
+def _evaluate(args) -> int:
+    import json
+    from .commands import evaluate_main
+    print(json.dumps(evaluate_main(args.policy, args.episodes, args.seed, args.gif, args.env)))
+    return 0
+
+
+def _plot(args) -> int:
+    from .commands import plot_main
+    r = plot_main(args.dirs, args.out)
+    print(f"wrote {r['figure']}: " + ", ".join(f"{k} ({n} seed{'s' if n > 1 else ''})" for k, n in r["configurations"].items()))
+    return 0
+
+
+def _demo(args) -> int:
+    from .commands import demo_main
+    demo_main(args.out, args.steps, args.seed)
+    return 0
+
+
+def _bench(args) -> int:
+    import json
+    from .bench import bench_main
+    r = bench_main(args.env, args.iterations)
+    if args.json:
+        from .runlog import write_json
+        write_json(args.json, r)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m wdail_np", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -55,12 +85,43 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--fixed-horizon", action="store_true", help="train without termination (survival-bias study)")
     t.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
     t.set_defaults(func=_train)
+
+    v = sub.add_parser("evaluate", help="deterministic return (and normalised score) of a saved policy")
+    v.add_argument("--policy", required=True, help="policy.npz")
+    v.add_argument("--episodes", type=int, default=10)
+    v.add_argument("--seed", type=int, default=10_000)
+    v.add_argument("--env", default=None, help="override the env recorded in the policy")
+    v.add_argument("--gif", default=None, help="also render 300 steps into this GIF")
+    v.set_defaults(func=_evaluate)
+
+    pl = sub.add_parser("plot", help="learning curves of one or more run folders")
+    pl.add_argument("dirs", nargs="+", help="run folders (each with progress.csv)")
+    pl.add_argument("--out", required=True, help="PNG to write")
+    pl.set_defaults(func=_plot)
+
+    from .commands import DEMO_STEPS
+    d = sub.add_parser("demo", help="the main job: WDAIL (exp) from 4 shipped Hopper-v5 trajectories")
+    d.add_argument("--out", default="runs/demo")
+    d.add_argument("--steps", type=int, default=DEMO_STEPS)
+    d.add_argument("--seed", type=int, default=0)
+    d.set_defaults(func=_demo)
+
+    b = sub.add_parser("bench", help="WDAIL loop steps/s next to the raw env step rate")
+    b.add_argument("--env", default="Hopper-v5")
+    b.add_argument("--iterations", type=int, default=5)
+    b.add_argument("--json", default=None, help="also write the numbers to this JSON file")
+    b.set_defaults(func=_bench)
     return p
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except (ValueError, FileNotFoundError, RuntimeError, FloatingPointError) as e:
+        # bad input or a diverged run: one line naming the problem, no traceback
+        print(f"error: {e}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -14,6 +14,10 @@ class Adam:
 
         m ← β1 m + (1-β1) g;   v ← β2 v + (1-β2) g²
         p ← p - lr · m̂ / (√v̂ + eps),   m̂ = m / (1-β1ᵗ),  v̂ = v / (1-β2ᵗ)
+
+    The moments of all parameters live in two flat vectors, so a step is a handful of vector
+    operations whatever the number of arrays (for small networks the per-array overhead of
+    numpy calls, not the arithmetic, is what costs).
     """
 
     def __init__(self, params: dict, lr: float = 3e-4, betas=(0.9, 0.999), eps: float = 1e-8):
@@ -23,24 +27,51 @@ class Adam:
         self.beta1, self.beta2 = (float(b) for b in betas)
         self.eps = float(eps)
         self.t = 0
-        self.m = {k: np.zeros_like(p) for k, p in params.items()}
-        self.v = {k: np.zeros_like(p) for k, p in params.items()}
+        self.keys = list(params)
+        self.shapes = {k: params[k].shape for k in self.keys}
+        sizes = [params[k].size for k in self.keys]
+        self.offsets = dict(zip(self.keys, np.cumsum([0] + sizes[:-1]).tolist()))
+        self._slices = {k: slice(self.offsets[k], self.offsets[k] + s) for k, s in zip(self.keys, sizes)}
+        n = int(sum(sizes))
+        dtype = np.result_type(*[params[k].dtype for k in self.keys]) if self.keys else np.float64
+        self._m = np.zeros(n, dtype=dtype)
+        self._v = np.zeros(n, dtype=dtype)
+
+    def _slice(self, flat: np.ndarray, k: str) -> np.ndarray:
+        return flat[self._slices[k]].reshape(self.shapes[k])
+
+    @property
+    def m(self) -> dict:
+        """First moments, per parameter (views into the flat vector)."""
+        return {k: self._slice(self._m, k) for k in self.keys}
+
+    @property
+    def v(self) -> dict:
+        """Second moments, per parameter (views into the flat vector)."""
+        return {k: self._slice(self._v, k) for k in self.keys}
 
     def step(self, params: dict, grads: dict, lr: float | None = None) -> None:
-        """One update of every parameter that has a gradient (in place)."""
+        """One update of every parameter (in place). ``grads`` must have every key of params;
+        a parameter without a gradient would silently stop learning."""
+        missing = [k for k in self.keys if k not in grads]
+        if missing:
+            raise KeyError(f"Adam.step: no gradient for {missing}")
         lr = self.lr if lr is None else float(lr)
         self.t += 1
         c1 = 1.0 - self.beta1 ** self.t
         c2 = 1.0 - self.beta2 ** self.t
         step = lr * np.sqrt(c2) / c1  # folds both bias corrections into the step size
         eps = self.eps * np.sqrt(c2)
-        for k, g in grads.items():
-            m, v = self.m[k], self.v[k]
-            m *= self.beta1
-            m += (1.0 - self.beta1) * g
-            v *= self.beta2
-            v += (1.0 - self.beta2) * (g * g)
-            params[k] -= step * m / (np.sqrt(v) + eps)
+        g = np.concatenate([np.ravel(grads[k]) for k in self.keys])
+        m, v = self._m, self._v
+        m *= self.beta1
+        m += (1.0 - self.beta1) * g
+        v *= self.beta2
+        g *= g
+        v += (1.0 - self.beta2) * g
+        upd = step * m / (np.sqrt(v) + eps)
+        for k in self.keys:
+            params[k] -= self._slice(upd, k)
 
     def state_dict(self, prefix: str = "") -> dict[str, np.ndarray]:
         out = {f"{prefix}t": np.array(self.t)}
@@ -50,9 +81,10 @@ class Adam:
 
     def load_state_dict(self, state: dict, prefix: str = "") -> None:
         self.t = int(state[f"{prefix}t"])
-        for k in self.m:
-            self.m[k][...] = state[f"{prefix}m/{k}"]
-            self.v[k][...] = state[f"{prefix}v/{k}"]
+        m, v = self.m, self.v
+        for k in self.keys:
+            m[k][...] = state[f"{prefix}m/{k}"]
+            v[k][...] = state[f"{prefix}v/{k}"]
 
 
 def global_norm(grads: dict) -> float:

@@ -31,8 +31,16 @@ from .rewards import SHAPES, compute_reward
 
 
 def authors_ppo() -> PPOConfig:
-    """The authors' PPO settings, with observation statistics frozen after 10 iterations."""
-    return PPOConfig(freeze_obs_norm_after=10)
+    """The authors' PPO settings, with observation statistics frozen after 10 iterations and the
+    learned reward divided by a running std of its discounted return (their code, built on
+    ikostrikov's GAIL, does this in ``predict_reward``).
+
+    The normalisation matters for the ``exp`` shape: a WGAN critic is defined only up to an
+    additive constant c, and e^{D + c} = e^c e^D, so without it the reward's scale is arbitrary
+    (we saw policy rewards ~e^{-9} on Hopper, and no learning in 180k steps); dividing by the
+    return's std removes e^c exactly.
+    """
+    return PPOConfig(freeze_obs_norm_after=10, norm_reward=True)
 
 
 @dataclass

@@ -1,0 +1,68 @@
+"""``evaluate``, ``plot`` and ``demo``: the commands around a training run."""
+from __future__ import annotations
+
+import json
+import os
+
+from .demos import DemoError, load_demos, shipped_demos_path
+from .envs import make_env
+from .evaluation import evaluate_policy, normalized_score
+from .policy import load_policy
+
+# The README's main job: WDAIL, shape exp, 4 shipped Hopper-v5 trajectories (every 20th pair).
+DEMO_ENV = "Hopper-v5"
+DEMO_STEPS = 600_000
+
+
+def evaluate_main(policy_path: str, episodes: int = 10, seed: int = 10_000, gif: str | None = None,
+                  env_id: str | None = None) -> dict:
+    """Deterministic return of a saved policy (and its normalised score when demos ship)."""
+    if episodes <= 0:
+        raise ValueError(f"--episodes must be positive, got {episodes}")
+    pol, meta = load_policy(policy_path)
+    env_id = env_id or meta.get("env_id")
+    if not env_id:
+        raise ValueError(f"policy {policy_path!r} does not record its env; pass --env")
+    load_policy(policy_path, env=make_env(env_id))  # dims check with a clear message
+    ev = evaluate_policy(env_id, pol, episodes, seed=seed)
+    out = {"policy": policy_path, "env": env_id, "episodes": episodes, "seed": seed,
+           "mean_return": ev["mean_return"], "std_return": ev["std_return"], "mean_length": ev["mean_length"],
+           "normalized_score": None}
+    try:
+        d = load_demos(shipped_demos_path(env_id), num_trajs=1)
+        out["normalized_score"] = normalized_score(ev["mean_return"], d.random_return, d.expert_return)
+    except (FileNotFoundError, DemoError):
+        pass
+    if gif:
+        from .render import rollout_frames, save_gif
+        frames = rollout_frames(env_id, pol, steps=300, seed=seed)
+        save_gif(frames, gif)
+        out["gif"] = gif
+    return out
+
+
+def plot_main(run_dirs: list[str], out: str) -> dict:
+    from .plotting import plot_runs
+    groups = plot_runs(run_dirs, out)
+    return {"figure": out, "configurations": groups}
+
+
+def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, overwrite: bool = True, log=print) -> dict:
+    """WDAIL (exp) from 4 shipped Hopper-v5 trajectories; then a learning-curve PNG and a GIF."""
+    from .train import train_main
+    summary = train_main("wdail", DEMO_ENV, out, reward_shape="exp", num_trajs=4, subsample=20, steps=steps,
+                         seed=seed, overwrite=overwrite, log=log, eval_every=50_000)
+    png = os.path.join(out, "learning_curve.png")
+    plot_main([out], png)
+    gif = os.path.join(out, "policy.gif")
+    try:
+        from .render import rollout_frames, save_gif
+        pol, _ = load_policy(os.path.join(out, "policy.npz"))
+        save_gif(rollout_frames(DEMO_ENV, pol, steps=300, seed=seed + 10_000), gif)
+    except Exception as e:  # no renderer on this machine: the numbers and the plot still stand
+        log(f"(no GIF: rendering failed with {type(e).__name__}: {e})")
+        gif = None
+    log(f"normalised score {summary['final_normalized_score']:.3f} (expert 1, random 0) after "
+        f"{summary['env_steps']} env steps in {summary['wall_seconds'] / 60:.1f} min; "
+        f"curve {png}" + (f", GIF {gif}" if gif else ""))
+    return summary
