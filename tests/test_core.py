@@ -532,3 +532,4 @@ def test_df_from_output_matches_df(name):
     act = ACTIVATIONS[name]
     z = np.random.default_rng(0).standard_normal((5, 4)) * 2
     np.testing.assert_allclose(act.df_y(act.f(z)), act.df(z), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(act.d2f_y(act.f(z)), act.d2f(z), rtol=1e-12, atol=1e-15)

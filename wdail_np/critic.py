@@ -53,6 +53,8 @@ class InputGradCache(NamedTuple):
     params: dict
     acts: list
     D: np.ndarray  # (N,) the critic values D(x)
+    dfs: list = None   # f′_ℓ(z_ℓ), computed once in the first sweep and reused by the second
+    d2fs: list = None  # f″_ℓ(z_ℓ)
 
 
 def input_gradient(net: MLP, params: dict, x: np.ndarray):
@@ -77,10 +79,14 @@ def input_gradient(net: MLP, params: dict, x: np.ndarray):
     us = [None] * (L + 1)
     ss = [None] * L
     us[L] = np.ones_like(D)  # u_L = ∂D/∂D = 1                       (N, 1)
+    # f′(z), f″(z) from the layer outputs h_ℓ₊₁ = f(z_ℓ) where we have them (cheaper than f(z) again)
+    outs = hs[1:] + [D]
+    dfs = [acts[l].df_y(outs[l]) for l in range(L)]
+    d2fs = [acts[l].d2f_y(outs[l]) for l in range(L)]
     for l in reversed(range(L)):
-        ss[l] = us[l + 1] * acts[l].df(zs[l])  # s = u ⊙ f′(z)       (N, n_ℓ₊₁)
+        ss[l] = us[l + 1] * dfs[l]  # s = u ⊙ f′(z)                     (N, n_ℓ₊₁)
         us[l] = ss[l] @ params[f"W{l}"].T  # u_ℓ = s Wᵀ              (N, n_ℓ)
-    return us[0], InputGradCache(hs, zs, ss, us, params, acts, D[:, 0])
+    return us[0], InputGradCache(hs, zs, ss, us, params, acts, D[:, 0], dfs, d2fs)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -114,6 +120,8 @@ def input_gradient_backward(dg: np.ndarray, cache: InputGradCache, second_deriva
     only so tests and notebook 02 can show that a tanh check catches it and a ReLU one does not.
     """
     hs, zs, ss, us, params, acts = cache.hs, cache.zs, cache.ss, cache.us, cache.params, cache.acts
+    dfs = cache.dfs if cache.dfs is not None else [a.df(z) for a, z in zip(acts, zs)]
+    d2fs = cache.d2fs if cache.d2fs is not None else [a.d2f(z) for a, z in zip(acts, zs)]
     assert dg.shape == us[0].shape, f"dg {dg.shape} vs g {us[0].shape}"
     L = len(zs)
     grads = {k: np.zeros_like(p) for k, p in params.items()}
@@ -127,15 +135,15 @@ def input_gradient_backward(dg: np.ndarray, cache: InputGradCache, second_deriva
         ds = du @ W  # s̄ = ū W                                         (N, n_ℓ₊₁)
         grads[f"W{l}"] += du.T @ ss[l]  # W̄ += ūᵀ s                      (n_ℓ, n_ℓ₊₁)
         if second_derivative:
-            dz_direct[l] = ds * us[l + 1] * act.d2f(zs[l])  # z̄ = s̄ ⊙ u ⊙ f″(z)
+            dz_direct[l] = ds * us[l + 1] * d2fs[l]  # z̄ = s̄ ⊙ u ⊙ f″(z)
         else:
             dz_direct[l] = np.zeros_like(ds)  # the deliberate bug: no f″ term
-        du = ds * act.df(zs[l])  # ū_ℓ₊₁ = s̄ ⊙ f′(z)                    (N, n_ℓ₊₁)
+        du = ds * dfs[l]  # ū_ℓ₊₁ = s̄ ⊙ f′(z)                           (N, n_ℓ₊₁)
 
     # (b) ordinary backward through the forward pass, top to bottom
     dh = np.zeros_like(us[L])  # dh_L = ∂P/∂D = 0                         (N, 1)
     for l in reversed(range(L)):
-        dz = dz_direct[l] + dh * acts[l].df(zs[l])  # (N, n_ℓ₊₁)
+        dz = dz_direct[l] + dh * dfs[l]  # (N, n_ℓ₊₁)
         grads[f"W{l}"] += hs[l].T @ dz
         grads[f"b{l}"] += dz.sum(axis=0)
         dh = dz @ params[f"W{l}"].T  # (N, n_ℓ)

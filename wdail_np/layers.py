@@ -76,19 +76,24 @@ class Activation:
     d2f: Callable[[np.ndarray], np.ndarray]
     df_y: Callable[[np.ndarray], np.ndarray]
     """f'(z) written in terms of the output y = f(z) (1 − y² for tanh): saves recomputing f."""
+    d2f_y: Callable[[np.ndarray], np.ndarray]
+    """f''(z) in terms of y = f(z) (−2y(1 − y²) for tanh)."""
 
 
 ACTIVATIONS: dict[str, Activation] = {
-    "tanh": Activation("tanh", np.tanh, _tanh_d1, _tanh_d2, lambda y: 1.0 - y * y),
+    "tanh": Activation("tanh", np.tanh, _tanh_d1, _tanh_d2, lambda y: 1.0 - y * y,
+                       lambda y: -2.0 * y * (1.0 - y * y)),
     "relu": Activation(
         "relu",
         lambda z: np.maximum(z, 0.0),
         lambda z: (z > 0).astype(z.dtype),
         lambda z: np.zeros_like(z),
         lambda y: (y > 0).astype(y.dtype),
+        np.zeros_like,
     ),
-    "sigmoid": Activation("sigmoid", _sigmoid, _sigmoid_d1, _sigmoid_d2, lambda y: y * (1.0 - y)),
-    "identity": Activation("identity", lambda z: z, np.ones_like, np.zeros_like, np.ones_like),
+    "sigmoid": Activation("sigmoid", _sigmoid, _sigmoid_d1, _sigmoid_d2, lambda y: y * (1.0 - y),
+                          lambda y: y * (1.0 - y) * (1.0 - 2.0 * y)),
+    "identity": Activation("identity", lambda z: z, np.ones_like, np.zeros_like, np.ones_like, np.zeros_like),
 }
 
 
