@@ -55,6 +55,15 @@ def _bench(args) -> int:
     return 0
 
 
+def _sweep(args) -> int:
+    from .sweep import summarize, sweep_main
+    if args.summarize:
+        print(f"wrote {summarize(args.out)}")
+        return 0
+    return sweep_main(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.jobs, args.out,
+                      subsample=args.subsample, fixed_horizon=args.fixed_horizon, print_commands=args.print_commands)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m wdail_np", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -111,6 +120,21 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--iterations", type=int, default=5)
     b.add_argument("--json", default=None, help="also write the numbers to this JSON file")
     b.set_defaults(func=_bench)
+
+    sw = sub.add_parser("sweep", help="a resumable grid of train runs, J processes at a time")
+    sw.add_argument("--envs", nargs="+", default=["Hopper-v5"])
+    sw.add_argument("--algos", nargs="+", default=["wdail"])
+    sw.add_argument("--shapes", nargs="+", default=["exp"], help="reward shapes (wdail runs)")
+    sw.add_argument("--num-trajs", nargs="+", type=int, default=[4])
+    sw.add_argument("--seeds", nargs="+", type=int, default=[0])
+    sw.add_argument("--steps", type=int, default=1_000_000)
+    sw.add_argument("--subsample", type=int, default=20)
+    sw.add_argument("--fixed-horizon", action="store_true")
+    sw.add_argument("--jobs", type=int, default=2)
+    sw.add_argument("--out", required=True)
+    sw.add_argument("--print-commands", action="store_true", help="print pending train commands and exit")
+    sw.add_argument("--summarize", action="store_true", help="collect summary.json files into DIR/summary.csv")
+    sw.set_defaults(func=_sweep)
     return p
 
 

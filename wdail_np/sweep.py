@@ -1,0 +1,107 @@
+"""``python -m wdail_np sweep``: a grid of ``train`` runs, J at a time, resumable.
+
+Every run gets its own folder ``DIR/<env>/<algo>[-<shape>]-n<num_trajs>-s<seed>[-fh]``. A run whose
+folder holds ``summary.json`` is finished and skipped; one without (interrupted) is started again
+from scratch with ``--overwrite``. So the same command can be re-run in a later session until the
+grid is complete. ``--print-commands`` prints the pending ``train`` commands instead (one per
+line, for GNU parallel or a Slurm array); ``--summarize`` collects every ``summary.json`` under
+DIR into ``DIR/summary.csv``.
+"""
+from __future__ import annotations
+
+import glob
+import itertools
+import json
+import os
+import shlex
+import subprocess
+import sys
+import time
+
+from .runlog import write_csv
+
+
+def run_name(env: str, algo: str, shape: str | None, num_trajs: int, seed: int, fixed_horizon: bool = False) -> str:
+    tag = algo if algo != "wdail" else f"wdail-{shape}"
+    return os.path.join(env, f"{tag}-n{num_trajs}-s{seed}" + ("-fh" if fixed_horizon else ""))
+
+
+def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=20, fixed_horizon=False, extra=()):
+    """[(folder, argv), ...] for every run of the grid (shapes apply to wdail only)."""
+    runs = []
+    for env, algo, n, seed in itertools.product(envs, algos, num_trajs, seeds):
+        for shape in (shapes if algo == "wdail" else [None]):
+            folder = os.path.join(out, run_name(env, algo, shape, n, seed, fixed_horizon))
+            argv = ["train", "--algo", algo, "--env", env, "--num-trajs", str(n), "--subsample", str(subsample),
+                    "--seed", str(seed), "--out", folder]
+            if algo != "bc":
+                argv += ["--steps", str(steps)]
+            if shape:
+                argv += ["--reward-shape", shape]
+            if fixed_horizon:
+                argv += ["--fixed-horizon"]
+            runs.append((folder, argv + list(extra)))
+    return runs
+
+
+def is_done(folder: str) -> bool:
+    return os.path.exists(os.path.join(folder, "summary.json"))
+
+
+def summarize(out: str) -> str:
+    rows = []
+    for path in sorted(glob.glob(os.path.join(out, "**", "summary.json"), recursive=True)):
+        s = json.load(open(path))
+        s["run"] = os.path.relpath(os.path.dirname(path), out)
+        rows.append({k: v for k, v in s.items() if not isinstance(v, (dict, list))})
+    dest = os.path.join(out, "summary.csv")
+    write_csv(dest, rows)
+    return dest
+
+
+def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=20, fixed_horizon=False,
+               print_commands=False, log=print) -> int:
+    from .rewards import SHAPES
+    from .train import ALGOS
+    bad = [a for a in algos if a not in ALGOS]
+    if bad:
+        raise ValueError(f"unknown algo(s) {bad}; valid: {list(ALGOS)}")
+    bad = [s for s in shapes if s not in SHAPES]
+    if bad:
+        raise ValueError(f"unknown reward shape(s) {bad}; valid: {list(SHAPES)}")
+    if jobs < 1 or steps <= 0:
+        raise ValueError("--jobs and --steps must be positive")
+    runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon)
+    pending = [(f, a) for f, a in runs if not is_done(f)]
+    if print_commands:
+        for folder, argv in pending:
+            print(shlex.join([sys.executable, "-m", "wdail_np", *argv, "--overwrite"]))
+        return 0
+    log(f"sweep: {len(runs)} runs, {len(runs) - len(pending)} finished, {len(pending)} to go, {jobs} at a time -> {out}")
+    running: list[tuple[str, subprocess.Popen, float]] = []
+    failed = []
+    queue = list(pending)
+    while queue or running:
+        while queue and len(running) < jobs:
+            folder, argv = queue.pop(0)
+            os.makedirs(folder, exist_ok=True)
+            logf = open(os.path.join(folder, "train.log"), "w")
+            p = subprocess.Popen([sys.executable, "-m", "wdail_np", *argv, "--overwrite"], stdout=logf,
+                                 stderr=subprocess.STDOUT)
+            running.append((folder, p, time.time()))
+            log(f"  started {folder}")
+        time.sleep(2)
+        for item in list(running):
+            folder, p, t0 = item
+            if p.poll() is not None:
+                running.remove(item)
+                ok = p.returncode == 0 and is_done(folder)
+                if not ok:
+                    failed.append(folder)
+                left = len(queue) + len(running)
+                log(f"  {'finished' if ok else 'FAILED'} {folder} in {time.time() - t0:.0f} s ({left} left)")
+    log(f"summary: {summarize(out)}")
+    if failed:
+        log(f"{len(failed)} run(s) failed; see train.log in: {', '.join(failed)}")
+        return 1
+    return 0
