@@ -3,6 +3,8 @@ import json
 import os
 
 import numpy as np
+
+from wdail_np.experts import RECORD_SEED_OFFSET
 import pytest
 
 from wdail_np.demos import DATA_DIR, DemoError, load_demos, read_demo_file, save_demos
@@ -145,8 +147,9 @@ def test_shipped_demos_reproduce_their_expert(env_id):
     assert d.expert_return > d.random_return
     pol, meta = policy_from_arrays(a, prefix="expert/")
     assert meta["env_id"] == env_id
-    # the recording env was seeded with meta["seed"] + 20000; episodes follow one another
-    rec_seed = json.loads(str(a["meta"]))["seed"] + 20_000
+    # the recording env was seeded once; episodes follow one another
+    meta = json.loads(str(a["meta"]))
+    rec_seed = meta.get("record_seed", meta["seed"] + RECORD_SEED_OFFSET)
     rets, lens = run_episodes(make_env(env_id, seed=rec_seed), pol, 2, deterministic=True)
     np.testing.assert_allclose(rets, a["ep_returns"][:2], rtol=1e-6)
     np.testing.assert_array_equal(lens, a["ep_lengths"][:2])

@@ -6,6 +6,8 @@ renderer (MUJOCO_GL=egl, or osmesa); without one they are skipped, with the reas
 import json
 
 import numpy as np
+
+from wdail_np.experts import RECORD_SEED_OFFSET
 import pytest
 from PIL import Image
 
@@ -96,7 +98,8 @@ def test_rendered_rollout_is_the_stored_first_episode(renderer):
     not perturb the simulation, and the env is reset as in ``run_episodes``."""
     a = read_demo_file(shipped_demos_path("InvertedPendulum-v5"))
     pol, _ = policy_from_arrays(a, prefix="expert/")
-    rec_seed = json.loads(str(a["meta"]))["seed"] + 20_000  # experts.expert_main records with seed + 20000
+    meta = json.loads(str(a["meta"]))
+    rec_seed = meta.get("record_seed", meta["seed"] + RECORD_SEED_OFFSET)
     steps = 60
     frames, rewards = rollout_frames("InvertedPendulum-v5", pol, steps, seed=rec_seed, width=32, height=24, every=20)
     assert frames.shape == (4, 24, 32, 3)

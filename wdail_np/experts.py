@@ -48,6 +48,11 @@ EXPERT_PRESETS: dict[str, dict] = {
 }
 
 
+# The demonstrations are recorded on an env seeded with seed + RECORD_SEED_OFFSET (and the
+# random-policy baseline on seed + RECORD_SEED_OFFSET + 1); meta["record_seed"] stores it.
+RECORD_SEED_OFFSET = 20_000
+
+
 def expert_config(env_id: str, **overrides) -> PPOConfig:
     return PPOConfig(**{**EXPERT_PRESETS.get(env_id, {}), **overrides})
 
@@ -132,10 +137,11 @@ def expert_main(env_id: str, steps: int, seed: int, out: str, episodes: int = 50
     write_csv(base + "_curve.csv", rows)
     if best is not None:
         agent.policy.load_state_dict(best)
-    trajs, rand = record_demos(env_id, agent.policy, episodes, seed=seed + 20_000)
+    trajs, rand = record_demos(env_id, agent.policy, episodes, seed=seed + RECORD_SEED_OFFSET)
     rets = np.array([t["rewards"].sum() for t in trajs])
     meta = {"format": "wdail_np.demos", "version": __version__, "env_id": env_id,
             "obs_dim": agent.policy.obs_dim, "act_dim": agent.policy.act_dim, "seed": seed, "steps": steps,
+            "record_seed": seed + RECORD_SEED_OFFSET,
             "episodes": episodes, "ppo_config": cfg.to_dict(), "train_wall_seconds": info["wall_seconds"],
             "train_steps_per_second": rows[-1]["steps_per_second"],
             "command": f"python -m wdail_np expert --env {env_id} --steps {steps} --seed {seed} --out {out} "

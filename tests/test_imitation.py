@@ -1,0 +1,92 @@
+"""WDAIL, GAIL and BC end to end: learning on InvertedPendulum, output files, the CLI, and the
+expert states going through the learner's normaliser."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from wdail_np.train import train_main
+from wdail_np.wdail import AdversarialImitation, ImitationConfig
+
+ENV = "InvertedPendulum-v5"
+SUMMARY_KEYS = {"algo", "env", "reward_shape", "num_trajs", "seed", "env_steps", "wall_seconds", "steps_per_second",
+                "final_eval_return", "final_normalized_score", "best_normalized_score"}
+quiet = dict(log=lambda s: None)
+
+
+def test_wdail_learns_inverted_pendulum(tmp_path):
+    """WDAIL (exp shape, 4 shipped trajectories) reaches a normalised score >= 0.9."""
+    s = train_main("wdail", ENV, str(tmp_path / "w"), steps=61_440, seed=0, warmup_iters=3, eval_every=10_240,
+                   eval_episodes=5, **quiet)
+    assert s["final_normalized_score"] >= 0.9, s
+
+
+@pytest.mark.parametrize("algo", ["gail", "bc"])
+def test_gail_and_bc_run_end_to_end(tmp_path, algo):
+    out = tmp_path / algo
+    kw = dict(steps=4096, warmup_iters=1, warmup_epochs=2, eval_every=2048, eval_episodes=2) if algo == "gail" \
+        else dict(steps=400)
+    s = train_main(algo, ENV, str(out), num_trajs=2, **kw, **quiet)
+    for f in ("config.json", "progress.csv", "policy.npz", "summary.json"):
+        assert (out / f).exists(), f
+    summary = json.loads((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= set(summary) and summary["algo"] == algo
+    assert np.isfinite(summary["final_normalized_score"])
+
+
+def test_one_trajectory_subsampled_runs(tmp_path):
+    """1 trajectory, every 20th pair: 50 expert pairs < the critic batch of 128; no crash."""
+    s = train_main("wdail", ENV, str(tmp_path / "one"), num_trajs=1, subsample=20, steps=4096, warmup_iters=1,
+                   warmup_epochs=2, eval_every=4096, eval_episodes=1, **quiet)
+    cfg = json.loads((tmp_path / "one" / "config.json").read_text())
+    assert cfg["num_expert_pairs"] == 50
+    assert SUMMARY_KEYS <= set(s) and s["env_steps"] == 4096
+
+
+def test_summary_json_and_progress_columns(tmp_path):
+    out = tmp_path / "w"
+    train_main("wdail", ENV, str(out), steps=4096, warmup_iters=1, warmup_epochs=1, eval_every=2048, eval_episodes=1,
+               **quiet)
+    summary = json.loads((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= set(summary)
+    header = (out / "progress.csv").read_text().splitlines()[0].split(",")
+    for col in ("env_steps", "wall_seconds", "train_return", "eval_return", "normalized_score", "w_estimate", "gp",
+                "policy_loss", "value_loss", "approx_kl"):
+        assert col in header, col
+
+
+def test_evaluate_prints_json(tmp_path):
+    from wdail_np.policy import GaussianPolicy
+    pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0))
+    pol.save(str(tmp_path / "policy.npz"), env_id=ENV)
+    r = subprocess.run([sys.executable, "-m", "wdail_np", "evaluate", "--policy", str(tmp_path / "policy.npz"),
+                        "--episodes", "2"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert {"mean_return", "std_return", "normalized_score"} <= set(out) and out["episodes"] == 2
+
+
+def test_expert_states_go_through_the_learners_normaliser():
+    """The critic must see norm(s_E) with the *learner's* statistics, not raw expert states."""
+    cfg = ImitationConfig(env_id=ENV, steps=4096, warmup_iters=0, critic_epochs=1, eval_every=10**9)
+    tr = AdversarialImitation(cfg)
+    seen = {}
+    fit = tr.adversary.fit
+
+    def spy(x_expert, x_policy, rng, epochs=1, batch_size=None):
+        seen["x_expert"], seen["x_policy"] = x_expert.copy(), x_policy.copy()
+        return fit(x_expert, x_policy, rng, epochs=epochs, batch_size=batch_size)
+
+    tr.adversary.fit = spy
+    tr.iteration()
+    od = tr.demos.obs.shape[1]
+    norm = tr.agent.policy.obs_norm
+    assert norm.rms.count > 1000  # the statistics were updated from the learner's rollout
+    np.testing.assert_allclose(seen["x_expert"][:, :od], norm(tr.demos.obs))
+    np.testing.assert_allclose(seen["x_expert"][:, od:], tr.demos.actions)
+    assert not np.allclose(seen["x_expert"][:, :od], tr.demos.obs)  # raw states would fail here
+    # the policy side uses the same statistics
+    assert np.abs(seen["x_policy"][:, :od].mean(axis=0)).max() < 1.0
