@@ -533,3 +533,20 @@ def test_df_from_output_matches_df(name):
     z = np.random.default_rng(0).standard_normal((5, 4)) * 2
     np.testing.assert_allclose(act.df_y(act.f(z)), act.df(z), rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(act.d2f_y(act.f(z)), act.d2f(z), rtol=1e-12, atol=1e-15)
+
+
+def test_adam_step_with_max_grad_norm_equals_clip_then_step():
+    from wdail_np.optim import Adam, clip_grad_norm
+    rng = np.random.default_rng(5)
+    p1 = {"a": rng.standard_normal((3, 4)), "b": rng.standard_normal(4)}
+    p2 = {k: v.copy() for k, v in p1.items()}
+    g = {"a": 10 * rng.standard_normal((3, 4)), "b": 10 * rng.standard_normal(4)}
+    o1, o2 = Adam(p1, lr=0.1), Adam(p2, lr=0.1)
+    for _ in range(3):
+        g2 = {k: v.copy() for k, v in g.items()}
+        n2 = clip_grad_norm(g2, 0.5)
+        o2.step(p2, g2)
+        n1 = o1.step(p1, {k: v.copy() for k, v in g.items()}, max_grad_norm=0.5)
+        assert n1 == pytest.approx(n2)
+        for k in p1:
+            np.testing.assert_allclose(p1[k], p2[k], rtol=1e-12)

@@ -288,3 +288,19 @@ def test_wasserstein1_1d_exact():
     assert wasserstein1_1d(np.repeat(x, 2), y) == pytest.approx(wasserstein1_1d(x, y))
     assert wasserstein1_1d(x, x + 0.7) == pytest.approx(0.7)
     assert wasserstein1_1d([0.0], [0.0, 1.0, 2.0]) == pytest.approx(1.0)
+
+
+def test_float32_critic_stays_float32_and_matches_float64():
+    """The training loop runs the critic in float32 for speed: no silent upcasts, same maths."""
+    from wdail_np.critic import Critic
+    rng = np.random.default_rng(0)
+    xe, xp = rng.standard_normal((64, 5)), rng.standard_normal((64, 5)) + 0.5
+    c64 = Critic(5, np.random.default_rng(1), hidden=(16, 16))
+    c32 = Critic(5, np.random.default_rng(1), hidden=(16, 16), dtype="float32")
+    l64, p64, _ = c64.loss_and_grads(xe, xp, np.random.default_rng(2))
+    l32, p32, g32 = c32.loss_and_grads(xe, xp, np.random.default_rng(2))
+    assert all(g.dtype == np.float32 for g in g32.values())
+    assert l32 == pytest.approx(l64, rel=1e-4)
+    c32.update(xe, xp, np.random.default_rng(3))
+    assert all(p.dtype == np.float32 for p in c32.params.values())
+    assert c32.values(xe).dtype == np.float64  # rewards are computed in float64

@@ -71,7 +71,7 @@ def input_gradient(net: MLP, params: dict, x: np.ndarray):
     This is ``MLP.backward`` with dy = 1, keeping s_ℓ and u_ℓ (and skipping dW, db).
     """
     assert net.sizes[-1] == 1, f"the input gradient needs a scalar critic, got sizes {net.sizes}"
-    x = np.asarray(x, dtype=np.float64)
+    x = np.asarray(x, dtype=params["W0"].dtype)
     assert x.ndim == 2 and x.shape[1] == net.sizes[0], f"x {x.shape} vs input size {net.sizes[0]}"
     D, (hs, zs, _) = net.forward(params, x)  # D (N, 1)
     acts = net.activations()
@@ -175,7 +175,7 @@ def interpolate(x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Gener
     Returns (x̂, ε) with ε shaped (N, 1).
     """
     assert x_expert.shape == x_policy.shape, f"pairs needed: {x_expert.shape} vs {x_policy.shape}"
-    eps = rng.uniform(0.0, 1.0, size=(x_expert.shape[0], 1))
+    eps = rng.uniform(0.0, 1.0, size=(x_expert.shape[0], 1)).astype(x_expert.dtype)
     return eps * x_policy + (1.0 - eps) * x_expert, eps
 
 
@@ -235,7 +235,7 @@ def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndar
     D, cache = net.forward(params, np.concatenate([x_expert, x_policy]))  # (N_E + N_π, 1)
     d_expert, d_policy = float(np.mean(D[:nE])), float(np.mean(D[nE:]))
     w = d_expert - d_policy  # L_wd, Eq. 11
-    dD = np.concatenate([np.full((nE, 1), -1.0 / nE), np.full((nP, 1), 1.0 / nP)])
+    dD = np.concatenate([np.full((nE, 1), -1.0 / nE, dtype=D.dtype), np.full((nP, 1), 1.0 / nP, dtype=D.dtype)])
     _, grads = net.backward(dD, cache)
     gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads)
     parts = {"w_estimate": w, "gp": gp, "input_grad_norm": gnorm, "d_expert": d_expert,
@@ -287,10 +287,11 @@ class _Adversary:
 
     def __init__(self, input_dim: int, rng: np.random.Generator, hidden=(100, 100),
                  activation: str = "tanh", lr: float = 1e-3, batch_size: int = 128,
-                 gp_lambda: float = 10.0, zero_output: bool = False):
+                 gp_lambda: float = 10.0, zero_output: bool = False, dtype=np.float64):
         self.net = MLP((int(input_dim), *hidden, 1), activation=activation)
         # U(±1/√fan_in) for W and b: the PyTorch nn.Linear default the authors' critic uses
-        self.params = self.net.init(rng, init="uniform")
+        self.dtype = np.dtype(dtype)
+        self.params = self.net.init(rng, init="uniform", dtype=self.dtype)
         if zero_output:  # D ≡ 0 at the start (see Critic)
             last = self.net.num_layers - 1
             self.params[f"W{last}"][...] = 0.0
@@ -315,8 +316,8 @@ class _Adversary:
         ``loss``, ``w_estimate``, ``gp`` (L_gp, unscaled), ``grad_norm`` (global norm of the
         parameter gradient), ``input_grad_norm`` and the loss-specific parts."""
         bs = self.batch_size if batch_size is None else int(batch_size)
-        xe = sample_rows(np.asarray(x_expert, dtype=np.float64), bs, rng)
-        xp = sample_rows(np.asarray(x_policy, dtype=np.float64), bs, rng)
+        xe = sample_rows(np.asarray(x_expert, dtype=self.dtype), bs, rng)
+        xp = sample_rows(np.asarray(x_policy, dtype=self.dtype), bs, rng)
         loss, parts, grads = self.loss_and_grads(xe, xp, rng)
         metrics = {"loss": loss, **parts, "grad_norm": global_norm(grads)}
         self.adam.step(self.params, grads)
@@ -329,8 +330,8 @@ class _Adversary:
         fresh expert minibatch (Algorithm 1's J critic updates; the authors use 5 epochs, 100
         in the first 10 iterations). Returns the metrics averaged over all steps."""
         bs = self.batch_size if batch_size is None else int(batch_size)
-        x_expert = np.asarray(x_expert, dtype=np.float64)
-        x_policy = np.asarray(x_policy, dtype=np.float64)
+        x_expert = np.asarray(x_expert, dtype=self.dtype)
+        x_policy = np.asarray(x_policy, dtype=self.dtype)
         history = []
         for _ in range(int(epochs)):
             perm = rng.permutation(x_policy.shape[0])
@@ -343,7 +344,7 @@ class _Adversary:
     # -- inference --------------------------------------------------------------------------
     def values(self, x: np.ndarray) -> np.ndarray:
         """D(x) (critic) or the logit z(x) (discriminator) for x (N, d) -> (N,); no cache."""
-        return self.net.predict(self.params, np.asarray(x, dtype=np.float64))[:, 0]
+        return self.net.predict(self.params, np.asarray(x, dtype=self.dtype))[:, 0].astype(np.float64)
 
     def reward(self, x: np.ndarray, shape: str) -> np.ndarray:
         """f(D(x)) for a reward shape of ``wdail_np.rewards`` -> (N,)."""
@@ -397,10 +398,10 @@ class Critic(_Adversary):
     def __init__(self, input_dim: int, rng: np.random.Generator, hidden=(100, 100),
                  activation: str = "tanh", lr: float = 1e-3, gp_lambda: float = 10.0,
                  batch_size: int = 128, lipschitz: str = "gp", clip_value: float = 0.01,
-                 zero_output: bool = False):
+                 zero_output: bool = False, dtype=np.float64):
         if lipschitz not in ("gp", "clip", "none"):
             raise ValueError(f"unknown lipschitz {lipschitz!r}; valid: ['gp', 'clip', 'none']")
-        super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output)
+        super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output, dtype)
         self.lipschitz = lipschitz
         self.clip_value = float(clip_value)
         if lipschitz == "clip":
@@ -409,8 +410,8 @@ class Critic(_Adversary):
     def loss_and_grads(self, x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator):
         """``(loss, parts, grads)`` of ``wgan_gp_loss`` with fresh interpolates drawn from rng
         (batches of different sizes are paired by resampling the smaller one)."""
-        x_expert = np.asarray(x_expert, dtype=np.float64)
-        x_policy = np.asarray(x_policy, dtype=np.float64)
+        x_expert = np.asarray(x_expert, dtype=self.dtype)
+        x_policy = np.asarray(x_policy, dtype=self.dtype)
         lam = self.gp_lambda if self.lipschitz == "gp" else 0.0
         x_hat = None
         if lam > 0.0:
@@ -432,13 +433,13 @@ class Discriminator(_Adversary):
 
     def __init__(self, input_dim: int, rng: np.random.Generator, hidden=(100, 100),
                  activation: str = "tanh", lr: float = 1e-3, gp_lambda: float = 0.0,
-                 batch_size: int = 128, zero_output: bool = False):
-        super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output)
+                 batch_size: int = 128, zero_output: bool = False, dtype=np.float64):
+        super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output, dtype)
 
     def loss_and_grads(self, x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator):
         """``(loss, parts, grads)`` of ``gail_loss`` (interpolates only if gp_lambda > 0)."""
-        x_expert = np.asarray(x_expert, dtype=np.float64)
-        x_policy = np.asarray(x_policy, dtype=np.float64)
+        x_expert = np.asarray(x_expert, dtype=self.dtype)
+        x_policy = np.asarray(x_policy, dtype=self.dtype)
         x_hat = None
         if self.gp_lambda > 0.0:
             x_hat, _ = interpolate(*pair_batches(x_expert, x_policy, rng), rng)

@@ -90,18 +90,22 @@ class MLP:
             z = h @ params[f"W{i}"] + params[f"b{i}"]  # (N, size[i+1])
             hs.append(h)
             zs.append(z)
-            h = act.f(z)
+            h = z if act.name == "identity" else act.f(z)
         return h, (hs, zs, params)
 
     def predict(self, params: dict, x: np.ndarray) -> np.ndarray:
         """Forward pass without keeping a cache (for rollouts and evaluation)."""
         h = x
         for i, act in enumerate(self.activations()):
-            h = act.f(h @ params[f"W{i}"] + params[f"b{i}"])
+            z = h @ params[f"W{i}"] + params[f"b{i}"]
+            h = z if act.name == "identity" else act.f(z)
         return h
 
-    def backward(self, dy: np.ndarray, cache):
-        """Reverse sweep: dz = dh ⊙ f'(z); dW = hᵀ dz; db = Σ dz; dh_below = dz Wᵀ."""
+    def backward(self, dy: np.ndarray, cache, need_dx: bool = True):
+        """Reverse sweep: dz = dh ⊙ f'(z); dW = hᵀ dz; db = Σ dz; dh_below = dz Wᵀ.
+
+        ``need_dx=False`` skips the last product dx = dz_0 W_0ᵀ (returns None for dx) when only
+        the parameter gradients are wanted, as in every training step."""
         hs, zs, params = cache
         assert dy.shape == zs[-1].shape, f"dy {dy.shape} vs output {zs[-1].shape}"
         grads = {}
@@ -109,9 +113,12 @@ class MLP:
         L = self.num_layers
         for i, act in reversed(list(enumerate(self.activations()))):
             # f'(z) from the layer's output where we kept it (hs[i+1] = f(z_i)), else from z
-            fprime = act.df_y(hs[i + 1]) if i + 1 < L else act.df(zs[i])
-            dz = dh * fprime  # (N, size[i+1])
+            if act.name == "identity":  # f' = 1
+                dz = dh
+            else:
+                fprime = act.df_y(hs[i + 1]) if i + 1 < L else act.df(zs[i])
+                dz = dh * fprime  # (N, size[i+1])
             grads[f"W{i}"] = hs[i].T @ dz
             grads[f"b{i}"] = dz.sum(axis=0)
-            dh = dz @ params[f"W{i}"].T
+            dh = dz @ params[f"W{i}"].T if (i > 0 or need_dx) else None
         return dh, grads

@@ -50,9 +50,12 @@ class Adam:
         """Second moments, per parameter (views into the flat vector)."""
         return {k: self._slice(self._v, k) for k in self.keys}
 
-    def step(self, params: dict, grads: dict, lr: float | None = None) -> None:
+    def step(self, params: dict, grads: dict, lr: float | None = None, max_grad_norm: float | None = None) -> float:
         """One update of every parameter (in place). ``grads`` must have every key of params;
-        a parameter without a gradient would silently stop learning."""
+        a parameter without a gradient would silently stop learning.
+
+        ``max_grad_norm``: first scale the gradient so its global norm is at most this (the
+        same as ``clip_grad_norm``, done on the flat vector). Returns the norm before clipping."""
         missing = [k for k in self.keys if k not in grads]
         if missing:
             raise KeyError(f"Adam.step: no gradient for {missing}")
@@ -63,6 +66,9 @@ class Adam:
         step = lr * np.sqrt(c2) / c1  # folds both bias corrections into the step size
         eps = self.eps * np.sqrt(c2)
         g = np.concatenate([np.ravel(grads[k]) for k in self.keys])
+        norm = float(np.sqrt(np.dot(g, g)))
+        if max_grad_norm is not None and norm > max_grad_norm:
+            g *= max_grad_norm / (norm + 1e-12)
         m, v = self._m, self._v
         m *= self.beta1
         m += (1.0 - self.beta1) * g
@@ -72,6 +78,7 @@ class Adam:
         upd = step * m / (np.sqrt(v) + eps)
         for k in self.keys:
             params[k] -= self._slice(upd, k)
+        return norm
 
     def state_dict(self, prefix: str = "") -> dict[str, np.ndarray]:
         out = {f"{prefix}t": np.array(self.t)}

@@ -26,7 +26,7 @@ from .buffer import Rollout, Runner, gae
 from .distributions import gaussian_entropy, gaussian_log_prob, gaussian_log_prob_backward
 from .mlp import MLP
 from .normalizers import ReturnNormalizer
-from .optim import Adam, clip_grad_norm, linear_schedule
+from .optim import Adam, linear_schedule
 from .policy import GaussianPolicy
 
 
@@ -138,9 +138,9 @@ def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dic
     dratio = -adv * (surr1 <= surr2) / n                               # zero where the clip binds
     dlogp = dratio * ratio
     dmu, dlog_std = gaussian_log_prob_backward(dlogp, actions, mu, log_std)
-    _, gpi = policy.net.backward(dmu, pcache)
+    _, gpi = policy.net.backward(dmu, pcache, need_dx=False)
     gpi["log_std"] = dlog_std - cfg.ent_coef                           # ∂(−c_H H)/∂ℓ = −c_H
-    _, gvf = vnet.backward((cfg.vf_coef * dv)[:, None], vcache)
+    _, gvf = vnet.backward((cfg.vf_coef * dv)[:, None], vcache, need_dx=False)
     grads = {f"pi/{k}": g for k, g in gpi.items()}
     grads.update({f"vf/{k}": g for k, g in gvf.items()})
     metrics = {
@@ -223,8 +223,7 @@ class PPO:
                 mb = {"obs_n": ro.obs_n[idx], "actions": ro.actions[idx], "logp_old": logp_old[idx],
                       "adv": a, "returns": returns[idx], "values_old": values[idx]}
                 m, grads = ppo_loss_and_grads(self.policy, self.vnet, self.vparams, mb, cfg)
-                m["grad_norm"] = clip_grad_norm(grads, cfg.max_grad_norm)
-                self.opt.step(params, grads, lr=lr)
+                m["grad_norm"] = self.opt.step(params, grads, lr=lr, max_grad_norm=cfg.max_grad_norm)
                 for k, val in m.items():
                     sums[k] = sums.get(k, 0.0) + val
                 count += 1
