@@ -17,6 +17,7 @@ from . import __version__
 from .distributions import gaussian_log_prob, gaussian_sample
 from .mlp import MLP
 from .normalizers import ObsNormalizer
+from .runlog import atomic_file
 
 
 class GaussianPolicy:
@@ -83,20 +84,8 @@ class GaussianPolicy:
 def save_npz_atomic(path: str, arrays: dict, compress: bool = False) -> None:
     """np.savez to a temporary file in the same folder, then rename: a crash never leaves a
     half-written file under ``path``."""
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp.npz")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            (np.savez_compressed if compress else np.savez)(f, **arrays)
-        _umask = os.umask(0)
-        os.umask(_umask)
-        os.chmod(tmp, 0o666 & ~_umask)  # mkstemp makes 0600; give the file normal permissions
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    with atomic_file(path, "wb", suffix=".tmp.npz") as f:
+        (np.savez_compressed if compress else np.savez)(f, **arrays)
 
 
 def read_npz(path: str, what: str = "file") -> dict[str, np.ndarray]:

@@ -7,25 +7,34 @@ import json
 import math
 import os
 import tempfile
+from contextlib import contextmanager
 
 import numpy as np
 
 
-def write_text_atomic(path: str, text: str) -> None:
+@contextmanager
+def atomic_file(path: str, mode: str = "w", suffix: str = ".tmp"):
+    """Open a temporary file beside ``path`` for writing; on success rename it over ``path``.
+    A crash or an exception never leaves a half-written file under ``path``."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=folder, suffix=suffix)
     try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        _umask = os.umask(0)
-        os.umask(_umask)
-        os.chmod(tmp, 0o666 & ~_umask)  # mkstemp makes 0600; give the file normal permissions
+        with os.fdopen(fd, mode) as f:
+            yield f
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file normal permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.remove(tmp)
         raise
+
+
+def write_text_atomic(path: str, text: str) -> None:
+    with atomic_file(path, "w") as f:
+        f.write(text)
 
 
 def write_json(path: str, obj) -> None:
