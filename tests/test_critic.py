@@ -304,3 +304,21 @@ def test_float32_critic_stays_float32_and_matches_float64():
     c32.update(xe, xp, np.random.default_rng(3))
     assert all(p.dtype == np.float32 for p in c32.params.values())
     assert c32.values(xe).dtype == np.float64  # rewards are computed in float64
+
+
+def test_tanh_wd_loss_matches_finite_differences_and_is_bounded():
+    """The authors' variant: tanh(D) in the Wasserstein term; penalty and reward on raw D."""
+    from wdail_np.critic import Critic
+    from wdail_np.critic_checks import check_critic_loss_tanh_wd
+    from wdail_np.gradcheck import TOLERANCE
+    errs = check_critic_loss_tanh_wd(np.random.default_rng(0))
+    assert max(errs.values()) <= TOLERANCE, errs
+    rng = np.random.default_rng(1)
+    c = Critic(3, rng, hidden=(16,), wd_loss="tanh_wd")
+    xe, xp = rng.standard_normal((64, 3)) + 5.0, rng.standard_normal((64, 3)) - 5.0
+    for _ in range(300):
+        m = c.update(xe, xp, rng, batch_size=64)
+    assert 1.0 < m["w_estimate"] <= 2.0           # a tanh gap, not a W1 estimate
+    assert m["d_expert"] - m["d_policy"] < 10.0   # the raw critic stops separating (W1 here is 17)
+    with pytest.raises(ValueError, match="unknown wd_loss"):
+        Critic(3, rng, wd_loss="tanh")

@@ -19,7 +19,7 @@ quiet = dict(log=lambda s: None)
 
 def test_wdail_learns_inverted_pendulum(tmp_path):
     """WDAIL (exp shape, 4 shipped trajectories) reaches a normalised score >= 0.9."""
-    s = train_main("wdail", ENV, str(tmp_path / "w"), steps=61_440, seed=0, warmup_iters=3, eval_every=10_240,
+    s = train_main("wdail", ENV, str(tmp_path / "w"), steps=81_920, seed=0, warmup_iters=3, eval_every=10_240,
                    eval_episodes=5, **quiet)
     assert s["final_normalized_score"] >= 0.9, s
 

@@ -220,8 +220,11 @@ def _penalty_terms(net: MLP, params: dict, x_hat, lam: float, grads: dict):
     return gp, float(np.mean(np.linalg.norm(g, axis=1)))
 
 
+WD_LOSSES = ("wd", "tanh_wd")
+
+
 def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray,
-                 x_hat: np.ndarray | None, lam: float = 10.0):
+                 x_hat: np.ndarray | None, lam: float = 10.0, wd_loss: str = "wd"):
     """The critic's loss −L_wd + λ L_gp (to minimise; the negative of paper Eq. 13's inner max).
 
     x_expert (N_E, d) and x_policy (N_π, d) may differ in size; x_hat (M, d) are the
@@ -230,12 +233,26 @@ def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndar
     "input_grad_norm": mean ‖∇_x D(x̂)‖, "d_expert", "d_policy"}.
 
     One forward pass on [x_E; x_π]; ∂(−L_wd)/∂D is −1/N_E on expert rows, +1/N_π on policy rows.
+
+    ``wd_loss="tanh_wd"`` is what the authors' code does: the Wasserstein term is taken on
+    tanh(D), L = mean_E tanh D − mean_π tanh D, while the penalty and the reward keep the raw D
+    (REFERENCE §2 lists it among their code's inconsistencies). The term saturates once the two
+    sides are separated by a few units, so it stops pushing D_E and D_π apart; the penalty
+    still keeps |∇D| near 1 between them. ``w_estimate`` is then that tanh gap (at most 2), not
+    a W1 estimate. "wd" (default) is the paper's Eq. 11 as written.
     """
+    if wd_loss not in WD_LOSSES:
+        raise ValueError(f"unknown wd_loss {wd_loss!r}; valid: {list(WD_LOSSES)}")
     nE, nP = x_expert.shape[0], x_policy.shape[0]
     D, cache = net.forward(params, np.concatenate([x_expert, x_policy]))  # (N_E + N_π, 1)
     d_expert, d_policy = float(np.mean(D[:nE])), float(np.mean(D[nE:]))
-    w = d_expert - d_policy  # L_wd, Eq. 11
     dD = np.concatenate([np.full((nE, 1), -1.0 / nE, dtype=D.dtype), np.full((nP, 1), 1.0 / nP, dtype=D.dtype)])
+    if wd_loss == "tanh_wd":
+        T = np.tanh(D)
+        w = float(np.mean(T[:nE]) - np.mean(T[nE:]))
+        dD = dD * (1.0 - T * T)  # d tanh(D)/dD
+    else:
+        w = d_expert - d_policy  # L_wd, Eq. 11
     _, grads = net.backward(dD, cache)
     gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads)
     parts = {"w_estimate": w, "gp": gp, "input_grad_norm": gnorm, "d_expert": d_expert,
@@ -398,9 +415,12 @@ class Critic(_Adversary):
     def __init__(self, input_dim: int, rng: np.random.Generator, hidden=(100, 100),
                  activation: str = "tanh", lr: float = 1e-3, gp_lambda: float = 10.0,
                  batch_size: int = 128, lipschitz: str = "gp", clip_value: float = 0.01,
-                 zero_output: bool = False, dtype=np.float64):
+                 zero_output: bool = False, dtype=np.float64, wd_loss: str = "wd"):
         if lipschitz not in ("gp", "clip", "none"):
             raise ValueError(f"unknown lipschitz {lipschitz!r}; valid: ['gp', 'clip', 'none']")
+        if wd_loss not in WD_LOSSES:
+            raise ValueError(f"unknown wd_loss {wd_loss!r}; valid: {list(WD_LOSSES)}")
+        self.wd_loss = wd_loss
         super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output, dtype)
         self.lipschitz = lipschitz
         self.clip_value = float(clip_value)
@@ -416,7 +436,7 @@ class Critic(_Adversary):
         x_hat = None
         if lam > 0.0:
             x_hat, _ = interpolate(*pair_batches(x_expert, x_policy, rng), rng)
-        return wgan_gp_loss(self.net, self.params, x_expert, x_policy, x_hat, lam)
+        return wgan_gp_loss(self.net, self.params, x_expert, x_policy, x_hat, lam, self.wd_loss)
 
     def _after_step(self) -> None:
         if self.lipschitz == "clip":

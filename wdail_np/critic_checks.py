@@ -93,6 +93,17 @@ def check_critic_loss(rng):
     return errs
 
 
+@register("critic loss, tanh on L_wd (authors' code)")
+def check_critic_loss_tanh_wd(rng):
+    net, params, x_e = _setup(rng, n=6)
+    x_p = rng.standard_normal((9, CRITIC_SIZES[0])) + 0.5
+    eps = rng.uniform(size=(6, 1))
+    x_hat = eps * x_p[:6] + (1 - eps) * x_e
+    _, _, grads = wgan_gp_loss(net, params, x_e, x_p, x_hat, 10.0, "tanh_wd")
+    f = lambda: wgan_gp_loss(net, params, x_e, x_p, x_hat, 10.0, "tanh_wd")[0]
+    return check_gradients(f, params, grads)  # tanh breaks the shift invariance: b_out moves too
+
+
 @register("gail discriminator BCE (+ penalty)")
 def check_gail_loss(rng):
     net, params, x_e = _setup(rng, n=6)

@@ -1,9 +1,11 @@
 """``python -m wdail_np sweep``: a grid of ``train`` runs, J at a time, resumable.
 
 Every run gets its own folder ``DIR/<env>/<algo>[-<shape>]-n<num_trajs>-s<seed>[-fh]``. A run whose
-folder holds ``summary.json`` is finished and skipped; one without (interrupted) is started again
-from scratch with ``--overwrite``. So the same command can be re-run in a later session until the
-grid is complete. ``--print-commands`` prints the pending ``train`` commands instead (one per
+folder holds ``summary.json`` is finished and skipped; an interrupted one continues from its
+``checkpoint.npz`` with ``--resume`` (the same result as an uninterrupted run; its own settings
+are passed along, so a grid whose settings changed is refused rather than mixed), and one without
+a checkpoint is started again from scratch with ``--overwrite``. So the same command can be
+re-run in a later session until the grid is complete. ``--print-commands`` prints the pending ``train`` commands instead (one per
 line, for GNU parallel or a Slurm array); ``--summarize`` collects every ``summary.json`` under
 DIR into ``DIR/summary.csv``.
 """
@@ -26,7 +28,8 @@ def run_name(env: str, algo: str, shape: str | None, num_trajs: int, seed: int, 
     return os.path.join(env, f"{tag}-n{num_trajs}-s{seed}" + ("-fh" if fixed_horizon else ""))
 
 
-def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=20, fixed_horizon=False, extra=()):
+def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=20, fixed_horizon=False, extra=(),
+         critic_loss=None):
     """[(folder, argv), ...] for every run of the grid (shapes apply to wdail only)."""
     runs = []
     for env, algo, n, seed in itertools.product(envs, algos, num_trajs, seeds):
@@ -40,12 +43,22 @@ def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=20, fixed_
                 argv += ["--reward-shape", shape]
             if fixed_horizon:
                 argv += ["--fixed-horizon"]
+            if critic_loss and algo == "wdail":
+                argv += ["--critic-loss", critic_loss]
             runs.append((folder, argv + list(extra)))
     return runs
 
 
 def is_done(folder: str) -> bool:
     return os.path.exists(os.path.join(folder, "summary.json"))
+
+
+def run_argv(folder: str, argv: list[str]) -> list[str]:
+    """The train command of a pending run: ``--resume`` if it left a checkpoint, else ``--overwrite``."""
+    from .train import CHECKPOINT
+    if os.path.exists(os.path.join(folder, CHECKPOINT)) and os.path.exists(os.path.join(folder, "config.json")):
+        return [*argv, "--resume", folder]
+    return [*argv, "--overwrite"]
 
 
 def summarize(out: str) -> str:
@@ -60,7 +73,7 @@ def summarize(out: str) -> str:
 
 
 def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=20, fixed_horizon=False,
-               print_commands=False, log=print) -> int:
+               print_commands=False, log=print, critic_loss=None) -> int:
     from .rewards import SHAPES
     from .train import ALGOS
     bad = [a for a in algos if a not in ALGOS]
@@ -71,11 +84,11 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
         raise ValueError(f"unknown reward shape(s) {bad}; valid: {list(SHAPES)}")
     if jobs < 1 or steps <= 0:
         raise ValueError("--jobs and --steps must be positive")
-    runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon)
+    runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon, critic_loss=critic_loss)
     pending = [(f, a) for f, a in runs if not is_done(f)]
     if print_commands:
         for folder, argv in pending:
-            print(shlex.join([sys.executable, "-m", "wdail_np", *argv, "--overwrite"]))
+            print(shlex.join([sys.executable, "-m", "wdail_np", *run_argv(folder, argv)]))
         return 0
     log(f"sweep: {len(runs)} runs, {len(runs) - len(pending)} finished, {len(pending)} to go, {jobs} at a time -> {out}")
     running: list[tuple[str, subprocess.Popen, float]] = []
@@ -85,9 +98,9 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
         while queue and len(running) < jobs:
             folder, argv = queue.pop(0)
             os.makedirs(folder, exist_ok=True)
-            logf = open(os.path.join(folder, "train.log"), "w")
-            p = subprocess.Popen([sys.executable, "-m", "wdail_np", *argv, "--overwrite"], stdout=logf,
-                                 stderr=subprocess.STDOUT)
+            cmd = run_argv(folder, argv)
+            logf = open(os.path.join(folder, "train.log"), "a" if "--resume" in cmd else "w")
+            p = subprocess.Popen([sys.executable, "-m", "wdail_np", *cmd], stdout=logf, stderr=subprocess.STDOUT)
             running.append((folder, p, time.time()))
             log(f"  started {folder}")
         time.sleep(2)
