@@ -1,6 +1,8 @@
 """``python -m wdail_np bench``: how fast is the whole WDAIL loop next to the bare simulator?
 
-1. raw: the env stepped with uniform-random actions (no policy, no learning);
+1. raw: the env stepped with uniform-random actions (no policy, no learning), measured before
+   and after the rest (the faster of the two is reported, so the ratio is never flattered);
+   PPO: plain PPO on the true reward with the authors' settings;
 2. WDAIL: full iterations of Algorithm 1 (rollout with the policy, critic updates, reward
    relabelling, GAE, PPO epochs) with the authors' settings, after the critic warm-up (the warm-up
    is a one-off cost of the first 10 iterations, reported separately).
@@ -30,9 +32,29 @@ def raw_step_rate(env_id: str, steps: int, seed: int = 0) -> float:
     return rate
 
 
+def ppo_step_rate(env_id: str, iterations: int, seed: int = 0) -> float:
+    """Env steps/s of plain PPO on the true reward (the authors' settings), rollout + update."""
+    from .buffer import Runner
+    from .envs import env_dims
+    from .ppo import PPO, PPOConfig
+    cfg = PPOConfig()
+    env = make_env(env_id, seed=seed)
+    rng = np.random.default_rng(seed)
+    agent = PPO(*env_dims(env), cfg, rng, total_iters=iterations + 1)
+    runner = Runner(env)
+    ro = agent.collect(runner, rng)
+    agent.update(ro, ro.env_rewards, rng)
+    t = time.perf_counter()
+    for _ in range(iterations):
+        ro = agent.collect(runner, rng)
+        agent.update(ro, ro.env_rewards, rng)
+    return iterations * cfg.rollout_steps / (time.perf_counter() - t)
+
+
 def bench(env_id: str = "Hopper-v5", iterations: int = 5, raw_steps: int = 20_000, seed: int = 0,
           warmup: bool = False) -> dict:
     raw = raw_step_rate(env_id, raw_steps, seed)
+    ppo = ppo_step_rate(env_id, iterations, seed)
     cfg = ImitationConfig(env_id=env_id, seed=seed, steps=10**9, eval_every=10**9,
                           warmup_iters=10 if warmup else 0)
     tr = AdversarialImitation(cfg)
@@ -46,7 +68,10 @@ def bench(env_id: str = "Hopper-v5", iterations: int = 5, raw_steps: int = 20_00
     steps = iterations * cfg.ppo.rollout_steps
     loop = steps / wall
     parts = {k: v for k, v in tr.timing.items() if k != "eval"}
-    out = {"env": env_id, "raw_env_steps_per_second": raw, "wdail_env_steps_per_second": loop,
+    raw_after = raw_step_rate(env_id, raw_steps, seed)  # the machine's load can change: measure twice
+    raw = max(raw, raw_after)
+    out = {"env": env_id, "raw_env_steps_per_second": raw, "ppo_env_steps_per_second": ppo,
+           "wdail_env_steps_per_second": loop,
            "ratio": loop / raw, "iterations": iterations, "steps": steps, "wall_seconds": wall,
            "breakdown_seconds": parts,
            "breakdown_share": {k: v / wall for k, v in parts.items()},
@@ -57,6 +82,8 @@ def bench(env_id: str = "Hopper-v5", iterations: int = 5, raw_steps: int = 20_00
 def bench_main(env_id: str = "Hopper-v5", iterations: int = 5, log=print) -> dict:
     r = bench(env_id, iterations)
     log(f"{env_id}: raw random-action env      {r['raw_env_steps_per_second']:8.0f} steps/s")
+    log(f"{env_id}: PPO on the true reward     {r['ppo_env_steps_per_second']:8.0f} steps/s "
+        f"(ratio {r['ppo_env_steps_per_second'] / r['raw_env_steps_per_second']:.2f})")
     log(f"{env_id}: WDAIL training loop        {r['wdail_env_steps_per_second']:8.0f} steps/s "
         f"(ratio {r['ratio']:.2f}; target >= 0.5)")
     for k, v in r["breakdown_seconds"].items():
