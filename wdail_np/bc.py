@@ -37,6 +37,18 @@ class BCConfig:
     log_every: int = 500
     """Gradient steps between progress rows."""
 
+    def __post_init__(self):
+        self.hidden = tuple(int(h) for h in self.hidden)
+        for name in ("updates", "batch_size", "log_every"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v <= 0:
+                flag = " (--steps for bc)" if name == "updates" else ""
+                raise ValueError(f"BCConfig.{name}{flag} must be a positive integer; got {v!r}")
+        if not (np.isfinite(self.lr) and self.lr > 0):
+            raise ValueError(f"BCConfig.lr must be a positive finite number; got {self.lr}")
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise ValueError(f"BCConfig.val_fraction must be in [0, 1); got {self.val_fraction}")
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["hidden"] = list(self.hidden)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .envs import clip_action, env_dims
+from .envs import clip_action, env_dims, env_state, set_env_state
 
 
 @dataclass
@@ -90,6 +90,24 @@ class Runner:
         ro.obs_n = policy.obs_norm(obs)
         ro.next_obs_n = policy.obs_norm(next_obs)
         return ro
+
+    # -- checkpoint --------------------------------------------------------------------------
+    def state_dict(self, prefix: str = "runner/") -> dict[str, np.ndarray]:
+        """The episode in progress: current observation, its return and length so far, and the
+        env's own state (``envs.env_state``), so a restored Runner continues the same episode."""
+        out = {f"{prefix}obs": np.array(self.obs), f"{prefix}ep_return": np.array(self.ep_return),
+               f"{prefix}ep_length": np.array(self.ep_length)}
+        out.update(env_state(self.env, prefix=f"{prefix}env/"))
+        return out
+
+    def load_state_dict(self, state: dict, prefix: str = "runner/") -> None:
+        obs = np.asarray(state[f"{prefix}obs"])
+        if obs.shape != (self.obs_dim,):
+            raise ValueError(f"checkpoint observation has shape {obs.shape}, this env's is {(self.obs_dim,)}")
+        set_env_state(self.env, state, prefix=f"{prefix}env/")
+        self.obs = np.array(obs)  # as the env returned it (dtype kept)
+        self.ep_return = float(state[f"{prefix}ep_return"])
+        self.ep_length = int(state[f"{prefix}ep_length"])
 
 
 def gae(rewards, values, next_values, terminated, truncated, gamma: float, lam: float):

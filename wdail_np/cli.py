@@ -16,12 +16,29 @@ def _expert(args) -> int:
     return expert_main(args.env, args.steps, args.seed, args.out, episodes=args.episodes)
 
 
+# train options that a resumed run must not contradict (argparse dest names)
+_RUN_OPTIONS = ("algo", "env", "reward_shape", "num_trajs", "subsample", "steps", "seed", "demos", "eval_every",
+                "eval_episodes", "fixed_horizon", "critic_lr", "lr", "critic_loss")
+
+
 def _train(args) -> int:
-    from .train import train_main
-    train_main(args.algo, args.env, args.out, reward_shape=args.reward_shape, num_trajs=args.num_trajs,
-               subsample=args.subsample, steps=args.steps, seed=args.seed, demos=args.demos,
-               overwrite=args.overwrite, **({"eval_every": args.eval_every} if args.eval_every else {}),
-               **({"fixed_horizon": True} if args.fixed_horizon else {}))
+    import os
+    from .train import resume_run, train_main
+    given = {k: getattr(args, k) for k in _RUN_OPTIONS if getattr(args, k) is not None and getattr(args, k) is not False}
+    if args.resume is not None:
+        if args.overwrite:
+            raise ValueError("--resume continues a run and --overwrite replaces it: pass one of them")
+        if args.out is not None and os.path.abspath(args.out) != os.path.abspath(args.resume):
+            raise ValueError(f"--out {args.out!r} and --resume {args.resume!r} name different folders")
+        resume_run(args.resume, checkpoint_every=args.checkpoint_every, **given)
+        return 0
+    missing = [f"--{n}" for n in ("algo", "env", "out") if getattr(args, n) is None]
+    if missing:
+        raise ValueError(f"train needs {', '.join(missing)} (or --resume DIR to continue a run)")
+    kw = {("env_id" if k == "env" else k): v for k, v in given.items()}
+    if args.checkpoint_every is not None:
+        kw["checkpoint_every"] = args.checkpoint_every
+    train_main(out=args.out, overwrite=args.overwrite, **kw)
     return 0
 
 
@@ -61,7 +78,8 @@ def _sweep(args) -> int:
         print(f"wrote {summarize(args.out)}")
         return 0
     return sweep_main(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.jobs, args.out,
-                      subsample=args.subsample, fixed_horizon=args.fixed_horizon, print_commands=args.print_commands)
+                      subsample=args.subsample, fixed_horizon=args.fixed_horizon, print_commands=args.print_commands,
+                      critic_loss=args.critic_loss)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -79,20 +97,40 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--episodes", type=int, default=50, help="expert episodes to record")
     e.set_defaults(func=_expert)
 
-    t = sub.add_parser("train", help="imitate an expert with WDAIL, GAIL or BC")
-    t.add_argument("--algo", required=True, help="wdail, gail or bc")
-    t.add_argument("--env", required=True, help="gymnasium id, e.g. Hopper-v5")
-    t.add_argument("--reward-shape", default="exp", help="WDAIL reward shape (see rewards.py)")
-    t.add_argument("--num-trajs", type=int, default=4, help="expert trajectories to imitate")
-    t.add_argument("--subsample", type=int, default=20, help="keep every k-th expert pair")
+    from .train import ALGOS, DEFAULT_CHECKPOINT_EVERY
+    t = sub.add_parser(
+        "train", help="imitate an expert with WDAIL, GAIL or BC",
+        description="Imitate an expert with WDAIL, GAIL or BC; writes config.json, progress.csv, policy.npz, "
+                    "summary.json and (wdail, gail) checkpoint.npz into --out. A checkpoint is written atomically "
+                    f"at the start, every --checkpoint-every iterations (default {DEFAULT_CHECKPOINT_EVERY}), on "
+                    "Ctrl-C and at the end. Ctrl-C finishes the current iteration, saves a checkpoint and prints "
+                    "the command that resumes (a second Ctrl-C stops at once); 'train --resume DIR' continues the "
+                    "run in DIR with its saved settings and gives the same result as an uninterrupted run. A bc run "
+                    "keeps no checkpoint; --resume runs it again from the start.")
+    t.add_argument("--algo", choices=ALGOS, default=None, help="wdail, gail or bc")
+    t.add_argument("--env", default=None, help="gymnasium id, e.g. Hopper-v5")
+    t.add_argument("--reward-shape", default=None, help="WDAIL reward shape (see rewards.py; default exp)")
+    t.add_argument("--num-trajs", type=int, default=None, help="expert trajectories to imitate (default 4)")
+    t.add_argument("--subsample", type=int, default=None, help="keep every k-th expert pair (default 20)")
     t.add_argument("--steps", type=int, default=None,
                    help="env steps (wdail, gail; default 1000000) or gradient steps (bc; default 10000)")
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--seed", type=int, default=None, help="default 0")
     t.add_argument("--demos", default=None, help="demo file (default: the one shipped for --env)")
-    t.add_argument("--out", required=True, help="output folder")
-    t.add_argument("--eval-every", type=int, default=None, help="env steps between evaluations")
+    t.add_argument("--out", default=None, help="output folder")
+    t.add_argument("--eval-every", type=int, default=None, help="env steps between evaluations (default 50000)")
+    t.add_argument("--eval-episodes", type=int, default=None, help="episodes per evaluation (default 10)")
+    t.add_argument("--lr", type=float, default=None, help="policy learning rate (PPO default 3e-4, bc 1e-3)")
+    t.add_argument("--critic-lr", type=float, default=None, help="critic / discriminator learning rate (default 1e-3)")
     t.add_argument("--fixed-horizon", action="store_true", help="train without termination (survival-bias study)")
+    t.add_argument("--critic-loss", choices=["wd", "tanh_wd"], default=None,
+                   help="WDAIL critic: 'wd' = Eq. 11 as written (default); 'tanh_wd' = tanh(D) in the Wasserstein "
+                        "term only, as the authors' code")
     t.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
+    t.add_argument("--resume", default=None, metavar="DIR",
+                   help="continue the run in DIR from DIR/checkpoint.npz with DIR/config.json's settings")
+    t.add_argument("--checkpoint-every", type=int, default=None, metavar="N",
+                   help=f"iterations between checkpoints (default {DEFAULT_CHECKPOINT_EVERY}; "
+                        "0: only at the start, on Ctrl-C and at the end)")
     t.set_defaults(func=_train)
 
     v = sub.add_parser("evaluate", help="deterministic return (and normalised score) of a saved policy")
@@ -130,6 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--steps", type=int, default=1_000_000)
     sw.add_argument("--subsample", type=int, default=20)
     sw.add_argument("--fixed-horizon", action="store_true")
+    sw.add_argument("--critic-loss", choices=["wd", "tanh_wd"], default=None, help="passed to train (wdail runs)")
     sw.add_argument("--jobs", type=int, default=2)
     sw.add_argument("--out", required=True)
     sw.add_argument("--print-commands", action="store_true", help="print pending train commands and exit")
@@ -140,9 +179,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    from .train import TrainingInterrupted
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, RuntimeError, FloatingPointError) as e:
+    except TrainingInterrupted as e:
+        # Ctrl-C / SIGTERM: what was saved and the command that resumes
+        print(str(e), file=sys.stderr)
+        return 128 + e.signum
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, OSError, RuntimeError, FloatingPointError) as e:
         # bad input or a diverged run: one line naming the problem, no traceback
         print(f"error: {e}", file=sys.stderr)
         return 2

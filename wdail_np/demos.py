@@ -64,6 +64,14 @@ class Demos:
         return self.obs.shape[0]
 
 
+def _real(a: dict, key: str, path: str) -> np.ndarray:
+    """``a[key]`` if it holds real numbers (integers or floats), else a DemoError naming it."""
+    arr = a[key]
+    if arr.dtype.kind not in "fiu":
+        raise DemoError(f"demo file {path!r}: {key!r} has dtype {arr.dtype}, expected numbers")
+    return arr
+
+
 def _episodes_native(a: dict, path: str):
     need = ["obs", "actions", "rewards", "terminated", "truncated", "episode_starts", "ep_returns", "ep_lengths"]
     missing = [k for k in need if k not in a]
@@ -82,10 +90,10 @@ def _episodes_native(a: dict, path: str):
     E = starts.size - 1
     if a["ep_returns"].shape != (E,) or a["ep_lengths"].shape != (E,):
         raise DemoError(f"demo file {path!r}: ep_returns/ep_lengths must have {E} entries")
-    if np.any(np.diff(starts) != a["ep_lengths"]):
+    if np.any(np.diff(starts) != _real(a, "ep_lengths", path)):
         raise DemoError(f"demo file {path!r}: ep_lengths do not match episode_starts")
     eps = [(obs[s:e], act[s:e]) for s, e in zip(starts[:-1], starts[1:])]
-    return eps, np.asarray(a["ep_returns"], dtype=np.float64)
+    return eps, _real(a, "ep_returns", path).astype(np.float64)
 
 
 def _episodes_baselines(a: dict, path: str):
@@ -93,15 +101,20 @@ def _episodes_baselines(a: dict, path: str):
     if missing:
         raise DemoError(f"baselines-layout demo file {path!r} is missing key(s) {missing}")
     obs, act = a["obs"], a["acs"]
-    if obs.ndim != 3 or act.ndim != 3 or obs.shape[:2] != act.shape[:2]:
+    if obs.ndim != 3 or act.ndim != 3 or obs.shape[:2] != act.shape[:2] or 0 in obs.shape[:2]:
         raise DemoError(f"baselines-layout demo file {path!r}: obs {obs.shape} and acs {act.shape} "
-                        "must be (N, T, dim) with the same N, T")
+                        "must be (N, T, dim) with the same N, T (both at least 1)")
     N, T = obs.shape[:2]
     if a["rews"].shape != (N, T) or a["ep_rets"].shape != (N,):
         raise DemoError(f"baselines-layout demo file {path!r}: rews must be {(N, T)} and ep_rets {(N,)}")
-    lens = a.get("ep_lens", np.full(N, T))
+    lens = np.full(N, T)
+    if "ep_lens" in a:
+        lens = _real(a, "ep_lens", path)
+        if lens.shape != (N,) or np.any(lens != np.round(lens)) or np.any(lens < 1) or np.any(lens > T):
+            raise DemoError(f"baselines-layout demo file {path!r}: ep_lens must hold {N} whole numbers "
+                            f"between 1 and {T}")
     eps = [(obs[i, :int(lens[i])], act[i, :int(lens[i])]) for i in range(N)]
-    return eps, np.asarray(a["ep_rets"], dtype=np.float64)
+    return eps, _real(a, "ep_rets", path).astype(np.float64)
 
 
 def read_demo_file(path: str) -> dict:
@@ -126,18 +139,32 @@ def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng:
     baselines = "acs" in a and "actions" not in a
     eps, ep_returns = (_episodes_baselines if baselines else _episodes_native)(a, path)
     for key in (("obs", "acs", "rews", "ep_rets") if baselines else ("obs", "actions", "rewards", "ep_returns")):
-        arr = a[key]
-        if not np.issubdtype(arr.dtype, np.number):
-            raise DemoError(f"demo file {path!r}: {key!r} has dtype {arr.dtype}, expected numbers")
-        if not np.all(np.isfinite(arr)):
+        if not np.all(np.isfinite(_real(a, key, path))):
             raise DemoError(f"demo file {path!r}: {key!r} contains NaN or inf values")
+    scalars = {}
+    for key in ("expert_return_mean", "random_return_mean"):
+        if key in a:
+            v = _real(a, key, path)
+            if v.shape != () or not np.isfinite(v):
+                got = f"an array of shape {v.shape}" if v.shape != () else str(v)
+                raise DemoError(f"demo file {path!r}: {key!r} must be one finite number, got {got}")
+            scalars[key] = float(v)
+    if len(scalars) == 2 and scalars["expert_return_mean"] == scalars["random_return_mean"]:
+        raise DemoError(f"demo file {path!r}: expert and random returns are equal ({scalars['random_return_mean']}), "
+                        "so normalised scores are undefined")
     meta = {}
     if "meta" in a:
         try:
+            if a["meta"].dtype.kind != "U" or a["meta"].shape != ():
+                raise ValueError
             meta = json.loads(str(a["meta"]))
+            if not isinstance(meta, dict):
+                raise ValueError
         except ValueError:
-            raise DemoError(f"demo file {path!r}: 'meta' is not valid JSON") from None
+            raise DemoError(f"demo file {path!r}: 'meta' is not a JSON object") from None
     obs_dim, act_dim = eps[0][0].shape[1], eps[0][1].shape[1]
+    if obs_dim == 0 or act_dim == 0:
+        raise DemoError(f"demo file {path!r}: states have {obs_dim} and actions {act_dim} components")
     if env is None and env_id is not None:
         from .envs import make_env
         env = make_env(env_id)
@@ -166,12 +193,10 @@ def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng:
         obs_l.append(o[start::subsample])
         act_l.append(ac[start::subsample])
         ids.append(np.full(obs_l[-1].shape[0], j))
-    def scalar(k):
-        return float(a[k]) if k in a else None
     return Demos(obs=np.concatenate(obs_l).astype(np.float64), actions=np.concatenate(act_l).astype(np.float64),
                  traj_ids=np.concatenate(ids), num_trajs=int(num_trajs), env_id=meta.get("env_id"),
-                 expert_return=scalar("expert_return_mean") if "expert_return_mean" in a else float(ep_returns.mean()),
-                 random_return=scalar("random_return_mean"), picked=picked, picked_returns=ep_returns[picked])
+                 expert_return=scalars.get("expert_return_mean", float(ep_returns.mean())),
+                 random_return=scalars.get("random_return_mean"), picked=picked, picked_returns=ep_returns[picked])
 
 
 def save_demos(path: str, trajs: list[dict], random_returns: np.ndarray, meta: dict, expert_arrays: dict) -> None:

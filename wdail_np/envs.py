@@ -8,9 +8,18 @@ their full 1000 steps, which removes the survival bias that REFERENCE §3 descri
 We step a single, plain (non-vector) env: no autoreset happens behind our back, so there are no
 fake "reset" transitions to filter (REFERENCE §3); the loop calls ``reset()`` itself after
 ``terminated or truncated`` and keeps the true final observation for bootstrapping.
+
+``env_state`` / ``set_env_state`` snapshot and restore everything a later ``step`` or ``reset``
+reads, for exact resumption from a checkpoint: MuJoCo's full integration state (qpos, qvel, act,
+time, the constraint solver's warm start qacc_warmstart, ctrl, applied forces, mocap, ...;
+``mj_getState(..., mjSTATE_INTEGRATION)``), the TimeLimit wrapper's step counter, and the
+generators of the env (reset noise) and of its action space. qpos and qvel alone are not
+enough: on Walker2d-v5 a restore without the warm start gives different contact forces in the
+last bits within the first steps, and the two runs drift apart from there.
 """
 from __future__ import annotations
 
+import json
 import os
 
 import numpy as np
@@ -63,3 +72,55 @@ def clip_action(env, action: np.ndarray) -> np.ndarray:
     """The action the env receives: clipped to its bounds. The policy's log-prob uses the
     unclipped sample (clipping is part of the environment, not of π)."""
     return np.clip(action, env.action_space.low, env.action_space.high)
+
+
+def _time_limit(env):
+    """The TimeLimit wrapper in ``env``'s chain (None if there is none)."""
+    e = env
+    while e is not None:
+        if hasattr(e, "_elapsed_steps") and hasattr(e, "_max_episode_steps"):
+            return e
+        e = getattr(e, "env", None)
+    return None
+
+
+def env_state(env, prefix: str = "env/") -> dict[str, np.ndarray]:
+    """Everything the next ``step``/``reset`` of ``env`` depends on, as plain arrays (npz-ready).
+
+    Keys: ``mj_state`` (MuJoCo's mjSTATE_INTEGRATION vector), ``qpos``/``qvel``/``time`` (the
+    readable part of it, for inspection), ``elapsed_steps`` (TimeLimit), ``np_random`` and
+    ``action_space_rng`` (JSON bit-generator states)."""
+    u = env.unwrapped
+    out = {f"{prefix}np_random": np.array(json.dumps(u.np_random.bit_generator.state)),
+           f"{prefix}action_space_rng": np.array(json.dumps(env.action_space.np_random.bit_generator.state))}
+    tl = _time_limit(env)
+    if tl is not None:
+        out[f"{prefix}elapsed_steps"] = np.array(-1 if tl._elapsed_steps is None else int(tl._elapsed_steps))
+    if hasattr(u, "model") and hasattr(u, "data"):
+        import mujoco
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        st = np.empty(mujoco.mj_stateSize(u.model, spec))
+        mujoco.mj_getState(u.model, u.data, st, spec)
+        out.update({f"{prefix}mj_state": st, f"{prefix}qpos": u.data.qpos.copy(), f"{prefix}qvel": u.data.qvel.copy(),
+                    f"{prefix}time": np.array(u.data.time)})
+    return out
+
+
+def set_env_state(env, state: dict, prefix: str = "env/") -> None:
+    """Restore a snapshot of ``env_state`` into an env made with the same id and options."""
+    u = env.unwrapped
+    u.np_random.bit_generator.state = json.loads(str(state[f"{prefix}np_random"]))
+    env.action_space.np_random.bit_generator.state = json.loads(str(state[f"{prefix}action_space_rng"]))
+    tl = _time_limit(env)
+    if tl is not None and f"{prefix}elapsed_steps" in state:
+        n = int(state[f"{prefix}elapsed_steps"])
+        tl._elapsed_steps = None if n < 0 else n
+    if f"{prefix}mj_state" in state:
+        import mujoco
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        st = np.asarray(state[f"{prefix}mj_state"], dtype=np.float64)
+        if st.shape != (mujoco.mj_stateSize(u.model, spec),):
+            raise ValueError(f"simulator state has {st.size} numbers; this env's has "
+                             f"{mujoco.mj_stateSize(u.model, spec)} (a different task or MuJoCo version?)")
+        mujoco.mj_setState(u.model, u.data, st, spec)
+        mujoco.mj_forward(u.model, u.data)  # derived quantities (positions of bodies, sensors) as after set_state

@@ -58,7 +58,10 @@ class GaussianPolicy:
                 "activation": self.net.activation, "init": self.init, **extra}
 
     def state_dict(self, prefix: str = "pi/") -> dict[str, np.ndarray]:
-        out = {f"{prefix}{k}": v.copy() for k, v in self.params.items()}
+        # copies keep each array's memory order (npz records it): the orthogonal init leaves a
+        # wide W0 Fortran-ordered, and BLAS computes a one-row x @ W0 with a different kernel,
+        # different in the last bit, for a C-ordered copy; a resumed run would drift from there
+        out = {f"{prefix}{k}": v.copy(order="K") for k, v in self.params.items()}
         out.update(self.obs_norm.state_dict())
         return out
 
@@ -70,7 +73,7 @@ class GaussianPolicy:
             if state[key].shape != self.params[k].shape:
                 raise ValueError(f"policy checkpoint {key!r} has shape {state[key].shape}, "
                                  f"expected {self.params[k].shape}")
-            self.params[k] = np.array(state[key], dtype=self.params[k].dtype)
+            self.params[k] = np.array(state[key], dtype=self.params[k].dtype, order="K")  # memory order kept
         self.obs_norm.load_state_dict(state)
 
     def save(self, path: str, env_id: str | None = None, **extra_meta) -> None:

@@ -237,7 +237,7 @@ class PPO:
     # -- checkpoint --------------------------------------------------------------------------
     def state_dict(self) -> dict[str, np.ndarray]:
         out = self.policy.state_dict()
-        out.update({f"vf/{k}": v.copy() for k, v in self.vparams.items()})
+        out.update({f"vf/{k}": v.copy(order="K") for k, v in self.vparams.items()})  # memory order kept (policy.py)
         out.update(self.opt.state_dict(prefix="ppo_adam/"))
         if self.ret_norm is not None:
             out.update(self.ret_norm.state_dict())
@@ -247,7 +247,7 @@ class PPO:
     def load_state_dict(self, state: dict) -> None:
         self.policy.load_state_dict(state)
         for k in self.vparams:
-            self.vparams[k] = np.array(state[f"vf/{k}"])
+            self.vparams[k] = np.array(state[f"vf/{k}"], order="K")
         self.opt.load_state_dict(state, prefix="ppo_adam/")
         if self.ret_norm is not None:
             self.ret_norm.load_state_dict(state)

@@ -1,42 +1,107 @@
 """``python -m wdail_np train``: one run of WDAIL, GAIL or BC, with its output folder.
 
 DIR receives ``config.json`` (at the start), ``progress.csv`` (a row per iteration, rewritten
-atomically as the run goes), ``policy.npz`` (at every evaluation and at the end) and
-``summary.json`` (at the end). A folder that already holds a run is refused unless
-``overwrite=True``.
+atomically as the run goes), ``policy.npz`` (at every evaluation and at the end),
+``summary.json`` (at the end) and, for WDAIL and GAIL, ``checkpoint.npz``.
+
+Reliability rules (issue 7):
+
+- **validate, then touch DIR.** The trainer (env, demo file, every setting) is built first; only
+  then is DIR checked and written. A folder that already holds a run is refused unless
+  ``overwrite=True`` (its files are removed only once the new run's inputs have passed) or the
+  run is continued with ``resume_run``.
+- **checkpoints.** ``checkpoint.npz`` is written atomically (temporary file, then rename) at
+  iteration 0, every ``checkpoint_every`` iterations, on Ctrl-C and at the end. It holds the
+  whole trainer state (``AdversarialImitation.state_dict``: networks, optimisers, normalisers,
+  Generator, simulator and env RNG states, the episode in progress, the expert pairs) and the
+  progress rows so far. ``resume_run`` (``train --resume DIR``) continues from it with
+  ``config.json``'s settings and gives bit-for-bit the parameters, ``progress.csv`` (apart from
+  the wall-clock columns) and ``policy.npz`` of an uninterrupted run. A checkpoint with a
+  non-finite number is never written.
+- **Ctrl-C** (SIGINT, and SIGTERM) during training finishes the current iteration, saves a
+  checkpoint and raises ``TrainingInterrupted``, whose message is the command that resumes; a
+  second Ctrl-C stops at once (the last checkpoint stays valid).
+- **divergence**: a non-finite loss, gradient or parameter stops the run with a
+  ``FloatingPointError`` naming the critic, policy or value net and the iteration; the last
+  good checkpoint is kept.
+- BC has no checkpoints (a run takes about a minute); ``--resume`` on an unfinished BC run starts
+  it again from the start with its saved settings, which gives the same result.
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
+import shlex
+import signal
+import threading
 import time
 
 import numpy as np
 
+from . import __version__
 from .bc import BCConfig, train_bc
 from .demos import load_demos, shipped_demos_path
 from .envs import check_env_id, make_env
 from .evaluation import evaluate_policy, normalized_score
+from .policy import read_npz, save_npz_atomic
+from .ppo import PPOConfig
+from .rewards import SHAPES
 from .runlog import fmt_line, write_csv, write_json
-from .wdail import AdversarialImitation, ImitationConfig
+from .wdail import AdversarialImitation, ImitationConfig, authors_ppo, demos_from_state
 
 ALGOS = ("wdail", "gail", "bc")
-RUN_FILES = ("config.json", "progress.csv", "policy.npz", "summary.json")
+CHECKPOINT = "checkpoint.npz"
+CHECKPOINT_FORMAT = "wdail_np.checkpoint"
+RUN_FILES = ("config.json", "progress.csv", "policy.npz", "summary.json", CHECKPOINT)
+DEFAULT_CHECKPOINT_EVERY = 10
+WALL_CLOCK_COLUMNS = ("wall_seconds", "steps_per_second")
+"""Columns of progress.csv that depend on the machine's speed; every other column is a function
+of the command and the seed alone."""
 
 
 class RunExistsError(RuntimeError):
     pass
 
 
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C / SIGTERM stopped a run; ``str(e)`` says what was saved and the command that resumes.
+    ``signum`` is the signal (the CLI exits with 128 + signum)."""
+
+    def __init__(self, message: str, signum: int = signal.SIGINT):
+        super().__init__(message)
+        self.signum = int(signum)
+
+
+def resume_command(out: str) -> str:
+    return f"python -m wdail_np train --resume {shlex.quote(out)}"
+
+
+def _describe_existing(out: str) -> str:
+    if os.path.exists(os.path.join(out, "summary.json")):
+        return f"output folder {out!r} already holds a finished run"
+    ckpt = os.path.join(out, CHECKPOINT)
+    if os.path.exists(ckpt):
+        try:
+            it = json.loads(str(read_npz(ckpt, "checkpoint")["checkpoint/meta"]))["iteration"]
+            where = f" (checkpoint at iteration {it})"
+        except (ValueError, KeyError, TypeError):
+            where = ""
+        return (f"output folder {out!r} already holds an unfinished run{where}; continue it with "
+                f"'{resume_command(out)}'")
+    return f"output folder {out!r} already holds a run"
+
+
 def prepare_out_dir(out: str, overwrite: bool) -> None:
-    """Create DIR; refuse one that already holds a run (unless overwrite)."""
-    if os.path.isdir(out) and any(os.path.exists(os.path.join(out, f)) for f in RUN_FILES):
-        if not overwrite:
-            raise RunExistsError(f"output folder {out!r} already holds a run; pass --overwrite to replace it "
-                                 "or choose another --out")
-        for f in RUN_FILES:
-            if os.path.exists(os.path.join(out, f)):
-                os.remove(os.path.join(out, f))
+    """Create DIR; refuse one that already holds a run (unless overwrite). Call it only once the
+    new run's inputs are validated: with ``overwrite`` it removes the old run's files."""
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise ValueError(f"--out {out!r} is a file, not a folder")
+    held = [f for f in RUN_FILES if os.path.exists(os.path.join(out, f))]
+    if held and not overwrite:
+        raise RunExistsError(f"{_describe_existing(out)}; pass --overwrite to replace it or choose another --out")
+    for f in held:
+        os.remove(os.path.join(out, f))
     os.makedirs(out, exist_ok=True)
 
 
@@ -47,24 +112,158 @@ def _progress_line(row: dict, steps_total: int) -> str:
                      "steps/s": round(row.get("steps_per_second", 0.0))})
 
 
-def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, log=print) -> dict:
-    """WDAIL or GAIL into ``out``; returns the summary dict."""
-    trainer = AdversarialImitation(cfg)
-    prepare_out_dir(out, overwrite)
-    write_json(os.path.join(out, "config.json"), {"command": "train", **cfg.to_dict(),
-                                                  "num_expert_pairs": len(trainer.demos)})
-    rows, t0 = [], time.time()
-    log(f"{cfg.algo} on {cfg.env_id}: shape {cfg.reward_shape}, {cfg.num_trajs} trajectories "
-        f"({len(trainer.demos)} pairs, every {cfg.subsample}th), {cfg.steps} steps -> {out}")
-    while trainer.agent.iteration < cfg.iterations:
-        row = trainer.iteration()
-        row["wall_seconds"] = time.time() - t0
-        row["steps_per_second"] = row["env_steps"] / max(row["wall_seconds"], 1e-9)
-        rows.append(row)
-        write_csv(os.path.join(out, "progress.csv"), rows)
-        if np.isfinite(row["eval_return"]):
-            trainer.agent.policy.save(os.path.join(out, "policy.npz"), env_id=cfg.env_id, algo=cfg.algo)
-        log(_progress_line(row, cfg.steps))
+# ---------------------------------------------------------------------------------------------
+# checkpoint.npz
+# ---------------------------------------------------------------------------------------------
+def _json(obj) -> str:
+    return json.dumps(obj, default=lambda o: o.item() if isinstance(o, np.generic) else str(o))
+
+
+def save_checkpoint(out: str, trainer: AdversarialImitation, rows: list[dict], wall_seconds: float) -> str:
+    """Write DIR/checkpoint.npz atomically; refuse (FloatingPointError) if any number is not finite."""
+    arrays = trainer.state_dict()
+    bad = [k for k, v in arrays.items() if v.dtype.kind in "fc" and not np.all(np.isfinite(v))]
+    if bad:
+        raise FloatingPointError(f"non-finite values in {', '.join(bad[:4])} at iteration {trainer.agent.iteration}; "
+                                 "not writing a checkpoint")
+    meta = {"format": CHECKPOINT_FORMAT, "version": __version__, "iteration": trainer.agent.iteration,
+            "env_steps": trainer.env_steps, "wall_seconds": float(wall_seconds), "config": trainer.cfg.to_dict()}
+    arrays["checkpoint/meta"] = np.array(_json(meta))
+    arrays["checkpoint/rows"] = np.array(_json(rows))
+    path = os.path.join(out, CHECKPOINT)
+    save_npz_atomic(path, arrays)
+    return path
+
+
+def load_checkpoint(path: str) -> tuple[dict, dict, list[dict]]:
+    """(arrays, meta, rows) of a checkpoint.npz, with errors that name the problem."""
+    state = read_npz(path, "checkpoint")
+    try:
+        meta = json.loads(str(state["checkpoint/meta"]))
+        rows = json.loads(str(state["checkpoint/rows"]))
+        if meta.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"format {meta.get('format')!r}")
+    except (KeyError, ValueError, AttributeError) as e:
+        raise ValueError(f"checkpoint {path!r} is not a wdail_np training checkpoint ({e})") from None
+    return state, meta, rows
+
+
+def _checkpoint(out: str, trainer: AdversarialImitation, rows: list[dict], wall_seconds: float, last: int) -> int:
+    """save_checkpoint; on non-finite state say which checkpoint is kept. Returns the new last iteration."""
+    try:
+        save_checkpoint(out, trainer, rows, wall_seconds)
+    except FloatingPointError as e:
+        raise FloatingPointError(f"{e}; the last good checkpoint (iteration {last}) is kept in "
+                                 f"{os.path.join(out, CHECKPOINT)}") from None
+    return trainer.agent.iteration
+
+
+class _StopOnSignal:
+    """While active (main thread only): the first SIGINT or SIGTERM asks the loop to stop after
+    the current iteration; a second SIGINT raises KeyboardInterrupt at once."""
+
+    def __init__(self):
+        self.signum = None
+        self._old = {}
+
+    def _handler(self, signum, frame):
+        if self.signum is not None:
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            return
+        self.signum = signum
+        try:  # os.write is safe inside a signal handler (print is not)
+            os.write(2, b"\nstopping: finishing the current iteration, then saving a checkpoint "
+                        b"(Ctrl-C again to stop at once)\n")
+        except OSError:
+            pass
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                if signal.getsignal(s) is signal.SIG_IGN:  # e.g. a background job of a script: keep ignoring
+                    continue
+                try:
+                    self._old[s] = signal.signal(s, self._handler)
+                except (ValueError, OSError):
+                    pass
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+        return False
+
+
+# ---------------------------------------------------------------------------------------------
+# WDAIL / GAIL
+# ---------------------------------------------------------------------------------------------
+def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, log=print,
+                      checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY, resume: tuple | None = None) -> dict:
+    """WDAIL or GAIL into ``out``; returns the summary dict. ``resume`` = ``load_checkpoint(...)``
+    continues that run (``resume_run`` checks it first)."""
+    if int(checkpoint_every) < 0:
+        raise ValueError(f"--checkpoint-every must be >= 0 (0: only at the start, on Ctrl-C and at the end); "
+                         f"got {checkpoint_every}")
+    checkpoint_every = int(checkpoint_every)
+    if resume is None:
+        trainer = AdversarialImitation(cfg)  # validates env, demo file and settings: before DIR is touched
+        prepare_out_dir(out, overwrite)
+        write_json(os.path.join(out, "config.json"),
+                   {"command": "train", **cfg.to_dict(), "num_expert_pairs": len(trainer.demos),
+                    "demos_file": os.path.abspath(cfg.demos or shipped_demos_path(cfg.env_id)),
+                    "checkpoint_every": checkpoint_every})
+        rows, wall0 = [], 0.0
+        log(f"{cfg.algo} on {cfg.env_id}: shape {cfg.reward_shape}, {cfg.num_trajs} trajectories "
+            f"({len(trainer.demos)} pairs, every {cfg.subsample}th), {cfg.steps} steps -> {out}")
+        save_checkpoint(out, trainer, rows, 0.0)
+    else:
+        state, meta, rows = resume
+        try:
+            trainer = AdversarialImitation(cfg, demos=demos_from_state(state))
+            trainer.load_state_dict(state)
+            wall0 = float(meta["wall_seconds"])
+        except (KeyError, ValueError, TypeError) as e:
+            raise ValueError(f"checkpoint in {out!r} does not fit this run ({type(e).__name__}: {e})") from None
+        write_csv(os.path.join(out, "progress.csv"), rows)  # drop rows written after the checkpoint
+        log(f"resuming {cfg.algo} on {cfg.env_id} in {out} from iteration {trainer.agent.iteration}/{cfg.iterations} "
+            f"({trainer.env_steps} env steps)")
+    ckpt_path = os.path.join(out, CHECKPOINT)
+    last_ckpt = trainer.agent.iteration
+    t0 = time.time() - wall0
+    stop = _StopOnSignal()
+    try:
+        # non-finite values are detected explicitly (check_finite) and reported in one line
+        with stop, np.errstate(all="ignore"):
+            while trainer.agent.iteration < cfg.iterations:
+                try:
+                    row = trainer.iteration()
+                except FloatingPointError as e:
+                    raise FloatingPointError(f"{e}; the last good checkpoint (iteration {last_ckpt}) is kept "
+                                             f"in {ckpt_path}") from None
+                row["wall_seconds"] = time.time() - t0
+                row["steps_per_second"] = row["env_steps"] / max(row["wall_seconds"], 1e-9)
+                rows.append(row)
+                write_csv(os.path.join(out, "progress.csv"), rows)
+                if np.isfinite(row["eval_return"]):
+                    trainer.agent.policy.save(os.path.join(out, "policy.npz"), env_id=cfg.env_id, algo=cfg.algo)
+                it = trainer.agent.iteration
+                done = it >= cfg.iterations
+                if done or stop.signum is not None or (checkpoint_every and it % checkpoint_every == 0):
+                    last_ckpt = _checkpoint(out, trainer, rows, row["wall_seconds"], last_ckpt)
+                log(_progress_line(row, cfg.steps))
+                if stop.signum is not None and not done:
+                    if last_ckpt != it:  # the signal came after the checkpoint decision (e.g. during log)
+                        last_ckpt = _checkpoint(out, trainer, rows, row["wall_seconds"], last_ckpt)
+                    raise TrainingInterrupted(
+                        f"interrupted after iteration {it}/{cfg.iterations} ({trainer.env_steps} env steps); "
+                        f"checkpoint saved to {ckpt_path}; resume with: {resume_command(out)}", stop.signum)
+    except TrainingInterrupted:
+        raise
+    except KeyboardInterrupt:
+        raise TrainingInterrupted(
+            f"stopped at once ({trainer.agent.iteration} of {cfg.iterations} iterations done); the last checkpoint "
+            f"(iteration {last_ckpt}) is {ckpt_path}; resume with: {resume_command(out)}") from None
     return _finish(out, rows, cfg.algo, cfg.env_id, cfg.reward_shape, cfg.num_trajs, cfg.seed,
                    {**{f"time_{k}": v for k, v in trainer.timing.items()}, "subsample": cfg.subsample,
                     "fixed_horizon": cfg.fixed_horizon, "expert_return": trainer.demos.expert_return,
@@ -89,19 +288,24 @@ def _finish(out, rows, algo, env_id, shape, num_trajs, seed, extra, log) -> dict
     return summary
 
 
+# ---------------------------------------------------------------------------------------------
+# BC
+# ---------------------------------------------------------------------------------------------
 def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: int, out: str, demos: str | None = None,
                              cfg: BCConfig | None = None, eval_episodes: int = 10, eval_every: int | None = None,
                              overwrite: bool = False, log=print) -> dict:
     """BC into ``out`` (``env_steps`` counts evaluation steps only: BC never trains on the env)."""
     cfg = cfg or BCConfig()
     rng = np.random.default_rng(seed)
-    d = load_demos(demos or shipped_demos_path(env_id), num_trajs, subsample, rng, env=make_env(env_id))
+    path = demos or shipped_demos_path(env_id)
+    d = load_demos(path, num_trajs, subsample, rng, env=make_env(env_id))  # validated before DIR is touched
     prepare_out_dir(out, overwrite)
     write_json(os.path.join(out, "config.json"), {"command": "train", "algo": "bc", "env_id": env_id,
                                                   "num_trajs": num_trajs, "subsample": subsample, "seed": seed,
-                                                  "demos": demos, "bc": cfg.to_dict(), "num_expert_pairs": len(d)})
+                                                  "demos": demos, "demos_file": os.path.abspath(path),
+                                                  "bc": cfg.to_dict(), "num_expert_pairs": len(d)})
     t0 = time.time()
-    eval_every = eval_every or cfg.updates // 4
+    eval_every = eval_every or max(cfg.updates // 4, 1)
 
     def on_log(u, policy):
         row = {"env_steps": 0, "wall_seconds": time.time() - t0, "steps_per_second": 0.0}
@@ -115,7 +319,12 @@ def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: 
         return row
 
     log(f"bc on {env_id}: {num_trajs} trajectories ({len(d)} pairs), {cfg.updates} updates -> {out}")
-    policy, rows = train_bc(d, cfg, rng, on_log)
+    try:
+        with np.errstate(all="ignore"):  # a non-finite loss is reported by train_bc in one line
+            policy, rows = train_bc(d, cfg, rng, on_log)
+    except KeyboardInterrupt:
+        raise TrainingInterrupted(f"interrupted; bc keeps no checkpoint (a run is short): start it again, with "
+                                  f"the same settings and the same result, with: {resume_command(out)}") from None
     ev = evaluate_policy(env_id, policy, eval_episodes, seed=seed + 10_000)  # the kept (best-val) policy
     final = {"updates": cfg.updates, "env_steps": 0, "wall_seconds": time.time() - t0, "steps_per_second": 0.0,
              "eval_return": ev["mean_return"], "train_loss": float("nan"), "val_loss": float("nan"),
@@ -129,18 +338,120 @@ def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: 
                     "random_return": d.random_return}, log)
 
 
+# ---------------------------------------------------------------------------------------------
+# entry points
+# ---------------------------------------------------------------------------------------------
+def _positive_int(name: str, value) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
+        raise ValueError(f"{name} must be a positive integer; got {value!r}")
+    return int(value)
+
+
 def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_trajs: int = 4,
                subsample: int = 20, steps: int | None = None, seed: int = 0, demos: str | None = None,
-               overwrite: bool = False, log=print, **kw) -> dict:
-    """What ``python -m wdail_np train`` runs; checks the arguments first."""
+               overwrite: bool = False, log=print, checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY,
+               lr: float | None = None, **kw) -> dict:
+    """What ``python -m wdail_np train`` runs; checks the arguments first.
+
+    ``lr``: the policy's learning rate (PPO's Adam, or BC's); other keywords go to
+    ``ImitationConfig`` (e.g. ``critic_lr``, ``eval_episodes``, ``ppo=PPOConfig(...)``)."""
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; valid: {list(ALGOS)}")
     check_env_id(env_id)
+    if reward_shape not in SHAPES:
+        raise ValueError(f"unknown reward shape {reward_shape!r}; valid: {list(SHAPES)}")
+    if steps is not None:
+        _positive_int("--steps", steps)
+    _positive_int("--num-trajs", num_trajs)
+    _positive_int("--subsample", subsample)
     if algo == "bc":
-        cfg = BCConfig(updates=steps) if steps else BCConfig()
-        if cfg.updates <= 0:
-            raise ValueError(f"--steps must be positive, got {cfg.updates}")
+        cfg = BCConfig(**({"updates": steps} if steps is not None else {}), **({"lr": lr} if lr is not None else {}))
         return train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, overwrite=overwrite, log=log)
+    if lr is not None:
+        ppo = kw.pop("ppo", None) or authors_ppo()
+        ppo = PPOConfig(**ppo) if isinstance(ppo, dict) else ppo
+        kw["ppo"] = dataclasses.replace(ppo, lr=lr)
     cfg = ImitationConfig(algo=algo, env_id=env_id, reward_shape=reward_shape, num_trajs=num_trajs,
-                          subsample=subsample, steps=steps or 1_000_000, seed=seed, demos=demos, **kw)
-    return train_adversarial(cfg, out, overwrite=overwrite, log=log)
+                          subsample=subsample, steps=steps if steps is not None else 1_000_000, seed=seed, demos=demos,
+                          **kw)
+    return train_adversarial(cfg, out, overwrite=overwrite, log=log, checkpoint_every=checkpoint_every)
+
+
+# CLI option -> how to read it from a saved config.json (None: the run did not record it)
+def _saved_setting(saved: dict, option: str):
+    bc = saved.get("algo") == "bc"
+    ppo, bcc = saved.get("ppo") or {}, saved.get("bc") or {}
+
+    def get(k):  # a field added since the run was saved has its default
+        return None if bc else saved.get(k, _CONFIG_DEFAULTS.get(k))
+
+    return {"algo": saved.get("algo"), "env": saved.get("env_id"), "reward_shape": get("reward_shape"),
+            "num_trajs": saved.get("num_trajs"), "subsample": saved.get("subsample"), "seed": saved.get("seed"),
+            "steps": bcc.get("updates") if bc else saved.get("steps"),
+            "demos": saved.get("demos_file"), "eval_every": get("eval_every"), "eval_episodes": get("eval_episodes"),
+            "fixed_horizon": get("fixed_horizon"), "critic_lr": get("critic_lr"), "critic_loss": get("critic_loss"),
+            "lr": bcc.get("lr") if bc else ppo.get("lr")}.get(option)
+
+
+_CONFIG_DEFAULTS = {f.name: f.default for f in dataclasses.fields(ImitationConfig)
+                    if f.default is not dataclasses.MISSING}
+
+
+def resume_run(out: str, log=print, checkpoint_every: int | None = None, **given) -> dict:
+    """``train --resume DIR``: continue the run in ``out`` from ``out/checkpoint.npz`` with the
+    settings of ``out/config.json``. ``given`` holds settings the user passed as well (CLI
+    names, e.g. ``steps=...``); any that contradicts the saved run is refused. Only
+    ``checkpoint_every`` may change (it does not affect the results)."""
+    if not os.path.isdir(out):
+        raise FileNotFoundError(f"--resume {out!r}: no such folder")
+    cfg_path = os.path.join(out, "config.json")
+    if not os.path.exists(cfg_path):
+        raise FileNotFoundError(f"--resume {out!r}: the folder holds no run (no config.json)")
+    try:
+        with open(cfg_path) as f:
+            saved = json.load(f)
+        if not isinstance(saved, dict):
+            raise ValueError("not a JSON object")
+    except ValueError as e:
+        raise ValueError(f"--resume {out!r}: config.json is unreadable ({e})") from None
+    clashes = []
+    for option, value in given.items():
+        if value is None:
+            continue
+        have = _saved_setting(saved, option)
+        if option == "demos":
+            value = os.path.abspath(value)
+        if option == "fixed_horizon" and not value:
+            continue
+        if have != value:
+            clashes.append(f"--{option.replace('_', '-')} {value} (the run has {have})")
+    if clashes:
+        raise ValueError(f"--resume {out!r}: these settings contradict the saved run: {'; '.join(clashes)}; "
+                         "drop them to continue the run as it was, or start a new run with another --out")
+    if os.path.exists(os.path.join(out, "summary.json")):
+        raise RunExistsError(f"the run in {out!r} is already finished (summary.json); nothing to resume")
+    if saved.get("algo") == "bc":
+        bc = dict(saved["bc"])
+        bc["hidden"] = tuple(bc["hidden"])
+        log(f"bc keeps no checkpoint: running {out!r} again from the start with its saved settings")
+        demos = saved.get("demos_file") if saved.get("demos") else None  # absolute: cwd may have changed
+        return train_behavioral_cloning(saved["env_id"], saved["num_trajs"], saved["subsample"], saved["seed"], out,
+                                        demos, BCConfig(**bc), overwrite=True, log=log)
+    ckpt_path = os.path.join(out, CHECKPOINT)
+    if not os.path.exists(ckpt_path):
+        raise FileNotFoundError(f"--resume {out!r}: there is no {CHECKPOINT} to resume from (the run was made "
+                                "before checkpoints existed, or was stopped before its first one); start it again "
+                                "with --overwrite")
+    state, meta, rows = load_checkpoint(ckpt_path)
+    names = {f.name for f in dataclasses.fields(ImitationConfig)}
+    try:
+        cfg = ImitationConfig(**{k: v for k, v in saved.items() if k in names})
+        # through ImitationConfig too, so a field added (with its default) since the checkpoint matches
+        ckpt_cfg = ImitationConfig(**{k: v for k, v in dict(meta.get("config") or {}).items() if k in names})
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"--resume {out!r}: config.json or {CHECKPOINT} does not describe a WDAIL/GAIL run "
+                         f"({e})") from None
+    if cfg.to_dict() != ckpt_cfg.to_dict():
+        raise ValueError(f"--resume {out!r}: {CHECKPOINT} and config.json belong to different runs")
+    every = saved.get("checkpoint_every", DEFAULT_CHECKPOINT_EVERY) if checkpoint_every is None else checkpoint_every
+    return train_adversarial(cfg, out, log=log, checkpoint_every=every, resume=(state, meta, rows))

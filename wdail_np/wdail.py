@@ -16,6 +16,7 @@ discriminator and the shape for −log(1 − D).
 """
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -28,6 +29,7 @@ from .envs import env_dims, make_env
 from .evaluation import evaluate_policy, normalized_score
 from .ppo import PPO, PPOConfig
 from .rewards import SHAPES, compute_reward
+from .runlog import rng_state, set_rng_state
 
 
 def authors_ppo() -> PPOConfig:
@@ -77,6 +79,9 @@ class ImitationConfig:
     """During the first warmup_iters iterations the critic trains warmup_epochs passes."""
     warmup_epochs: int = 100
     """Critic passes per iteration during warm-up (the authors' 100)."""
+    critic_loss: str = "wd"
+    """'wd': the Wasserstein term of Eq. 11 as written; 'tanh_wd': on tanh(D), as the authors'
+    code does (the penalty and the reward keep the raw D; see ``critic.wgan_gp_loss``)."""
     critic_dtype: str = "float32"
     """Arithmetic of the critic during training. float32 makes its matrix products 2.3x and tanh
     5x faster on our CPU; every gradient check of the critic runs in float64."""
@@ -97,13 +102,18 @@ class ImitationConfig:
             raise ValueError(f"unknown algo {self.algo!r} for the adversarial loop; valid: ['wdail', 'gail']")
         if self.algo == "gail":
             self.reward_shape = "gail"
+        if self.critic_loss not in ("wd", "tanh_wd"):
+            raise ValueError(f"unknown critic loss {self.critic_loss!r}; valid: ['wd', 'tanh_wd']")
         if self.reward_shape not in SHAPES:
             raise ValueError(f"unknown reward shape {self.reward_shape!r}; valid: {list(SHAPES)}")
         for name in ("steps", "num_trajs", "subsample", "critic_batch", "eval_every", "eval_episodes"):
             if int(getattr(self, name)) <= 0:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)}")
-        if self.critic_epochs < 0 or self.warmup_epochs < 0:
-            raise ValueError("critic_epochs and warmup_epochs must be >= 0")
+        if self.critic_epochs < 0 or self.warmup_epochs < 0 or self.warmup_iters < 0:
+            raise ValueError("critic_epochs, warmup_epochs and warmup_iters must be >= 0")
+        for name, lr in (("critic_lr", self.critic_lr), ("ppo.lr", self.ppo.lr)):
+            if not (np.isfinite(lr) and lr > 0):
+                raise ValueError(f"{name} must be a positive finite number; got {lr}")
 
     @property
     def iterations(self) -> int:
@@ -134,10 +144,11 @@ class AdversarialImitation:
         path = cfg.demos or shipped_demos_path(cfg.env_id)
         self.demos = demos or load_demos(path, cfg.num_trajs, cfg.subsample, self.rng, env=self.env)
         self.agent = PPO(od, ad, cfg.ppo, self.rng, cfg.iterations)
-        kind = Critic if cfg.algo == "wdail" else Discriminator
-        lam = cfg.gp_lambda if cfg.algo == "wdail" else 0.0
-        self.adversary = kind(od + ad, self.rng, hidden=cfg.critic_hidden, lr=cfg.critic_lr,
-                              gp_lambda=lam, batch_size=cfg.critic_batch, dtype=cfg.critic_dtype)
+        common = dict(hidden=cfg.critic_hidden, lr=cfg.critic_lr, batch_size=cfg.critic_batch, dtype=cfg.critic_dtype)
+        if cfg.algo == "wdail":
+            self.adversary = Critic(od + ad, self.rng, gp_lambda=cfg.gp_lambda, wd_loss=cfg.critic_loss, **common)
+        else:
+            self.adversary = Discriminator(od + ad, self.rng, gp_lambda=0.0, **common)
         self.runner = Runner(self.env)
         self.next_eval = cfg.eval_every
         self.timing = {"rollout": 0.0, "critic": 0.0, "ppo": 0.0, "eval": 0.0}
@@ -196,8 +207,42 @@ class AdversarialImitation:
         elif not np.isfinite(row["value_loss"]) or not all(np.all(np.isfinite(v)) for v in self.agent.vparams.values()):
             where = "value"
         if where:
+            flag = "--critic-lr" if where == "critic" else "--lr"
             raise FloatingPointError(f"non-finite values in the {where} at iteration {self.agent.iteration} "
-                                     f"(env step {self.env_steps}); lower the learning rate or check the inputs")
+                                     f"(env step {self.env_steps}); lower the learning rate ({flag}) or check the inputs")
+
+    # -- checkpoint --------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Everything the next ``iteration`` reads, as plain arrays (for ``checkpoint.npz``):
+
+        PPO (policy, log-std, observation normaliser, value net, Adam, return normaliser,
+        iteration), the critic or discriminator (parameters, Adam), the Generator, the Runner
+        (current observation, episode return and length, the simulator and env RNG states),
+        the evaluation schedule, the timing totals, and the expert pairs this run picked (so a
+        resumed run does not depend on the demo file still being there, unchanged)."""
+        out = self.agent.state_dict()
+        out.update(self.adversary.state_dict())
+        out.update(self.runner.state_dict())
+        d = self.demos
+        out.update({"rng": rng_state(self.rng), "trainer/next_eval": np.array(self.next_eval),
+                    "trainer/timing": np.array(json.dumps(self.timing)),
+                    "demos/obs": d.obs, "demos/actions": d.actions, "demos/traj_ids": d.traj_ids,
+                    "demos/picked": d.picked, "demos/picked_returns": d.picked_returns,
+                    "demos/meta": np.array(json.dumps({"num_trajs": d.num_trajs, "env_id": d.env_id,
+                                                       "expert_return": d.expert_return,
+                                                       "random_return": d.random_return}))})
+        return out
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore ``state_dict`` into a trainer built from the same config (made with
+        ``demos=demos_from_state(state)``); afterwards ``iteration`` continues exactly where
+        the saved trainer would have."""
+        self.agent.load_state_dict(state)
+        self.adversary.load_state_dict(state)
+        self.runner.load_state_dict(state)
+        set_rng_state(self.rng, state["rng"])
+        self.next_eval = int(state["trainer/next_eval"])
+        self.timing = {k: float(v) for k, v in json.loads(str(state["trainer/timing"])).items()}
 
     def evaluate(self) -> dict:
         t = time.perf_counter()
@@ -209,3 +254,12 @@ class AdversarialImitation:
             out["normalized_score"] = normalized_score(ev["mean_return"], self.demos.random_return,
                                                        self.demos.expert_return)
         return out
+
+
+def demos_from_state(state: dict) -> Demos:
+    """The expert pairs stored in a checkpoint (``AdversarialImitation.state_dict``)."""
+    meta = json.loads(str(state["demos/meta"]))
+    return Demos(obs=np.array(state["demos/obs"]), actions=np.array(state["demos/actions"]),
+                 traj_ids=np.array(state["demos/traj_ids"]), num_trajs=int(meta["num_trajs"]),
+                 env_id=meta["env_id"], expert_return=meta["expert_return"], random_return=meta["random_return"],
+                 picked=np.array(state["demos/picked"]), picked_returns=np.array(state["demos/picked_returns"]))
