@@ -73,8 +73,9 @@ def split_pairs(n: int, val_fraction: float, rng: np.random.Generator):
 
 
 def train_bc(demos: Demos, cfg: BCConfig, rng: np.random.Generator, on_log=None):
-    """Fit a policy to ``demos``. ``on_log(update, train_loss, val_loss, policy)`` is called every
-    ``log_every`` steps and may return extra columns. Returns (best policy, rows)."""
+    """Fit a policy to ``demos``. ``on_log(update, policy)`` is called every ``log_every`` steps
+    (after the row's train and validation losses are computed) and may return extra columns.
+    Returns (best policy, rows)."""
     od, ad = demos.obs.shape[1], demos.actions.shape[1]
     policy = GaussianPolicy(od, ad, cfg.hidden, cfg.activation, rng)
     policy.obs_norm.update(demos.obs)

@@ -28,6 +28,8 @@ def run_label(cfg: dict) -> str:
     label = f"{algo} {cfg.get('env_id', '')}"
     if algo == "wdail":
         label += f" {cfg.get('reward_shape')}"
+        if cfg.get("critic_loss", "wd") != "wd":
+            label += f" ({cfg['critic_loss']})"
     label += f" {cfg.get('num_trajs')} traj"
     if cfg.get("fixed_horizon"):
         label += " fixed-horizon"

@@ -90,6 +90,18 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
         for folder, argv in pending:
             print(shlex.join([sys.executable, "-m", "wdail_np", *run_argv(folder, argv)]))
         return 0
+    from . import __version__
+    from .runlog import write_json
+    record = os.path.join(out, "sweep_commands.json")  # every sweep command that wrote into DIR
+    history = json.load(open(record)) if os.path.exists(record) else []
+    cmd = ["python", "-m", "wdail_np", "sweep", "--envs", *envs, "--algos", *algos, "--shapes", *shapes,
+           "--num-trajs", *map(str, num_trajs), "--seeds", *map(str, seeds), "--steps", str(steps),
+           "--subsample", str(subsample), "--jobs", str(jobs), "--out", out]
+    cmd += ["--fixed-horizon"] if fixed_horizon else []
+    cmd += ["--critic-loss", critic_loss] if critic_loss else []
+    history.append({"command": shlex.join(cmd), "version": __version__, "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+                    "runs": [os.path.relpath(f, out) for f, _ in runs]})
+    write_json(record, history)
     log(f"sweep: {len(runs)} runs, {len(runs) - len(pending)} finished, {len(pending)} to go, {jobs} at a time -> {out}")
     running: list[tuple[str, subprocess.Popen, float]] = []
     failed = []

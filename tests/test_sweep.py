@@ -1,0 +1,32 @@
+"""The sweep runs a grid, skips what is finished, and collects the summaries."""
+import csv
+import json
+import os
+
+from wdail_np.sweep import grid, summarize, sweep_main
+
+
+def test_grid_names_and_arguments(tmp_path):
+    runs = grid(["Hopper-v5"], ["wdail", "bc"], ["exp", "linear"], [1, 4], [0], 1000, str(tmp_path))
+    names = sorted(os.path.relpath(f, tmp_path) for f, _ in runs)
+    assert names == sorted(["Hopper-v5/wdail-exp-n1-s0", "Hopper-v5/wdail-linear-n1-s0", "Hopper-v5/bc-n1-s0",
+                            "Hopper-v5/wdail-exp-n4-s0", "Hopper-v5/wdail-linear-n4-s0", "Hopper-v5/bc-n4-s0"])
+    argv = dict(runs)[str(tmp_path / "Hopper-v5" / "wdail-exp-n4-s0")]
+    assert argv[:3] == ["train", "--algo", "wdail"] and "--reward-shape" in argv and "--steps" in argv
+
+
+def test_sweep_runs_skips_finished_and_summarizes(tmp_path, capsys):
+    out = str(tmp_path / "sw")
+    args = (["InvertedPendulum-v5"], ["bc"], ["exp"], [1, 2], [0], 1000, 2, out)
+    assert sweep_main(*args, log=lambda s: None) == 0
+    rows = list(csv.DictReader(open(os.path.join(out, "summary.csv"))))
+    assert sorted(r["run"] for r in rows) == ["InvertedPendulum-v5/bc-n1-s0", "InvertedPendulum-v5/bc-n2-s0"]
+    stamp = os.path.getmtime(os.path.join(out, "InvertedPendulum-v5", "bc-n1-s0", "summary.json"))
+    lines = []
+    assert sweep_main(*args, log=lines.append) == 0  # everything is finished: nothing reruns
+    assert "2 finished, 0 to go" in lines[0]
+    assert os.path.getmtime(os.path.join(out, "InvertedPendulum-v5", "bc-n1-s0", "summary.json")) == stamp
+    assert sweep_main(*args, print_commands=True) == 0
+    assert capsys.readouterr().out == ""  # no pending commands
+    history = json.load(open(os.path.join(out, "sweep_commands.json")))  # --print-commands records nothing
+    assert len(history) == 2 and history[0]["command"].startswith("python -m wdail_np sweep --envs InvertedPendulum-v5")
