@@ -40,7 +40,9 @@ def authors_ppo() -> PPOConfig:
     The normalisation matters for the ``exp`` shape: a WGAN critic is defined only up to an
     additive constant c, and e^{D + c} = e^c e^D, so without it the reward's scale is arbitrary
     (we saw policy rewards ~e^{-9} on Hopper, and no learning in 180k steps); dividing by the
-    return's std removes e^c exactly.
+    return's std removes e^c, once the running statistics have caught up with the current scale
+    (they average over the whole run, so while D drifts they lag, and early on the running
+    variance's prior of 1 at weight 1e-4 dominates rewards as small as e^{-15}).
     """
     return PPOConfig(freeze_obs_norm_after=10, norm_reward=True)
 
