@@ -70,9 +70,9 @@ class Runner:
         ep_returns, ep_lengths = [], []
         o = self.obs
         for t in range(T):
-            o_n = np.clip((o - mean_) * inv_std, -clip_, clip_)
+            o_n = np.minimum(np.maximum((o - mean_) * inv_std, -clip_), clip_)  # = np.clip, 2x cheaper
             a = net.predict(params, o_n[None])[0] + noise[t]
-            o2, r, term, trunc, _ = env.step(np.clip(a, low, high))
+            o2, r, term, trunc, _ = env.step(np.minimum(np.maximum(a, low), high))
             obs[t], actions[t], rewards[t], next_obs[t] = o, a, r, o2
             self.ep_return += r
             self.ep_length += 1

@@ -47,8 +47,9 @@ class MLP:
         object.__setattr__(self, "sizes", tuple(int(s) for s in self.sizes))
         if len(self.sizes) < 2 or min(self.sizes) < 1:
             raise ValueError(f"MLP sizes must be at least (in, out), all positive; got {self.sizes}")
-        get_activation(self.activation)
-        get_activation(self.out_activation)
+        hidden, out = get_activation(self.activation), get_activation(self.out_activation)
+        # resolved once: forward/predict run once per env step in rollouts
+        object.__setattr__(self, "_acts", tuple([hidden] * (len(self.sizes) - 2) + [out]))
 
     @property
     def num_layers(self) -> int:
@@ -56,8 +57,7 @@ class MLP:
 
     def activations(self):
         """The activation of every layer: hidden ones, then the output one."""
-        hidden = get_activation(self.activation)
-        return [hidden] * (self.num_layers - 1) + [get_activation(self.out_activation)]
+        return list(self._acts)
 
     def init(self, rng: np.random.Generator, init: str = "orthogonal", hidden_gain: float = np.sqrt(2.0),
              out_gain: float = 1.0, dtype=np.float64) -> dict[str, np.ndarray]:
@@ -86,7 +86,7 @@ class MLP:
         """y = f_L(... f_1(x W_0 + b_0) ...). Returns (y, cache); cache = (hs, zs)."""
         hs, zs = [], []
         h = x
-        for i, act in enumerate(self.activations()):
+        for i, act in enumerate(self._acts):
             z = h @ params[f"W{i}"] + params[f"b{i}"]  # (N, size[i+1])
             hs.append(h)
             zs.append(z)
@@ -96,7 +96,7 @@ class MLP:
     def predict(self, params: dict, x: np.ndarray) -> np.ndarray:
         """Forward pass without keeping a cache (for rollouts and evaluation)."""
         h = x
-        for i, act in enumerate(self.activations()):
+        for i, act in enumerate(self._acts):
             z = h @ params[f"W{i}"] + params[f"b{i}"]
             h = z if act.name == "identity" else act.f(z)
         return h
@@ -111,7 +111,7 @@ class MLP:
         grads = {}
         dh = dy
         L = self.num_layers
-        for i, act in reversed(list(enumerate(self.activations()))):
+        for i, act in reversed(list(enumerate(self._acts))):
             # f'(z) from the layer's output where we kept it (hs[i+1] = f(z_i)), else from z
             if act.name == "identity":  # f' = 1
                 dz = dh
