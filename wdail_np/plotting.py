@@ -65,7 +65,9 @@ def plot_runs(run_dirs: list[str], out: str, title: str | None = None) -> dict[s
         m, s = ys.mean(axis=0), ys.std(axis=0)
         line, = ax.plot(grid, m, label=f"{label} ({len(curves)} seed{'s' if len(curves) > 1 else ''})")
         if len(curves) > 1:
-            ax.fill_between(grid, m - s, m + s, color=line.get_color(), alpha=0.2)
+            ax.fill_between(grid, m - s, m + s, color=line.get_color(), alpha=0.15)
+            for y in ys:  # every seed, thin: a band alone hides a bimodal outcome
+                ax.plot(grid, y, color=line.get_color(), lw=0.6, alpha=0.5)
     ax.axhline(1.0, color="k", lw=0.8, ls="--")
     ax.axhline(0.0, color="gray", lw=0.8, ls=":")
     ax.set_xlabel("environment steps")
