@@ -1,0 +1,261 @@
+"""Results: finding and reading run folders (finished, unfinished, just started, broken), grouping
+seeds, the aggregates and curves checked against numpy by hand, the figures with and without runs,
+the experiments' commands against the sweep's own parser and grid, and the claims' verdicts."""
+import json
+import os
+import shlex
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from wdail_np import claims  # noqa: E402
+from wdail_np import results_io as R  # noqa: E402
+from wdail_np.cli import build_parser  # noqa: E402
+from wdail_np.runlog import write_csv, write_json  # noqa: E402
+from wdail_np.sweep import grid, run_name  # noqa: E402
+
+
+def fake_run(root, env, algo, shape, n, seed, scores, steps=None, finished=True, fh=False, critic_loss=None,
+             config=True, lengths=None):
+    """A run folder as train writes it: evaluations ``scores`` at ``steps`` (BC: env_steps 0)."""
+    folder = os.path.join(root, run_name(env, algo, shape, n, seed, fh))
+    os.makedirs(folder, exist_ok=True)
+    steps = steps if steps is not None else [50_000 * (i + 1) for i in range(len(scores))]
+    if config:
+        cfg = {"command": "train", "algo": algo, "env_id": env, "num_trajs": n, "seed": seed, "fixed_horizon": fh,
+               "steps": 1_000_000, "reward_shape": shape or "exp"}
+        if critic_loss:
+            cfg["critic_loss"] = critic_loss
+        write_json(os.path.join(folder, "config.json"), cfg)
+    rows = []
+    for i, (s, x) in enumerate(zip(scores, steps)):
+        rows.append({"iteration": i + 1, "env_steps": 0 if algo == "bc" else x, "eval_return": 100.0 * s,
+                     "normalized_score": s, "train_episode_length": (lengths or [100.0] * len(scores))[i]})
+        if algo != "bc":  # an iteration without evaluation between two evaluations
+            rows.append({"iteration": i + 1, "env_steps": x + 2048, "eval_return": float("nan"),
+                         "normalized_score": float("nan"), "train_episode_length": 50.0})
+    if rows:
+        write_csv(os.path.join(folder, "progress.csv"), rows)
+    if finished:
+        write_json(os.path.join(folder, "summary.json"),
+                   {"algo": algo, "env": env, "reward_shape": "gail" if algo == "gail" else shape, "num_trajs": n,
+                    "seed": seed, "fixed_horizon": fh, "final_normalized_score": scores[-1],
+                    "best_normalized_score": max(scores)})
+    return folder
+
+
+@pytest.fixture
+def root(tmp_path):
+    r = str(tmp_path / "results")
+    H, W = "Hopper-v5", "Walker2d-v5"
+    fake_run(r, H, "wdail", "exp", 1, 0, [0.2, 0.9])
+    fake_run(r, H, "wdail", "exp", 1, 1, [0.4, 0.7])
+    fake_run(r, H, "wdail", "exp", 10, 0, [0.5, 0.95])
+    fake_run(r, H, "wdail", "exp", 1, 2, [0.1], finished=False)              # unfinished: 1 of 2 evaluations
+    fake_run(r.replace("results", "results_tanh"), H, "wdail", "exp", 1, 0, [0.3, 0.6], critic_loss="tanh_wd")
+    fake_run(r, H, "wdail", "linear", 1, 0, [0.0, 0.02])
+    fake_run(r, H, "wdail", "linear", 1, 0, [0.5, 0.9], fh=True)
+    fake_run(r, H, "bc", None, 1, 0, [0.1, 0.15])
+    fake_run(r, H, "gail", None, 1, 0, [0.3, 0.5])
+    fake_run(r, W, "wdail", "sigmoid", 1, 0, [], finished=False)               # just started: config only
+    fake_run(r, W, "wdail", "neg_exp", 1, 3, [0.05], config=False, finished=False, fh=True)  # no config.json
+    broken = os.path.join(r, W, "wdail-exp-n1-s9")
+    os.makedirs(broken)
+    open(os.path.join(broken, "summary.json"), "w").write("{not json")
+    return r
+
+
+def test_a_folder_without_runs_gives_no_runs(tmp_path):
+    assert R.load_runs(str(tmp_path / "missing")) == []
+    assert R.aggregate([]) == [] and R.learning_curves([]) == []
+
+
+def test_load_runs_reads_every_kind_of_folder(root):
+    problems = []
+    runs = R.load_runs(root, root.replace("results", "results_tanh"), problems=problems)
+    assert len(runs) == 11 and len(problems) == 1 and problems[0][0].endswith("wdail-exp-n1-s9")
+    by = {os.path.relpath(r.path, root): r for r in runs}
+    r = by["Hopper-v5/wdail-exp-n1-s2"]
+    assert not r.finished and r.final_score == 0.1 and r.env_steps == 52_048
+    r = by["Walker2d-v5/wdail-sigmoid-n1-s0"]
+    assert not r.finished and np.isnan(r.final_score) and r.rows == []
+    r = by["Walker2d-v5/wdail-neg_exp-n1-s3-fh"]  # read from the folder's name
+    assert (r.env, r.algo, r.reward_shape, r.num_trajs, r.seed, r.fixed_horizon) == ("Walker2d-v5", "wdail", "neg_exp",
+                                                                                      1, 3, True)
+    assert by["Hopper-v5/bc-n1-s0"].key == ("Hopper-v5", "bc", None, 1, False, None)
+    assert by["Hopper-v5/gail-n1-s0"].key == ("Hopper-v5", "gail", "gail", 1, False, None)
+    assert by["Hopper-v5/wdail-exp-n1-s0"].critic_loss == "wd"  # config without the field: the default
+
+
+def test_select_and_group(root):
+    runs = R.load_runs(root)
+    assert {r.reward_shape for r in R.select(runs, algo="wdail", env=("Walker2d-v5",))} == {"sigmoid", "neg_exp"}
+    groups = R.group_runs(R.select(runs, env="Hopper-v5"))
+    assert [r.seed for r in groups[("Hopper-v5", "wdail", "exp", 1, False, "wd")]] == [0, 1, 2]
+    assert list(groups)[0] == ("Hopper-v5", "wdail", "linear", 1, False, "wd")  # the paper's order of shapes
+
+
+def test_aggregate_matches_numpy(root):
+    table = {(r["env"], r["reward_shape"], r["num_trajs"], r["fixed_horizon"], r["critic_loss"]): r
+             for r in R.aggregate(R.load_runs(root, root.replace("results", "results_tanh")))}
+    row = table[("Hopper-v5", "exp", 1, False, "wd")]
+    assert row["n_seeds"] == 2 and row["seeds"] == [0, 1] and row["n_running"] == 1
+    assert row["final_mean"] == pytest.approx(np.mean([0.9, 0.7])) and row["final_std"] == pytest.approx(0.1)
+    assert row["best_mean"] == pytest.approx(0.8) and row["final"] == "0.80 ± 0.10 (2 seeds)"
+    assert table[("Hopper-v5", "exp", 1, False, "tanh_wd")]["label"] == "WDAIL exp [tanh_wd]"
+    assert table[("Hopper-v5", "linear", 1, True, "wd")]["label"] == "WDAIL linear, fixed horizon"
+    started = table[("Walker2d-v5", "sigmoid", 1, False, "wd")]
+    assert started["n_seeds"] == 0 and started["final"] == "not yet measured" and np.isnan(started["final_mean"])
+
+
+def test_learning_curves_on_a_common_grid(root):
+    runs = R.select(R.load_runs(root), env="Hopper-v5", reward_shape="exp", num_trajs=1, critic_loss="wd")
+    (c,) = R.learning_curves(runs)
+    np.testing.assert_array_equal(c["steps"], [50_000, 100_000])
+    np.testing.assert_array_equal(c["n"], [3, 2])  # the unfinished seed stops at its last evaluation
+    np.testing.assert_allclose(c["mean"], [np.mean([0.2, 0.4, 0.1]), 0.8])
+    np.testing.assert_allclose(c["std"], [np.std([0.2, 0.4, 0.1]), 0.1])
+    # an explicit grid interpolates inside each seed's range only
+    (c,) = R.learning_curves(runs, grid=[75_000, 200_000])
+    np.testing.assert_allclose(c["mean"], [np.mean([0.55, 0.55])])
+    assert c["steps"].tolist() == [75_000] and c["n"].tolist() == [2]
+    # any progress.csv column; every row counts, evaluated or not
+    (c,) = R.learning_curves(runs, column="train_episode_length")
+    assert c["steps"].size == 4 and set(c["mean"]) == {100.0, 50.0}
+    (bc,) = R.learning_curves(R.select(R.load_runs(root), algo="bc"))
+    assert bc["steps"].size == 0 and bc["flat"] == pytest.approx(0.15)
+
+
+def _texts(fig):
+    return [t.get_text() for ax in fig.axes for t in ax.texts]
+
+
+@pytest.mark.parametrize("plot", [R.plot_score_vs_trajs, R.plot_learning_curves, R.plot_shape_bars])
+def test_figures_with_and_without_runs(root, tmp_path, plot):
+    out = str(tmp_path / "figs" / "f.png")
+    fig, table = plot(R.load_runs(root), title="t", out=out)
+    assert os.path.getsize(out) > 0 and len(fig.axes) == 4  # three tasks and the legend panel
+    assert "no runs yet" in _texts(fig)  # HalfCheetah has none
+    labels = fig.axes[-1].get_legend().get_texts()
+    assert labels and table and all(r["env"] in R.TASKS for r in table)
+    plt.close(fig)
+    fig, table = plot([])
+    assert table == [] and _texts(fig).count("no runs yet") == 3  # one per task panel
+    plt.close(fig)
+
+
+def test_figure_tables_are_what_was_drawn(root):
+    runs = R.load_runs(root)
+    fig, table = R.plot_score_vs_trajs(runs)
+    assert all(r["n_seeds"] > 0 for r in table) and {r["algo"] for r in table} == {"wdail", "gail", "bc"}
+    plt.close(fig)
+    fig, table = R.plot_shape_bars(runs, envs=("Hopper-v5",))
+    assert {r["reward_shape"] for r in table} == {"exp", "linear"} and len(fig.axes) == 2
+    plt.close(fig)
+
+
+def test_experiments_are_valid_sweep_commands():
+    parser = build_parser()
+    sizes = {"exp1_reward_shapes": 72, "exp2_algorithms": 60, "exp3_survival_bias": 24}  # exp2: 12 borrowed
+    for name, e in R.EXPERIMENTS.items():
+        total = 0
+        for cmd, g in zip(e["commands"], e["grids"]):
+            argv = shlex.split(cmd)
+            assert argv[:4] == ["python", "-m", "wdail_np", "sweep"]
+            a = parser.parse_args(argv[3:])
+            assert a.out == f"wdail_np/results/{e['folder']}" and a.steps == 1_000_000 and a.jobs == 2
+            assert (tuple(a.envs), tuple(a.shapes), tuple(a.seeds)) == (tuple(g["envs"]), tuple(g["shapes"]),
+                                                                       tuple(g["seeds"]))
+            assert a.fixed_horizon == g.get("fixed_horizon", False)
+            total += len(grid(a.envs, a.algos, a.shapes, a.num_trajs, a.seeds, a.steps, a.out,
+                              fixed_horizon=a.fixed_horizon))
+        assert total == sizes[name], name
+    g = R.EXPERIMENTS["exp1_reward_shapes"]["grids"][0]
+    assert set(g["shapes"]) == set(R.PAPER_SHAPES) and g["num_trajs"] == (1, 10) and g["seeds"] == (0, 1)
+    # Exp. 2 = GAIL, BC and WDAIL exp at 1, 5, 10 and 50 trajectories, once its borrowed runs are counted
+    cells = {(a, n) for g in R.EXPERIMENTS["exp2_algorithms"]["grids"] for a in g["algos"] for n in g["num_trajs"]}
+    (other, crit), = R.EXPERIMENTS["exp2_algorithms"]["borrows"].items()
+    g1 = R.EXPERIMENTS[other]["grids"][0]
+    cells |= {("wdail", n) for n in crit["num_trajs"] if n in g1["num_trajs"] and crit["reward_shape"] in g1["shapes"]}
+    assert cells == {(a, n) for a in ("wdail", "gail", "bc") for n in (1, 5, 10, 50)}
+    assert all(g["seeds"] == g1["seeds"] for g in R.EXPERIMENTS["exp2_algorithms"]["grids"])
+
+
+def test_load_experiment_borrows(tmp_path):
+    root = str(tmp_path)
+    fake_run(R.experiment_dir("exp1_reward_shapes", root), "Hopper-v5", "wdail", "exp", 1, 0, [0.5])
+    fake_run(R.experiment_dir("exp1_reward_shapes", root), "Hopper-v5", "wdail", "linear", 1, 0, [0.5])
+    fake_run(R.experiment_dir("exp2_algorithms", root), "Hopper-v5", "gail", None, 1, 0, [0.5])
+    runs = R.load_experiment("exp2_algorithms", root)
+    assert sorted((r.algo, r.reward_shape) for r in runs) == [("gail", "gail"), ("wdail", "exp")]
+    assert len(R.load_experiment("exp1_reward_shapes", root)) == 2
+    assert R.experiment_status("exp2_algorithms", root)["finished"] == 1  # borrowed runs count where they live
+
+
+def test_experiment_status_counts_runs(tmp_path):
+    root = str(tmp_path)
+    out = R.experiment_dir("exp3_survival_bias", root)
+    fake_run(out, "Hopper-v5", "wdail", "exp", 4, 0, [0.5])
+    fake_run(out, "Hopper-v5", "wdail", "neg_exp", 4, 1, [0.5], fh=True, finished=False)
+    fake_run(out, "Hopper-v5", "wdail", "exp", 1, 0, [0.5])  # not part of the grid
+    assert R.experiment_status("exp3_survival_bias", root) == {"expected": 24, "finished": 1, "running": 1,
+                                                               "missing": 22}
+
+
+def test_format_table():
+    text = R.format_table([{"a": 0.5, "b": None, "c": [1, 2.0]}, {"a": float("nan"), "b": "x"}], ["a", "b", "c"])
+    lines = text.splitlines()
+    assert lines[0].split() == ["a", "b", "c"] and lines[2].split() == ["0.500", "-", "1", "2.000"]
+    assert lines[3].split() == ["-", "x", "-"]
+
+
+# ---------------------------------------------------------------------------------------------
+# claims
+# ---------------------------------------------------------------------------------------------
+def _verdicts(runs):
+    return {c["id"]: c for c in claims.check_claims(runs)}
+
+
+def test_no_runs_no_numbers():
+    for c in claims.check_claims([]):
+        assert c["verdict"] == "not yet measured" and c["cells"] == [] and c["measured"] == "no runs yet"
+
+
+def test_claim_verdicts(tmp_path):
+    r = str(tmp_path)
+    for s in (0, 1):
+        fake_run(r, "Hopper-v5", "wdail", "exp", 1, s, [0.5, 0.9])         # C1 agrees
+        fake_run(r, "Walker2d-v5", "wdail", "sigmoid", 1, s, [0.1, 0.3])   # C1 disagrees
+        fake_run(r, "Hopper-v5", "wdail", "linear", 1, s, [0.0, 0.05])      # C2 agrees
+        fake_run(r, "Hopper-v5", "wdail", "log_sigmoid", 1, s, [0.0, 0.5])  # C2 disagrees; C4: 0.5 vs 0.05
+        fake_run(r, "Hopper-v5", "wdail", "linear", 1, s, [0.5, 0.6], fh=True)  # C9: lifted by 0.55
+    v = _verdicts(R.load_runs(r))
+    assert v["C1"]["verdict"] == "mixed so far (1 of 2 cells agree)"
+    assert v["C2"]["verdict"] == "mixed so far (1 of 2 cells agree)"
+    assert v["C4"]["verdict"] == "does not hold so far" and "0.50 vs linear 0.05" in v["C4"]["measured"]
+    assert v["C5"]["verdict"] == "mixed so far (1 of 2 cells agree)"  # exp reaches 0.8 at 100k, sigmoid never
+    assert "2 of 2 seeds reach 0.8" in v["C5"]["measured"] and "first at 100k" in v["C5"]["measured"]
+    assert v["C9"]["verdict"] == "holds so far"
+    for cid in ("C3", "C6", "C7", "C8"):
+        assert v[cid]["verdict"] == "not yet measured", cid
+
+
+def test_algorithm_claims(tmp_path):
+    r = str(tmp_path)
+    for env in ("Hopper-v5", "Walker2d-v5"):
+        for n, (w, g, b) in {1: (0.9, 0.6, 0.1), 5: (0.9, 0.95, 0.4), 50: (0.92, 0.9, 0.85)}.items():
+            fake_run(r, env, "wdail", "exp", n, 0, [w])
+            fake_run(r, env, "gail", None, n, 0, [g])
+            fake_run(r, env, "bc", None, n, 0, [b])
+    v = _verdicts(R.load_runs(r))
+    assert v["C6"]["verdict"] == "mixed so far (2 of 4 cells agree)"  # at 5 trajectories GAIL beats WDAIL
+    assert v["C7"]["verdict"] == "holds so far"
+    assert v["C8"]["verdict"] == "holds so far"  # 0.9 .. 0.92
+    unfinished = R.load_runs(r)
+    for run in unfinished:
+        run.finished = False
+    assert all(c["verdict"] == "not yet measured" for c in claims.check_claims(unfinished))
