@@ -90,3 +90,28 @@ def test_expert_states_go_through_the_learners_normaliser():
     assert not np.allclose(seen["x_expert"][:, :od], tr.demos.obs)  # raw states would fail here
     # the policy side uses the same statistics
     assert np.abs(seen["x_policy"][:, :od].mean(axis=0)).max() < 1.0
+
+
+def test_demo_writes_curve_gif_and_summary(tmp_path):
+    """The README's main job, at a tiny budget: every output it promises."""
+    from wdail_np.commands import demo_main
+    from wdail_np.render import rendering_available
+    lines = []
+    s = demo_main(out=str(tmp_path / "demo"), steps=4096, log=lines.append, gif_steps=20)
+    for f in ("learning_curve.png", "policy.npz", "progress.csv", "summary.json", "config.json"):
+        assert (tmp_path / "demo" / f).exists(), f
+    if rendering_available()[0]:
+        assert (tmp_path / "demo" / "policy.gif").stat().st_size > 0
+    assert "normalised score" in lines[-1] and s["env"] == "Hopper-v5" and s["num_trajs"] == 4
+
+
+def test_evaluate_gif(tmp_path):
+    from wdail_np.commands import evaluate_main
+    from wdail_np.policy import GaussianPolicy
+    from wdail_np.render import rendering_available
+    if not rendering_available()[0]:
+        pytest.skip(f"no renderer: {rendering_available()[1]}")
+    pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0))
+    pol.save(str(tmp_path / "policy.npz"), env_id=ENV)
+    out = evaluate_main(str(tmp_path / "policy.npz"), episodes=1, gif=str(tmp_path / "p.gif"))
+    assert out["gif"] and (tmp_path / "p.gif").stat().st_size > 0

@@ -35,7 +35,7 @@ def evaluate_main(policy_path: str, episodes: int = 10, seed: int = 10_000, gif:
         pass
     if gif:
         from .render import rollout_frames, save_gif
-        frames = rollout_frames(env_id, pol, steps=300, seed=seed)
+        frames, _ = rollout_frames(env_id, pol, steps=300, seed=seed)
         save_gif(frames, gif)
         out["gif"] = gif
     return out
@@ -47,7 +47,8 @@ def plot_main(run_dirs: list[str], out: str) -> dict:
     return {"figure": out, "configurations": groups}
 
 
-def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, overwrite: bool = True, log=print) -> dict:
+def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, overwrite: bool = True, log=print,
+              gif_steps: int = 300) -> dict:
     """WDAIL (exp) from 4 shipped Hopper-v5 trajectories; then a learning-curve PNG and a GIF."""
     from .train import train_main
     summary = train_main("wdail", DEMO_ENV, out, reward_shape="exp", num_trajs=4, subsample=20, steps=steps,
@@ -58,7 +59,8 @@ def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, ov
     try:
         from .render import rollout_frames, save_gif
         pol, _ = load_policy(os.path.join(out, "policy.npz"))
-        save_gif(rollout_frames(DEMO_ENV, pol, steps=300, seed=seed + 10_000), gif)
+        frames, _ = rollout_frames(DEMO_ENV, pol, steps=gif_steps, seed=seed + 10_000)
+        save_gif(frames, gif)
     except Exception as e:  # no renderer on this machine: the numbers and the plot still stand
         log(f"(no GIF: rendering failed with {type(e).__name__}: {e})")
         gif = None
