@@ -7,7 +7,7 @@ import os
 from .demos import DemoError, load_demos, shipped_demos_path
 from .envs import make_env
 from .evaluation import evaluate_policy, normalized_score
-from .policy import load_policy
+from .policy import check_policy_dims, load_policy
 
 # The README's main job: WDAIL, shape exp, 4 shipped Hopper-v5 trajectories (every 20th pair).
 DEMO_ENV = "Hopper-v5"
@@ -23,7 +23,11 @@ def evaluate_main(policy_path: str, episodes: int = 10, seed: int = 10_000, gif:
     env_id = env_id or meta.get("env_id")
     if not env_id:
         raise ValueError(f"policy {policy_path!r} does not record its env; pass --env")
-    load_policy(policy_path, env=make_env(env_id))  # dims check with a clear message
+    env = make_env(env_id)
+    try:
+        check_policy_dims(pol, meta, env, policy_path)  # a clear message, before any episode runs
+    finally:
+        env.close()
     ev = evaluate_policy(env_id, pol, episodes, seed=seed)
     out = {"policy": policy_path, "env": env_id, "episodes": episodes, "seed": seed,
            "mean_return": ev["mean_return"], "std_return": ev["std_return"], "mean_length": ev["mean_length"],

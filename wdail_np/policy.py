@@ -135,9 +135,14 @@ def load_policy(path: str, env=None) -> tuple[GaussianPolicy, dict]:
     """Load ``policy.npz``; with ``env``, check its dims and say clearly what does not match."""
     pol, meta = policy_from_arrays(read_npz(path, "policy file"), what=f"policy file {path!r}")
     if env is not None:
-        from .envs import env_dims
-        od, ad = env_dims(env)
-        if (od, ad) != (pol.obs_dim, pol.act_dim):
-            raise ValueError(f"policy {path!r} was trained on {meta.get('env_id')} with obs_dim={pol.obs_dim}, "
-                             f"act_dim={pol.act_dim}; this env has obs_dim={od}, act_dim={ad}")
+        check_policy_dims(pol, meta, env, path)
     return pol, meta
+
+
+def check_policy_dims(pol: GaussianPolicy, meta: dict, env, path: str) -> None:
+    """Raise ValueError saying what does not match when the policy's dims differ from the env's."""
+    from .envs import env_dims
+    od, ad = env_dims(env)
+    if (od, ad) != (pol.obs_dim, pol.act_dim):
+        raise ValueError(f"policy {path!r} was trained on {meta.get('env_id')} with obs_dim={pol.obs_dim}, "
+                         f"act_dim={pol.act_dim}; this env has obs_dim={od}, act_dim={ad}")
