@@ -160,7 +160,7 @@ def test_figure_tables_are_what_was_drawn(root):
 
 def test_experiments_are_valid_sweep_commands():
     parser = build_parser()
-    sizes = {"exp1_reward_shapes": 72, "exp2_algorithms": 60, "exp3_survival_bias": 24}  # exp2: 12 borrowed
+    sizes = {"exp1_reward_shapes": 72, "exp2_algorithms": 60, "exp3_survival_bias": 21}  # 12 and 3 borrowed
     for name, e in R.EXPERIMENTS.items():
         total = 0
         for cmd, g in zip(e["commands"], e["grids"]):
@@ -171,6 +171,8 @@ def test_experiments_are_valid_sweep_commands():
             assert (tuple(a.envs), tuple(a.shapes), tuple(a.seeds)) == (tuple(g["envs"]), tuple(g["shapes"]),
                                                                        tuple(g["seeds"]))
             assert a.fixed_horizon == g.get("fixed_horizon", False)
+            assert a.critic_loss == g.get("critic_loss")
+            assert a.critic_loss == ("tanh_wd" if "wdail" in a.algos else None)  # every WDAIL grid: one loss
             total += len(grid(a.envs, a.algos, a.shapes, a.num_trajs, a.seeds, a.steps, a.out,
                               fixed_horizon=a.fixed_horizon))
         assert total == sizes[name], name
@@ -183,16 +185,35 @@ def test_experiments_are_valid_sweep_commands():
     cells |= {("wdail", n) for n in crit["num_trajs"] if n in g1["num_trajs"] and crit["reward_shape"] in g1["shapes"]}
     assert cells == {(a, n) for a in ("wdail", "gail", "bc") for n in (1, 5, 10, 50)}
     assert all(g["seeds"] == g1["seeds"] for g in R.EXPERIMENTS["exp2_algorithms"]["grids"])
+    # Exp. 3 = 4 shapes x terminating / fixed horizon x 3 seeds, the terminating exp runs borrowed
+    e3 = R.EXPERIMENTS["exp3_survival_bias"]
+    cells = {(s, g.get("fixed_horizon", False), seed) for g in e3["grids"] for s in g["shapes"] for seed in g["seeds"]}
+    (other, crit), = e3["borrows"].items()
+    assert other == "wdail_exp_tanh" and crit["fixed_horizon"] is False and crit["critic_loss"] == "tanh_wd"
+    cells |= {(crit["reward_shape"], False, seed) for seed in (0, 1, 2)}
+    assert cells == {(s, fh, seed) for s in R.EXP3_SHAPES for fh in (False, True) for seed in (0, 1, 2)}
 
 
 def test_load_experiment_borrows(tmp_path):
     root = str(tmp_path)
-    fake_run(R.experiment_dir("exp1_reward_shapes", root), "Hopper-v5", "wdail", "exp", 1, 0, [0.5])
-    fake_run(R.experiment_dir("exp1_reward_shapes", root), "Hopper-v5", "wdail", "linear", 1, 0, [0.5])
+    e1 = R.experiment_dir("exp1_reward_shapes", root)
+    fake_run(e1, "Hopper-v5", "wdail", "exp", 1, 0, [0.5], critic_loss="tanh_wd")
+    fake_run(e1, "Hopper-v5", "wdail", "linear", 1, 0, [0.5], critic_loss="tanh_wd")
+    fake_run(e1, "Walker2d-v5", "wdail", "exp", 1, 0, [0.5])  # the other loss: not borrowed
     fake_run(R.experiment_dir("exp2_algorithms", root), "Hopper-v5", "gail", None, 1, 0, [0.5])
     runs = R.load_experiment("exp2_algorithms", root)
     assert sorted((r.algo, r.reward_shape) for r in runs) == [("gail", "gail"), ("wdail", "exp")]
-    assert len(R.load_experiment("exp1_reward_shapes", root)) == 2
+    assert len(R.load_experiment("exp1_reward_shapes", root)) == 3
+    # Exp. 3 borrows the terminating Hopper exp runs of wdail_exp_tanh, nothing else of it
+    other = os.path.join(root, "wdail_exp_tanh")
+    for env in ("Hopper-v5", "Walker2d-v5"):
+        fake_run(other, env, "wdail", "exp", 4, 0, [0.9], critic_loss="tanh_wd")
+    fake_run(other, "Hopper-v5", "wdail", "exp", 1, 0, [0.9], critic_loss="tanh_wd")
+    fake_run(R.experiment_dir("exp3_survival_bias", root), "Hopper-v5", "wdail", "linear", 4, 0, [0.0],
+             critic_loss="tanh_wd")
+    runs = R.load_experiment("exp3_survival_bias", root)
+    assert sorted((r.env, r.reward_shape, r.num_trajs) for r in runs) == [("Hopper-v5", "exp", 4),
+                                                                          ("Hopper-v5", "linear", 4)]
     assert R.experiment_status("exp2_algorithms", root)["finished"] == 1  # borrowed runs count where they live
 
 
@@ -202,8 +223,9 @@ def test_experiment_status_counts_runs(tmp_path):
     fake_run(out, "Hopper-v5", "wdail", "exp", 4, 0, [0.5])
     fake_run(out, "Hopper-v5", "wdail", "neg_exp", 4, 1, [0.5], fh=True, finished=False)
     fake_run(out, "Hopper-v5", "wdail", "exp", 1, 0, [0.5])  # not part of the grid
-    assert R.experiment_status("exp3_survival_bias", root) == {"expected": 24, "finished": 1, "running": 1,
-                                                               "missing": 22}
+    fake_run(out, "Hopper-v5", "wdail", "linear", 4, 0, [0.5])
+    assert R.experiment_status("exp3_survival_bias", root) == {"expected": 21, "finished": 1, "running": 1,
+                                                               "missing": 19}
 
 
 def test_format_table():
@@ -255,6 +277,12 @@ def test_algorithm_claims(tmp_path):
     assert v["C6"]["verdict"] == "mixed so far (2 of 4 cells agree)"  # at 5 trajectories GAIL beats WDAIL
     assert v["C7"]["verdict"] == "holds so far"
     assert v["C8"]["verdict"] == "holds so far"  # 0.9 .. 0.92
+    # the other critic loss is a cell of its own, never mixed into the first one's means
+    fake_run(r + "_tanh", "Hopper-v5", "wdail", "exp", 1, 0, [0.3], critic_loss="tanh_wd")
+    v = _verdicts(R.load_runs(r, r + "_tanh"))
+    assert v["C6"]["verdict"] == "mixed so far (2 of 5 cells agree)"
+    assert "WDAIL [tanh_wd] 0.30, GAIL 0.60" in v["C6"]["measured"] and "WDAIL [wd] 0.90" in v["C6"]["measured"]
+    assert v["C8"]["verdict"] == "holds so far" and len(v["C8"]["cells"]) == 2  # tanh_wd: one size only
     unfinished = R.load_runs(r)
     for run in unfinished:
         run.finished = False

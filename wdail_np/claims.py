@@ -110,16 +110,24 @@ def _claim_converge(table, runs):
     return cells
 
 
+def _losses(table) -> list[str]:
+    """The critic losses of the WDAIL exp cells present ("wd", "tanh_wd"); WDAIL claims are read per loss."""
+    return sorted({r["critic_loss"] for r in table if r["algo"] == "wdail" and r["reward_shape"] == "exp"})
+
+
 def _claim_order(table, runs):
     cells = []
     for env in TASKS:
         for n in (1, 5):
             get = lambda algo, **kw: [r for r in table if r["env"] == env and r["num_trajs"] == n and r["algo"] == algo
                                       and not r["fixed_horizon"] and all(r[k] == v for k, v in kw.items())]
-            w, g, b = get("wdail", reward_shape="exp", critic_loss="wd"), get("gail"), get("bc")
-            if w and g and b:
-                w, g, b = w[0]["final_mean"], g[0]["final_mean"], b[0]["final_mean"]
-                cells.append((f"{env} {n} traj: WDAIL {w:.2f}, GAIL {g:.2f}, BC {b:.2f}", w >= g >= b))
+            g, b = get("gail"), get("bc")
+            for loss in _losses(table):
+                w = get("wdail", reward_shape="exp", critic_loss=loss)
+                if w and g and b:
+                    wm, gm, bm = w[0]["final_mean"], g[0]["final_mean"], b[0]["final_mean"]
+                    cells.append((f"{env} {n} traj: WDAIL [{loss}] {wm:.2f}, GAIL {gm:.2f}, BC {bm:.2f}",
+                                  wm >= gm >= bm))
     return cells
 
 
@@ -137,13 +145,15 @@ def _claim_bc(table, runs):
 def _claim_flat(table, runs):
     cells = []
     for env in TASKS:
-        rows = [r for r in table if r["env"] == env and r["algo"] == "wdail" and r["reward_shape"] == "exp"
-                and r["critic_loss"] == "wd" and not r["fixed_horizon"]]
-        if len({r["num_trajs"] for r in rows}) >= 2:
-            means = {r["num_trajs"]: r["final_mean"] for r in rows}
-            spread = max(means.values()) - min(means.values())
-            cells.append((f"{env}: WDAIL exp " + ", ".join(f"{n} traj {m:.2f}" for n, m in sorted(means.items())),
-                          spread <= SAME and min(means.values()) >= GOOD))
+        for loss in _losses(table):
+            rows = [r for r in table if r["env"] == env and r["algo"] == "wdail" and r["reward_shape"] == "exp"
+                    and r["critic_loss"] == loss and not r["fixed_horizon"]]
+            if len({r["num_trajs"] for r in rows}) >= 2:
+                means = {r["num_trajs"]: r["final_mean"] for r in rows}
+                spread = max(means.values()) - min(means.values())
+                cells.append((f"{env}: WDAIL exp [{loss}] " +
+                              ", ".join(f"{n} traj {m:.2f}" for n, m in sorted(means.items())),
+                              spread <= SAME and min(means.values()) >= GOOD))
     return cells
 
 

@@ -7,14 +7,22 @@ Where the results live (``RESULTS_DIR`` = ``wdail_np/results/``)
 ``progress.csv`` (a row per iteration, rewritten as the run goes) and ``summary.json`` (once it has
 finished). The folders of issue 6 ("reproduce the paper's experiments"):
 
-    folder                 what                                                        paper
-    wdail_exp/             WDAIL, shape exp, plain critic loss, 4 trajectories,        (authors' default
-                           seeds 0-2, Hopper/Walker2d/HalfCheetah, 1M steps             setting)
-    wdail_exp_tanh/        the same with --critic-loss tanh_wd (the authors' code)
-    exp1_reward_shapes/    Experiment 1: the six shapes x 3 tasks x {1, 10} traj.       Fig. 2 and 3
-    exp2_algorithms/       Experiment 2: WDAIL (exp), GAIL, BC x {1, 5, 10, 50} traj.   Fig. 4 and 5
-    exp3_survival_bias/    Experiment 3: Hopper, linear / log_sigmoid / neg_exp / exp,  beyond the paper
-                           with and without --fixed-horizon (no termination)
+    folder                    what                                                     paper
+    wdail_exp/                WDAIL, shape exp, the paper's critic loss (``wd``),      (authors' default
+                              4 trajectories, seeds 0-2, Hopper/Walker2d/HalfCheetah    setting)
+    wdail_exp_tanh/           the same with --critic-loss tanh_wd (the authors' code)
+    exp1_reward_shapes/       Experiment 1: the six shapes x 3 tasks x {1, 10} traj.   Fig. 2 and 3
+    exp2_algorithms/          Experiment 2: WDAIL (exp), GAIL, BC x {1, 5, 10, 50}     Fig. 4 and 5
+    exp3_survival_bias/       Experiment 3: Hopper, linear / log_sigmoid / neg_exp /   beyond the paper
+                              exp, with and without --fixed-horizon (no termination)
+    exp3_survival_bias_wd/    Exp. 3's first 6 runs, made with the paper's loss ``wd``  (supplementary)
+                              before the grids moved to tanh_wd
+
+Which critic loss: the WDAIL runs of Exp. 1-3 use ``--critic-loss tanh_wd``, the loss of the
+authors' code, which produced the paper's figures. With the loss as the paper writes it (``wd``)
+Hopper learns in 1 of 3 seeds whatever the shape (wdail_exp: 0.98, 0.02, 0.03; the critic's gap
+grows until e^D is a sparse reward), so a shape comparison on 2 seeds would measure that failure,
+not the shapes. ``wdail_exp`` vs ``wdail_exp_tanh`` keeps the comparison of the two losses.
 
 The paper's figures, counted in the order of ``paper/wdail-paper.tex``: Fig. 1 the reward shapes,
 Fig. 2 / Fig. 4 the normalised score against the number of trajectories (Exp. 1 / Exp. 2),
@@ -24,8 +32,8 @@ legend; the functions below draw the same layout.
 ``EXPERIMENTS`` holds the exact sweep commands of Exp. 1-3 (run them from the repository root;
 each is resumable, so re-running one continues an unfinished grid). ``python -m wdail_np.results_io``
 prints them with how far each grid has got. Exp. 2 borrows WDAIL exp at 1 and 10 trajectories from
-Exp. 1 instead of running it twice; ``load_experiment(name)`` returns an experiment's runs, borrowed
-ones included.
+Exp. 1, and Exp. 3 its terminating exp runs from ``wdail_exp_tanh``, instead of running the same
+command twice; ``load_experiment(name)`` returns an experiment's runs, borrowed ones included.
 
 Reading is tolerant: a folder with only ``config.json`` is a run that has just started, one without
 ``summary.json`` is unfinished (its score so far is kept, flagged ``finished=False``), an unreadable
@@ -64,46 +72,59 @@ _NAME = re.compile(r"^(?P<algo>wdail|gail|bc)(?:-(?P<shape>[a-z_]+))?-n(?P<n>\d+
 # The experiments' grids
 # ---------------------------------------------------------------------------------------------
 def sweep_command(out: str, envs, algos, shapes, num_trajs, seeds, steps: int = 1_000_000,
-                  fixed_horizon: bool = False, jobs: int = 2) -> str:
-    """The ``python -m wdail_np sweep`` command line of one grid (plain critic loss)."""
+                  fixed_horizon: bool = False, jobs: int = 2, critic_loss: str | None = None) -> str:
+    """The ``python -m wdail_np sweep`` command line of one grid."""
     argv = ["python", "-m", "wdail_np", "sweep", "--envs", *envs, "--algos", *algos, "--shapes", *shapes,
             "--num-trajs", *map(str, num_trajs), "--seeds", *map(str, seeds), "--steps", str(steps),
             "--jobs", str(jobs), "--out", out]
-    return shlex.join(argv + (["--fixed-horizon"] if fixed_horizon else []))
+    argv += ["--fixed-horizon"] if fixed_horizon else []
+    argv += ["--critic-loss", critic_loss] if critic_loss else []
+    return shlex.join(argv)
 
 
 def _experiment(title, paper, folder, grids, note, borrows=None):
+    """``borrows``: {folder under RESULTS_DIR: select() criteria} of runs made by the same command elsewhere."""
     out = f"wdail_np/results/{folder}"
     return {"title": title, "paper": paper, "folder": folder, "grids": grids, "note": note,
             "borrows": borrows or {}, "commands": [sweep_command(out, **g) for g in grids]}
+
+
+LOSS = "tanh_wd"  # the WDAIL runs of Exp. 1-3 (see the module docstring for why)
+EXP3_SHAPES = ("linear", "log_sigmoid", "neg_exp", "exp")
 
 
 EXPERIMENTS: dict[str, dict] = {
     "exp1_reward_shapes": _experiment(
         "Experiment 1: the six reward shapes", "Fig. 2 (score vs trajectories), Fig. 3 (learning curves)",
         "exp1_reward_shapes",
-        [dict(envs=TASKS, algos=("wdail",), shapes=PAPER_SHAPES, num_trajs=(1, 10), seeds=(0, 1))],
+        [dict(envs=TASKS, algos=("wdail",), shapes=PAPER_SHAPES, num_trajs=(1, 10), seeds=(0, 1), critic_loss=LOSS)],
         "6 shapes x 3 tasks x 2 sizes x 2 seeds = 72 WDAIL runs of 1M steps (the paper: 4 sizes, 4 seeds)."),
     "exp2_algorithms": _experiment(
         "Experiment 2: WDAIL vs GAIL vs BC", "Fig. 4 (score vs trajectories), Fig. 5 (learning curves)",
         "exp2_algorithms",
         [dict(envs=TASKS, algos=("gail", "bc"), shapes=("exp",), num_trajs=(1, 5, 10, 50), seeds=(0, 1)),
-         dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(5, 50), seeds=(0, 1))],
+         dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(5, 50), seeds=(0, 1), critic_loss=LOSS)],
         "GAIL and BC x 4 sizes x 3 tasks x 2 seeds (48 runs, the 24 BC ones about a minute each) and WDAIL exp at "
         "5 and 50 trajectories (12 runs); WDAIL exp at 1 and 10 trajectories is borrowed from Experiment 1 (the "
         "same command and seed give the same run, so running it twice would only cost 12 x 1M steps). exp is "
         "the authors' default positive shape; should Experiment 1 find another positive shape clearly better, "
         "run it here at all four sizes and change 'borrows'. The random policy is 0 by the definition of the "
         "normalised score: no runs needed.",
-        borrows={"exp1_reward_shapes": {"algo": "wdail", "reward_shape": "exp", "num_trajs": (1, 10)}}),
+        borrows={"exp1_reward_shapes": {"algo": "wdail", "reward_shape": "exp", "num_trajs": (1, 10),
+                                        "critic_loss": LOSS}}),
     "exp3_survival_bias": _experiment(
         "Experiment 3: survival bias (beyond the paper)", "explains Fig. 2 (§3.3; REFERENCE §3)",
         "exp3_survival_bias",
-        [dict(envs=("Hopper-v5",), algos=("wdail",), shapes=("linear", "log_sigmoid", "neg_exp", "exp"),
-              num_trajs=(4,), seeds=(0, 1, 2), fixed_horizon=fh) for fh in (False, True)],
+        [dict(envs=("Hopper-v5",), algos=("wdail",), shapes=EXP3_SHAPES[:3], num_trajs=(4,), seeds=(0, 1, 2),
+              critic_loss=LOSS),
+         dict(envs=("Hopper-v5",), algos=("wdail",), shapes=EXP3_SHAPES, num_trajs=(4,), seeds=(0, 1, 2),
+              fixed_horizon=True, critic_loss=LOSS)],
         "Hopper only: 4 shapes x with/without a fixed horizon x 3 seeds = 24 runs, 4 trajectories (the authors' "
-        "default). Three seeds, not two: the committed Hopper runs (wdail_exp) end anywhere from 0.02 to 0.98. "
-        "--fixed-horizon trains with terminate_when_unhealthy=False; evaluation keeps termination."),
+        "default); the 3 terminating exp runs are borrowed from wdail_exp_tanh (the same command), so 21 are run "
+        "here. Three seeds, not two: the committed Hopper runs (wdail_exp) end anywhere from 0.02 to 0.98. "
+        "--fixed-horizon trains with terminate_when_unhealthy=False; evaluation keeps termination.",
+        borrows={"wdail_exp_tanh": {"env": "Hopper-v5", "algo": "wdail", "reward_shape": "exp", "num_trajs": 4,
+                                    "fixed_horizon": False, "critic_loss": LOSS}}),
 }
 
 
@@ -224,8 +245,8 @@ def load_runs(*roots: str, problems: list | None = None) -> list[Run]:
 def load_experiment(name: str, root: str = RESULTS_DIR, problems: list | None = None) -> list[Run]:
     """An experiment's runs: its own folder's, and those it borrows from another experiment."""
     runs = load_runs(experiment_dir(name, root), problems=problems)
-    for other, criteria in EXPERIMENTS[name]["borrows"].items():
-        runs += select(load_runs(experiment_dir(other, root), problems=problems), **criteria)
+    for other, criteria in EXPERIMENTS[name]["borrows"].items():  # other: a folder under root
+        runs += select(load_runs(os.path.join(root, other), problems=problems), **criteria)
     return sort_runs(runs)
 
 
