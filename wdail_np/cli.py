@@ -82,6 +82,11 @@ def _sweep(args) -> int:
                       critic_loss=args.critic_loss)
 
 
+def _report(args) -> int:
+    from .report import report_main
+    return report_main(args.figures, args.claims)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m wdail_np", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -174,6 +179,12 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--print-commands", action="store_true", help="print pending train commands and exit")
     sw.add_argument("--summarize", action="store_true", help="collect summary.json files into DIR/summary.csv")
     sw.set_defaults(func=_sweep)
+
+    from .report import CLAIMS_MD, FIGURES
+    rp = sub.add_parser("report", help="the experiments' figures and the claims table from the committed runs")
+    rp.add_argument("--figures", default=FIGURES, help="folder for the PNG figures")
+    rp.add_argument("--claims", default=CLAIMS_MD, help="Markdown file for the claims table")
+    rp.set_defaults(func=_report)
     return p
 
 

@@ -1,0 +1,59 @@
+"""``python -m wdail_np report``: figures and the claims file from run folders (fake ones here)."""
+import os
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+from wdail_np import report  # noqa: E402
+from wdail_np import results_io as R  # noqa: E402
+from wdail_np.cli import main as cli_main  # noqa: E402
+
+from test_results_io import fake_run  # noqa: E402
+
+
+def test_verdict_words():
+    assert report.verdict_word({"cells": []}, True) == "not yet measured"
+    assert report.verdict_word({"cells": [("a", True), ("b", True)]}, True) == "confirmed (2 of 2 cells agree)"
+    assert report.verdict_word({"cells": [("a", False)]}, False) == "not confirmed (0 of 1 cells agree, so far)"
+    assert report.verdict_word({"cells": [("a", True), ("b", False)]}, False) == "partly (1 of 2 cells agree, so far)"
+
+
+def test_report_on_empty_results(tmp_path):
+    text = report.claims_markdown(str(tmp_path))
+    assert text.count("| not yet measured | not measured |") == 9  # nothing measured, nothing filled in
+    assert "0 of 72" in text and "0 of 60" in text and "0 of 21" in text
+
+
+def test_report_splits_the_two_losses(tmp_path):
+    root = str(tmp_path)
+    e3 = R.experiment_dir("exp3_survival_bias", root)
+    for s in (0, 1):  # the authors' loss: linear falls with termination, is lifted without
+        fake_run(e3, "Hopper-v5", "wdail", "linear", 4, s, [0.0], critic_loss="tanh_wd")
+        fake_run(e3, "Hopper-v5", "wdail", "linear", 4, s, [0.7], fh=True, critic_loss="tanh_wd")
+    # the paper's loss, in its own folder: exp fails on Hopper
+    fake_run(os.path.join(root, "wdail_exp"), "Hopper-v5", "wdail", "exp", 4, 0, [0.02])
+    authors, paper = report.all_runs(root)
+    assert {r.critic_loss for r in authors} == {"tanh_wd"} and {r.critic_loss for r in paper} == {"wd"}
+    text = report.claims_markdown(root)
+    rows = {line.split(" | ")[0].strip("| "): line for line in text.splitlines() if line.startswith("| C")}
+    assert "| confirmed (1 of 1 cells agree, so far) | not measured |" in rows["C9"]  # lifted 0.0 -> 0.7
+    assert "| confirmed (1 of 1 cells agree, so far) | not measured |" in rows["C2"]  # Hopper linear 0.0 <= POOR
+    assert rows["C1"].endswith("| not yet measured | not confirmed (0 of 1 cells agree, so far) |")
+    assert "4 of 21" in text
+    assert "- agrees: Hopper linear 4 traj: terminating 0.00, fixed horizon 0.70" in text
+
+
+def test_report_command_writes_every_figure(tmp_path, monkeypatch):
+    root = tmp_path / "results"
+    fake_run(R.experiment_dir("exp1_reward_shapes", str(root)), "Hopper-v5", "wdail", "exp", 1, 0, [0.5, 0.9],
+             critic_loss="tanh_wd")
+    monkeypatch.setattr(R, "RESULTS_DIR", str(root))
+    written = report.draw_figures(str(tmp_path / "fig"), str(root))
+    assert sorted(os.path.basename(p) for p in written) == sorted(
+        ["fig2_exp1_shapes.png", "exp1_shape_bars.png", "fig3_exp1_curves.png", "fig4_exp2.png",
+         "fig5_exp2_curves.png", "exp3_survival_bias.png", "exp3_episode_length.png"])
+    assert all(os.path.getsize(p) > 10_000 for p in written)
+    claims_md = tmp_path / "claims.md"
+    assert cli_main(["report", "--figures", str(tmp_path / "fig2"), "--claims", str(claims_md)]) == 0
+    assert len(os.listdir(tmp_path / "fig2")) == 7 and "WDAIL exp [tanh_wd], 1 traj: 0.90" in claims_md.read_text()

@@ -1,0 +1,155 @@
+"""``python -m wdail_np report``: the experiments' figures and the claims table, from the committed runs.
+
+Reads every run folder under ``wdail_np/results/`` (trains nothing) and writes
+
+- into ``--figures`` (default ``wdail_np/results/figures``), in the paper's layout (one panel per task,
+  the legend in a fourth): ``fig2_exp1_shapes.png`` (Exp. 1, score vs trajectories), ``exp1_shape_bars.png``
+  (the six shapes side by side), ``fig3_exp1_curves.png`` (Exp. 1 learning curves with seed bands),
+  ``fig4_exp2.png`` and ``fig5_exp2_curves.png`` (Exp. 2), ``exp3_survival_bias.png`` and
+  ``exp3_episode_length.png`` (Exp. 3: final scores, and the training episode length that shows the
+  survival term at work);
+- ``--claims`` (default ``wdail_np/results/claims.md``): how far each grid has got, and each of the
+  paper's claims (``claims.CLAIMS``) with its verdict and every cell's numbers, read twice: on the runs
+  with the authors' critic loss (``tanh_wd``: the three grids and ``wdail_exp_tanh``), and on the runs with
+  the paper's loss as written (``wd``: ``wdail_exp`` and ``exp3_survival_bias_wd``). GAIL and BC runs
+  (no critic loss) count in both.
+
+The README's results section is copied from this file's output.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+
+from . import claims as C
+from . import results_io as R
+
+FIGURES = os.path.join(R.RESULTS_DIR, "figures")
+CLAIMS_MD = os.path.join(R.RESULTS_DIR, "claims.md")
+
+
+def verdict_word(claim: dict, complete: bool) -> str:
+    """'confirmed', 'not confirmed' or 'partly', with how many cells agree, and 'so far' while a grid
+    the claim reads is unfinished; 'not yet measured' without cells."""
+    cells = claim["cells"]
+    if not cells:
+        return "not yet measured"
+    ok = sum(m for _, m in cells)
+    word = "confirmed" if ok == len(cells) else "not confirmed" if ok == 0 else "partly"
+    return f"{word} ({ok} of {len(cells)} cells agree{'' if complete else ', so far'})"
+
+
+def all_runs(root: str | None = None) -> tuple[list, list]:
+    """(the authors'-loss runs, the paper's-loss runs): every finished or unfinished run under RESULTS_DIR,
+    each folder once, split by critic loss (GAIL and BC in both)."""
+    root = root or R.RESULTS_DIR
+    folders = [R.experiment_dir(n, root) for n in R.EXPERIMENTS] + [os.path.join(root, d) for d in
+                                                             ("wdail_exp", "wdail_exp_tanh", "exp3_survival_bias_wd")]
+    runs = R.load_runs(*folders)
+    authors = [r for r in runs if r.critic_loss in (None, R.LOSS)]
+    paper = [r for r in runs if r.critic_loss in (None, "wd")]
+    return authors, paper
+
+
+def draw_figures(out: str = FIGURES, root: str | None = None) -> list[str]:
+    """The experiments' figures (see the module docstring); returns the files written."""
+    root = root or R.RESULTS_DIR
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    e1, e2, e3 = (R.load_experiment(n, root) for n in ("exp1_reward_shapes", "exp2_algorithms", "exp3_survival_bias"))
+    e3_wd = R.load_runs(os.path.join(root, "exp3_survival_bias_wd"))
+    os.makedirs(out, exist_ok=True)
+    jobs = [
+        ("fig2_exp1_shapes.png", R.plot_score_vs_trajs, e1, {}, "Experiment 1 (paper Fig. 2): WDAIL, six reward shapes"),
+        ("exp1_shape_bars.png", R.plot_shape_bars, e1, {}, "Experiment 1: the six shapes side by side"),
+        ("fig3_exp1_curves.png", R.plot_learning_curves, e1, {}, "Experiment 1 (paper Fig. 3): learning curves"),
+        ("fig4_exp2.png", R.plot_score_vs_trajs, e2, {}, "Experiment 2 (paper Fig. 4): WDAIL vs GAIL vs BC"),
+        ("fig5_exp2_curves.png", R.plot_learning_curves, e2, {}, "Experiment 2 (paper Fig. 5): learning curves "
+                                                               "(BC dotted: no env steps)"),
+        ("exp3_survival_bias.png", R.plot_shape_bars, e3 + e3_wd, {"envs": ("Hopper-v5",), "shapes": R.EXP3_SHAPES},
+         "Experiment 3: Hopper, with and without termination"),
+        ("exp3_episode_length.png", R.plot_learning_curves, e3,
+         {"envs": ("Hopper-v5",), "column": "train_episode_length", "ylabel": "training episode length"},
+         "Experiment 3: training episode length"),
+    ]
+    written = []
+    for name, fn, runs, kw, title in jobs:
+        path = os.path.join(out, name)
+        fig, _ = fn(runs, title=title, out=path, **kw)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def _status_lines(root: str) -> list[str]:
+    lines = ["| experiment | folder | runs finished | commands |", "|---|---|---|---|"]
+    for name, e in R.EXPERIMENTS.items():
+        st = R.experiment_status(name, root)
+        borrowed = ", ".join(f"`{k}`" for k in e["borrows"])
+        lines.append(f"| {e['title']} | `wdail_np/results/{e['folder']}` | {st['finished']} of {st['expected']}"
+                     + (f" (+ runs borrowed from {borrowed})" if borrowed else "") + " | "
+                     + "<br>".join(f"`{c}`" for c in e["commands"]) + " |")
+    return lines
+
+
+def _complete(root: str) -> dict[str, bool]:
+    return {n: (lambda s: s["finished"] == s["expected"])(R.experiment_status(n, root)) for n in R.EXPERIMENTS}
+
+
+# which experiments' runs each claim reads
+CLAIM_EXPERIMENTS = {"C1": ("exp1_reward_shapes",), "C2": ("exp1_reward_shapes",), "C3": ("exp1_reward_shapes",),
+                     "C4": ("exp1_reward_shapes",), "C5": ("exp1_reward_shapes", "exp2_algorithms"),
+                     "C6": ("exp2_algorithms",), "C7": ("exp2_algorithms",), "C8": ("exp2_algorithms",),
+                     "C9": ("exp3_survival_bias",)}
+
+
+def claims_markdown(root: str | None = None) -> str:
+    """The claims file: grid progress, a summary table (both losses), then every cell of every claim."""
+    root = root or R.RESULTS_DIR
+    authors, paper = all_runs(root)
+    ca, cp = C.check_claims(authors), C.check_claims(paper)
+    done = _complete(root)
+    lines = ["# The paper's claims against our runs", "",
+             "Written by `python -m wdail_np report` from the run folders under `wdail_np/results/` "
+             "(nothing typed in). Scores are normalised (random policy 0, expert 1); a cell is one "
+             "configuration, its number the mean final score over its finished seeds. Rules and thresholds: "
+             f"`wdail_np/claims.py` (GOOD = {C.GOOD}, POOR = {C.POOR}, SAME = {C.SAME}, LIFT = {C.LIFT}).", "",
+             "## The grids", "", *_status_lines(root), "",
+             "## Summary", "",
+             "`tanh_wd`: the authors' critic loss, used by the three grids (and `wdail_exp_tanh`). `wd`: the "
+             "paper's Eq. 11 as written, measured only by `wdail_exp` (exp, 1 and 4 trajectories) and "
+             "`exp3_survival_bias_wd` (6 runs). GAIL and BC count under both.", "",
+             "| | claim | paper | verdict, `tanh_wd` runs | verdict, `wd` runs |", "|---|---|---|---|---|"]
+    for a, p in zip(ca, cp):
+        complete = all(done[n] for n in CLAIM_EXPERIMENTS[a["id"]])
+        lines.append(f"| {a['id']} | {a['claim']} | {a['source']} | {verdict_word(a, complete)} | "
+                     f"{verdict_word(p, False) if p['cells'] else 'not measured'} |")
+    for title, table in (("`tanh_wd` runs", ca), ("`wd` runs", cp)):
+        lines += ["", f"## Every cell, {title}", ""]
+        for c in table:
+            lines += [f"**{c['id']}** {c['claim']} — rule: {c['rule']}. Verdict: {c['verdict']}.", ""]
+            lines += [f"- {'agrees' if ok else 'disagrees'}: {text}" for text, ok in c["cells"]] or ["- no finished run"]
+            lines.append("")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def report_main(figures: str = FIGURES, claims_md: str = CLAIMS_MD, root: str | None = None, log=print) -> int:
+    for path in draw_figures(figures, root):
+        log(f"wrote {path}")
+    from .runlog import write_text_atomic
+    write_text_atomic(claims_md, claims_markdown(root))
+    log(f"wrote {claims_md}")
+    return 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m wdail_np report", description=__doc__.split("\n\n")[0])
+    p.add_argument("--figures", default=FIGURES)
+    p.add_argument("--claims", default=CLAIMS_MD)
+    a = p.parse_args(argv)
+    return report_main(a.figures, a.claims)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
