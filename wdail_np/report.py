@@ -7,7 +7,8 @@ Reads every run folder under ``wdail_np/results/`` (trains nothing) and writes
   (the six shapes side by side), ``fig3_exp1_curves.png`` (Exp. 1 learning curves with seed bands),
   ``fig4_exp2.png`` and ``fig5_exp2_curves.png`` (Exp. 2), ``exp3_survival_bias.png`` and
   ``exp3_episode_length.png`` (Exp. 3: final scores, and the training episode length that shows the
-  survival term at work);
+  survival term at work), and ``exp3_horizons.png`` once ``python -m wdail_np.horizons`` has scored
+  Exp. 3's policies with and without termination;
 - ``--claims`` (default ``wdail_np/results/claims.md``): how far each grid has got, and each of the
   paper's claims (``claims.CLAIMS``) with its verdict and every cell's numbers, read twice: on the runs
   with the authors' critic loss (``tanh_wd``: the three grids and ``wdail_exp_tanh``), and on the runs with
@@ -22,6 +23,7 @@ import argparse
 import os
 
 from . import claims as C
+from . import horizons as H
 from . import results_io as R
 
 FIGURES = os.path.join(R.RESULTS_DIR, "figures")
@@ -79,7 +81,36 @@ def draw_figures(out: str = FIGURES, root: str | None = None) -> list[str]:
         fig, _ = fn(runs, title=title, out=path, **kw)
         plt.close(fig)
         written.append(path)
+    rows = H.table(root)
+    if rows:  # written by python -m wdail_np.horizons
+        path = os.path.join(out, "exp3_horizons.png")
+        plt.close(H.plot_horizons(rows, out=path))
+        written.append(path)
     return written
+
+
+def horizons_markdown(root: str | None = None) -> list[str]:
+    """Experiment 3's policies scored with and without termination (``horizons.csv``), as Markdown."""
+    rows = H.table(root)
+    if not rows:
+        return ["Not evaluated yet: run `python -m wdail_np.horizons` once Experiment 3 has finished runs."]
+    rand = [r for r in rows if r["algo"] == "random"]
+    lines = ["Each finished run's final policy, deterministic, 10 episodes on the training evaluation's seed "
+             "(`python -m wdail_np.horizons`, `wdail_np/results/exp3_survival_bias/horizons.csv`). "
+             "*terminating*: the registered task, as `train` evaluates; *fixed horizon*: 1000 steps without "
+             "termination, normalised with the random policy's fixed-horizon return"
+             + (f" ({rand[0]['return_fh']:.0f}; terminating {rand[0]['return_term']:.0f})" if rand else "")
+             + "; *healthy*: the share of those 1000 steps inside Hopper's healthy range (the expert: all); "
+             "*first fall*: the mean step at which the registered task would have ended the episode.", "",
+             "| critic loss | shape | trained | seeds | score, terminating | score, fixed horizon | healthy | first fall |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in H.summarize(rows):
+        per = lambda k, f="{:.2f}": ", ".join(f.format(v) for v in r[k + "_seeds"])
+        lines.append(f"| `{r['critic_loss']}` | {r['reward_shape']} | "
+                     f"{'fixed horizon' if r['trained_fixed_horizon'] else 'terminating'} | {r['n_seeds']} | "
+                     f"{r['score_term']:.2f} ({per('score_term')}) | {r['score_fh']:.2f} ({per('score_fh')}) | "
+                     f"{100 * r['healthy_fraction']:.0f} % | {r['first_unhealthy']:.0f} |")
+    return lines
 
 
 def _status_lines(root: str) -> list[str]:
@@ -125,6 +156,7 @@ def claims_markdown(root: str | None = None) -> str:
         complete = all(done[n] for n in CLAIM_EXPERIMENTS[a["id"]])
         lines.append(f"| {a['id']} | {a['claim']} | {a['source']} | {verdict_word(a, complete)} | "
                      f"{verdict_word(p, False) if p['cells'] else 'not measured'} |")
+    lines += ["", "## Experiment 3 evaluated with and without termination", "", *horizons_markdown(root)]
     for title, table in (("`tanh_wd` runs", ca), ("`wd` runs", cp)):
         lines += ["", f"## Every cell, {title}", ""]
         for c in table:
