@@ -28,8 +28,9 @@ def test_evaluate_runs_reproduces_the_training_evaluation(tmp_path):
     folder = os.path.join(out, "Hopper-v5", "wdail-linear-n4-s2-fh")
     pol.save(os.path.join(folder, "policy.npz"), env_id="Hopper-v5")
     rows = H.evaluate_runs(R.load_runs(out), log=lambda line: None)
-    assert [r["algo"] for r in rows] == ["random", "wdail"]
-    row = rows[1]
+    assert [r["algo"] for r in rows] == ["random", "expert", "wdail"]
+    row = rows[2]
+    assert 2.0 < rows[1]["speed"] < 4.0 and abs(rows[1]["torso_angle"]) < 0.2  # the expert hops upright
     ref = evaluate_policy("Hopper-v5", pol, H.EPISODES, seed=2 + 10_000)
     assert np.isclose(row["return_term"], ref["mean_return"]) and np.isclose(row["length_term"], ref["mean_length"])
     assert row["trained_fixed_horizon"] == 1 and row["critic_loss"] == "tanh_wd" and row["seed"] == 2
@@ -48,7 +49,8 @@ def test_summary_and_figure_from_the_csv_round_trip(tmp_path):
         for seed, (a, b) in enumerate(((0.0, 0.8), (0.1, 0.6))):
             rows.append({"run": f"x{fh}{seed}", "algo": "wdail", "reward_shape": "linear", "trained_fixed_horizon": fh,
                          "critic_loss": "tanh_wd", "seed": seed, "score_term": a + fh, "score_fh": b,
-                         "healthy_fraction": 0.3 + fh / 2, "first_unhealthy": 80.0})
+                         "healthy_fraction": 0.3 + fh / 2, "first_unhealthy": 80.0, "speed": 2.0,
+                         "torso_angle": -0.1})
     write_csv(str(tmp_path / "h.csv"), rows)
     summ = H.summarize(read_csv(str(tmp_path / "h.csv")))  # booleans survive the CSV as 0 / 1
     assert [(r["reward_shape"], r["trained_fixed_horizon"], r["n_seeds"]) for r in summ] == [("linear", False, 2),

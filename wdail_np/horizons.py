@@ -13,7 +13,9 @@ evaluation's seed (``seed + 10000``), 10 episodes:
   reward only while healthy when it does not terminate, so this return counts forward progress,
   control cost and healthy steps; ``healthy_fraction`` is the share of healthy steps and
   ``first_unhealthy`` the mean step at which the registered task would have ended the episode
-  (1000 if never).
+  (1000 if never); ``speed`` and ``torso_angle``: the mean forward velocity and torso angle over
+  those steps (Hopper's observation entries 5 and 1; the healthy range needs |angle| < 0.2), to
+  tell a policy that hops like the expert but leans too far from one that does not hop.
 
 The random policy is measured the same way on both variants (``algo`` ``random``), so both
 returns can be normalised: ``score_term`` with the demo file's random and expert returns (as
@@ -46,7 +48,7 @@ def rollouts(policy, fixed_horizon: bool, seed: int, episodes: int = EPISODES, e
     """Deterministic episodes (``policy=None``: uniform-random actions from the seeded action space):
     mean return, length, healthy fraction and first unhealthy step."""
     env = make_env(env_id, seed=seed, fixed_horizon=fixed_horizon)
-    rets, lens, healthy, first = [], [], [], []
+    rets, lens, healthy, first, speed, angle = [], [], [], [], [], []
     try:
         for _ in range(episodes):
             o, _ = env.reset()
@@ -54,6 +56,7 @@ def rollouts(policy, fixed_horizon: bool, seed: int, episodes: int = EPISODES, e
             while not done:
                 a = env.action_space.sample() if policy is None else clip_action(env, policy.act(o, deterministic=True))
                 o, r, term, trunc, _ = env.step(a)
+                speed.append(o[5]); angle.append(o[1])
                 ok = bool(env.unwrapped.is_healthy)
                 n_ok += ok
                 if not ok and first_bad is None:
@@ -63,7 +66,8 @@ def rollouts(policy, fixed_horizon: bool, seed: int, episodes: int = EPISODES, e
     finally:
         env.close()
     return {"return": float(np.mean(rets)), "length": float(np.mean(lens)),
-            "healthy_fraction": float(np.mean(healthy)), "first_unhealthy": float(np.mean(first))}
+            "healthy_fraction": float(np.mean(healthy)), "first_unhealthy": float(np.mean(first)),
+            "speed": float(np.mean(speed)), "torso_angle": float(np.mean(angle))}
 
 
 def evaluate_runs(runs: list, log=print) -> list[dict]:
@@ -72,6 +76,11 @@ def evaluate_runs(runs: list, log=print) -> list[dict]:
     rand = {fh: rollouts(None, fh, seed=10_000) for fh in (False, True)}
     rows = [{"run": "random policy", "algo": "random", "reward_shape": None, "trained_fixed_horizon": None,
              "critic_loss": None, "seed": None, **_both(rand[False], rand[True], rand, demos)}]
+    obs = demos_obs()
+    rows.append({"run": "expert (recorded demonstrations)", "algo": "expert", "reward_shape": None,
+                 "trained_fixed_horizon": None, "critic_loss": None, "seed": None,
+                 "return_term": demos.expert_return, "score_term": 1.0, "score_fh": 1.0, "healthy_fraction": 1.0,
+                 "first_unhealthy": 1000.0, "speed": float(obs[:, 5].mean()), "torso_angle": float(obs[:, 1].mean())})
     for r in runs:
         path = os.path.join(r.path, "policy.npz")
         if not (r.finished and os.path.exists(path)):
@@ -87,12 +96,18 @@ def evaluate_runs(runs: list, log=print) -> list[dict]:
     return rows
 
 
+def demos_obs() -> np.ndarray:
+    """Every observation of the shipped Hopper demonstrations (all 50 episodes last 1000 steps)."""
+    from .policy import read_npz
+    return read_npz(shipped_demos_path(ENV), "demo file")["obs"]
+
+
 def _both(term: dict, fh: dict, rand: dict, demos) -> dict:
     e = demos.expert_return
     return {"return_term": term["return"], "length_term": term["length"],
             "score_term": normalized_score(term["return"], demos.random_return, e),
             "return_fh": fh["return"], "healthy_fraction": fh["healthy_fraction"],
-            "first_unhealthy": fh["first_unhealthy"],
+            "first_unhealthy": fh["first_unhealthy"], "speed": fh["speed"], "torso_angle": fh["torso_angle"],
             "score_fh": normalized_score(fh["return"], rand[True]["return"], e)}
 
 
@@ -114,7 +129,7 @@ def summarize(rows: list[dict]) -> list[dict]:
     for (loss, shape, fh), g in sorted(groups.items(), key=lambda kv: (str(kv[0][0]) != R.LOSS, kv[0][2],
                                                                        order.get(kv[0][1], 99))):
         row = {"critic_loss": loss, "reward_shape": shape, "trained_fixed_horizon": fh, "n_seeds": len(g)}
-        for k in ("score_term", "score_fh", "healthy_fraction", "first_unhealthy"):
+        for k in ("score_term", "score_fh", "healthy_fraction", "first_unhealthy", "speed", "torso_angle"):
             vals = [float(r[k]) for r in g]
             row[k] = float(np.mean(vals))
             row[k + "_seeds"] = vals

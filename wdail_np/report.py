@@ -95,21 +95,26 @@ def horizons_markdown(root: str | None = None) -> list[str]:
     if not rows:
         return ["Not evaluated yet: run `python -m wdail_np.horizons` once Experiment 3 has finished runs."]
     rand = [r for r in rows if r["algo"] == "random"]
+    ex = [r for r in rows if r["algo"] == "expert"]
     lines = ["Each finished run's final policy, deterministic, 10 episodes on the training evaluation's seed "
              "(`python -m wdail_np.horizons`, `wdail_np/results/exp3_survival_bias/horizons.csv`). "
              "*terminating*: the registered task, as `train` evaluates; *fixed horizon*: 1000 steps without "
              "termination, normalised with the random policy's fixed-horizon return"
              + (f" ({rand[0]['return_fh']:.0f}; terminating {rand[0]['return_term']:.0f})" if rand else "")
              + "; *healthy*: the share of those 1000 steps inside Hopper's healthy range (the expert: all); "
-             "*first fall*: the mean step at which the registered task would have ended the episode.", "",
-             "| critic loss | shape | trained | seeds | score, terminating | score, fixed horizon | healthy | first fall |",
-             "|---|---|---|---|---|---|---|---|"]
+             "*first fall*: the mean step at which the registered task would have ended the episode; *speed*, "
+             "*torso angle*: means over the fixed-horizon steps (the healthy range needs |angle| < 0.2)"
+             + (f"; the expert's demonstrations: speed {ex[0]['speed']:.2f}, torso angle {ex[0]['torso_angle']:.3f}"
+                if ex else "") + ".", "",
+             "| critic loss | shape | trained | seeds | score, terminating | score, fixed horizon | healthy | first fall "
+             "| speed | torso angle |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in H.summarize(rows):
         per = lambda k, f="{:.2f}": ", ".join(f.format(v) for v in r[k + "_seeds"])
         lines.append(f"| `{r['critic_loss']}` | {r['reward_shape']} | "
                      f"{'fixed horizon' if r['trained_fixed_horizon'] else 'terminating'} | {r['n_seeds']} | "
                      f"{r['score_term']:.2f} ({per('score_term')}) | {r['score_fh']:.2f} ({per('score_fh')}) | "
-                     f"{100 * r['healthy_fraction']:.0f} % | {r['first_unhealthy']:.0f} |")
+                     f"{100 * r['healthy_fraction']:.0f} % | {r['first_unhealthy']:.0f} | {r['speed']:.2f} | "
+                     f"{r['torso_angle']:.3f} |")
     return lines
 
 
