@@ -186,7 +186,7 @@ def main(argv=None) -> int:
     rows = evaluate_runs(runs)
     out = a.out or os.path.join(R.experiment_dir("exp3_survival_bias"), CSV_NAME)
     write_csv(out, rows)
-    print(f"wrote {out} ({len(rows) - 1} runs and the random policy)")
+    print(f"wrote {out} ({len(rows) - 2} runs, the random policy and the expert)")
     return 0
 
 
