@@ -31,6 +31,10 @@ def test_report_splits_the_two_losses(tmp_path):
     for s in (0, 1):  # the authors' loss: linear falls with termination, is lifted without
         fake_run(e3, "Hopper-v5", "wdail", "linear", 4, s, [0.0], critic_loss="tanh_wd")
         fake_run(e3, "Hopper-v5", "wdail", "linear", 4, s, [0.7], fh=True, critic_loss="tanh_wd")
+    from test_results_io import horizon_row
+    from wdail_np.runlog import write_csv
+    write_csv(os.path.join(e3, "horizons.csv"), [horizon_row("linear", fh, s, 0.0 + 0.02 * fh, 0.1 + 0.6 * fh)
+                                                 for s in (0, 1) for fh in (0, 1)])
     # the paper's loss, in its own folder: exp fails on Hopper
     fake_run(os.path.join(root, "wdail_exp"), "Hopper-v5", "wdail", "exp", 4, 0, [0.02])
     authors, paper = report.all_runs(root)
@@ -38,10 +42,12 @@ def test_report_splits_the_two_losses(tmp_path):
     text = report.claims_markdown(root)
     rows = {line.split(" | ")[0].strip("| "): line for line in text.splitlines() if line.startswith("| C")}
     assert "| confirmed (1 of 1 cells agree, so far) | not measured |" in rows["C9"]  # lifted 0.0 -> 0.7
+    assert "| `tanh_wd` | linear | fixed horizon | 2 | 0.02 (0.02, 0.02) | 0.70 (0.70, 0.70) |" in text
     assert "| confirmed (1 of 1 cells agree, so far) | not measured |" in rows["C2"]  # Hopper linear 0.0 <= POOR
     assert rows["C1"].endswith("| not yet measured | not confirmed (0 of 1 cells agree, so far) |")
     assert "4 of 21" in text
-    assert "- agrees: Hopper linear 4 traj: terminating 0.00, fixed horizon 0.70" in text
+    assert ("- agrees: Hopper linear 4 traj [tanh_wd]: trained and evaluated with termination 0.00, with a fixed "
+            "horizon 0.70 (that policy with termination: 0.02; 2 seeds)") in text
 
 
 def test_report_command_writes_every_figure(tmp_path, monkeypatch):

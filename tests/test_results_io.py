@@ -247,6 +247,13 @@ def test_no_runs_no_numbers():
         assert c["verdict"] == "not yet measured" and c["cells"] == [] and c["measured"] == "no runs yet"
 
 
+def horizon_row(shape, fh, seed, score_term, score_fh, loss="tanh_wd"):
+    """A row of Exp. 3's horizons.csv."""
+    return {"run": f"{shape}{fh}{seed}", "algo": "wdail", "reward_shape": shape, "trained_fixed_horizon": fh,
+            "critic_loss": loss, "seed": seed, "score_term": score_term, "score_fh": score_fh,
+            "healthy_fraction": 0.5, "first_unhealthy": 80.0, "speed": 2.0, "torso_angle": -0.1}
+
+
 def test_claim_verdicts(tmp_path):
     r = str(tmp_path)
     for s in (0, 1):
@@ -261,7 +268,14 @@ def test_claim_verdicts(tmp_path):
     assert v["C4"]["verdict"] == "does not hold so far" and "0.50 vs linear 0.05" in v["C4"]["measured"]
     assert v["C5"]["verdict"] == "mixed so far (1 of 2 cells agree)"  # exp reaches 0.8 at 100k, sigmoid never
     assert "2 of 2 seeds reach 0.8" in v["C5"]["measured"] and "first at 100k" in v["C5"]["measured"]
-    assert v["C9"]["verdict"] == "holds so far"
+    assert v["C9"]["verdict"] == "not yet measured"  # C9 reads both evaluations (horizons.csv), not train's alone
+    hz = [horizon_row("linear", fh, s, term, fixed) for s in (0, 1)
+          for fh, term, fixed in ((0, 0.0, 0.1), (1, 0.05, 0.6))]
+    hz += [horizon_row("neg_exp", fh, 0, term, fixed) for fh, term, fixed in ((0, 0.0, 0.05), (1, 0.0, 0.2))]
+    hz += [horizon_row("exp", fh, 0, 1.0, 0.9) for fh in (0, 1)]  # a positive shape: not a C9 cell
+    c9 = claims.check_claims(R.load_runs(r), hz)[8]
+    assert c9["verdict"] == "mixed so far (1 of 2 cells agree)", c9  # linear lifted 0.0 -> 0.6, neg_exp only 0.2
+    assert "linear 4 traj [tanh_wd]: trained and evaluated with termination 0.00, with a fixed horizon 0.60" in c9["measured"]
     for cid in ("C3", "C6", "C7", "C8"):
         assert v[cid]["verdict"] == "not yet measured", cid
 

@@ -157,17 +157,22 @@ def _claim_flat(table, runs):
     return cells
 
 
-def _claim_survival(table, runs):
+def _claim_survival(table, runs, horizons=None):
+    """Exp. 3, from ``horizons.csv`` (both evaluations of each policy): a policy is scored on the task it
+    was trained on, with termination for the terminating runs and without for the fixed-horizon ones
+    (``train`` itself evaluates everything with termination, which a fixed-horizon policy never met)."""
+    from .horizons import summarize
     cells = []
-    for r in table:
-        if r["env"] == "Hopper-v5" and r["algo"] == "wdail" and r["fixed_horizon"] and \
-                SHAPES[r["reward_shape"]].sign != "positive":
-            twin = [t for t in table if not t["fixed_horizon"] and
-                    all(t[k] == r[k] for k in ("env", "algo", "reward_shape", "num_trajs", "critic_loss"))]
+    summ = summarize(horizons or [])
+    for r in summ:
+        if r["trained_fixed_horizon"] and SHAPES[r["reward_shape"]].sign != "positive":
+            twin = [t for t in summ if not t["trained_fixed_horizon"] and t["reward_shape"] == r["reward_shape"]
+                    and t["critic_loss"] == r["critic_loss"]]
             if twin:
-                a, b = twin[0]["final_mean"], r["final_mean"]
-                cells.append((f"Hopper {r['reward_shape']} {r['num_trajs']} traj: terminating {a:.2f}, "
-                              f"fixed horizon {b:.2f}", b - a >= LIFT))
+                a, b = twin[0]["score_term"], r["score_fh"]
+                cells.append((f"Hopper {r['reward_shape']} 4 traj [{r['critic_loss']}]: trained and evaluated with "
+                              f"termination {a:.2f}, with a fixed horizon {b:.2f} (that policy with termination: "
+                              f"{r['score_term']:.2f}; {r['n_seeds']} seeds)", b - a >= LIFT))
     return cells
 
 
@@ -190,19 +195,21 @@ CLAIMS = (
      f"all sizes ≥ {GOOD} and spread ≤ {SAME}", _claim_flat),
     ("C9", "The positive shapes win on Hopper because they pay a survival bonus: without termination, the "
            "signed and negative shapes should imitate too", "§3.3; REFERENCE §3 (Exp. 3)",
-     f"with a fixed horizon ≥ {LIFT} above the same shape with termination", _claim_survival),
+     f"trained and evaluated with a fixed horizon ≥ {LIFT} above the same shape trained and evaluated with "
+     "termination (Exp. 3's horizons.csv)", _claim_survival),
 )
 
 
-def check_claims(runs: list[Run]) -> list[dict]:
-    """Each claim of the paper next to what the given (finished) runs say: ``id``, ``claim``,
+def check_claims(runs: list[Run], horizons: list[dict] | None = None) -> list[dict]:
+    """Each claim of the paper next to what the given (finished) runs say (C9: what ``horizons``, the
+    rows of Exp. 3's ``horizons.csv``, say): ``id``, ``claim``,
     ``source``, ``rule`` (the test applied to each cell), ``cells`` [(text, agrees)], ``measured``
     (a summary) and ``verdict``: 'not yet measured' when no run bears on it, else 'holds so far',
     'does not hold so far' or 'mixed so far'. Numbers come only from the runs; nothing is filled in."""
     table = [r for r in aggregate(runs) if r["n_seeds"] > 0]
     out = []
     for cid, claim, source, rule, fn in CLAIMS:
-        cells = fn(table, runs)
+        cells = fn(table, runs, horizons) if fn is _claim_survival else fn(table, runs)
         out.append({"id": cid, "claim": claim, "source": source, "rule": rule, "cells": cells,
                     "measured": _summarise(cells), "verdict": _verdict(cells)})
     return out

@@ -144,7 +144,9 @@ def claims_markdown(root: str | None = None) -> str:
     """The claims file: grid progress, a summary table (both losses), then every cell of every claim."""
     root = root or R.RESULTS_DIR
     authors, paper = all_runs(root)
-    ca, cp = C.check_claims(authors), C.check_claims(paper)
+    hz = H.table(root)
+    ca = C.check_claims(authors, [r for r in hz if r["critic_loss"] == R.LOSS])
+    cp = C.check_claims(paper, [r for r in hz if r["critic_loss"] == "wd"])
     done = _complete(root)
     lines = ["# The paper's claims against our runs", "",
              "Written by `python -m wdail_np report` from the run folders under `wdail_np/results/` "
