@@ -21,7 +21,7 @@ def test_verdict_words():
 
 def test_report_on_empty_results(tmp_path):
     text = report.claims_markdown(str(tmp_path))
-    assert text.count("| not yet measured | not measured |") == 9  # nothing measured, nothing filled in
+    assert text.count("| not yet measured | — | not measured |") == 9  # nothing measured, nothing filled in
     assert "0 of 72" in text and "0 of 60" in text and "0 of 21" in text
 
 
@@ -37,14 +37,17 @@ def test_report_splits_the_two_losses(tmp_path):
                                                  for s in (0, 1) for fh in (0, 1)])
     # the paper's loss, in its own folder: exp fails on Hopper
     fake_run(os.path.join(root, "wdail_exp"), "Hopper-v5", "wdail", "exp", 4, 0, [0.02])
+    fake_run(os.path.join(root, "exp3_survival_bias_wd"), "Hopper-v5", "wdail", "exp", 4, 0, [0.02])  # the same run
     authors, paper = report.all_runs(root)
+    assert len(paper) == 1  # counted once
     assert {r.critic_loss for r in authors} == {"tanh_wd"} and {r.critic_loss for r in paper} == {"wd"}
     text = report.claims_markdown(root)
     rows = {line.split(" | ")[0].strip("| "): line for line in text.splitlines() if line.startswith("| C")}
-    assert "| confirmed (1 of 1 cells agree, so far) | not measured |" in rows["C9"]  # lifted 0.0 -> 0.7
+    assert ("| confirmed (1 of 1 cells agree, so far) | ✓ Hopper linear 4 traj: 0.00 with termination, 0.70 "
+            "without | not measured |") in rows["C9"]  # lifted 0.0 -> 0.7
     assert "| `tanh_wd` | linear | fixed horizon | 2 | 0.02 (0.02, 0.02) | 0.70 (0.70, 0.70) |" in text
-    assert "| confirmed (1 of 1 cells agree, so far) | not measured |" in rows["C2"]  # Hopper linear 0.0 <= POOR
-    assert rows["C1"].endswith("| not yet measured | not confirmed (0 of 1 cells agree, so far) |")
+    assert "| confirmed (1 of 1 cells agree, so far) | ✓ Hopper: linear, 4 traj: 0.00 | not measured |" in rows["C2"]
+    assert rows["C1"].endswith("| not yet measured | — | not confirmed (0 of 1 cells agree, so far) |")
     assert "4 of 21" in text
     assert ("- agrees: Hopper linear 4 traj [tanh_wd]: trained and evaluated with termination 0.00, with a fixed "
             "horizon 0.70 (that policy with termination: 0.02; 2 seeds)") in text
@@ -63,3 +66,19 @@ def test_report_command_writes_every_figure(tmp_path, monkeypatch):
     claims_md = tmp_path / "claims.md"
     assert cli_main(["report", "--figures", str(tmp_path / "fig2"), "--claims", str(claims_md)]) == 0
     assert len(os.listdir(tmp_path / "fig2")) == 7 and "WDAIL exp [tanh_wd], 1 traj: 0.90" in claims_md.read_text()
+
+
+def test_duplicate_runs_count_once_and_the_finished_copy_wins(tmp_path):
+    root = str(tmp_path)
+    fake_run(R.experiment_dir("exp1_reward_shapes", root), "Hopper-v5", "wdail", "exp", 1, 0, [0.3],
+             critic_loss="tanh_wd", finished=False)  # still running in the grid
+    fake_run(os.path.join(root, "wdail_exp_tanh"), "Hopper-v5", "wdail", "exp", 1, 0, [0.9], critic_loss="tanh_wd")
+    authors, _ = report.all_runs(root)
+    assert len(authors) == 1 and authors[0].finished and authors[0].final_score == 0.9
+
+
+def test_brief_puts_disagreeing_cells_first_in_short_form():
+    cells = [("Hopper-v5: WDAIL exp [tanh_wd], 1 traj: 1.00 ± 0.00 (3 seeds)", True),
+             ("HalfCheetah-v5: WDAIL exp [tanh_wd], 4 traj: 2 of 3 seeds reach 0.8 within 1M steps (first at 301k)", False)]
+    assert report.brief(cells) == "✗ HalfCheetah: exp, 4 traj: 2/3 seeds reach 0.8; ✓ Hopper: exp, 1 traj: 1.00"
+    assert report.brief(cells, show=1).endswith("; … 1 more") and report.brief([]) == "—"

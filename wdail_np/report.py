@@ -41,13 +41,39 @@ def verdict_word(claim: dict, complete: bool) -> str:
     return f"{word} ({ok} of {len(cells)} cells agree{'' if complete else ', so far'})"
 
 
+_SHORT = ((r"-v5", ""), (r"WDAIL ", ""), (r" \[(tanh_wd|wd)\]", ""), (r" ± [\d.]+ \(\d+ seeds?\)", ""),
+          (r" of (\d+) seeds reach ([\d.]+) within 1M steps.*", r"/\1 seeds reach \2"),
+          (r"trained and evaluated with termination ([-\d.]+), with a fixed horizon ([-\d.]+) \(.*\)",
+           r"\1 with termination, \2 without"))
+
+
+def brief(cells: list[tuple[str, bool]], show: int = 4) -> str:
+    """A few cells in short form for a table: the disagreeing ones first (✗), then agreeing (✓)."""
+    import re
+    ordered = [c for c in cells if not c[1]] + [c for c in cells if c[1]]
+    out = []
+    for text, ok in ordered[:show]:
+        for pat, rep in _SHORT:
+            text = re.sub(pat, rep, text)
+        out.append(f"{'✓' if ok else '✗'} {text}")
+    more = len(ordered) - show
+    return "; ".join(out) + (f"; … {more} more" if more > 0 else "") if out else "—"
+
+
 def all_runs(root: str | None = None) -> tuple[list, list]:
     """(the authors'-loss runs, the paper's-loss runs): every finished or unfinished run under RESULTS_DIR,
-    each folder once, split by critic loss (GAIL and BC in both)."""
+    each configuration and seed once, split by critic loss (GAIL and BC in both)."""
     root = root or R.RESULTS_DIR
     folders = [R.experiment_dir(n, root) for n in R.EXPERIMENTS] + [os.path.join(root, d) for d in
                                                              ("wdail_exp", "wdail_exp_tanh", "exp3_survival_bias_wd")]
-    runs = R.load_runs(*folders)
+    runs, seen = [], set()
+    # the same configuration and seed in two folders is one run (the same command gives the same run: e.g. the
+    # paper's-loss exp s0 of exp3_survival_bias_wd is wdail_exp's): count it once, a finished copy first
+    for r in sorted(R.load_runs(*folders), key=lambda r: not r.finished):
+        if (r.key, r.seed) not in seen:
+            seen.add((r.key, r.seed))
+            runs.append(r)
+    runs = R.sort_runs(runs)
     authors = [r for r in runs if r.critic_loss in (None, R.LOSS)]
     paper = [r for r in runs if r.critic_loss in (None, "wd")]
     return authors, paper
@@ -158,11 +184,12 @@ def claims_markdown(root: str | None = None) -> str:
              "`tanh_wd`: the authors' critic loss, used by the three grids (and `wdail_exp_tanh`). `wd`: the "
              "paper's Eq. 11 as written, measured only by `wdail_exp` (exp, 1 and 4 trajectories) and "
              "`exp3_survival_bias_wd` (6 runs). GAIL and BC count under both.", "",
-             "| | claim | paper | verdict, `tanh_wd` runs | verdict, `wd` runs |", "|---|---|---|---|---|"]
+             "| | claim | paper | verdict, `tanh_wd` runs | measured (mean final score per cell; ✗ disagrees) "
+             "| verdict, `wd` runs |", "|---|---|---|---|---|---|"]
     for a, p in zip(ca, cp):
         complete = all(done[n] for n in CLAIM_EXPERIMENTS[a["id"]])
         lines.append(f"| {a['id']} | {a['claim']} | {a['source']} | {verdict_word(a, complete)} | "
-                     f"{verdict_word(p, False) if p['cells'] else 'not measured'} |")
+                     f"{brief(a['cells'])} | {verdict_word(p, False) if p['cells'] else 'not measured'} |")
     lines += ["", "## Experiment 3 evaluated with and without termination", "", *horizons_markdown(root)]
     for title, table in (("`tanh_wd` runs", ca), ("`wd` runs", cp)):
         lines += ["", f"## Every cell, {title}", ""]
