@@ -82,3 +82,15 @@ def test_brief_puts_disagreeing_cells_first_in_short_form():
              ("HalfCheetah-v5: WDAIL exp [tanh_wd], 4 traj: 2 of 3 seeds reach 0.8 within 1M steps (first at 301k)", False)]
     assert report.brief(cells) == "✗ HalfCheetah: exp, 4 traj: 2/3 seeds reach 0.8; ✓ Hopper: exp, 1 traj: 1.00"
     assert report.brief(cells, show=1).endswith("; … 1 more") and report.brief([]) == "—"
+
+
+def test_score_table_has_a_row_per_configuration_and_a_column_per_task(tmp_path):
+    root = str(tmp_path)
+    for s, v in ((0, 0.9), (1, 0.7)):
+        fake_run(root, "Hopper-v5", "wdail", "exp", 1, s, [v], critic_loss="tanh_wd")
+    fake_run(root, "HalfCheetah-v5", "gail", None, 5, 0, [0.5])
+    fake_run(root, "HalfCheetah-v5", "gail", None, 10, 0, [0.4], finished=False)  # not counted
+    lines = report.score_table_markdown(R.load_runs(root))
+    assert lines[0] == "| configuration | trajectories | Hopper-v5 | Walker2d-v5 | HalfCheetah-v5 |"
+    assert "| WDAIL exp [tanh_wd] | 1 | **0.80** (0.90, 0.70) | … | … |" in lines
+    assert "| GAIL | 5 | … | … | **0.50** (0.50) |" in lines and len(lines) == 4

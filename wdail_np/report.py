@@ -166,6 +166,21 @@ CLAIM_EXPERIMENTS = {"C1": ("exp1_reward_shapes",), "C2": ("exp1_reward_shapes",
                      "C9": ("exp3_survival_bias",)}
 
 
+def score_table_markdown(runs: list, envs=R.TASKS) -> list[str]:
+    """Rows = configurations (label, trajectories), columns = tasks: mean final score over the finished
+    seeds with the seeds in brackets; '…' where a cell has no finished seed yet."""
+    table = [r for r in R.aggregate(runs) if r["n_seeds"] > 0]
+    rows: dict[tuple, dict] = {}
+    for r in table:
+        rows.setdefault((r["label"], r["num_trajs"]), {})[r["env"]] = r
+    lines = ["| configuration | trajectories | " + " | ".join(envs) + " |", "|---|---|" + "---|" * len(envs)]
+    for (label, n), by_env in rows.items():
+        cells = [(f"**{c['final_mean']:.2f}** ({', '.join(f'{v:.2f}' for v in c['final_scores'])})" if c else "…")
+                 for c in (by_env.get(e) for e in envs)]
+        lines.append(f"| {label} | {n} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def claims_markdown(root: str | None = None) -> str:
     """The claims file: grid progress, a summary table (both losses), then every cell of every claim."""
     root = root or R.RESULTS_DIR
@@ -190,6 +205,13 @@ def claims_markdown(root: str | None = None) -> str:
         complete = all(done[n] for n in CLAIM_EXPERIMENTS[a["id"]])
         lines.append(f"| {a['id']} | {a['claim']} | {a['source']} | {verdict_word(a, complete)} | "
                      f"{brief(a['cells'])} | {verdict_word(p, False) if p['cells'] else 'not measured'} |")
+    lines += ["", "## Experiment 1: final scores", "",
+              "Mean final normalised score over the finished seeds (the seeds in brackets); `…`: none finished yet.", "",
+              *score_table_markdown(R.load_experiment("exp1_reward_shapes", root))]
+    lines += ["", "## Experiment 2: final scores", "",
+              "Mean final normalised score over the finished seeds (the seeds in brackets); `…`: none finished yet. "
+              "The random policy is 0 by definition.", "",
+              *score_table_markdown(R.load_experiment("exp2_algorithms", root))]
     lines += ["", "## Experiment 3 evaluated with and without termination", "", *horizons_markdown(root)]
     for title, table in (("`tanh_wd` runs", ca), ("`wd` runs", cp)):
         lines += ["", f"## Every cell, {title}", ""]
