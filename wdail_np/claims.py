@@ -61,25 +61,25 @@ def _threshold_cells(table, expectations) -> list[tuple[str, bool]]:
     return cells
 
 
-def _claim_positive(table, runs):
+def _claim_positive(table, runs, horizons=None):
     return _threshold_cells(table, [({"algo": "wdail", "reward_shape": POSITIVE_SHAPES, "env": TASKS,
                                       "fixed_horizon": False}, lambda m, r: m >= GOOD)])
 
 
-def _claim_unbiased(table, runs):
+def _claim_unbiased(table, runs, horizons=None):
     f = {"algo": "wdail", "reward_shape": ("linear", "log_sigmoid"), "fixed_horizon": False}
     return _threshold_cells(table, [({**f, "env": "HalfCheetah-v5"}, lambda m, r: m >= GOOD),
                                     ({**f, "env": ("Hopper-v5", "Walker2d-v5")}, lambda m, r: m <= POOR)])
 
 
-def _claim_neg_exp(table, runs):
+def _claim_neg_exp(table, runs, horizons=None):
     f = {"algo": "wdail", "reward_shape": "neg_exp", "fixed_horizon": False}
     return _threshold_cells(table, [({**f, "env": "HalfCheetah-v5"},
                                      lambda m, r: m >= GOOD if r["num_trajs"] == 1 else m < GOOD),
                                     ({**f, "env": ("Hopper-v5", "Walker2d-v5")}, lambda m, r: m <= POOR)])
 
 
-def _claim_same(table, runs):
+def _claim_same(table, runs, horizons=None):
     cells = []
     for r in table:
         if r["algo"] == "wdail" and r["reward_shape"] == "log_sigmoid" and not r["fixed_horizon"]:
@@ -92,7 +92,7 @@ def _claim_same(table, runs):
     return cells
 
 
-def _claim_converge(table, runs):
+def _claim_converge(table, runs, horizons=None):
     cells = []
     for key, group in group_runs(select(runs, algo="wdail", reward_shape=POSITIVE_SHAPES, fixed_horizon=False,
                                         finished=True)).items():
@@ -115,7 +115,7 @@ def _losses(table) -> list[str]:
     return sorted({r["critic_loss"] for r in table if r["algo"] == "wdail" and r["reward_shape"] == "exp"})
 
 
-def _claim_order(table, runs):
+def _claim_order(table, runs, horizons=None):
     cells = []
     for env in TASKS:
         for n in (1, 5):
@@ -131,7 +131,7 @@ def _claim_order(table, runs):
     return cells
 
 
-def _claim_bc(table, runs):
+def _claim_bc(table, runs, horizons=None):
     cells = []
     for env in TASKS:
         few = [r for r in table if r["env"] == env and r["algo"] == "bc" and r["num_trajs"] == 1]
@@ -142,7 +142,7 @@ def _claim_bc(table, runs):
     return cells
 
 
-def _claim_flat(table, runs):
+def _claim_flat(table, runs, horizons=None):
     cells = []
     for env in TASKS:
         for loss in _losses(table):
@@ -209,7 +209,7 @@ def check_claims(runs: list[Run], horizons: list[dict] | None = None) -> list[di
     table = [r for r in aggregate(runs) if r["n_seeds"] > 0]
     out = []
     for cid, claim, source, rule, fn in CLAIMS:
-        cells = fn(table, runs, horizons) if fn is _claim_survival else fn(table, runs)
+        cells = fn(table, runs, horizons)
         out.append({"id": cid, "claim": claim, "source": source, "rule": rule, "cells": cells,
                     "measured": _summarise(cells), "verdict": _verdict(cells)})
     return out

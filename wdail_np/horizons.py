@@ -71,16 +71,17 @@ def rollouts(policy, fixed_horizon: bool, seed: int, episodes: int = EPISODES, e
 
 
 def evaluate_runs(runs: list, log=print) -> list[dict]:
-    """One row per finished run with a policy.npz, plus the random policy's (seed 0) as a reference."""
-    demos = load_demos(shipped_demos_path(ENV), 1, 1, np.random.default_rng(0))
+    """One row per finished run with a policy.npz, after the random policy's and the expert's as references."""
+    demos = load_demos(shipped_demos_path(ENV))  # every recorded episode (all last 1000 steps), validated
     rand = {fh: rollouts(None, fh, seed=10_000) for fh in (False, True)}
+    rand_fh = rand[True]["return"]
     rows = [{"run": "random policy", "algo": "random", "reward_shape": None, "trained_fixed_horizon": None,
-             "critic_loss": None, "seed": None, **_both(rand[False], rand[True], rand, demos)}]
-    obs = demos_obs()
+             "critic_loss": None, "seed": None, **_both(rand[False], rand[True], rand_fh, demos)}]
     rows.append({"run": "expert (recorded demonstrations)", "algo": "expert", "reward_shape": None,
                  "trained_fixed_horizon": None, "critic_loss": None, "seed": None,
                  "return_term": demos.expert_return, "score_term": 1.0, "score_fh": 1.0, "healthy_fraction": 1.0,
-                 "first_unhealthy": 1000.0, "speed": float(obs[:, 5].mean()), "torso_angle": float(obs[:, 1].mean())})
+                 "first_unhealthy": 1000.0, "speed": float(demos.obs[:, 5].mean()),
+                 "torso_angle": float(demos.obs[:, 1].mean())})
     for r in runs:
         path = os.path.join(r.path, "policy.npz")
         if not (r.finished and os.path.exists(path)):
@@ -89,26 +90,20 @@ def evaluate_runs(runs: list, log=print) -> list[dict]:
         term, fh = rollouts(pol, False, r.seed + 10_000), rollouts(pol, True, r.seed + 10_000)
         rows.append({"run": os.path.relpath(r.path, R.RESULTS_DIR), "algo": r.algo, "reward_shape": r.reward_shape,
                      "trained_fixed_horizon": int(r.fixed_horizon), "critic_loss": r.critic_loss, "seed": r.seed,
-                     **_both(term, fh, rand, demos), "train_final_score": r.final_score})
+                     **_both(term, fh, rand_fh, demos), "train_final_score": r.final_score})
         log(f"{rows[-1]['run']}: with termination {term['return']:.0f} ({term['length']:.0f} steps), "
             f"fixed horizon {fh['return']:.0f} (healthy {100 * fh['healthy_fraction']:.0f} %, first unhealthy step "
             f"{fh['first_unhealthy']:.0f})")
     return rows
 
 
-def demos_obs() -> np.ndarray:
-    """Every observation of the shipped Hopper demonstrations (all 50 episodes last 1000 steps)."""
-    from .policy import read_npz
-    return read_npz(shipped_demos_path(ENV), "demo file")["obs"]
-
-
-def _both(term: dict, fh: dict, rand: dict, demos) -> dict:
+def _both(term: dict, fh: dict, random_fh_return: float, demos) -> dict:
     e = demos.expert_return
     return {"return_term": term["return"], "length_term": term["length"],
             "score_term": normalized_score(term["return"], demos.random_return, e),
             "return_fh": fh["return"], "healthy_fraction": fh["healthy_fraction"],
             "first_unhealthy": fh["first_unhealthy"], "speed": fh["speed"], "torso_angle": fh["torso_angle"],
-            "score_fh": normalized_score(fh["return"], rand[True]["return"], e)}
+            "score_fh": normalized_score(fh["return"], random_fh_return, e)}
 
 
 def table(root: str | None = None) -> list[dict]:

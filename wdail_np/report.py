@@ -19,7 +19,6 @@ The README's results section is copied from this file's output.
 """
 from __future__ import annotations
 
-import argparse
 import os
 
 from . import claims as C
@@ -144,19 +143,15 @@ def horizons_markdown(root: str | None = None) -> list[str]:
     return lines
 
 
-def _status_lines(root: str) -> list[str]:
+def _status_lines(status: dict[str, dict]) -> list[str]:
     lines = ["| experiment | folder | runs finished | commands |", "|---|---|---|---|"]
     for name, e in R.EXPERIMENTS.items():
-        st = R.experiment_status(name, root)
+        st = status[name]
         borrowed = ", ".join(f"`{k}`" for k in e["borrows"])
         lines.append(f"| {e['title']} | `wdail_np/results/{e['folder']}` | {st['finished']} of {st['expected']}"
                      + (f" (+ runs borrowed from {borrowed})" if borrowed else "") + " | "
                      + "<br>".join(f"`{c}`" for c in e["commands"]) + " |")
     return lines
-
-
-def _complete(root: str) -> dict[str, bool]:
-    return {n: (lambda s: s["finished"] == s["expected"])(R.experiment_status(n, root)) for n in R.EXPERIMENTS}
 
 
 # which experiments' runs each claim reads
@@ -188,13 +183,14 @@ def claims_markdown(root: str | None = None) -> str:
     hz = H.table(root)
     ca = C.check_claims(authors, [r for r in hz if r["critic_loss"] == R.LOSS])
     cp = C.check_claims(paper, [r for r in hz if r["critic_loss"] == "wd"])
-    done = _complete(root)
+    status = {n: R.experiment_status(n, root) for n in R.EXPERIMENTS}
+    done = {n: st["finished"] == st["expected"] for n, st in status.items()}
     lines = ["# The paper's claims against our runs", "",
              "Written by `python -m wdail_np report` from the run folders under `wdail_np/results/` "
              "(nothing typed in). Scores are normalised (random policy 0, expert 1); a cell is one "
              "configuration, its number the mean final score over its finished seeds. Rules and thresholds: "
              f"`wdail_np/claims.py` (GOOD = {C.GOOD}, POOR = {C.POOR}, SAME = {C.SAME}, LIFT = {C.LIFT}).", "",
-             "## The grids", "", *_status_lines(root), "",
+             "## The grids", "", *_status_lines(status), "",
              "## Summary", "",
              "`tanh_wd`: the authors' critic loss, used by the three grids (and `wdail_exp_tanh`). `wd`: the "
              "paper's Eq. 11 as written, measured only by `wdail_exp` (exp, 1 and 4 trajectories) and "
@@ -232,11 +228,10 @@ def report_main(figures: str = FIGURES, claims_md: str = CLAIMS_MD, root: str | 
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m wdail_np report", description=__doc__.split("\n\n")[0])
-    p.add_argument("--figures", default=FIGURES)
-    p.add_argument("--claims", default=CLAIMS_MD)
-    a = p.parse_args(argv)
-    return report_main(a.figures, a.claims)
+    """``python -m wdail_np.report`` = ``python -m wdail_np report`` (one parser, in cli.py)."""
+    import sys
+    from .cli import main as cli_main
+    return cli_main(["report", *(sys.argv[1:] if argv is None else argv)])
 
 
 if __name__ == "__main__":
