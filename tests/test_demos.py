@@ -101,6 +101,25 @@ def test_demo_loader_wrong_dims_for_env(tmp_path):
         load_demos(str(tmp_path / "d.npz"), env=make_env("Hopper-v5"))
 
 
+def test_demo_loader_closes_the_env_it_opens(tmp_path, monkeypatch):
+    """With env_id the loader makes an env only for its dimensions, and closes it."""
+    import wdail_np.envs as envs
+    made, closed = [], []
+
+    def spy(env_id, **kw):
+        env = make_env(env_id, **kw)
+        close = env.close
+        env.close = lambda: (closed.append(env_id), close())
+        made.append(env_id)
+        return env
+    monkeypatch.setattr(envs, "make_env", spy)
+    make_demo_file(tmp_path / "d.npz")
+    load_demos(str(tmp_path / "d.npz"), env_id="InvertedPendulum-v5")
+    with pytest.raises(DemoError):
+        load_demos(str(tmp_path / "d.npz"), env_id="Hopper-v5")  # closed on the error path too
+    assert made == closed == ["InvertedPendulum-v5", "Hopper-v5"]
+
+
 def test_demo_loader_too_many_trajectories(tmp_path):
     make_demo_file(tmp_path / "d.npz", n_eps=3)
     with pytest.raises(DemoError, match="asked for 5 trajectories but .* holds only 3"):

@@ -158,6 +158,19 @@ def test_figure_tables_are_what_was_drawn(root):
     plt.close(fig)
 
 
+def test_colours_tell_series_apart():
+    """Each shape / algorithm its own hue in the grids' loss; the other loss and a fixed horizon
+    are shifted versions of it, so no two series of a figure share a colour."""
+    base = {"algo": "wdail", "fixed_horizon": False, "critic_loss": "tanh_wd"}
+    rows = [dict(base, reward_shape=s) for s in R.PAPER_SHAPES]
+    rows += [dict(base, reward_shape="exp", critic_loss="wd"), dict(base, reward_shape="exp", fixed_horizon=True)]
+    rows += [{"algo": a, "reward_shape": None, "fixed_horizon": False, "critic_loss": None} for a in ("gail", "bc")]
+    colours = [R._color(r) for r in rows]
+    assert len(set(colours)) == len(rows)
+    from matplotlib.colors import to_rgb
+    assert colours[0] == to_rgb("C0")  # the grids' loss keeps the plain hue
+
+
 def test_experiments_are_valid_sweep_commands():
     parser = build_parser()
     sizes = {"exp1_reward_shapes": 72, "exp2_algorithms": 60, "exp3_survival_bias": 21}  # 12 and 3 borrowed

@@ -165,13 +165,16 @@ def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng:
     obs_dim, act_dim = eps[0][0].shape[1], eps[0][1].shape[1]
     if obs_dim == 0 or act_dim == 0:
         raise DemoError(f"demo file {path!r}: states have {obs_dim} and actions {act_dim} components")
-    if env is None and env_id is not None:
+    own_env = env is None and env_id is not None
+    if own_env:
         from .envs import make_env
         env = make_env(env_id)
     if env is not None:
         from .envs import env_dims
         od, ad = env_dims(env)
         name = env.spec.id if env.spec is not None else "the env"
+        if own_env:  # only its dimensions were needed
+            env.close()
         if (obs_dim, act_dim) != (od, ad):
             raise DemoError(f"demo file {path!r} has obs_dim={obs_dim}, act_dim={act_dim} "
                             f"(recorded on {meta.get('env_id', 'an unknown env')}); {name} has obs_dim={od}, act_dim={ad}")

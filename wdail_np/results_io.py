@@ -390,11 +390,12 @@ _TRAJ_STYLES = ("-", "--", ":", "-.")
 
 
 def _color(row):
-    """One hue per shape / algorithm; darker for the tanh_wd critic loss, paler for a fixed horizon."""
+    """One hue per shape / algorithm; darker for the paper's critic loss ``wd`` (the grids' loss,
+    tanh_wd, keeps the plain hue so the six shapes stay apart), paler for a fixed horizon."""
     from matplotlib.colors import to_rgb
     name = row["reward_shape"] if row["algo"] == "wdail" else row["algo"]
     c = np.array(to_rgb(_COLORS.get(name, "C9")))
-    if row.get("critic_loss") == "tanh_wd":
+    if row.get("critic_loss") == "wd":
         c = 0.55 * c
     if row.get("fixed_horizon"):
         c = c + 0.5 * (1.0 - c)

@@ -42,7 +42,7 @@ import numpy as np
 from . import __version__
 from .bc import BCConfig, train_bc
 from .demos import load_demos, shipped_demos_path
-from .envs import check_env_id, make_env
+from .envs import check_env_id
 from .evaluation import evaluate_policy, normalized_score
 from .policy import read_npz, save_npz_atomic
 from .ppo import PPOConfig
@@ -298,7 +298,7 @@ def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: 
     cfg = cfg or BCConfig()
     rng = np.random.default_rng(seed)
     path = demos or shipped_demos_path(env_id)
-    d = load_demos(path, num_trajs, subsample, rng, env=make_env(env_id))  # validated before DIR is touched
+    d = load_demos(path, num_trajs, subsample, rng, env_id=env_id)  # validated before DIR is touched
     prepare_out_dir(out, overwrite)
     write_json(os.path.join(out, "config.json"), {"command": "train", "algo": "bc", "env_id": env_id,
                                                   "num_trajs": num_trajs, "subsample": subsample, "seed": seed,
