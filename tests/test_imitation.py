@@ -69,6 +69,27 @@ def test_evaluate_prints_json(tmp_path):
     assert {"mean_return", "std_return", "normalized_score"} <= set(out) and out["episodes"] == 2
 
 
+@pytest.mark.parametrize("gp_lambda", [10.0, 0.0])
+def test_gail_discriminator_gets_the_penalty_it_is_given(tmp_path, gp_lambda):
+    """GAIL's discriminator is penalised like the critic (λ = 10 by default); ``--gp-lambda 0`` is
+    classic GAIL. The log's ``gp`` column shows which one ran, and config.json records it."""
+    out = tmp_path / "g"
+    argv = ["train", "--algo", "gail", "--env", ENV, "--steps", "2048", "--eval-every", "2048", "--eval-episodes", "1",
+            "--out", str(out)] + ([] if gp_lambda == 10.0 else ["--gp-lambda", "0"])
+    from wdail_np.cli import main
+    assert main(argv) == 0
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["gp_lambda"] == gp_lambda
+    import csv
+    rows = list(csv.DictReader(open(out / "progress.csv")))
+    gp = float(rows[0]["gp"])
+    assert (gp > 0) if gp_lambda else (gp == 0.0)
+    tr = AdversarialImitation(ImitationConfig(algo="gail", env_id=ENV, gp_lambda=gp_lambda))
+    assert tr.adversary.gp_lambda == gp_lambda
+    with pytest.raises(ValueError, match="gp_lambda"):
+        ImitationConfig(algo="gail", env_id=ENV, gp_lambda=-1.0)
+
+
 def test_expert_states_go_through_the_learners_normaliser():
     """The critic must see norm(s_E) with the *learner's* statistics, not raw expert states."""
     cfg = ImitationConfig(env_id=ENV, steps=4096, warmup_iters=0, critic_epochs=1, eval_every=10**9)

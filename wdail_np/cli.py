@@ -18,7 +18,7 @@ def _expert(args) -> int:
 
 # train options that a resumed run must not contradict (argparse dest names)
 _RUN_OPTIONS = ("algo", "env", "reward_shape", "num_trajs", "subsample", "steps", "seed", "demos", "eval_every",
-                "eval_episodes", "fixed_horizon", "critic_lr", "lr", "critic_loss")
+                "eval_episodes", "fixed_horizon", "critic_lr", "lr", "critic_loss", "gp_lambda")
 
 
 def _train(args) -> int:
@@ -130,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--critic-loss", choices=["wd", "tanh_wd"], default=None,
                    help="WDAIL critic: 'wd' = Eq. 11 as written (default); 'tanh_wd' = tanh(D) in the Wasserstein "
                         "term only, as the authors' code")
+    t.add_argument("--gp-lambda", type=float, default=None,
+                   help="gradient-penalty weight of the WDAIL critic and the GAIL discriminator (Eq. 13; default 10; "
+                        "0 for classic GAIL without a penalty)")
     t.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
     t.add_argument("--resume", default=None, metavar="DIR",
                    help="continue the run in DIR from DIR/checkpoint.npz with DIR/config.json's settings")

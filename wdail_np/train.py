@@ -390,6 +390,7 @@ def _saved_setting(saved: dict, option: str):
             "steps": bcc.get("updates") if bc else saved.get("steps"),
             "demos": saved.get("demos_file"), "eval_every": get("eval_every"), "eval_episodes": get("eval_episodes"),
             "fixed_horizon": get("fixed_horizon"), "critic_lr": get("critic_lr"), "critic_loss": get("critic_loss"),
+            "gp_lambda": get("gp_lambda"),
             "lr": bcc.get("lr") if bc else ppo.get("lr")}.get(option)
 
 

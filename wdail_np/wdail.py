@@ -72,7 +72,10 @@ class ImitationConfig:
     critic_lr: float = 1e-3
     """Adam learning rate of the critic."""
     gp_lambda: float = 10.0
-    """λ of the gradient penalty (Eq. 13). GAIL: 0 (no penalty) unless set."""
+    """λ of the gradient penalty (Eq. 13), for WDAIL's critic and GAIL's discriminator alike: the
+    GAIL of ikostrikov's code, which the authors' code grew from, penalises its discriminator the
+    same way. Without it the discriminator saturates during the warm-up (logits ±35 on Hopper)
+    and GAIL's reward carries no signal. 0 turns it off."""
     critic_batch: int = 128
     """Policy pairs (and as many expert pairs) per critic step."""
     critic_epochs: int = 5
@@ -113,6 +116,8 @@ class ImitationConfig:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)}")
         if self.critic_epochs < 0 or self.warmup_epochs < 0 or self.warmup_iters < 0:
             raise ValueError("critic_epochs, warmup_epochs and warmup_iters must be >= 0")
+        if not (np.isfinite(self.gp_lambda) and self.gp_lambda >= 0):
+            raise ValueError(f"gp_lambda must be a finite number >= 0; got {self.gp_lambda}")
         for name, lr in (("critic_lr", self.critic_lr), ("ppo.lr", self.ppo.lr)):
             if not (np.isfinite(lr) and lr > 0):
                 raise ValueError(f"{name} must be a positive finite number; got {lr}")
@@ -150,7 +155,7 @@ class AdversarialImitation:
         if cfg.algo == "wdail":
             self.adversary = Critic(od + ad, self.rng, gp_lambda=cfg.gp_lambda, wd_loss=cfg.critic_loss, **common)
         else:
-            self.adversary = Discriminator(od + ad, self.rng, gp_lambda=0.0, **common)
+            self.adversary = Discriminator(od + ad, self.rng, gp_lambda=cfg.gp_lambda, **common)
         self.runner = Runner(self.env)
         self.next_eval = cfg.eval_every
         self.timing = {"rollout": 0.0, "critic": 0.0, "ppo": 0.0, "eval": 0.0}
