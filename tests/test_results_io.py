@@ -296,12 +296,16 @@ def test_claim_verdicts(tmp_path):
 def test_algorithm_claims(tmp_path):
     r = str(tmp_path)
     for env in ("Hopper-v5", "Walker2d-v5"):
-        for n, (w, g, b) in {1: (0.9, 0.6, 0.1), 5: (0.9, 0.95, 0.4), 50: (0.92, 0.9, 0.85)}.items():
+        for n, (w, g, b) in {1: (0.9, 0.6, 0.1), 5: (0.9, 0.97, 0.4), 50: (0.92, 0.9, 0.85)}.items():
             fake_run(r, env, "wdail", "exp", n, 0, [w])
             fake_run(r, env, "gail", None, n, 0, [g])
             fake_run(r, env, "bc", None, n, 0, [b])
     v = _verdicts(R.load_runs(r))
     assert v["C6"]["verdict"] == "mixed so far (2 of 4 cells agree)"  # at 5 trajectories GAIL beats WDAIL
+    tie = r + "_tie"  # GAIL ahead by 0.04 < TIE: a tie, which counts as WDAIL ≥ GAIL
+    for algo, score in (("wdail", 0.95), ("gail", 0.99), ("bc", 0.1)):
+        fake_run(tie, "Hopper-v5", algo, "exp" if algo == "wdail" else None, 1, 0, [score])
+    assert _verdicts(R.load_runs(tie))["C6"]["verdict"] == "holds so far"
     assert v["C7"]["verdict"] == "holds so far"
     assert v["C8"]["verdict"] == "holds so far"  # 0.9 .. 0.92
     # the other critic loss is a cell of its own, never mixed into the first one's means

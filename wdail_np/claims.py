@@ -23,6 +23,8 @@ GOOD = 0.8   # a mean final score at or above this "imitates well"
 POOR = 0.2   # at or below this "stays at random level"
 SAME = 0.15  # two means closer than this "perform the same"
 LIFT = 0.3   # Exp. 3: a fixed horizon "lifts" a shape when its mean rises by at least this
+TIE = 0.05   # an ordering a ≥ b holds unless b is ahead by more than this (2 seeds cannot split a
+             # few hundredths; fixed before any GAIL or BC run of the grid existed)
 
 
 def _cell_text(r) -> str:
@@ -127,7 +129,7 @@ def _claim_order(table, runs, horizons=None):
                 if w and g and b:
                     wm, gm, bm = w[0]["final_mean"], g[0]["final_mean"], b[0]["final_mean"]
                     cells.append((f"{env} {n} traj: WDAIL [{loss}] {wm:.2f}, GAIL {gm:.2f}, BC {bm:.2f}",
-                                  wm >= gm >= bm))
+                                  wm >= gm - TIE and gm >= bm - TIE))
     return cells
 
 
@@ -187,7 +189,7 @@ CLAIMS = (
      f"|difference of means| ≤ {SAME}", _claim_same),
     ("C5", "With a positive shape WDAIL converges within 1M environment interactions", "§4.1, Fig. 3 and 5",
      f"every seed's evaluation reaches {GOOD} by 1M steps", _claim_converge),
-    ("C6", "With few trajectories WDAIL ≥ GAIL ≥ BC", "§4.2, Fig. 4", "means ordered at 1 and 5 trajectories",
+    ("C6", "With few trajectories WDAIL ≥ GAIL ≥ BC", "§4.2, Fig. 4", f"means ordered at 1 and 5 trajectories (a tie within {TIE} counts as ≥)",
      _claim_order),
     ("C7", "BC imitates well only with many trajectories", "§4.2, Fig. 4",
      f"BC 50 traj ≥ {GOOD} and BC 1 traj < {GOOD}", _claim_bc),
