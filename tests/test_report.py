@@ -1,6 +1,8 @@
 """``python -m wdail_np report``: figures and the claims file from run folders (fake ones here)."""
 import os
 
+import pytest
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -94,3 +96,27 @@ def test_score_table_has_a_row_per_configuration_and_a_column_per_task(tmp_path)
     assert lines[0] == "| configuration | trajectories | Hopper-v5 | Walker2d-v5 | HalfCheetah-v5 |"
     assert "| WDAIL exp [tanh_wd] | 1 | **0.80** (0.90, 0.70) | … | … |" in lines
     assert "| GAIL | 5 | … | … | **0.50** (0.50) |" in lines and len(lines) == 4
+
+
+def test_fill_readme_replaces_only_the_marked_blocks(tmp_path):
+    """--readme copies the claims file's tables into the README's blocks; the prose around them and a
+    block's neighbours stay as they were; a broken or missing block is refused with the file unchanged."""
+    root = str(tmp_path / "results")
+    fake_run(R.experiment_dir("exp1_reward_shapes", root), "Hopper-v5", "wdail", "exp", 1, 0, [0.5, 0.9],
+             critic_loss="tanh_wd")
+    md = report.claims_markdown(root)
+    readme = tmp_path / "README.md"
+    readme.write_text("# t\n\nprose before\n<!-- exp1:start -->\nold table\n<!-- exp1:end -->\nprose between\n"
+                      "<!-- status:start -->\n<!-- status:end -->\nprose after\n")
+    assert report.fill_readme(str(readme), md) == ["status", "exp1"]
+    text = readme.read_text()
+    assert "old table" not in text and "| WDAIL exp [tanh_wd] | 1 | **0.90** (0.90) | … | … |" in text
+    assert text.startswith("# t\n\nprose before\n<!-- exp1:start -->\n| configuration |")
+    assert "<!-- exp1:end -->\nprose between\n<!-- status:start -->\nProgress of the grids" in text
+    assert "| C1 |" in text and text.endswith("<!-- status:end -->\nprose after\n")
+    assert report.fill_readme(str(readme), md) == ["status", "exp1"] and readme.read_text() == text  # idempotent
+    for broken in ("no blocks at all\n", "<!-- exp2:start -->\nnever closed\n", "<!-- exp2:end -->\n<!-- exp2:start -->\n"):
+        readme.write_text(broken)
+        with pytest.raises(ValueError, match="block"):
+            report.fill_readme(str(readme), md)
+        assert readme.read_text() == broken

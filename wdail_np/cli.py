@@ -84,7 +84,7 @@ def _sweep(args) -> int:
 
 def _report(args) -> int:
     from .report import report_main
-    return report_main(args.figures, args.claims)
+    return report_main(args.figures, args.claims, readme=args.readme)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -187,6 +187,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="the experiments' figures and the claims table from the committed runs")
     rp.add_argument("--figures", default=FIGURES, help="folder for the PNG figures")
     rp.add_argument("--claims", default=CLAIMS_MD, help="Markdown file for the claims table")
+    rp.add_argument("--readme", default=None, metavar="README.md",
+                    help="also copy the claims file's tables into this file's marked blocks (<!-- status:start --> ...)")
     rp.set_defaults(func=_report)
     return p
 

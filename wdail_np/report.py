@@ -15,7 +15,9 @@ Reads every run folder under ``wdail_np/results/`` (trains nothing) and writes
   the paper's loss as written (``wd``: ``wdail_exp`` and ``exp3_survival_bias_wd``). GAIL and BC runs
   (no critic loss) count in both.
 
-The README's results section is copied from this file's output.
+and, with ``--readme README.md``, copies claims.md's tables into the README's marked blocks
+(``<!-- name:start -->`` … ``<!-- name:end -->``; ``README_BLOCKS`` lists them), leaving the prose
+around them to be written by hand.
 """
 from __future__ import annotations
 
@@ -189,7 +191,8 @@ def claims_markdown(root: str | None = None) -> str:
              "Written by `python -m wdail_np report` from the run folders under `wdail_np/results/` "
              "(nothing typed in). Scores are normalised (random policy 0, expert 1); a cell is one "
              "configuration, its number the mean final score over its finished seeds. Rules and thresholds: "
-             f"`wdail_np/claims.py` (GOOD = {C.GOOD}, POOR = {C.POOR}, SAME = {C.SAME}, LIFT = {C.LIFT}).", "",
+             f"`wdail_np/claims.py` (GOOD = {C.GOOD}, POOR = {C.POOR}, SAME = {C.SAME}, LIFT = {C.LIFT}, "
+             f"TIE = {C.TIE}).", "",
              "## The grids", "", *_status_lines(status), "",
              "## Summary", "",
              "`tanh_wd`: the authors' critic loss, used by the three grids (and `wdail_exp_tanh`). `wd`: the "
@@ -218,12 +221,64 @@ def claims_markdown(root: str | None = None) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def report_main(figures: str = FIGURES, claims_md: str = CLAIMS_MD, root: str | None = None, log=print) -> int:
+def _section(md: str, title: str) -> str:
+    import re
+    m = re.search(r"^## " + re.escape(title) + r"\n(.*?)(?=^## |\Z)", md, flags=re.M | re.S)
+    if m is None:
+        raise ValueError(f"the claims file has no section '## {title}'")
+    return m.group(1).strip()
+
+
+def _table_lines(text: str) -> str:
+    return "\n".join(line for line in text.splitlines() if line.startswith("|"))
+
+
+# README block name -> its text, made from the claims file
+README_BLOCKS = {
+    "status": lambda md: ("Progress of the grids (runs finished; borrowed runs are counted where they live):\n\n"
+                          + _section(md, "The grids") + "\n\nThe paper's claims against the finished runs (cells, "
+                          "rules and thresholds: `wdail_np/results/claims.md`):\n\n" + _section(md, "Summary")),
+    "exp1": lambda md: _table_lines(_section(md, "Experiment 1: final scores")),
+    "exp2": lambda md: _table_lines(_section(md, "Experiment 2: final scores")),
+    "horizons": lambda md: _table_lines(_section(md, "Experiment 3 evaluated with and without termination")),
+}
+
+
+def fill_readme(readme: str, md: str) -> list[str]:
+    """Replace the text between ``<!-- name:start -->`` and ``<!-- name:end -->`` in ``readme`` with
+    ``README_BLOCKS[name](md)`` for every block the file has; returns the names filled. A file with
+    none of the blocks, or a block opened and not closed, is an error and the file is left as it was."""
+    import re
+    from .runlog import write_text_atomic
+    with open(readme, encoding="utf-8") as f:
+        text = f.read()
+    filled = []
+    for name, make in README_BLOCKS.items():
+        start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
+        if (start in text) != (end in text) or text.find(start) > text.find(end):
+            raise ValueError(f"{readme}: the block '{name}' needs both {start} and {end}, in that order")
+        if start in text:
+            block = make(md)
+            text = re.sub(re.escape(start) + ".*?" + re.escape(end), lambda m: f"{start}\n{block}\n{end}", text,
+                          flags=re.S)
+            filled.append(name)
+    if not filled:
+        raise ValueError(f"{readme} has none of the blocks {', '.join(README_BLOCKS)} "
+                         "(<!-- name:start --> ... <!-- name:end -->)")
+    write_text_atomic(readme, text)
+    return filled
+
+
+def report_main(figures: str = FIGURES, claims_md: str = CLAIMS_MD, root: str | None = None, log=print,
+                readme: str | None = None) -> int:
     for path in draw_figures(figures, root):
         log(f"wrote {path}")
     from .runlog import write_text_atomic
-    write_text_atomic(claims_md, claims_markdown(root))
+    md = claims_markdown(root)
+    write_text_atomic(claims_md, md)
     log(f"wrote {claims_md}")
+    if readme:
+        log(f"filled {readme}: blocks {', '.join(fill_readme(readme, md))}")
     return 0
 
 
