@@ -109,7 +109,9 @@ EXPERIMENTS: dict[str, dict] = {
         "same command and seed give the same run, so running it twice would only cost 12 x 1M steps). exp is "
         "the authors' default positive shape; should Experiment 1 find another positive shape clearly better, "
         "run it here at all four sizes and change 'borrows'. The random policy is 0 by the definition of the "
-        "normalised score: no runs needed.",
+        "normalised score: no runs needed. GAIL's discriminator has the critic's size (100-100, as the paper says) "
+        "and its gradient penalty (lambda 10, ImitationConfig.gp_lambda), as the GAIL code the authors' code grew "
+        "from; without the penalty it saturates in the warm-up and Hopper stays at 0.00-0.04.",
         borrows={"exp1_reward_shapes": {"algo": "wdail", "reward_shape": "exp", "num_trajs": (1, 10),
                                         "critic_loss": LOSS}}),
     "exp3_survival_bias": _experiment(
