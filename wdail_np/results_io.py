@@ -52,7 +52,6 @@ import csv
 import json
 import os
 import re
-import shlex
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -74,12 +73,9 @@ _NAME = re.compile(r"^(?P<algo>wdail|gail|bc)(?:-(?P<shape>[a-z_]+))?-n(?P<n>\d+
 def sweep_command(out: str, envs, algos, shapes, num_trajs, seeds, steps: int = 1_000_000,
                   fixed_horizon: bool = False, jobs: int = 2, critic_loss: str | None = None) -> str:
     """The ``python -m wdail_np sweep`` command line of one grid."""
-    argv = ["python", "-m", "wdail_np", "sweep", "--envs", *envs, "--algos", *algos, "--shapes", *shapes,
-            "--num-trajs", *map(str, num_trajs), "--seeds", *map(str, seeds), "--steps", str(steps),
-            "--jobs", str(jobs), "--out", out]
-    argv += ["--fixed-horizon"] if fixed_horizon else []
-    argv += ["--critic-loss", critic_loss] if critic_loss else []
-    return shlex.join(argv)
+    from .sweep import command_line
+    return command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, fixed_horizon=fixed_horizon,
+                        critic_loss=critic_loss)
 
 
 def _experiment(title, paper, folder, grids, note, borrows=None):

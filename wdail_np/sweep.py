@@ -49,6 +49,18 @@ def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=20, fixed_
     return runs
 
 
+def command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
+                 critic_loss=None) -> str:
+    """The ``python -m wdail_np sweep`` command line of a grid (``subsample`` None: left at its default)."""
+    argv = ["python", "-m", "wdail_np", "sweep", "--envs", *envs, "--algos", *algos, "--shapes", *shapes,
+            "--num-trajs", *map(str, num_trajs), "--seeds", *map(str, seeds), "--steps", str(steps)]
+    argv += ["--subsample", str(subsample)] if subsample is not None else []
+    argv += ["--jobs", str(jobs), "--out", out]
+    argv += ["--fixed-horizon"] if fixed_horizon else []
+    argv += ["--critic-loss", critic_loss] if critic_loss else []
+    return shlex.join(argv)
+
+
 def is_done(folder: str) -> bool:
     return os.path.exists(os.path.join(folder, "summary.json"))
 
@@ -94,12 +106,8 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
     from .runlog import write_json
     record = os.path.join(out, "sweep_commands.json")  # every sweep command that wrote into DIR
     history = json.load(open(record)) if os.path.exists(record) else []
-    cmd = ["python", "-m", "wdail_np", "sweep", "--envs", *envs, "--algos", *algos, "--shapes", *shapes,
-           "--num-trajs", *map(str, num_trajs), "--seeds", *map(str, seeds), "--steps", str(steps),
-           "--subsample", str(subsample), "--jobs", str(jobs), "--out", out]
-    cmd += ["--fixed-horizon"] if fixed_horizon else []
-    cmd += ["--critic-loss", critic_loss] if critic_loss else []
-    history.append({"command": shlex.join(cmd), "version": __version__, "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+    cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample, fixed_horizon, critic_loss)
+    history.append({"command": cmd, "version": __version__, "started": time.strftime("%Y-%m-%d %H:%M:%S"),
                     "runs": [os.path.relpath(f, out) for f, _ in runs]})
     write_json(record, history)
     log(f"sweep: {len(runs)} runs, {len(runs) - len(pending)} finished, {len(pending)} to go, {jobs} at a time -> {out}")
