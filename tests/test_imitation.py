@@ -24,6 +24,15 @@ def test_wdail_learns_inverted_pendulum(tmp_path):
     assert s["final_normalized_score"] >= 0.9, s
 
 
+def test_gail_learns_inverted_pendulum(tmp_path):
+    """GAIL (BCE discriminator with the gradient penalty, −log(1 − D)) reaches >= 0.9 on the same budget as
+    WDAIL's test (1.0 in ~20 s when written). Without the penalty the discriminator saturates and the same
+    run ends at 0.29, so this test caught the penalty being dropped."""
+    s = train_main("gail", ENV, str(tmp_path / "g"), steps=81_920, seed=0, warmup_iters=3, eval_every=10_240,
+                   eval_episodes=5, **quiet)
+    assert s["final_normalized_score"] >= 0.9, s
+
+
 @pytest.mark.parametrize("algo", ["gail", "bc"])
 def test_gail_and_bc_run_end_to_end(tmp_path, algo):
     out = tmp_path / algo
