@@ -37,13 +37,15 @@ def test_gail_learns_inverted_pendulum(tmp_path):
 def test_gail_and_bc_run_end_to_end(tmp_path, algo):
     out = tmp_path / algo
     kw = dict(steps=4096, warmup_iters=1, warmup_epochs=2, eval_every=2048, eval_episodes=2) if algo == "gail" \
-        else dict(steps=400)
+        else dict(steps=400, eval_episodes=3)
     s = train_main(algo, ENV, str(out), num_trajs=2, **kw, **quiet)
     for f in ("config.json", "progress.csv", "policy.npz", "summary.json"):
         assert (out / f).exists(), f
     summary = json.loads((out / "summary.json").read_text())
     assert SUMMARY_KEYS <= set(summary) and summary["algo"] == algo
     assert np.isfinite(summary["final_normalized_score"])
+    if algo == "bc":  # eval_episodes reaches BC's evaluation (it used to be ignored) and its config.json
+        assert json.loads((out / "config.json").read_text())["eval_episodes"] == 3
 
 
 def test_one_trajectory_subsampled_runs(tmp_path):

@@ -316,6 +316,7 @@ BAD_ARGS = [
     ("zero_eval_every", ["--eval-every", "0"], r"error: eval_every must be positive; got 0"),
     ("zero_eval_episodes", ["--eval-episodes", "0"], r"error: eval_episodes must be positive; got 0"),
     ("nan_critic_lr", ["--critic-lr", "nan"], r"error: critic_lr must be a positive finite number; got nan"),
+    ("negative_gp_lambda", ["--gp-lambda", "-1"], r"error: gp_lambda must be a finite number >= 0; got -1.0"),
     ("negative_lr", ["--lr", "-1"], r"error: ppo.lr must be a positive finite number; got -1.0"),
     ("negative_checkpoint_every", ["--checkpoint-every", "-1"],
      r"error: --checkpoint-every must be >= 0 \(0: only at the start, on Ctrl-C and at the end\); got -1"),
@@ -338,6 +339,9 @@ def test_bad_arguments(capsys, existing_run, extra, message):
     (["--steps", "0"], r"error: --steps must be a positive integer; got 0"),
     (["--num-trajs", "1000"], r"error: asked for 1000 trajectories but demo file .* holds only \d+"),
     (["--lr", "0"], r"error: BCConfig.lr must be a positive finite number; got 0.0"),
+    (["--critic-lr", "1e-3", "--gp-lambda", "0"],
+     r"error: bc has no --critic-lr, --gp-lambda: those settings belong to wdail and gail"),
+    (["--critic-loss", "tanh_wd"], r"error: bc has no --critic-loss: those settings belong to wdail and gail"),
 ])
 def test_bad_arguments_bc(capsys, existing_run, extra, message):
     out, before = existing_run

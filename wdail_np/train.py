@@ -303,7 +303,8 @@ def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: 
     write_json(os.path.join(out, "config.json"), {"command": "train", "algo": "bc", "env_id": env_id,
                                                   "num_trajs": num_trajs, "subsample": subsample, "seed": seed,
                                                   "demos": demos, "demos_file": os.path.abspath(path),
-                                                  "bc": cfg.to_dict(), "num_expert_pairs": len(d)})
+                                                  "bc": cfg.to_dict(), "num_expert_pairs": len(d),
+                                                  "eval_episodes": eval_episodes})
     t0 = time.time()
     eval_every = eval_every or max(cfg.updates // 4, 1)
 
@@ -365,8 +366,14 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
     _positive_int("--num-trajs", num_trajs)
     _positive_int("--subsample", subsample)
     if algo == "bc":
+        eval_episodes = kw.pop("eval_episodes", None)
+        other = sorted(k for k, v in kw.items() if v is not None and v is not False)
+        if other:  # refused rather than silently ignored
+            raise ValueError(f"bc has no {', '.join('--' + k.replace('_', '-') for k in other)}: "
+                             "those settings belong to wdail and gail")
         cfg = BCConfig(**({"updates": steps} if steps is not None else {}), **({"lr": lr} if lr is not None else {}))
-        return train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, overwrite=overwrite, log=log)
+        return train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, overwrite=overwrite, log=log,
+                                        **({"eval_episodes": eval_episodes} if eval_episodes is not None else {}))
     if lr is not None:
         ppo = kw.pop("ppo", None) or authors_ppo()
         ppo = PPOConfig(**ppo) if isinstance(ppo, dict) else ppo
@@ -383,7 +390,9 @@ def _saved_setting(saved: dict, option: str):
     ppo, bcc = saved.get("ppo") or {}, saved.get("bc") or {}
 
     def get(k):  # a field added since the run was saved has its default
-        return None if bc else saved.get(k, _CONFIG_DEFAULTS.get(k))
+        if bc:
+            return saved.get(k, 10) if k == "eval_episodes" else None
+        return saved.get(k, _CONFIG_DEFAULTS.get(k))
 
     return {"algo": saved.get("algo"), "env": saved.get("env_id"), "reward_shape": get("reward_shape"),
             "num_trajs": saved.get("num_trajs"), "subsample": saved.get("subsample"), "seed": saved.get("seed"),
@@ -437,7 +446,8 @@ def resume_run(out: str, log=print, checkpoint_every: int | None = None, **given
         log(f"bc keeps no checkpoint: running {out!r} again from the start with its saved settings")
         demos = saved.get("demos_file") if saved.get("demos") else None  # absolute: cwd may have changed
         return train_behavioral_cloning(saved["env_id"], saved["num_trajs"], saved["subsample"], saved["seed"], out,
-                                        demos, BCConfig(**bc), overwrite=True, log=log)
+                                        demos, BCConfig(**bc), eval_episodes=saved.get("eval_episodes", 10),
+                                        overwrite=True, log=log)
     ckpt_path = os.path.join(out, CHECKPOINT)
     if not os.path.exists(ckpt_path):
         raise FileNotFoundError(f"--resume {out!r}: there is no {CHECKPOINT} to resume from (the run was made "
