@@ -120,3 +120,15 @@ def test_fill_readme_replaces_only_the_marked_blocks(tmp_path):
         with pytest.raises(ValueError, match="block"):
             report.fill_readme(str(readme), md)
         assert readme.read_text() == broken
+
+
+def test_bc_on_every_pair_is_reported_beside_the_claims_not_in_them(tmp_path):
+    root = str(tmp_path)
+    assert "Supplementary" not in report.claims_markdown(root)  # no folder, no section
+    fake_run(os.path.join(root, report.BC_EVERY_PAIR), "Walker2d-v5", "bc", None, 50, 0, [0.7])
+    fake_run(R.experiment_dir("exp2_algorithms", root), "Walker2d-v5", "bc", None, 50, 0, [0.1])
+    fake_run(R.experiment_dir("exp2_algorithms", root), "Walker2d-v5", "bc", None, 1, 0, [0.0])
+    text = report.claims_markdown(root)
+    section = text.split("## Supplementary: BC on every expert pair")[1].split("## ")[0]
+    assert "| BC | 50 | … | **0.70** (0.70) | … |" in section
+    assert "Walker2d: BC 1 traj 0.00, 50 traj 0.10" in text  # C7 reads Experiment 2's run only

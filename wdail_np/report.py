@@ -28,6 +28,7 @@ from . import horizons as H
 from . import results_io as R
 
 FIGURES = os.path.join(R.RESULTS_DIR, "figures")
+BC_EVERY_PAIR = "bc_every_pair"  # supplementary: Exp. 2's BC on every expert pair (--subsample 1)
 CLAIMS_MD = os.path.join(R.RESULTS_DIR, "claims.md")
 
 
@@ -211,6 +212,12 @@ def claims_markdown(root: str | None = None) -> str:
               "Mean final normalised score over the finished seeds (the seeds in brackets); `…`: none finished yet. "
               "The random policy is 0 by definition.", "",
               *score_table_markdown(R.load_experiment("exp2_algorithms", root))]
+    every_pair = os.path.join(root, BC_EVERY_PAIR)
+    if os.path.isdir(every_pair):
+        lines += ["", "## Supplementary: BC on every expert pair", "",
+                  f"`{BC_EVERY_PAIR}/`: BC as in Experiment 2 but with `--subsample 1` (all 1000 pairs of each "
+                  "trajectory instead of every 20th); not part of any claim.", "",
+                  *score_table_markdown(R.load_runs(every_pair))]
     lines += ["", "## Experiment 3 evaluated with and without termination", "", *horizons_markdown(root)]
     for title, table in (("`tanh_wd` runs", ca), ("`wd` runs", cp)):
         lines += ["", f"## Every cell, {title}", ""]
@@ -240,6 +247,7 @@ README_BLOCKS = {
                           "rules and thresholds: `wdail_np/results/claims.md`):\n\n" + _section(md, "Summary")),
     "exp1": lambda md: _table_lines(_section(md, "Experiment 1: final scores")),
     "exp2": lambda md: _table_lines(_section(md, "Experiment 2: final scores")),
+    "bc_every_pair": lambda md: _table_lines(_section(md, "Supplementary: BC on every expert pair")),
     "horizons": lambda md: _table_lines(_section(md, "Experiment 3 evaluated with and without termination")),
 }
 

@@ -17,6 +17,7 @@ finished). The folders of issue 6 ("reproduce the paper's experiments"):
                               exp, with and without --fixed-horizon (no termination)
     exp3_survival_bias_wd/    Exp. 3's first 6 runs, made with the paper's loss ``wd``  (supplementary)
                               before the grids moved to tanh_wd
+    bc_every_pair/            Exp. 2's BC with --subsample 1 (every expert pair)      (supplementary)
 
 Which critic loss: the WDAIL runs of Exp. 1-3 use ``--critic-loss tanh_wd``, the loss of the
 authors' code, which produced the paper's figures. With the loss as the paper writes it (``wd``)
