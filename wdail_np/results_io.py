@@ -483,7 +483,7 @@ def plot_learning_curves(runs: list[Run], envs=TASKS, column: str = "normalized_
     """Fig. 3 / Fig. 5 layout: ``column`` (default the evaluation score) against env steps, mean over
     seeds with a ± std band, one panel per task; colour = algorithm / shape, line style = number of
     trajectories and fixed horizon or not. BC (no env steps) is a horizontal dotted line at its final
-    score. Unfinished seeds count as far as they got. Returns ``(fig, curves)`` (``learning_curves`` rows)."""
+    score, greyer for fewer trajectories. Unfinished seeds count as far as they got. Returns ``(fig, curves)`` (``learning_curves`` rows)."""
     from matplotlib.ticker import FuncFormatter, MaxNLocator
     curves = learning_curves(select(runs, env=tuple(envs)), column)
     fig, axes = _panels(envs, title)
@@ -508,7 +508,8 @@ def plot_learning_curves(runs: list[Run], envs=TASKS, column: str = "normalized_
                                 np.where(band, c["mean"] + c["std"], np.nan), color=line.get_color(), alpha=0.15)
                 drawn.add(env)
             elif np.isfinite(c["flat"]):
-                ax.plot([0, xmax], [c["flat"]] * 2, color=_color(c), ls=":", lw=1.5, label=label)
+                grey = 0.8 - 0.65 * trajs.index(c["num_trajs"]) / max(len(trajs) - 1, 1)  # darker: more trajectories
+                ax.plot([0, xmax], [c["flat"]] * 2, color=(grey,) * 3, ls=":", lw=1.8, label=label)
                 drawn.add(env)
         if column == "normalized_score":
             _score_axes(ax)
