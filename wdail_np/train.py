@@ -292,7 +292,8 @@ def _finish(out, rows, algo, env_id, shape, num_trajs, seed, extra, log) -> dict
 # BC
 # ---------------------------------------------------------------------------------------------
 def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: int, out: str, demos: str | None = None,
-                             cfg: BCConfig | None = None, eval_episodes: int = 10, eval_every: int | None = None,
+                             cfg: BCConfig | None = None, eval_episodes: int = ImitationConfig.eval_episodes,
+                             eval_every: int | None = None,
                              overwrite: bool = False, log=print) -> dict:
     """BC into ``out`` (``env_steps`` counts evaluation steps only: BC never trains on the env)."""
     cfg = cfg or BCConfig()
@@ -367,13 +368,15 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
     _positive_int("--subsample", subsample)
     if algo == "bc":
         eval_episodes = kw.pop("eval_episodes", None)
+        eval_episodes = ImitationConfig.eval_episodes if eval_episodes is None else _positive_int("--eval-episodes",
+                                                                                                  eval_episodes)
         other = sorted(k for k, v in kw.items() if v is not None and v is not False)
         if other:  # refused rather than silently ignored
             raise ValueError(f"bc has no {', '.join('--' + k.replace('_', '-') for k in other)}: "
                              "those settings belong to wdail and gail")
         cfg = BCConfig(**({"updates": steps} if steps is not None else {}), **({"lr": lr} if lr is not None else {}))
-        return train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, overwrite=overwrite, log=log,
-                                        **({"eval_episodes": eval_episodes} if eval_episodes is not None else {}))
+        return train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, eval_episodes,
+                                        overwrite=overwrite, log=log)
     if lr is not None:
         ppo = kw.pop("ppo", None) or authors_ppo()
         ppo = PPOConfig(**ppo) if isinstance(ppo, dict) else ppo
@@ -391,7 +394,7 @@ def _saved_setting(saved: dict, option: str):
 
     def get(k):  # a field added since the run was saved has its default
         if bc:
-            return saved.get(k, 10) if k == "eval_episodes" else None
+            return saved.get(k, _CONFIG_DEFAULTS[k]) if k == "eval_episodes" else None
         return saved.get(k, _CONFIG_DEFAULTS.get(k))
 
     return {"algo": saved.get("algo"), "env": saved.get("env_id"), "reward_shape": get("reward_shape"),
@@ -446,7 +449,7 @@ def resume_run(out: str, log=print, checkpoint_every: int | None = None, **given
         log(f"bc keeps no checkpoint: running {out!r} again from the start with its saved settings")
         demos = saved.get("demos_file") if saved.get("demos") else None  # absolute: cwd may have changed
         return train_behavioral_cloning(saved["env_id"], saved["num_trajs"], saved["subsample"], saved["seed"], out,
-                                        demos, BCConfig(**bc), eval_episodes=saved.get("eval_episodes", 10),
+                                        demos, BCConfig(**bc), eval_episodes=saved.get("eval_episodes", _CONFIG_DEFAULTS["eval_episodes"]),
                                         overwrite=True, log=log)
     ckpt_path = os.path.join(out, CHECKPOINT)
     if not os.path.exists(ckpt_path):
