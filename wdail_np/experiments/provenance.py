@@ -1,0 +1,94 @@
+"""Where a run came from, recorded without machine paths: the demo file and the code.
+
+A run record (``config.json``, ``sweep_commands.json``, a demo file's ``meta``) must mean the same
+on any machine, so it never holds an absolute path:
+
+- ``portable_path(path)``: a path inside the repository, relative to its root
+  (``wdail_np/data/Hopper-v5.npz``, the shipped file of a task); any other path by its file name
+  only (``my_expert.npz``), since the folder it sat in exists only on that machine.
+- ``demo_record(path)``: the demo file as ``portable_path`` names it, and its sha256, so a run made
+  from a demo file that has since been remade is told apart from one made from the current file.
+- ``code_commit()``: the git commit of the code that runs, ``"<sha>-dirty"`` when the package's
+  files differ from it (``wdail_np/results/``, which runs write into, does not count), ``None``
+  when neither git nor an archived commit says.
+
+"The repository" is the folder that holds the ``wdail_np`` package (when the package is
+installed, that is site-packages, and shipped files still come out as ``wdail_np/data/...``).
+A copy of the package made by ``git archive`` has no ``.git``; for it, ``code_commit`` reads the
+commit that ``git archive`` wrote into ``_ARCHIVED_COMMIT`` below (the repository's
+``.gitattributes`` marks this file ``export-subst``). Such a copy cannot tell whether it was
+edited after extraction.
+
+Standard library only; nothing here imports the rest of the package.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import subprocess
+from pathlib import Path
+
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
+REPO_ROOT = PACKAGE_DIR.parent
+DIRTY = "-dirty"
+_ARCHIVED_COMMIT = "$Format:%H$"  # git archive replaces this with the commit (export-subst)
+_SHA1 = re.compile(r"^[0-9a-f]{40}$")
+_IGNORED_CHANGES = ("results",)  # run outputs inside the package: not code
+
+
+def portable_path(path, root: Path | None = None) -> str:
+    """``path`` relative to the repository root (POSIX separators) when it lies inside it, else its
+    file name alone."""
+    root = Path(REPO_ROOT if root is None else root).resolve()
+    p = Path(os.path.abspath(os.fspath(path))).resolve()
+    try:
+        return p.relative_to(root).as_posix()
+    except ValueError:
+        return p.name
+
+
+def file_sha256(path, chunk: int = 1 << 20) -> str:
+    """Hex sha256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(chunk), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def demo_record(path, root: Path | None = None) -> dict:
+    """``{"demos": <portable path>, "demos_sha256": <hex>}`` for the demo file at ``path``.
+    Raises FileNotFoundError naming the file when it does not exist."""
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"demo file {os.fspath(path)!r} does not exist")
+    return {"demos": portable_path(path, root), "demos_sha256": file_sha256(path)}
+
+
+def _git(root: Path, *args: str) -> str | None:
+    """stdout of ``git -C root <args>``, stripped; None when git is missing or fails."""
+    try:
+        out = subprocess.run(["git", "-C", str(root), *args], capture_output=True, text=True, timeout=20,
+                             check=True, stdin=subprocess.DEVNULL)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip()
+
+
+def code_commit(root: Path | None = None, archived: str | None = None) -> str | None:
+    """The git commit of the code that runs (40 hex digits), with ``-dirty`` appended when files of
+    the package (outside ``wdail_np/results/``) differ from it or are untracked; the archived
+    commit for a ``git archive`` copy; None when not known. Never raises."""
+    root = Path(REPO_ROOT if root is None else root).resolve()
+    top = _git(root, "rev-parse", "--show-toplevel")
+    if top and Path(top).resolve() == root:
+        head = _git(root, "rev-parse", "--verify", "HEAD")
+        if head and _SHA1.match(head):
+            package = PACKAGE_DIR.name
+            spec = [package] + [f":(exclude){package}/{d}" for d in _IGNORED_CHANGES]
+            status = _git(root, "status", "--porcelain", "--untracked-files=all", "--", *spec)
+            if status is None:
+                return None
+            return head + (DIRTY if status else "")
+    archived = _ARCHIVED_COMMIT if archived is None else archived
+    return archived if _SHA1.match(archived) else None
