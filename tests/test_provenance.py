@@ -169,8 +169,12 @@ def _machine_paths_in(path: Path) -> list[str]:
 
 
 def test_the_machine_path_pattern():
-    for bad in ("/work/frozen3/wdail_np/data/Hopper-v5.npz", "--out /home/me/runs", '"/tmp/x.npz"',
-                "/Users/me/a", "C:/Users/me/a"):
+    def machine(top, rest):  # built at run time, so this file holds no machine path itself
+        return "/" + top + "/" + rest
+
+    for bad in (machine("work", "frozen3/wdail_np/data/Hopper-v5.npz"), "--out " + machine("home", "me/runs"),
+                '"' + machine("tmp", "x.npz") + '"', machine("Users", "me/a"), "C:" + machine("Users", "me/a"),
+                machine("mnt", "d"), machine("root", "r")):
         assert MACHINE_PATH.search(bad), bad
     for fine in ("wdail_np/results/x", "https://example.org/home/page", "../tmp/x", "runs/tmp/a",
                  "${TMPDIR:-/tmp}", "wdail_np/data/Hopper-v5.npz"):
