@@ -1,12 +1,12 @@
-"""The measuring helpers of chapters 6–8 (wdail_np.analysis), against naive references."""
+"""The measuring helpers of chapters 6–8 (wdail_np.teaching.probes), against naive references."""
 import numpy as np
 import pytest
 
-from wdail_np.analysis import (LoopProbe, action_error, adversary_signals, auc, binned_stats, nearest_distances,
+from wdail_np.teaching.probes import (LoopProbe, action_error, adversary_signals, auc, binned_stats, nearest_distances,
                                per_step_stats, preview_advantages, run_with_probe, thinned_log)
-from wdail_np.critic import Critic, Discriminator
-from wdail_np.policy import GaussianPolicy
-from wdail_np.wdail import AdversarialImitation, ImitationConfig
+from wdail_np.imitation.critic import Critic, Discriminator
+from wdail_np.rl.policy import GaussianPolicy
+from wdail_np.imitation.wdail import AdversarialImitation, ImitationConfig
 
 ENV = "InvertedPendulum-v5"
 

@@ -1,5 +1,5 @@
 """The bench command runs and reports every number it promises (its speed is measured, not tested)."""
-from wdail_np.bench import bench
+from wdail_np.experiments.bench import bench
 
 
 def test_bench_reports_rates_and_breakdown():

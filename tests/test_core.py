@@ -9,14 +9,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wdail_np import checks
-from wdail_np import distributions as dist
-from wdail_np.gradcheck import TOLERANCE, check_gradients, numerical_gradient, numerical_vjp, rel_error
-from wdail_np.layers import ACTIVATIONS, activation_backward, activation_forward, linear_backward, linear_forward
-from wdail_np.losses import bce_with_logits, mse_loss
-from wdail_np.mlp import MLP, orthogonal
-from wdail_np.normalizers import RunningMeanStd
-from wdail_np.optim import Adam, clip_grad_norm, global_norm, linear_schedule
+from wdail_np.nn import checks
+from wdail_np.experiments.gradchecks import gradcheck_main
+from wdail_np.nn import distributions as dist
+from wdail_np.nn.gradcheck import TOLERANCE, check_gradients, numerical_gradient, numerical_vjp, rel_error
+from wdail_np.nn.layers import ACTIVATIONS, activation_backward, activation_forward, linear_backward, linear_forward
+from wdail_np.nn.losses import bce_with_logits, mse_loss
+from wdail_np.nn.mlp import MLP, orthogonal
+from wdail_np.rl.normalizers import RunningMeanStd
+from wdail_np.nn.optim import Adam, clip_grad_norm, global_norm, linear_schedule
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS = [0, 1, 2]
@@ -330,13 +331,9 @@ def test_numerical_gradient_restores_input_and_is_exact_for_quadratic():
     np.testing.assert_allclose(g, (A + A.T) @ x, rtol=1e-7)
 
 
-def test_gradcheck_main_fails_when_a_check_fails(monkeypatch, capsys):
-    monkeypatch.setattr(checks, "_load_components", lambda: None)
-    monkeypatch.setattr(checks, "CHECKS", [("good", lambda rng: {"p": 1e-10})])
-    assert checks.main() == 0
-    monkeypatch.setattr(checks, "CHECKS", [("good", lambda rng: {"p": 1e-10}),
-                                           ("bad", lambda rng: {"q": 3e-2})])
-    assert checks.main() == 1
+def test_gradcheck_main_fails_when_a_check_fails(capsys):
+    assert gradcheck_main(checks=[("good", lambda rng: {"p": 1e-10})]) == 0
+    assert gradcheck_main(checks=[("good", lambda rng: {"p": 1e-10}), ("bad", lambda rng: {"q": 3e-2})]) == 1
     out = capsys.readouterr().out
     assert "FAIL" in out and "1 failed" in out
 
@@ -536,7 +533,7 @@ def test_df_from_output_matches_df(name):
 
 
 def test_adam_step_with_max_grad_norm_equals_clip_then_step():
-    from wdail_np.optim import Adam, clip_grad_norm
+    from wdail_np.nn.optim import Adam, clip_grad_norm
     rng = np.random.default_rng(5)
     p1 = {"a": rng.standard_normal((3, 4)), "b": rng.standard_normal(4)}
     p2 = {k: v.copy() for k, v in p1.items()}

@@ -6,13 +6,13 @@ Every gradient test runs in float64 with tanh at random non-trivial parameters
 import numpy as np
 import pytest
 
-from wdail_np.checks import random_params
-from wdail_np.critic import (Critic, Discriminator, gail_loss, gradient_penalty, input_gradient,
+from wdail_np.nn.checks import random_params
+from wdail_np.imitation.critic import (Critic, Discriminator, gail_loss, gradient_penalty, input_gradient,
                              input_gradient_backward, interpolate, pair_batches, sample_rows,
                              wgan_gp_loss)
-from wdail_np.gradcheck import TOLERANCE, check_gradients, numerical_gradient, rel_error
-from wdail_np.mlp import MLP
-from wdail_np.toy import sample_gaussian, train_steps, wasserstein1_1d
+from wdail_np.nn.gradcheck import TOLERANCE, check_gradients, numerical_gradient, rel_error
+from wdail_np.nn.mlp import MLP
+from wdail_np.teaching.toy import sample_gaussian, train_steps, wasserstein1_1d
 
 ARCHS = [(5, 8, 6, 1), (3, 9, 1), (4, 6, 5, 4, 1)]
 
@@ -292,7 +292,7 @@ def test_wasserstein1_1d_exact():
 
 def test_float32_critic_stays_float32_and_matches_float64():
     """The training loop runs the critic in float32 for speed: no silent upcasts, same maths."""
-    from wdail_np.critic import Critic
+    from wdail_np.imitation.critic import Critic
     rng = np.random.default_rng(0)
     xe, xp = rng.standard_normal((64, 5)), rng.standard_normal((64, 5)) + 0.5
     c64 = Critic(5, np.random.default_rng(1), hidden=(16, 16))
@@ -308,9 +308,9 @@ def test_float32_critic_stays_float32_and_matches_float64():
 
 def test_tanh_wd_loss_matches_finite_differences_and_is_bounded():
     """The authors' variant: tanh(D) in the Wasserstein term; penalty and reward on raw D."""
-    from wdail_np.critic import Critic
-    from wdail_np.critic_checks import check_critic_loss_tanh_wd
-    from wdail_np.gradcheck import TOLERANCE
+    from wdail_np.imitation.critic import Critic
+    from wdail_np.imitation.critic_checks import check_critic_loss_tanh_wd
+    from wdail_np.nn.gradcheck import TOLERANCE
     errs = check_critic_loss_tanh_wd(np.random.default_rng(0))
     assert max(errs.values()) <= TOLERANCE, errs
     rng = np.random.default_rng(1)

@@ -4,13 +4,13 @@ import os
 
 import numpy as np
 
-from wdail_np.experts import RECORD_SEED_OFFSET
+from wdail_np.imitation.experts import RECORD_SEED_OFFSET
 import pytest
 
-from wdail_np.demos import DATA_DIR, DemoError, load_demos, read_demo_file, save_demos
-from wdail_np.envs import SHIPPED_ENVS, make_env
-from wdail_np.evaluation import run_episodes
-from wdail_np.policy import GaussianPolicy, load_policy, policy_from_arrays
+from wdail_np.imitation.demos import DATA_DIR, DemoError, load_demos, read_demo_file, save_demos
+from wdail_np.rl.envs import SHIPPED_ENVS, make_env
+from wdail_np.rl.evaluation import run_episodes
+from wdail_np.rl.policy import GaussianPolicy, load_policy, policy_from_arrays
 
 
 def small_policy(seed=0, obs_dim=4, act_dim=1):
@@ -103,7 +103,7 @@ def test_demo_loader_wrong_dims_for_env(tmp_path):
 
 def test_demo_loader_closes_the_env_it_opens(tmp_path, monkeypatch):
     """With env_id the loader makes an env only for its dimensions, and closes it."""
-    import wdail_np.envs as envs
+    import wdail_np.imitation.demos as demos_module
     made, closed = [], []
 
     def spy(env_id, **kw):
@@ -112,7 +112,7 @@ def test_demo_loader_closes_the_env_it_opens(tmp_path, monkeypatch):
         env.close = lambda: (closed.append(env_id), close())
         made.append(env_id)
         return env
-    monkeypatch.setattr(envs, "make_env", spy)
+    monkeypatch.setattr(demos_module, "make_env", spy)
     make_demo_file(tmp_path / "d.npz")
     load_demos(str(tmp_path / "d.npz"), env_id="InvertedPendulum-v5")
     with pytest.raises(DemoError):

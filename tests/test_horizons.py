@@ -1,12 +1,12 @@
-"""Experiment 3's evaluation with and without termination (``wdail_np.horizons``)."""
+"""Experiment 3's evaluation with and without termination (``wdail_np.experiments.horizons``)."""
 import os
 
 import numpy as np
 
-from wdail_np import horizons as H
-from wdail_np import results_io as R
-from wdail_np.evaluation import evaluate_policy
-from wdail_np.policy import GaussianPolicy
+from wdail_np.experiments import horizons as H
+from wdail_np.experiments import results as R
+from wdail_np.rl.evaluation import evaluate_policy
+from wdail_np.rl.policy import GaussianPolicy
 
 from test_results_io import fake_run
 
@@ -41,7 +41,7 @@ def test_evaluate_runs_reproduces_the_training_evaluation(tmp_path):
 
 
 def test_summary_and_figure_from_the_csv_round_trip(tmp_path):
-    from wdail_np.runlog import read_csv, write_csv
+    from wdail_np.rl.files import read_csv, write_csv
     rows = [{"run": "random policy", "algo": "random", "reward_shape": None, "trained_fixed_horizon": None,
              "critic_loss": None, "seed": None, "score_term": 0.0, "score_fh": 0.0, "healthy_fraction": 0.02,
              "first_unhealthy": 17.0}]

@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from wdail_np.train import train_main
-from wdail_np.wdail import AdversarialImitation, ImitationConfig
+from wdail_np.experiments.train import train_main
+from wdail_np.imitation.wdail import AdversarialImitation, ImitationConfig
 
 ENV = "InvertedPendulum-v5"
 SUMMARY_KEYS = {"algo", "env", "reward_shape", "num_trajs", "seed", "env_steps", "wall_seconds", "steps_per_second",
@@ -70,7 +70,7 @@ def test_summary_json_and_progress_columns(tmp_path):
 
 
 def test_evaluate_prints_json(tmp_path):
-    from wdail_np.policy import GaussianPolicy
+    from wdail_np.rl.policy import GaussianPolicy
     pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0))
     pol.save(str(tmp_path / "policy.npz"), env_id=ENV)
     r = subprocess.run([sys.executable, "-m", "wdail_np", "evaluate", "--policy", str(tmp_path / "policy.npz"),
@@ -126,8 +126,8 @@ def test_expert_states_go_through_the_learners_normaliser():
 
 def test_demo_writes_curve_gif_and_summary(tmp_path):
     """The README's main job, at a tiny budget: every output it promises."""
-    from wdail_np.commands import demo_main
-    from wdail_np.render import rendering_available
+    from wdail_np.experiments.commands import demo_main
+    from wdail_np.rl.render import rendering_available
     lines = []
     s = demo_main(out=str(tmp_path / "demo"), steps=4096, log=lines.append, gif_steps=20)
     for f in ("learning_curve.png", "policy.npz", "progress.csv", "summary.json", "config.json"):
@@ -138,9 +138,9 @@ def test_demo_writes_curve_gif_and_summary(tmp_path):
 
 
 def test_evaluate_gif(tmp_path):
-    from wdail_np.commands import evaluate_main
-    from wdail_np.policy import GaussianPolicy
-    from wdail_np.render import rendering_available
+    from wdail_np.experiments.commands import evaluate_main
+    from wdail_np.rl.policy import GaussianPolicy
+    from wdail_np.rl.render import rendering_available
     if not rendering_available()[0]:
         pytest.skip(f"no renderer: {rendering_available()[1]}")
     pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0))

@@ -3,11 +3,11 @@ short learning test on InvertedPendulum-v5."""
 import numpy as np
 import pytest
 
-from wdail_np.buffer import Runner, gae
-from wdail_np.envs import make_env
-from wdail_np.gradcheck import TOLERANCE
-from wdail_np.ppo import PPOConfig, ppo_loss_and_grads
-from wdail_np.ppo_checks import _check, ppo_problem
+from wdail_np.rl.rollout import Runner, gae
+from wdail_np.rl.envs import make_env
+from wdail_np.nn.gradcheck import TOLERANCE
+from wdail_np.rl.ppo import PPOConfig, ppo_loss_and_grads
+from wdail_np.rl.ppo_checks import _check, ppo_problem
 
 
 @pytest.mark.parametrize("clip_value_loss", [True, False])
@@ -75,7 +75,7 @@ def test_gae_bootstraps_on_truncation_not_termination():
 
 def test_runner_keeps_true_final_observation_on_truncation():
     env = make_env("InvertedPendulum-v5", seed=0, max_episode_steps=5)
-    from wdail_np.policy import GaussianPolicy
+    from wdail_np.rl.policy import GaussianPolicy
     pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0), log_std_init=-5.0)
     ro = Runner(env).collect(pol, 12, np.random.default_rng(0))
     assert ro.truncated[4] and ro.truncated[9] and not ro.terminated[:10].any()
@@ -86,7 +86,7 @@ def test_runner_keeps_true_final_observation_on_truncation():
 
 def test_runner_marks_termination():
     env = make_env("InvertedPendulum-v5", seed=0)
-    from wdail_np.policy import GaussianPolicy
+    from wdail_np.rl.policy import GaussianPolicy
     pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0), log_std_init=1.0)
     ro = Runner(env).collect(pol, 200, np.random.default_rng(0))
     assert ro.terminated.any() and not ro.truncated.any()
@@ -95,7 +95,7 @@ def test_runner_marks_termination():
 
 def test_actions_are_clipped_for_the_env_but_stored_unclipped():
     env = make_env("InvertedPendulum-v5", seed=0)
-    from wdail_np.policy import GaussianPolicy
+    from wdail_np.rl.policy import GaussianPolicy
     pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0), log_std_init=2.0)  # σ ≈ 7.4 > bound 3
     ro = Runner(env).collect(pol, 100, np.random.default_rng(0))
     assert np.abs(ro.actions).max() > env.action_space.high[0]
@@ -103,8 +103,8 @@ def test_actions_are_clipped_for_the_env_but_stored_unclipped():
 
 def test_ppo_learns_inverted_pendulum():
     """Deterministic mean return ≥ 900 from a fixed seed in ~60k steps (about 15 s)."""
-    from wdail_np.evaluation import evaluate_policy
-    from wdail_np.experts import train_ppo
+    from wdail_np.rl.evaluation import evaluate_policy
+    from wdail_np.imitation.experts import train_ppo
     agent, best, rows, info = train_ppo("InvertedPendulum-v5", 61_440, 0, PPOConfig(), eval_every=10**9,
                                         log=lambda s: None)
     ev = evaluate_policy("InvertedPendulum-v5", agent.policy, episodes=5, seed=123)

@@ -22,15 +22,15 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from wdail_np import cli
-from wdail_np.bc import BCConfig
-from wdail_np.demos import DATA_DIR, DemoError, Demos, load_demos, read_demo_file
-from wdail_np.envs import make_env
-from wdail_np.ppo import PPO, PPOConfig
-from wdail_np.rewards import SHAPES
-from wdail_np.runlog import read_csv
-from wdail_np.train import (CHECKPOINT, WALL_CLOCK_COLUMNS, TrainingInterrupted, load_checkpoint, resume_run,
+from wdail_np.imitation.bc import BCConfig
+from wdail_np.imitation.demos import DATA_DIR, DemoError, Demos, load_demos, read_demo_file
+from wdail_np.rl.envs import make_env
+from wdail_np.rl.ppo import PPO, PPOConfig
+from wdail_np.imitation.rewards import SHAPES
+from wdail_np.rl.files import read_csv
+from wdail_np.experiments.train import (CHECKPOINT, WALL_CLOCK_COLUMNS, TrainingInterrupted, load_checkpoint, resume_run,
                             save_checkpoint, train_main)
-from wdail_np.wdail import AdversarialImitation, ImitationConfig
+from wdail_np.imitation.wdail import AdversarialImitation, ImitationConfig
 
 ENV = "InvertedPendulum-v5"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -107,8 +107,8 @@ def snapshot(folder):
 # --------------------------------------------------------------------------------------------
 DRIVER = """
 import json, sys, time
-from wdail_np.ppo import PPO, PPOConfig
-from wdail_np.train import train_main
+from wdail_np.rl.ppo import PPO, PPOConfig
+from wdail_np.experiments.train import train_main
 out, small, ppo, stop_at = sys.argv[1], json.loads(sys.argv[2]), json.loads(sys.argv[3]), sys.argv[4]
 def log(line):
     print(line, flush=True)

@@ -7,8 +7,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-from wdail_np import report  # noqa: E402
-from wdail_np import results_io as R  # noqa: E402
+from wdail_np.experiments import report  # noqa: E402
+from wdail_np.experiments import results as R  # noqa: E402
+from wdail_np.experiments import grids as G  # noqa: E402
 from wdail_np.cli import main as cli_main  # noqa: E402
 
 from test_results_io import fake_run  # noqa: E402
@@ -29,12 +30,12 @@ def test_report_on_empty_results(tmp_path):
 
 def test_report_splits_the_two_losses(tmp_path):
     root = str(tmp_path)
-    e3 = R.experiment_dir("exp3_survival_bias", root)
+    e3 = G.experiment_dir("exp3_survival_bias", root)
     for s in (0, 1):  # the authors' loss: linear falls with termination, is lifted without
         fake_run(e3, "Hopper-v5", "wdail", "linear", 4, s, [0.0], critic_loss="tanh_wd")
         fake_run(e3, "Hopper-v5", "wdail", "linear", 4, s, [0.7], fh=True, critic_loss="tanh_wd")
     from test_results_io import horizon_row
-    from wdail_np.runlog import write_csv
+    from wdail_np.rl.files import write_csv
     write_csv(os.path.join(e3, "horizons.csv"), [horizon_row("linear", fh, s, 0.0 + 0.02 * fh, 0.1 + 0.6 * fh)
                                                  for s in (0, 1) for fh in (0, 1)])
     # the paper's loss, in its own folder: exp fails on Hopper
@@ -57,9 +58,9 @@ def test_report_splits_the_two_losses(tmp_path):
 
 def test_report_command_writes_every_figure(tmp_path, monkeypatch):
     root = tmp_path / "results"
-    fake_run(R.experiment_dir("exp1_reward_shapes", str(root)), "Hopper-v5", "wdail", "exp", 1, 0, [0.5, 0.9],
+    fake_run(G.experiment_dir("exp1_reward_shapes", str(root)), "Hopper-v5", "wdail", "exp", 1, 0, [0.5, 0.9],
              critic_loss="tanh_wd")
-    monkeypatch.setattr(R, "RESULTS_DIR", str(root))
+    monkeypatch.setattr(G, "RESULTS_DIR", str(root))
     written = report.draw_figures(str(tmp_path / "fig"), str(root))
     assert sorted(os.path.basename(p) for p in written) == sorted(
         ["fig2_exp1_shapes.png", "exp1_shape_bars.png", "fig3_exp1_curves.png", "fig4_exp2.png",
@@ -72,7 +73,7 @@ def test_report_command_writes_every_figure(tmp_path, monkeypatch):
 
 def test_duplicate_runs_count_once_and_the_finished_copy_wins(tmp_path):
     root = str(tmp_path)
-    fake_run(R.experiment_dir("exp1_reward_shapes", root), "Hopper-v5", "wdail", "exp", 1, 0, [0.3],
+    fake_run(G.experiment_dir("exp1_reward_shapes", root), "Hopper-v5", "wdail", "exp", 1, 0, [0.3],
              critic_loss="tanh_wd", finished=False)  # still running in the grid
     fake_run(os.path.join(root, "wdail_exp_tanh"), "Hopper-v5", "wdail", "exp", 1, 0, [0.9], critic_loss="tanh_wd")
     authors, _ = report.all_runs(root)
@@ -102,7 +103,7 @@ def test_fill_readme_replaces_only_the_marked_blocks(tmp_path):
     """--readme copies the claims file's tables into the README's blocks; the prose around them and a
     block's neighbours stay as they were; a broken or missing block is refused with the file unchanged."""
     root = str(tmp_path / "results")
-    fake_run(R.experiment_dir("exp1_reward_shapes", root), "Hopper-v5", "wdail", "exp", 1, 0, [0.5, 0.9],
+    fake_run(G.experiment_dir("exp1_reward_shapes", root), "Hopper-v5", "wdail", "exp", 1, 0, [0.5, 0.9],
              critic_loss="tanh_wd")
     md = report.claims_markdown(root)
     readme = tmp_path / "README.md"
@@ -126,8 +127,8 @@ def test_bc_on_every_pair_is_reported_beside_the_claims_not_in_them(tmp_path):
     root = str(tmp_path)
     assert "Supplementary" not in report.claims_markdown(root)  # no folder, no section
     fake_run(os.path.join(root, report.BC_EVERY_PAIR), "Walker2d-v5", "bc", None, 50, 0, [0.7])
-    fake_run(R.experiment_dir("exp2_algorithms", root), "Walker2d-v5", "bc", None, 50, 0, [0.1])
-    fake_run(R.experiment_dir("exp2_algorithms", root), "Walker2d-v5", "bc", None, 1, 0, [0.0])
+    fake_run(G.experiment_dir("exp2_algorithms", root), "Walker2d-v5", "bc", None, 50, 0, [0.1])
+    fake_run(G.experiment_dir("exp2_algorithms", root), "Walker2d-v5", "bc", None, 1, 0, [0.0])
     text = report.claims_markdown(root)
     section = text.split("## Supplementary: BC on every expert pair")[1].split("## ")[0]
     assert "| BC | 50 | … | **0.70** (0.70) | … |" in section

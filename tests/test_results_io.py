@@ -12,11 +12,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from wdail_np import claims  # noqa: E402
-from wdail_np import results_io as R  # noqa: E402
+from wdail_np.experiments import claims  # noqa: E402
+from wdail_np.experiments import results as R  # noqa: E402
+from wdail_np.experiments import grids as G  # noqa: E402
+from wdail_np.experiments import figures as F  # noqa: E402
 from wdail_np.cli import build_parser  # noqa: E402
-from wdail_np.runlog import write_csv, write_json  # noqa: E402
-from wdail_np.sweep import grid, run_name  # noqa: E402
+from wdail_np.rl.files import write_csv, write_json  # noqa: E402
+from wdail_np.experiments.sweep import grid, run_name  # noqa: E402
 
 
 def fake_run(root, env, algo, shape, n, seed, scores, steps=None, finished=True, fh=False, critic_loss=None,
@@ -134,14 +136,14 @@ def _texts(fig):
     return [t.get_text() for ax in fig.axes for t in ax.texts]
 
 
-@pytest.mark.parametrize("plot", [R.plot_score_vs_trajs, R.plot_learning_curves, R.plot_shape_bars])
+@pytest.mark.parametrize("plot", [F.plot_score_vs_trajs, F.plot_learning_curves, F.plot_shape_bars])
 def test_figures_with_and_without_runs(root, tmp_path, plot):
     out = str(tmp_path / "figs" / "f.png")
     fig, table = plot(R.load_runs(root), title="t", out=out)
     assert os.path.getsize(out) > 0 and len(fig.axes) == 4  # three tasks and the legend panel
     assert "no runs yet" in _texts(fig)  # HalfCheetah has none
     labels = fig.axes[-1].get_legend().get_texts()
-    assert labels and table and all(r["env"] in R.TASKS for r in table)
+    assert labels and table and all(r["env"] in G.TASKS for r in table)
     plt.close(fig)
     fig, table = plot([])
     assert table == [] and _texts(fig).count("no runs yet") == 3  # one per task panel
@@ -150,10 +152,10 @@ def test_figures_with_and_without_runs(root, tmp_path, plot):
 
 def test_figure_tables_are_what_was_drawn(root):
     runs = R.load_runs(root)
-    fig, table = R.plot_score_vs_trajs(runs)
+    fig, table = F.plot_score_vs_trajs(runs)
     assert all(r["n_seeds"] > 0 for r in table) and {r["algo"] for r in table} == {"wdail", "gail", "bc"}
     plt.close(fig)
-    fig, table = R.plot_shape_bars(runs, envs=("Hopper-v5",))
+    fig, table = F.plot_shape_bars(runs, envs=("Hopper-v5",))
     assert {r["reward_shape"] for r in table} == {"exp", "linear"} and len(fig.axes) == 2
     plt.close(fig)
 
@@ -165,7 +167,7 @@ def test_colours_tell_series_apart():
     rows = [dict(base, reward_shape=s) for s in R.PAPER_SHAPES]
     rows += [dict(base, reward_shape="exp", critic_loss="wd"), dict(base, reward_shape="exp", fixed_horizon=True)]
     rows += [{"algo": a, "reward_shape": None, "fixed_horizon": False, "critic_loss": None} for a in ("gail", "bc")]
-    colours = [R._color(r) for r in rows]
+    colours = [F._color(r) for r in rows]
     assert len(set(colours)) == len(rows)
     from matplotlib.colors import to_rgb
     assert colours[0] == to_rgb("C0")  # the grids' loss keeps the plain hue
@@ -174,7 +176,7 @@ def test_colours_tell_series_apart():
 def test_experiments_are_valid_sweep_commands():
     parser = build_parser()
     sizes = {"exp1_reward_shapes": 72, "exp2_algorithms": 60, "exp3_survival_bias": 21}  # 12 and 3 borrowed
-    for name, e in R.EXPERIMENTS.items():
+    for name, e in G.EXPERIMENTS.items():
         total = 0
         for cmd, g in zip(e["commands"], e["grids"]):
             argv = shlex.split(cmd)
@@ -189,31 +191,31 @@ def test_experiments_are_valid_sweep_commands():
             total += len(grid(a.envs, a.algos, a.shapes, a.num_trajs, a.seeds, a.steps, a.out,
                               fixed_horizon=a.fixed_horizon))
         assert total == sizes[name], name
-    g = R.EXPERIMENTS["exp1_reward_shapes"]["grids"][0]
+    g = G.EXPERIMENTS["exp1_reward_shapes"]["grids"][0]
     assert set(g["shapes"]) == set(R.PAPER_SHAPES) and g["num_trajs"] == (1, 10) and g["seeds"] == (0, 1)
     # Exp. 2 = GAIL, BC and WDAIL exp at 1, 5, 10 and 50 trajectories, once its borrowed runs are counted
-    cells = {(a, n) for g in R.EXPERIMENTS["exp2_algorithms"]["grids"] for a in g["algos"] for n in g["num_trajs"]}
-    (other, crit), = R.EXPERIMENTS["exp2_algorithms"]["borrows"].items()
-    g1 = R.EXPERIMENTS[other]["grids"][0]
+    cells = {(a, n) for g in G.EXPERIMENTS["exp2_algorithms"]["grids"] for a in g["algos"] for n in g["num_trajs"]}
+    (other, crit), = G.EXPERIMENTS["exp2_algorithms"]["borrows"].items()
+    g1 = G.EXPERIMENTS[other]["grids"][0]
     cells |= {("wdail", n) for n in crit["num_trajs"] if n in g1["num_trajs"] and crit["reward_shape"] in g1["shapes"]}
     assert cells == {(a, n) for a in ("wdail", "gail", "bc") for n in (1, 5, 10, 50)}
-    assert all(g["seeds"] == g1["seeds"] for g in R.EXPERIMENTS["exp2_algorithms"]["grids"])
+    assert all(g["seeds"] == g1["seeds"] for g in G.EXPERIMENTS["exp2_algorithms"]["grids"])
     # Exp. 3 = 4 shapes x terminating / fixed horizon x 3 seeds, the terminating exp runs borrowed
-    e3 = R.EXPERIMENTS["exp3_survival_bias"]
+    e3 = G.EXPERIMENTS["exp3_survival_bias"]
     cells = {(s, g.get("fixed_horizon", False), seed) for g in e3["grids"] for s in g["shapes"] for seed in g["seeds"]}
     (other, crit), = e3["borrows"].items()
     assert other == "wdail_exp_tanh" and crit["fixed_horizon"] is False and crit["critic_loss"] == "tanh_wd"
     cells |= {(crit["reward_shape"], False, seed) for seed in (0, 1, 2)}
-    assert cells == {(s, fh, seed) for s in R.EXP3_SHAPES for fh in (False, True) for seed in (0, 1, 2)}
+    assert cells == {(s, fh, seed) for s in G.EXP3_SHAPES for fh in (False, True) for seed in (0, 1, 2)}
 
 
 def test_load_experiment_borrows(tmp_path):
     root = str(tmp_path)
-    e1 = R.experiment_dir("exp1_reward_shapes", root)
+    e1 = G.experiment_dir("exp1_reward_shapes", root)
     fake_run(e1, "Hopper-v5", "wdail", "exp", 1, 0, [0.5], critic_loss="tanh_wd")
     fake_run(e1, "Hopper-v5", "wdail", "linear", 1, 0, [0.5], critic_loss="tanh_wd")
     fake_run(e1, "Walker2d-v5", "wdail", "exp", 1, 0, [0.5])  # the other loss: not borrowed
-    fake_run(R.experiment_dir("exp2_algorithms", root), "Hopper-v5", "gail", None, 1, 0, [0.5])
+    fake_run(G.experiment_dir("exp2_algorithms", root), "Hopper-v5", "gail", None, 1, 0, [0.5])
     runs = R.load_experiment("exp2_algorithms", root)
     assert sorted((r.algo, r.reward_shape) for r in runs) == [("gail", "gail"), ("wdail", "exp")]
     assert len(R.load_experiment("exp1_reward_shapes", root)) == 3
@@ -222,22 +224,22 @@ def test_load_experiment_borrows(tmp_path):
     for env in ("Hopper-v5", "Walker2d-v5"):
         fake_run(other, env, "wdail", "exp", 4, 0, [0.9], critic_loss="tanh_wd")
     fake_run(other, "Hopper-v5", "wdail", "exp", 1, 0, [0.9], critic_loss="tanh_wd")
-    fake_run(R.experiment_dir("exp3_survival_bias", root), "Hopper-v5", "wdail", "linear", 4, 0, [0.0],
+    fake_run(G.experiment_dir("exp3_survival_bias", root), "Hopper-v5", "wdail", "linear", 4, 0, [0.0],
              critic_loss="tanh_wd")
     runs = R.load_experiment("exp3_survival_bias", root)
     assert sorted((r.env, r.reward_shape, r.num_trajs) for r in runs) == [("Hopper-v5", "exp", 4),
                                                                           ("Hopper-v5", "linear", 4)]
-    assert R.experiment_status("exp2_algorithms", root)["finished"] == 1  # borrowed runs count where they live
+    assert G.experiment_status("exp2_algorithms", root)["finished"] == 1  # borrowed runs count where they live
 
 
 def test_experiment_status_counts_runs(tmp_path):
     root = str(tmp_path)
-    out = R.experiment_dir("exp3_survival_bias", root)
+    out = G.experiment_dir("exp3_survival_bias", root)
     fake_run(out, "Hopper-v5", "wdail", "exp", 4, 0, [0.5])
     fake_run(out, "Hopper-v5", "wdail", "neg_exp", 4, 1, [0.5], fh=True, finished=False)
     fake_run(out, "Hopper-v5", "wdail", "exp", 1, 0, [0.5])  # not part of the grid
     fake_run(out, "Hopper-v5", "wdail", "linear", 4, 0, [0.5])
-    assert R.experiment_status("exp3_survival_bias", root) == {"expected": 21, "finished": 1, "running": 1,
+    assert G.experiment_status("exp3_survival_bias", root) == {"expected": 21, "finished": 1, "running": 1,
                                                                "missing": 19}
 
 

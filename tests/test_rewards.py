@@ -4,8 +4,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from wdail_np import normalizers, rewards
-from wdail_np.rewards import EXP_CAP, PAPER_SHAPES, compute_reward, list_shapes, reward_fn
+from wdail_np.imitation import rewards
+from wdail_np.rl import normalizers
+from wdail_np.imitation.rewards import EXP_CAP, PAPER_SHAPES, compute_reward, list_shapes, reward_fn
 
 ALL = ["linear", "sigmoid", "exp", "softplus", "neg_exp", "log_sigmoid", "gail"]
 SIGNS = {"linear": "signed", "sigmoid": "positive", "exp": "positive", "softplus": "positive",

@@ -3,7 +3,7 @@ import csv
 import json
 import os
 
-from wdail_np.sweep import grid, summarize, sweep_main
+from wdail_np.experiments.sweep import grid, summarize, sweep_main
 
 
 def test_grid_names_and_arguments(tmp_path):

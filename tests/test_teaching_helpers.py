@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wdail_np.datasets import noisy_sine
-from wdail_np.exercises import check_gradient_answer
+from wdail_np.teaching.datasets import noisy_sine
+from wdail_np.teaching.exercises import check_gradient_answer
 
 
 def test_noisy_sine_shapes_noise_and_reproducibility():

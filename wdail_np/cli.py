@@ -1,18 +1,30 @@
-"""Command line: ``python -m wdail_np <command> ...``. Each command lives in its own module;
-this file only parses arguments and dispatches."""
+"""Command line: ``python -m wdail_np <command> ...``. Each command lives in its own module
+(``experiments`` and ``imitation.experts``); this file only parses arguments and dispatches."""
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
+
+from .experiments.bench import bench_main
+from .experiments.commands import demo_main, DEMO_STEPS, evaluate_main, plot_main
+from .experiments.gradchecks import gradcheck_main
+from .experiments.grids import grids_main
+from .experiments.horizons import horizons_main
+from .experiments.report import CLAIMS_MD, FIGURES, report_main
+from .experiments.sweep import summarize, sweep_main
+from .experiments.train import ALGOS, DEFAULT_CHECKPOINT_EVERY, resume_run, train_main, TrainingInterrupted
+from .imitation.critic import CRITIC_LOSSES
+from .imitation.experts import expert_main
+from .rl.files import write_json
 
 
 def _gradcheck(args) -> int:
-    from .checks import main
-    return main(seed=args.seed)
+    return gradcheck_main(seed=args.seed)
 
 
 def _expert(args) -> int:
-    from .experts import expert_main
     return expert_main(args.env, args.steps, args.seed, args.out, episodes=args.episodes)
 
 
@@ -22,8 +34,6 @@ _RUN_OPTIONS = ("algo", "env", "reward_shape", "num_trajs", "subsample", "steps"
 
 
 def _train(args) -> int:
-    import os
-    from .train import resume_run, train_main
     given = {k: getattr(args, k) for k in _RUN_OPTIONS if getattr(args, k) is not None and getattr(args, k) is not False}
     if args.resume is not None:
         if args.overwrite:
@@ -43,37 +53,29 @@ def _train(args) -> int:
 
 
 def _evaluate(args) -> int:
-    import json
-    from .commands import evaluate_main
     print(json.dumps(evaluate_main(args.policy, args.episodes, args.seed, args.gif, args.env)))
     return 0
 
 
 def _plot(args) -> int:
-    from .commands import plot_main
     r = plot_main(args.dirs, args.out)
     print(f"wrote {r['figure']}: " + ", ".join(f"{k} ({n} seed{'s' if n > 1 else ''})" for k, n in r["configurations"].items()))
     return 0
 
 
 def _demo(args) -> int:
-    from .commands import demo_main
     demo_main(args.out, args.steps, args.seed)
     return 0
 
 
 def _bench(args) -> int:
-    import json
-    from .bench import bench_main
     r = bench_main(args.env, args.iterations)
     if args.json:
-        from .runlog import write_json
         write_json(args.json, r)
     return 0
 
 
 def _sweep(args) -> int:
-    from .sweep import summarize, sweep_main
     if args.summarize:
         print(f"wrote {summarize(args.out)}")
         return 0
@@ -83,8 +85,15 @@ def _sweep(args) -> int:
 
 
 def _report(args) -> int:
-    from .report import report_main
     return report_main(args.figures, args.claims, readme=args.readme)
+
+
+def _grids(args) -> int:
+    return grids_main()
+
+
+def _horizons(args) -> int:
+    return horizons_main(args.out)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -102,7 +111,6 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--episodes", type=int, default=50, help="expert episodes to record")
     e.set_defaults(func=_expert)
 
-    from .train import ALGOS, DEFAULT_CHECKPOINT_EVERY
     t = sub.add_parser(
         "train", help="imitate an expert with WDAIL, GAIL or BC",
         description="Imitate an expert with WDAIL, GAIL or BC; writes config.json, progress.csv, policy.npz, "
@@ -127,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--lr", type=float, default=None, help="policy learning rate (PPO default 3e-4, bc 1e-3)")
     t.add_argument("--critic-lr", type=float, default=None, help="critic / discriminator learning rate (default 1e-3)")
     t.add_argument("--fixed-horizon", action="store_true", help="train without termination (survival-bias study)")
-    t.add_argument("--critic-loss", choices=["wd", "tanh_wd"], default=None,
+    t.add_argument("--critic-loss", choices=CRITIC_LOSSES, default=None,
                    help="WDAIL critic: 'wd' = Eq. 11 as written (default); 'tanh_wd' = tanh(D) in the Wasserstein "
                         "term only, as the authors' code")
     t.add_argument("--gp-lambda", type=float, default=None,
@@ -154,7 +162,6 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument("--out", required=True, help="PNG to write")
     pl.set_defaults(func=_plot)
 
-    from .commands import DEMO_STEPS
     d = sub.add_parser("demo", help="the main job: WDAIL (exp) from 4 shipped Hopper-v5 trajectories")
     d.add_argument("--out", default="runs/demo")
     d.add_argument("--steps", type=int, default=DEMO_STEPS)
@@ -176,26 +183,31 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--steps", type=int, default=1_000_000)
     sw.add_argument("--subsample", type=int, default=20)
     sw.add_argument("--fixed-horizon", action="store_true")
-    sw.add_argument("--critic-loss", choices=["wd", "tanh_wd"], default=None, help="passed to train (wdail runs)")
+    sw.add_argument("--critic-loss", choices=CRITIC_LOSSES, default=None, help="passed to train (wdail runs)")
     sw.add_argument("--jobs", type=int, default=2)
     sw.add_argument("--out", required=True)
     sw.add_argument("--print-commands", action="store_true", help="print pending train commands and exit")
     sw.add_argument("--summarize", action="store_true", help="collect summary.json files into DIR/summary.csv")
     sw.set_defaults(func=_sweep)
 
-    from .report import CLAIMS_MD, FIGURES
     rp = sub.add_parser("report", help="the experiments' figures and the claims table from the committed runs")
     rp.add_argument("--figures", default=FIGURES, help="folder for the PNG figures")
     rp.add_argument("--claims", default=CLAIMS_MD, help="Markdown file for the claims table")
     rp.add_argument("--readme", default=None, metavar="README.md",
                     help="also copy the claims file's tables into this file's marked blocks (<!-- status:start --> ...)")
     rp.set_defaults(func=_report)
+
+    gr = sub.add_parser("grids", help="the three experiments' exact sweep commands and how far each grid has got")
+    gr.set_defaults(func=_grids)
+
+    hz = sub.add_parser("horizons", help="Experiment 3's policies scored with and without termination")
+    hz.add_argument("--out", default=None, help="CSV to write (default: exp3_survival_bias/horizons.csv)")
+    hz.set_defaults(func=_horizons)
     return p
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    from .train import TrainingInterrupted
     try:
         return args.func(args)
     except TrainingInterrupted as e:

@@ -7,7 +7,7 @@ Reads every run folder under ``wdail_np/results/`` (trains nothing) and writes
   (the six shapes side by side), ``fig3_exp1_curves.png`` (Exp. 1 learning curves with seed bands),
   ``fig4_exp2.png`` and ``fig5_exp2_curves.png`` (Exp. 2), ``exp3_survival_bias.png`` and
   ``exp3_episode_length.png`` (Exp. 3: final scores, and the training episode length that shows the
-  survival term at work), and ``exp3_horizons.png`` once ``python -m wdail_np.horizons`` has scored
+  survival term at work), and ``exp3_horizons.png`` once ``python -m wdail_np horizons`` has scored
   Exp. 3's policies with and without termination;
 - ``--claims`` (default ``wdail_np/results/claims.md``): how far each grid has got, and each of the
   paper's claims (``claims.CLAIMS``) with its verdict and every cell's numbers, read twice: on the runs
@@ -22,14 +22,14 @@ around them to be written by hand.
 from __future__ import annotations
 
 import os
+import re
 
-from . import claims as C
-from . import horizons as H
-from . import results_io as R
+from ..rl.files import write_text_atomic
+from . import claims as C, figures as F, grids as G, horizons as H, results as R
 
-FIGURES = os.path.join(R.RESULTS_DIR, "figures")
+FIGURES = os.path.join(G.RESULTS_DIR, "figures")
 BC_EVERY_PAIR = "bc_every_pair"  # supplementary: Exp. 2's BC on every expert pair (--subsample 1)
-CLAIMS_MD = os.path.join(R.RESULTS_DIR, "claims.md")
+CLAIMS_MD = os.path.join(G.RESULTS_DIR, "claims.md")
 
 
 def verdict_word(claim: dict, complete: bool) -> str:
@@ -51,7 +51,6 @@ _SHORT = ((r"-v5", ""), (r"WDAIL ", ""), (r" \[(tanh_wd|wd)\]", ""), (r" ± [\d.
 
 def brief(cells: list[tuple[str, bool]], show: int = 4) -> str:
     """A few cells in short form for a table: the disagreeing ones first (✗), then agreeing (✓)."""
-    import re
     ordered = [c for c in cells if not c[1]] + [c for c in cells if c[1]]
     out = []
     for text, ok in ordered[:show]:
@@ -65,8 +64,8 @@ def brief(cells: list[tuple[str, bool]], show: int = 4) -> str:
 def all_runs(root: str | None = None) -> tuple[list, list]:
     """(the authors'-loss runs, the paper's-loss runs): every finished or unfinished run under RESULTS_DIR,
     each configuration and seed once, split by critic loss (GAIL and BC in both)."""
-    root = root or R.RESULTS_DIR
-    folders = [R.experiment_dir(n, root) for n in R.EXPERIMENTS] + [os.path.join(root, d) for d in
+    root = root or G.RESULTS_DIR
+    folders = [G.experiment_dir(n, root) for n in G.EXPERIMENTS] + [os.path.join(root, d) for d in
                                                              ("wdail_exp", "wdail_exp_tanh", "exp3_survival_bias_wd")]
     runs, seen = [], set()
     # the same configuration and seed in two folders is one run (the same command gives the same run: e.g. the
@@ -76,14 +75,14 @@ def all_runs(root: str | None = None) -> tuple[list, list]:
             seen.add((r.key, r.seed))
             runs.append(r)
     runs = R.sort_runs(runs)
-    authors = [r for r in runs if r.critic_loss in (None, R.LOSS)]
+    authors = [r for r in runs if r.critic_loss in (None, G.LOSS)]
     paper = [r for r in runs if r.critic_loss in (None, "wd")]
     return authors, paper
 
 
 def draw_figures(out: str = FIGURES, root: str | None = None) -> list[str]:
     """The experiments' figures (see the module docstring); returns the files written."""
-    root = root or R.RESULTS_DIR
+    root = root or G.RESULTS_DIR
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -91,15 +90,15 @@ def draw_figures(out: str = FIGURES, root: str | None = None) -> list[str]:
     e3_wd = R.load_runs(os.path.join(root, "exp3_survival_bias_wd"))
     os.makedirs(out, exist_ok=True)
     jobs = [
-        ("fig2_exp1_shapes.png", R.plot_score_vs_trajs, e1, {}, "Experiment 1 (paper Fig. 2): WDAIL, six reward shapes"),
-        ("exp1_shape_bars.png", R.plot_shape_bars, e1, {}, "Experiment 1: the six shapes side by side"),
-        ("fig3_exp1_curves.png", R.plot_learning_curves, e1, {}, "Experiment 1 (paper Fig. 3): learning curves"),
-        ("fig4_exp2.png", R.plot_score_vs_trajs, e2, {}, "Experiment 2 (paper Fig. 4): WDAIL vs GAIL vs BC"),
-        ("fig5_exp2_curves.png", R.plot_learning_curves, e2, {}, "Experiment 2 (paper Fig. 5): learning curves "
+        ("fig2_exp1_shapes.png", F.plot_score_vs_trajs, e1, {}, "Experiment 1 (paper Fig. 2): WDAIL, six reward shapes"),
+        ("exp1_shape_bars.png", F.plot_shape_bars, e1, {}, "Experiment 1: the six shapes side by side"),
+        ("fig3_exp1_curves.png", F.plot_learning_curves, e1, {}, "Experiment 1 (paper Fig. 3): learning curves"),
+        ("fig4_exp2.png", F.plot_score_vs_trajs, e2, {}, "Experiment 2 (paper Fig. 4): WDAIL vs GAIL vs BC"),
+        ("fig5_exp2_curves.png", F.plot_learning_curves, e2, {}, "Experiment 2 (paper Fig. 5): learning curves "
                                                                "(BC dotted: no env steps)"),
-        ("exp3_survival_bias.png", R.plot_shape_bars, e3 + e3_wd, {"envs": ("Hopper-v5",), "shapes": R.EXP3_SHAPES},
+        ("exp3_survival_bias.png", F.plot_shape_bars, e3 + e3_wd, {"envs": ("Hopper-v5",), "shapes": G.EXP3_SHAPES},
          "Experiment 3: Hopper, with and without termination"),
-        ("exp3_episode_length.png", R.plot_learning_curves, e3,
+        ("exp3_episode_length.png", F.plot_learning_curves, e3,
          {"envs": ("Hopper-v5",), "column": "train_episode_length", "ylabel": "training episode length"},
          "Experiment 3: training episode length"),
     ]
@@ -110,7 +109,7 @@ def draw_figures(out: str = FIGURES, root: str | None = None) -> list[str]:
         plt.close(fig)
         written.append(path)
     rows = H.table(root)
-    if rows:  # written by python -m wdail_np.horizons
+    if rows:  # written by python -m wdail_np horizons
         path = os.path.join(out, "exp3_horizons.png")
         plt.close(H.plot_horizons(rows, out=path))
         written.append(path)
@@ -121,11 +120,11 @@ def horizons_markdown(root: str | None = None) -> list[str]:
     """Experiment 3's policies scored with and without termination (``horizons.csv``), as Markdown."""
     rows = H.table(root)
     if not rows:
-        return ["Not evaluated yet: run `python -m wdail_np.horizons` once Experiment 3 has finished runs."]
+        return ["Not evaluated yet: run `python -m wdail_np horizons` once Experiment 3 has finished runs."]
     rand = [r for r in rows if r["algo"] == "random"]
     ex = [r for r in rows if r["algo"] == "expert"]
     lines = ["Each finished run's final policy, deterministic, 10 episodes on the training evaluation's seed "
-             "(`python -m wdail_np.horizons`, `wdail_np/results/exp3_survival_bias/horizons.csv`). "
+             "(`python -m wdail_np horizons`, `wdail_np/results/exp3_survival_bias/horizons.csv`). "
              "*terminating*: the registered task, as `train` evaluates; *fixed horizon*: 1000 steps without "
              "termination, normalised with the random policy's fixed-horizon return"
              + (f" ({rand[0]['return_fh']:.0f}; terminating {rand[0]['return_term']:.0f})" if rand else "")
@@ -148,7 +147,7 @@ def horizons_markdown(root: str | None = None) -> list[str]:
 
 def _status_lines(status: dict[str, dict]) -> list[str]:
     lines = ["| experiment | folder | runs finished | commands |", "|---|---|---|---|"]
-    for name, e in R.EXPERIMENTS.items():
+    for name, e in G.EXPERIMENTS.items():
         st = status[name]
         borrowed = ", ".join(f"`{k}`" for k in e["borrows"])
         lines.append(f"| {e['title']} | `wdail_np/results/{e['folder']}` | {st['finished']} of {st['expected']}"
@@ -164,7 +163,7 @@ CLAIM_EXPERIMENTS = {"C1": ("exp1_reward_shapes",), "C2": ("exp1_reward_shapes",
                      "C9": ("exp3_survival_bias",)}
 
 
-def score_table_markdown(runs: list, envs=R.TASKS) -> list[str]:
+def score_table_markdown(runs: list, envs=G.TASKS) -> list[str]:
     """Rows = configurations (label, trajectories), columns = tasks: mean final score over the finished
     seeds with the seeds in brackets; '…' where a cell has no finished seed yet."""
     table = [r for r in R.aggregate(runs) if r["n_seeds"] > 0]
@@ -181,12 +180,12 @@ def score_table_markdown(runs: list, envs=R.TASKS) -> list[str]:
 
 def claims_markdown(root: str | None = None) -> str:
     """The claims file: grid progress, a summary table (both losses), then every cell of every claim."""
-    root = root or R.RESULTS_DIR
+    root = root or G.RESULTS_DIR
     authors, paper = all_runs(root)
     hz = H.table(root)
-    ca = C.check_claims(authors, [r for r in hz if r["critic_loss"] == R.LOSS])
+    ca = C.check_claims(authors, [r for r in hz if r["critic_loss"] == G.LOSS])
     cp = C.check_claims(paper, [r for r in hz if r["critic_loss"] == "wd"])
-    status = {n: R.experiment_status(n, root) for n in R.EXPERIMENTS}
+    status = {n: G.experiment_status(n, root) for n in G.EXPERIMENTS}
     done = {n: st["finished"] == st["expected"] for n, st in status.items()}
     lines = ["# The paper's claims against our runs", "",
              "Written by `python -m wdail_np report` from the run folders under `wdail_np/results/` "
@@ -229,7 +228,6 @@ def claims_markdown(root: str | None = None) -> str:
 
 
 def _section(md: str, title: str) -> str:
-    import re
     m = re.search(r"^## " + re.escape(title) + r"\n(.*?)(?=^## |\Z)", md, flags=re.M | re.S)
     if m is None:
         raise ValueError(f"the claims file has no section '## {title}'")
@@ -256,8 +254,6 @@ def fill_readme(readme: str, md: str) -> list[str]:
     """Replace the text between ``<!-- name:start -->`` and ``<!-- name:end -->`` in ``readme`` with
     ``README_BLOCKS[name](md)`` for every block the file has; returns the names filled. A file with
     none of the blocks, or a block opened and not closed, is an error and the file is left as it was."""
-    import re
-    from .runlog import write_text_atomic
     with open(readme, encoding="utf-8") as f:
         text = f.read()
     filled = []
@@ -281,21 +277,9 @@ def report_main(figures: str = FIGURES, claims_md: str = CLAIMS_MD, root: str | 
                 readme: str | None = None) -> int:
     for path in draw_figures(figures, root):
         log(f"wrote {path}")
-    from .runlog import write_text_atomic
     md = claims_markdown(root)
     write_text_atomic(claims_md, md)
     log(f"wrote {claims_md}")
     if readme:
         log(f"filled {readme}: blocks {', '.join(fill_readme(readme, md))}")
     return 0
-
-
-def main(argv=None) -> int:
-    """``python -m wdail_np.report`` = ``python -m wdail_np report`` (one parser, in cli.py)."""
-    import sys
-    from .cli import main as cli_main
-    return cli_main(["report", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -22,14 +22,14 @@ import time
 
 import numpy as np
 
-from . import __version__
-from .buffer import Runner
+from .. import __version__
+from ..rl.envs import env_dims, make_env
+from ..rl.evaluation import evaluate_policy, run_episodes
+from ..rl.files import fmt_line, rng_state, set_rng_state, write_csv
+from ..rl.policy import read_npz, save_npz_atomic
+from ..rl.ppo import PPO, PPOConfig
+from ..rl.rollout import Runner
 from .demos import save_demos
-from .envs import env_dims, make_env
-from .evaluation import evaluate_policy, run_episodes
-from .policy import read_npz, save_npz_atomic
-from .ppo import PPO, PPOConfig
-from .runlog import fmt_line, rng_state, set_rng_state, write_csv
 
 # rl-baselines3-zoo's tuned PPO settings for the MuJoCo tasks (256-256 ReLU, fan-in init,
 # log-std −2, 512-step rollouts, observation and reward normalisation, constant lr).

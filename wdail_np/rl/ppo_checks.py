@@ -1,13 +1,15 @@
-"""Gradient checks for PPO's loss (registered with ``wdail_np.checks``)."""
+"""Gradient checks for PPO's loss (listed in ``CHECKS``, run by ``python -m wdail_np gradcheck``)."""
 from __future__ import annotations
+
+from typing import Callable
 
 import numpy as np
 
-from .checks import random_params, register
-from .gradcheck import check_gradients
-from .ppo import PPOConfig, ppo_loss_and_grads
-from .mlp import MLP
+from ..nn.checks import random_params
+from ..nn.gradcheck import check_gradients
+from ..nn.mlp import MLP
 from .policy import GaussianPolicy
+from .ppo import ppo_loss_and_grads, PPOConfig
 
 
 def ppo_problem(rng: np.random.Generator, n: int = 12, obs_dim: int = 4, act_dim: int = 2, clip_value_loss=True):
@@ -40,11 +42,15 @@ def _check(rng, clip_value_loss):
     return check_gradients(loss, flat, grads)
 
 
-@register("ppo loss (clipped value loss)")
 def check_ppo_loss(rng):
     return _check(rng, True)
 
 
-@register("ppo loss (plain value loss)")
 def check_ppo_loss_plain(rng):
     return _check(rng, False)
+
+
+CHECKS: list[tuple[str, Callable[[np.random.Generator], dict[str, float]]]] = [
+    ("ppo loss (clipped value loss)", check_ppo_loss),
+    ("ppo loss (plain value loss)", check_ppo_loss_plain),
+]

@@ -27,9 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .policy import read_npz
+from ..rl.envs import env_dims, make_env
+from ..rl.policy import read_npz, save_npz_atomic
 
-DATA_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
+DATA_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
 
 
 def shipped_demos_path(env_id: str) -> str:
@@ -167,10 +168,8 @@ def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng:
         raise DemoError(f"demo file {path!r}: states have {obs_dim} and actions {act_dim} components")
     own_env = env is None and env_id is not None
     if own_env:
-        from .envs import make_env
         env = make_env(env_id)
     if env is not None:
-        from .envs import env_dims
         od, ad = env_dims(env)
         name = env.spec.id if env.spec is not None else "the env"
         if own_env:  # only its dimensions were needed
@@ -204,7 +203,6 @@ def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng:
 
 def save_demos(path: str, trajs: list[dict], random_returns: np.ndarray, meta: dict, expert_arrays: dict) -> None:
     """Write the native format from recorded trajectories (dicts of obs/actions/rewards/...)."""
-    from .policy import save_npz_atomic
     lengths = np.array([t["obs"].shape[0] for t in trajs], dtype=np.int64)
     returns = np.array([float(np.sum(t["rewards"])) for t in trajs])
     arrays = {

@@ -1,4 +1,4 @@
-"""``python -m wdail_np.horizons``: Experiment 3's policies evaluated with *and* without termination.
+"""``python -m wdail_np horizons``: Experiment 3's policies evaluated with *and* without termination.
 
 Experiment 3 trains Hopper with a fixed horizon (``--fixed-horizon``: no termination, every episode
 1000 steps) to test the survival-bias explanation, but ``train`` evaluates every run on the
@@ -27,17 +27,16 @@ borrowed runs included). Resumable is not needed: all 24 runs take about a minut
 """
 from __future__ import annotations
 
-import argparse
 import os
 
 import numpy as np
 
-from . import results_io as R
-from .demos import load_demos, shipped_demos_path
-from .envs import clip_action, make_env
-from .evaluation import normalized_score
-from .policy import load_policy
-from .runlog import read_csv, write_csv
+from ..imitation.demos import load_demos, shipped_demos_path
+from ..rl.envs import clip_action, make_env
+from ..rl.evaluation import normalized_score
+from ..rl.files import read_csv, write_csv
+from ..rl.policy import load_policy
+from . import grids as G, results as R
 
 ENV = "Hopper-v5"
 EPISODES = 10
@@ -88,7 +87,7 @@ def evaluate_runs(runs: list, log=print) -> list[dict]:
             continue
         pol, _ = load_policy(path)
         term, fh = rollouts(pol, False, r.seed + 10_000), rollouts(pol, True, r.seed + 10_000)
-        rows.append({"run": os.path.relpath(r.path, R.RESULTS_DIR), "algo": r.algo, "reward_shape": r.reward_shape,
+        rows.append({"run": os.path.relpath(r.path, G.RESULTS_DIR), "algo": r.algo, "reward_shape": r.reward_shape,
                      "trained_fixed_horizon": int(r.fixed_horizon), "critic_loss": r.critic_loss, "seed": r.seed,
                      **_both(term, fh, rand_fh, demos), "train_final_score": r.final_score})
         log(f"{rows[-1]['run']}: with termination {term['return']:.0f} ({term['length']:.0f} steps), "
@@ -108,7 +107,7 @@ def _both(term: dict, fh: dict, random_fh_return: float, demos) -> dict:
 
 def table(root: str | None = None) -> list[dict]:
     """The committed horizons.csv (empty list if it has not been written)."""
-    path = os.path.join(R.experiment_dir("exp3_survival_bias", root or R.RESULTS_DIR), CSV_NAME)
+    path = os.path.join(G.experiment_dir("exp3_survival_bias", root or G.RESULTS_DIR), CSV_NAME)
     return read_csv(path) if os.path.exists(path) else []
 
 
@@ -119,9 +118,9 @@ def summarize(rows: list[dict]) -> list[dict]:
     for r in rows:
         if r["algo"] == "wdail":
             groups.setdefault((r["critic_loss"], r["reward_shape"], int(r["trained_fixed_horizon"]) == 1), []).append(r)
-    order = {s: i for i, s in enumerate(R.EXP3_SHAPES)}
+    order = {s: i for i, s in enumerate(G.EXP3_SHAPES)}
     out = []
-    for (loss, shape, fh), g in sorted(groups.items(), key=lambda kv: (str(kv[0][0]) != R.LOSS, kv[0][2],
+    for (loss, shape, fh), g in sorted(groups.items(), key=lambda kv: (str(kv[0][0]) != G.LOSS, kv[0][2],
                                                                        order.get(kv[0][1], 99))):
         row = {"critic_loss": loss, "reward_shape": shape, "trained_fixed_horizon": fh, "n_seeds": len(g)}
         for k in ("score_term", "score_fh", "healthy_fraction", "first_unhealthy", "speed", "torso_angle"):
@@ -132,13 +131,13 @@ def summarize(rows: list[dict]) -> list[dict]:
     return out
 
 
-def plot_horizons(rows: list[dict], out: str | None = None, loss: str = R.LOSS):
+def plot_horizons(rows: list[dict], out: str | None = None, loss: str = G.LOSS):
     """Two panels per shape, trained with termination vs with a fixed horizon: the normalised score
     evaluated both ways, and the share of healthy steps in 1000-step episodes (seeds as dots)."""
     import matplotlib.pyplot as plt
     summ = [r for r in summarize(rows) if r["critic_loss"] == loss]
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
-    shapes = [s for s in R.EXP3_SHAPES if any(r["reward_shape"] == s for r in summ)] or list(R.EXP3_SHAPES)
+    shapes = [s for s in G.EXP3_SHAPES if any(r["reward_shape"] == s for r in summ)] or list(G.EXP3_SHAPES)
     bars = [("score_term", False, "trained terminating, eval terminating"),
             ("score_term", True, "trained fixed horizon, eval terminating"),
             ("score_fh", True, "trained fixed horizon, eval fixed horizon")]
@@ -172,18 +171,13 @@ def plot_horizons(rows: list[dict], out: str | None = None, loss: str = R.LOSS):
     return fig
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m wdail_np.horizons", description=__doc__.split("\n\n")[0])
-    p.add_argument("--out", default=None, help=f"CSV to write (default: exp3_survival_bias/{CSV_NAME})")
-    a = p.parse_args(argv)
+def horizons_main(out: str | None = None) -> int:
+    """``python -m wdail_np horizons``: score Experiment 3's policies both ways into ``out``
+    (default: ``exp3_survival_bias/horizons.csv``)."""
     runs = R.select(R.load_experiment("exp3_survival_bias") +
-                    R.load_runs(os.path.join(R.RESULTS_DIR, "exp3_survival_bias_wd")), env=ENV)
+                    R.load_runs(os.path.join(G.RESULTS_DIR, "exp3_survival_bias_wd")), env=ENV)
     rows = evaluate_runs(runs)
-    out = a.out or os.path.join(R.experiment_dir("exp3_survival_bias"), CSV_NAME)
+    out = out or os.path.join(G.experiment_dir("exp3_survival_bias"), CSV_NAME)
     write_csv(out, rows)
     print(f"wrote {out} ({len(rows) - 2} runs, the random policy and the expert)")
     return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

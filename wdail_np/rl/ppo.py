@@ -22,12 +22,12 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .buffer import Rollout, Runner, gae
-from .distributions import gaussian_entropy, gaussian_log_prob, gaussian_log_prob_backward
-from .mlp import MLP
+from ..nn.distributions import gaussian_entropy, gaussian_log_prob, gaussian_log_prob_backward
+from ..nn.mlp import MLP
+from ..nn.optim import Adam, linear_schedule
 from .normalizers import ReturnNormalizer
-from .optim import Adam, linear_schedule
 from .policy import GaussianPolicy
+from .rollout import gae, Rollout, Runner
 
 
 @dataclass

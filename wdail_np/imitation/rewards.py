@@ -44,8 +44,8 @@ from typing import Callable
 
 import numpy as np
 
-from .layers import _sigmoid
-from .normalizers import ReturnNormalizer
+from ..nn.layers import _sigmoid
+from ..rl.normalizers import ReturnNormalizer
 
 __all__ = ["EXP_CAP", "SHAPES", "PAPER_SHAPES", "RewardShape", "ReturnNormalizer", "compute_reward",
            "list_shapes", "reward_fn"]

@@ -4,10 +4,12 @@ from __future__ import annotations
 import json
 import os
 
-from .demos import DemoError, load_demos, shipped_demos_path
-from .envs import make_env
-from .evaluation import evaluate_policy, normalized_score
-from .policy import check_policy_dims, load_policy
+from ..imitation.demos import DemoError, load_demos, shipped_demos_path
+from ..rl.envs import make_env
+from ..rl.evaluation import evaluate_policy, normalized_score
+from ..rl.policy import check_policy_dims, load_policy
+from .plotting import plot_runs
+from .train import train_main
 
 # The README's main job: WDAIL, shape exp, 4 shipped Hopper-v5 trajectories (every 20th pair).
 DEMO_ENV = "Hopper-v5"
@@ -38,7 +40,7 @@ def evaluate_main(policy_path: str, episodes: int = 10, seed: int = 10_000, gif:
     except (FileNotFoundError, DemoError):
         pass
     if gif:
-        from .render import rollout_frames, save_gif
+        from ..rl.render import rollout_frames, save_gif
         frames, _ = rollout_frames(env_id, pol, steps=300, seed=seed)
         save_gif(frames, gif)
         out["gif"] = gif
@@ -46,7 +48,6 @@ def evaluate_main(policy_path: str, episodes: int = 10, seed: int = 10_000, gif:
 
 
 def plot_main(run_dirs: list[str], out: str) -> dict:
-    from .plotting import plot_runs
     groups = plot_runs(run_dirs, out)
     return {"figure": out, "configurations": groups}
 
@@ -54,14 +55,13 @@ def plot_main(run_dirs: list[str], out: str) -> dict:
 def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, overwrite: bool = True, log=print,
               gif_steps: int = 300) -> dict:
     """WDAIL (exp) from 4 shipped Hopper-v5 trajectories; then a learning-curve PNG and a GIF."""
-    from .train import train_main
     summary = train_main("wdail", DEMO_ENV, out, reward_shape="exp", num_trajs=4, subsample=20, steps=steps,
                          seed=seed, overwrite=overwrite, log=log, eval_every=50_000)
     png = os.path.join(out, "learning_curve.png")
     plot_main([out], png)
     gif = os.path.join(out, "policy.gif")
     try:
-        from .render import rollout_frames, save_gif
+        from ..rl.render import rollout_frames, save_gif
         pol, _ = load_policy(os.path.join(out, "policy.npz"))
         frames, _ = rollout_frames(DEMO_ENV, pol, steps=gif_steps, seed=seed + 10_000)
         save_gif(frames, gif)

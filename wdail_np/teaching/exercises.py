@@ -11,7 +11,7 @@ from typing import Callable
 
 import numpy as np
 
-from .gradcheck import TOLERANCE, numerical_gradient, numerical_vjp, rel_error
+from ..nn.gradcheck import numerical_gradient, numerical_vjp, rel_error, TOLERANCE
 
 
 def check_gradient_answer(name: str, answer, f: Callable[[], np.ndarray], x: np.ndarray,

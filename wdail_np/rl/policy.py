@@ -12,11 +12,12 @@ import os
 
 import numpy as np
 
-from . import __version__
-from .distributions import gaussian_log_prob, gaussian_sample
-from .mlp import MLP
+from .. import __version__
+from ..nn.distributions import gaussian_log_prob, gaussian_sample
+from ..nn.mlp import MLP
+from .envs import env_dims
+from .files import atomic_file
 from .normalizers import ObsNormalizer
-from .runlog import atomic_file
 
 
 class GaussianPolicy:
@@ -141,7 +142,6 @@ def load_policy(path: str, env=None) -> tuple[GaussianPolicy, dict]:
 
 def check_policy_dims(pol: GaussianPolicy, meta: dict, env, path: str) -> None:
     """Raise ValueError saying what does not match when the policy's dims differ from the env's."""
-    from .envs import env_dims
     od, ad = env_dims(env)
     if (od, ad) != (pol.obs_dim, pol.act_dim):
         raise ValueError(f"policy {path!r} was trained on {meta.get('env_id')} with obs_dim={pol.obs_dim}, "

@@ -11,7 +11,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from .runlog import read_csv
+from ..rl.files import read_csv
 
 
 def load_run(run_dir: str) -> tuple[dict, list[dict]]:

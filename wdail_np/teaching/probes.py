@@ -26,14 +26,16 @@ Used by chapters 6–8 (about 270 lines):
 from __future__ import annotations
 
 import copy
+import time
 
 import numpy as np
 
-from .buffer import gae
-from .critic import Discriminator, input_gradient
-from .layers import _sigmoid
-from .rewards import compute_reward
-from .runlog import fmt_line
+from ..imitation.critic import Discriminator, input_gradient
+from ..imitation.rewards import compute_reward
+from ..imitation.wdail import AdversarialImitation, critic_inputs
+from ..nn.layers import _sigmoid
+from ..rl.files import fmt_line
+from ..rl.rollout import gae
 
 
 def nearest_distances(queries: np.ndarray, reference: np.ndarray, mean: np.ndarray | None = None,
@@ -210,7 +212,6 @@ class LoopProbe:
     def inputs(self) -> tuple[np.ndarray, np.ndarray]:
         """(x_E, x_π) through the learner's current normaliser (unchanged since the rollout:
         ``collect`` updates the statistics, ``update`` does not)."""
-        from .wdail import critic_inputs
         if self.rollout is None:
             raise RuntimeError("no iteration has run yet")
         tr = self.trainer
@@ -232,9 +233,7 @@ def run_with_probe(cfg, snapshots=(), log=None, log_every: int = 10) -> dict:
     ``snapshots``), "seconds"}. ``log(line)`` gets a progress line every ``log_every`` iterations.
     The run itself is the one ``train_main`` would do (no files are written).
     """
-    import time
 
-    from .wdail import AdversarialImitation
     trainer = AdversarialImitation(cfg)
     probe = LoopProbe(trainer)
     rows, signals, snaps = [], [], {}

@@ -20,7 +20,10 @@ import subprocess
 import sys
 import time
 
-from .runlog import write_csv
+from .. import __version__
+from ..imitation.rewards import SHAPES
+from ..rl.files import write_csv, write_json
+from .train import ALGOS, CHECKPOINT
 
 
 def run_name(env: str, algo: str, shape: str | None, num_trajs: int, seed: int, fixed_horizon: bool = False) -> str:
@@ -67,7 +70,6 @@ def is_done(folder: str) -> bool:
 
 def run_argv(folder: str, argv: list[str]) -> list[str]:
     """The train command of a pending run: ``--resume`` if it left a checkpoint, else ``--overwrite``."""
-    from .train import CHECKPOINT
     if os.path.exists(os.path.join(folder, CHECKPOINT)) and os.path.exists(os.path.join(folder, "config.json")):
         return [*argv, "--resume", folder]
     return [*argv, "--overwrite"]
@@ -86,8 +88,6 @@ def summarize(out: str) -> str:
 
 def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=20, fixed_horizon=False,
                print_commands=False, log=print, critic_loss=None) -> int:
-    from .rewards import SHAPES
-    from .train import ALGOS
     bad = [a for a in algos if a not in ALGOS]
     if bad:
         raise ValueError(f"unknown algo(s) {bad}; valid: {list(ALGOS)}")
@@ -102,8 +102,6 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
         for folder, argv in pending:
             print(shlex.join([sys.executable, "-m", "wdail_np", *run_argv(folder, argv)]))
         return 0
-    from . import __version__
-    from .runlog import write_json
     record = os.path.join(out, "sweep_commands.json")  # every sweep command that wrote into DIR
     history = json.load(open(record)) if os.path.exists(record) else []
     cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample, fixed_horizon, critic_loss)

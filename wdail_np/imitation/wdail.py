@@ -22,14 +22,14 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .buffer import Runner
+from ..rl.envs import env_dims, make_env
+from ..rl.evaluation import evaluate_policy, normalized_score
+from ..rl.files import rng_state, set_rng_state
+from ..rl.ppo import PPO, PPOConfig
+from ..rl.rollout import Runner
 from .critic import Critic, Discriminator
 from .demos import Demos, load_demos, shipped_demos_path
-from .envs import env_dims, make_env
-from .evaluation import evaluate_policy, normalized_score
-from .ppo import PPO, PPOConfig
-from .rewards import SHAPES, compute_reward
-from .runlog import rng_state, set_rng_state
+from .rewards import compute_reward, SHAPES
 
 
 def authors_ppo() -> PPOConfig:

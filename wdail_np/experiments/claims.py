@@ -8,7 +8,7 @@ final normalised score should be. ``check_claims(runs)`` gives every claim a ver
 - ``holds so far`` / ``does not hold so far``: every measured cell agrees / disagrees;
 - ``mixed so far (k of n cells agree)``.
 
-"so far" because the grids (``results_io.EXPERIMENTS``) fill in over several sessions. The
+"so far" because the grids (``grids.EXPERIMENTS``) fill in over several sessions. The
 thresholds are ours (the paper reads its figures by eye): a mean final score ≥ ``GOOD`` "imitates
 well", ≤ ``POOR`` is "random level", two means within ``SAME`` "perform the same", and in Exp. 3 a
 fixed horizon "lifts" a shape whose mean rises by ``LIFT`` or more. Every cell is listed with its
@@ -16,8 +16,9 @@ numbers, so a reader can apply a different threshold.
 """
 from __future__ import annotations
 
-from .results_io import GROUP_KEYS, POSITIVE_SHAPES, TASKS, Run, aggregate, config_label, group_runs, select
-from .rewards import SHAPES
+from ..imitation.rewards import SHAPES
+from .horizons import summarize
+from .results import aggregate, config_label, GROUP_KEYS, group_runs, POSITIVE_SHAPES, Run, select, TASKS
 
 GOOD = 0.8   # a mean final score at or above this "imitates well"
 POOR = 0.2   # at or below this "stays at random level"
@@ -163,7 +164,6 @@ def _claim_survival(table, runs, horizons=None):
     """Exp. 3, from ``horizons.csv`` (both evaluations of each policy): a policy is scored on the task it
     was trained on, with termination for the terminating runs and without for the fixed-horizon ones
     (``train`` itself evaluates everything with termination, which a fixed-horizon policy never met)."""
-    from .horizons import summarize
     cells = []
     summ = summarize(horizons or [])
     for r in summ:

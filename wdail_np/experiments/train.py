@@ -39,16 +39,16 @@ import time
 
 import numpy as np
 
-from . import __version__
-from .bc import BCConfig, train_bc
-from .demos import load_demos, shipped_demos_path
-from .envs import check_env_id
-from .evaluation import evaluate_policy, normalized_score
-from .policy import read_npz, save_npz_atomic
-from .ppo import PPOConfig
-from .rewards import SHAPES
-from .runlog import fmt_line, write_csv, write_json
-from .wdail import AdversarialImitation, ImitationConfig, authors_ppo, demos_from_state
+from .. import __version__
+from ..imitation.bc import BCConfig, train_bc
+from ..imitation.demos import load_demos, shipped_demos_path
+from ..imitation.rewards import SHAPES
+from ..imitation.wdail import AdversarialImitation, authors_ppo, demos_from_state, ImitationConfig
+from ..rl.envs import check_env_id
+from ..rl.evaluation import evaluate_policy, normalized_score
+from ..rl.files import fmt_line, write_csv, write_json
+from ..rl.policy import read_npz, save_npz_atomic
+from ..rl.ppo import PPOConfig
 
 ALGOS = ("wdail", "gail", "bc")
 CHECKPOINT = "checkpoint.npz"

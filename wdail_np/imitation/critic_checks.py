@@ -1,16 +1,18 @@
-"""Gradient checks of ``wdail_np.critic``, registered into ``python -m wdail_np gradcheck``.
+"""Gradient checks of ``imitation.critic`` (listed in ``CHECKS``, run by ``python -m wdail_np gradcheck``).
 
 All in float64 with tanh at random non-trivial parameters (``checks.random_params``): tanh has
 f″ ≠ 0, so a second sweep that forgot the f″ terms would fail here (with ReLU it would pass).
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
-from .checks import random_params, register
+from ..nn.checks import random_params
+from ..nn.gradcheck import check_gradients, numerical_gradient, rel_error
+from ..nn.mlp import MLP
 from .critic import gail_loss, gradient_penalty, input_gradient, input_gradient_backward, wgan_gp_loss
-from .gradcheck import check_gradients, numerical_gradient, rel_error
-from .mlp import MLP
 
 CRITIC_SIZES = (5, 8, 6, 1)  # (s, a) of size 5, two tanh hidden layers, scalar output
 
@@ -28,7 +30,6 @@ def penalty_value(net, params, x, lam=10.0):
     return gradient_penalty(g, lam)[0]
 
 
-@register("critic input gradient dD/dx")
 def check_input_gradient(rng):
     errs = {}
     for sizes in (CRITIC_SIZES, (3, 9, 1), (4, 6, 5, 4, 1)):
@@ -40,7 +41,6 @@ def check_input_gradient(rng):
     return errs
 
 
-@register("critic penalty λ·L_gp (double backprop)")
 def check_penalty(rng):
     net, params, x = _setup(rng)
     g, cache = input_gradient(net, params, x)
@@ -52,7 +52,6 @@ def check_penalty(rng):
     return errs
 
 
-@register("critic penalty, 3 hidden layers")
 def check_penalty_deep(rng):
     net, params, x = _setup(rng, (4, 6, 5, 4, 1))
     g, cache = input_gradient(net, params, x)
@@ -60,7 +59,6 @@ def check_penalty_deep(rng):
     return check_gradients(lambda: penalty_value(net, params, x), params, grads)
 
 
-@register("critic second-order identity v·∂g/∂θ")
 def check_second_order_identity(rng):
     """vᵀ ∂g/∂θ (second sweep with dg = v) against the central difference along v of the
     *first-order* parameter gradients of Σ D(x + εv) (``MLP.backward``): independent of the
@@ -76,7 +74,6 @@ def check_second_order_identity(rng):
     return {k: rel_error(grads[k], (gp[k] - gm[k]) / (2 * eps)) for k in params}
 
 
-@register("critic loss −L_wd + λ·L_gp")
 def check_critic_loss(rng):
     net, params, x_e = _setup(rng, n=6)
     x_p = rng.standard_normal((9, CRITIC_SIZES[0])) + 0.5  # sizes differ on purpose
@@ -93,7 +90,6 @@ def check_critic_loss(rng):
     return errs
 
 
-@register("critic loss, tanh on L_wd (authors' code)")
 def check_critic_loss_tanh_wd(rng):
     net, params, x_e = _setup(rng, n=6)
     x_p = rng.standard_normal((9, CRITIC_SIZES[0])) + 0.5
@@ -104,7 +100,6 @@ def check_critic_loss_tanh_wd(rng):
     return check_gradients(f, params, grads)  # tanh breaks the shift invariance: b_out moves too
 
 
-@register("gail discriminator BCE (+ penalty)")
 def check_gail_loss(rng):
     net, params, x_e = _setup(rng, n=6)
     x_p = rng.standard_normal((8, CRITIC_SIZES[0])) - 0.5
@@ -116,3 +111,14 @@ def check_gail_loss(rng):
         e = check_gradients(lambda: gail_loss(net, params, x_e, x_p, x_hat, lam)[0], params, grads)
         errs.update({f"{k} (λ={lam:g})": v for k, v in e.items()})
     return errs
+
+
+CHECKS: list[tuple[str, Callable[[np.random.Generator], dict[str, float]]]] = [
+    ("critic input gradient dD/dx", check_input_gradient),
+    ("critic penalty λ·L_gp (double backprop)", check_penalty),
+    ("critic penalty, 3 hidden layers", check_penalty_deep),
+    ("critic second-order identity v·∂g/∂θ", check_second_order_identity),
+    ("critic loss −L_wd + λ·L_gp", check_critic_loss),
+    ("critic loss, tanh on L_wd (authors' code)", check_critic_loss_tanh_wd),
+    ("gail discriminator BCE (+ penalty)", check_gail_loss),
+]

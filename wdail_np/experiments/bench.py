@@ -15,8 +15,10 @@ import time
 
 import numpy as np
 
-from .envs import make_env
-from .wdail import AdversarialImitation, ImitationConfig
+from ..imitation.wdail import AdversarialImitation, ImitationConfig
+from ..rl.envs import env_dims, make_env
+from ..rl.ppo import PPO, PPOConfig
+from ..rl.rollout import Runner
 
 
 def raw_step_rate(env_id: str, steps: int, seed: int = 0) -> float:
@@ -34,9 +36,6 @@ def raw_step_rate(env_id: str, steps: int, seed: int = 0) -> float:
 
 def ppo_step_rate(env_id: str, iterations: int, seed: int = 0) -> float:
     """Env steps/s of plain PPO on the true reward (the authors' settings), rollout + update."""
-    from .buffer import Runner
-    from .envs import env_dims
-    from .ppo import PPO, PPOConfig
     cfg = PPOConfig()
     env = make_env(env_id, seed=seed)
     rng = np.random.default_rng(seed)

@@ -27,10 +27,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .layers import Activation
-from .losses import bce_with_logits
-from .mlp import MLP
-from .optim import Adam, global_norm
+from ..nn.layers import Activation
+from ..nn.losses import bce_with_logits
+from ..nn.mlp import MLP
+from ..nn.optim import Adam, global_norm
+from .rewards import compute_reward
 
 # ---------------------------------------------------------------------------------------------
 # First sweep: the input gradient g = ∂D/∂x
@@ -220,7 +221,7 @@ def _penalty_terms(net: MLP, params: dict, x_hat, lam: float, grads: dict):
     return gp, float(np.mean(np.linalg.norm(g, axis=1)))
 
 
-WD_LOSSES = ("wd", "tanh_wd")
+CRITIC_LOSSES = ("wd", "tanh_wd")
 
 
 def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray,
@@ -241,8 +242,8 @@ def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndar
     still keeps |∇D| near 1 between them. ``w_estimate`` is then that tanh gap (at most 2), not
     a W1 estimate. "wd" (default) is the paper's Eq. 11 as written.
     """
-    if wd_loss not in WD_LOSSES:
-        raise ValueError(f"unknown wd_loss {wd_loss!r}; valid: {list(WD_LOSSES)}")
+    if wd_loss not in CRITIC_LOSSES:
+        raise ValueError(f"unknown wd_loss {wd_loss!r}; valid: {list(CRITIC_LOSSES)}")
     nE, nP = x_expert.shape[0], x_policy.shape[0]
     D, cache = net.forward(params, np.concatenate([x_expert, x_policy]))  # (N_E + N_π, 1)
     d_expert, d_policy = float(np.mean(D[:nE])), float(np.mean(D[nE:]))
@@ -365,7 +366,6 @@ class _Adversary:
 
     def reward(self, x: np.ndarray, shape: str) -> np.ndarray:
         """f(D(x)) for a reward shape of ``wdail_np.rewards`` -> (N,)."""
-        from .rewards import compute_reward
         return compute_reward(shape, self.values(x))
 
     # -- checkpoints ------------------------------------------------------------------------
@@ -418,8 +418,8 @@ class Critic(_Adversary):
                  zero_output: bool = False, dtype=np.float64, wd_loss: str = "wd"):
         if lipschitz not in ("gp", "clip", "none"):
             raise ValueError(f"unknown lipschitz {lipschitz!r}; valid: ['gp', 'clip', 'none']")
-        if wd_loss not in WD_LOSSES:
-            raise ValueError(f"unknown wd_loss {wd_loss!r}; valid: {list(WD_LOSSES)}")
+        if wd_loss not in CRITIC_LOSSES:
+            raise ValueError(f"unknown wd_loss {wd_loss!r}; valid: {list(CRITIC_LOSSES)}")
         self.wd_loss = wd_loss
         super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output, dtype)
         self.lipschitz = lipschitz

@@ -12,10 +12,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ..nn.distributions import gaussian_log_prob, gaussian_log_prob_backward
+from ..nn.optim import Adam
+from ..rl.policy import GaussianPolicy
 from .demos import Demos
-from .distributions import gaussian_log_prob, gaussian_log_prob_backward
-from .optim import Adam
-from .policy import GaussianPolicy
 
 
 @dataclass

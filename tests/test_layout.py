@@ -1,0 +1,192 @@
+"""The package's layers, read from the source with ``ast``: imports point one way, no cycles, and
+imports inside functions only for the optional heavy libraries.
+
+    nn  <-  rl  <-  imitation  <-  experiments  <-  cli  <-  __main__
+                      teaching (may use every layer but cli)
+
+``nn`` knows nothing of environments (no gymnasium, no mujoco); nothing imports ``cli``.
+"""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / "wdail_np"
+
+# rank of each layer: a module may import modules of its own rank or lower
+RANK = {"nn": 0, "rl": 1, "imitation": 2, "experiments": 3, "teaching": 4, "cli": 5, "__main__": 6}
+# imports allowed inside functions: optional or heavy, loaded only when a figure or a frame is made
+LAZY_OK = ("matplotlib", "mujoco", "PIL", "gymnasium", "wdail_np.rl.render")
+
+
+def package_modules() -> dict[str, Path]:
+    """Dotted module name -> file, for every module of the package (data and results excluded)."""
+    out = {}
+    for p in sorted(PKG.rglob("*.py")):
+        rel = p.relative_to(ROOT).with_suffix("")
+        if rel.parts[1] in ("results", "data") or "__pycache__" in rel.parts:
+            continue  # data, not code
+        parts = list(rel.parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = p
+    return out
+
+
+def imports_of(name: str, path: Path) -> list[tuple[str, bool, int]]:
+    """(imported module, inside a function?, line) for every import statement of a module. A name
+    imported from a package (``from . import results``) counts as that submodule when it is one."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    is_pkg = path.name == "__init__.py"
+    base = name.split(".") if is_pkg else name.split(".")[:-1]
+    modules = package_modules()
+    found = []
+
+    def visit(node, in_func):
+        for child in ast.iter_child_nodes(node):
+            inner = in_func or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+            if isinstance(child, ast.Import):
+                found.extend((a.name, in_func, child.lineno) for a in child.names)
+            elif isinstance(child, ast.ImportFrom):
+                if child.level:
+                    pkg = base[:len(base) - child.level + 1]
+                    mod = ".".join(pkg + ([child.module] if child.module else []))
+                else:
+                    mod = child.module
+                for a in child.names:
+                    sub = f"{mod}.{a.name}"
+                    found.append((sub if sub in modules else mod, in_func, child.lineno))
+            visit(child, inner)
+
+    visit(tree, False)
+    return found
+
+
+def layer(module: str) -> str | None:
+    parts = module.split(".")
+    if parts[0] != "wdail_np" or len(parts) == 1:
+        return None  # outside the package, or the package root (__version__ only)
+    return parts[1]
+
+
+def test_every_module_belongs_to_a_layer():
+    stray = [m for m in package_modules() if m != "wdail_np" and layer(m) not in RANK]
+    assert not stray, f"modules outside the layers {sorted(RANK)}: {stray}"
+
+
+def test_imports_point_one_way():
+    wrong = []
+    for name, path in package_modules().items():
+        mine = layer(name)
+        for mod, _, line in imports_of(name, path):
+            theirs = layer(mod)
+            if mine is None or theirs is None:
+                continue
+            if theirs == "cli" and mine != "__main__":
+                wrong.append(f"{name}:{line} imports {mod} (nothing imports cli)")
+            elif RANK[theirs] > RANK[mine]:
+                wrong.append(f"{name}:{line} ({mine}) imports {mod} ({theirs}), against the layers")
+    assert not wrong, "\n".join(wrong)
+
+
+def test_nn_never_imports_an_environment():
+    bad = [f"{name}:{line} imports {mod}" for name, path in package_modules().items() if layer(name) == "nn"
+           for mod, _, line in imports_of(name, path) if mod.split(".")[0] in ("gymnasium", "mujoco")]
+    assert not bad, bad
+
+
+def test_no_import_inside_functions_but_the_heavy_optional_ones():
+    bad = [f"{name}:{line} imports {mod} inside a function" for name, path in package_modules().items()
+           for mod, in_func, line in imports_of(name, path)
+           if in_func and not any(mod == ok or mod.startswith(ok + ".") for ok in LAZY_OK)]
+    assert not bad, "\n".join(bad)
+
+
+def test_no_import_cycle():
+    modules = package_modules()
+    graph = {name: sorted({m for m, _, _ in imports_of(name, path) if m in modules and m != name})
+             for name, path in modules.items()}
+    state: dict[str, int] = {}
+    cycles = []
+
+    def dfs(node, stack):
+        state[node] = 1
+        for nxt in graph[node]:
+            if nxt == "wdail_np" or (node.startswith(nxt + ".") and nxt != "wdail_np"):
+                continue  # a module's own parent packages (their __init__ imports nothing)
+            if state.get(nxt) == 1:
+                cycles.append(stack[stack.index(nxt):] + [nxt])
+            elif nxt not in state:
+                dfs(nxt, stack + [nxt])
+        state[node] = 2
+
+    for name in graph:
+        if name not in state:
+            dfs(name, [name])
+    assert not cycles, cycles
+
+
+def test_subpackage_inits_import_nothing_from_the_package():
+    """No import-time registries or side effects: a subpackage's __init__ is a docstring."""
+    for sub in ("nn", "rl", "imitation", "experiments", "teaching"):
+        path = PKG / sub / "__init__.py"
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        assert all(isinstance(n, ast.Expr) for n in tree.body), f"{path} should hold only its docstring"
+
+
+def test_no_registry_filled_at_import_time():
+    """Lists of components are written out (``CHECKS = [...]``), never filled by decorators or by
+    importing modules by name."""
+    bad = []
+    for name, path in package_modules().items():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)) and any(a.name == "importlib" or
+                                                                       getattr(node, "module", None) == "importlib"
+                                                                       for a in node.names):
+                bad.append(f"{name}: importlib")
+            if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+                for d in node.decorator_list:
+                    f = d.func if isinstance(d, ast.Call) else d
+                    if isinstance(f, ast.Name) and f.id == "register":
+                        bad.append(f"{name}: @register on {node.name}")
+    assert not bad, bad
+
+
+def test_the_test_can_fail(tmp_path):
+    """The direction check sees a wrong import (a test that cannot fail is a defect)."""
+    src = tmp_path / "m.py"
+    src.write_text("from ..experiments.train import ALGOS\n\ndef f():\n    import json\n")
+    found = imports_of("wdail_np.nn.m", src)
+    assert ("wdail_np.experiments.train", False, 1) in found and ("json", True, 4) in found
+    assert RANK[layer("wdail_np.experiments.train")] > RANK[layer("wdail_np.nn.m")]
+
+
+# ---------------------------------------------------------------------------------------------
+# The README's package table
+# ---------------------------------------------------------------------------------------------
+LINE_TOLERANCE = 0.15  # a listed line count may be off by 15 % (or 10 lines) before the table is stale
+
+
+def readme_table() -> dict[str, int]:
+    import re
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    return {m: int(n) for m, n in re.findall(r"^\| `(wdail_np/[\w/]+\.py)` \| (\d+) \|", text, flags=re.M)}
+
+
+def test_readme_package_table_lists_every_module_once():
+    listed = readme_table()
+    present = {str(p.relative_to(ROOT)) for p in package_modules().values()
+               if p.name not in ("__init__.py", "__main__.py")}
+    assert set(listed) == present, (f"missing from the README: {sorted(present - set(listed))}; "
+                                    f"gone: {sorted(set(listed) - present)}")
+
+
+def test_readme_package_table_line_counts_are_current():
+    stale = []
+    for path, n in readme_table().items():
+        actual = len((ROOT / path).read_text(encoding="utf-8").splitlines())
+        if abs(actual - n) > max(10, LINE_TOLERANCE * actual):
+            stale.append(f"{path}: README says {n}, the file has {actual}")
+    assert not stale, "\n".join(stale)

@@ -1,0 +1,1 @@
+"""Helpers for the chapters in notebooks/: toy data, chapter probes and exercise checks."""
