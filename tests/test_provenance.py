@@ -200,8 +200,9 @@ CITATION_SCOPE = ("wdail_np", "notebooks", "tests", "README.md")
 
 
 def test_the_citation_pattern():
-    for bad in ("REFERENCE §3", "REFERENCE.md §7", "see ../shared/x", "shared/" + "paper/x.tex", "(issue 7)",
-                "issues 6 and 7"):
+    sheet, issue = "REFER" + "ENCE", "iss" + "ue"  # built at run time, so this file cites nothing itself
+    for bad in (sheet + " §3", sheet + ".md §7", "see ../" + "shared/x", "shared/" + "paper/x.tex",
+                f"({issue} 7)", f"{issue}s 6 and 7"):
         assert CITATION.search(bad), bad
     for fine in ("notes §3", "notebooks/00_notes_on_the_paper.md §7", "Gymnasium issue #1141", "the issue"):
         assert not CITATION.search(fine), fine
@@ -221,3 +222,35 @@ def test_nothing_cites_a_file_outside_the_repository_or_an_issue_number():
         if found:
             hits[rel] = sorted(set(found))
     assert not hits, f"cite notebooks/00_notes_on_the_paper.md instead: {hits}"
+
+
+NOTES = ROOT / "notebooks" / "00_notes_on_the_paper.md"
+# "notes §3.3" in code, "00_notes_on_the_paper.md §2.1" or a link "00_notes_on_the_paper.md#21-settings"
+NOTES_SECTION = re.compile(r"(?:\bnotes|00_notes_on_the_paper\.md) §(\d+(?:\.\d+)?)")
+NOTES_ANCHOR = re.compile(r"00_notes_on_the_paper\.md#([\w-]+)")
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor of a markdown heading: lower case, punctuation dropped, spaces to hyphens."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_every_pointer_into_the_notes_names_a_section_that_exists():
+    headings = re.findall(r"^#{2,3} (.+)$", NOTES.read_text(encoding="utf-8"), flags=re.M)
+    numbers = {m.group(1) for h in headings for m in [re.match(r"(\d+(?:\.\d+)?)\.? ", h)] if m}
+    anchors = {_slug(h) for h in headings}
+    assert {"1", "2", "3", "3.3", "7", "8"} <= numbers and "3-pitfalls" in anchors
+    missing, cited = [], 0
+    for rel in sorted(set(_tracked_files()) | {str(NOTES.relative_to(ROOT))}):
+        if rel.split("/")[0] not in CITATION_SCOPE or not rel.endswith((".py", ".md", ".ipynb")):
+            continue
+        text = (ROOT / rel).read_text(encoding="utf-8")
+        for m in NOTES_SECTION.finditer(text):
+            cited += 1
+            if m.group(1) not in numbers:
+                missing.append(f"{rel}: §{m.group(1)}")
+        for m in NOTES_ANCHOR.finditer(text):
+            cited += 1
+            if m.group(1) not in anchors:
+                missing.append(f"{rel}: #{m.group(1)}")
+    assert cited > 10 and not missing, missing

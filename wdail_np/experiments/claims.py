@@ -1,4 +1,4 @@
-"""The paper's claims (REFERENCE §1; paper §4) next to what the committed runs measure.
+"""The paper's claims (paper §4; notes §1.5) next to what the committed runs measure.
 
 Each claim is tested cell by cell: a *cell* is one configuration (task, algorithm or shape, number
 of trajectories, ...) with at least one finished seed, and the claim's rule says what its mean
@@ -196,7 +196,7 @@ CLAIMS = (
     ("C8", "WDAIL performs equally well for 1 to 50 trajectories", "§4.2, Fig. 4",
      f"all sizes ≥ {GOOD} and spread ≤ {SAME}", _claim_flat),
     ("C9", "The positive shapes win on Hopper because they pay a survival bonus: without termination, the "
-           "signed and negative shapes should imitate too", "§3.3; REFERENCE §3 (Exp. 3)",
+           "signed and negative shapes should imitate too", "§3.3 (Exp. 3)",
      f"trained and evaluated with a fixed horizon ≥ {LIFT} above the same shape trained and evaluated with "
      "termination (Exp. 3's horizons.csv)", _claim_survival),
 )

@@ -5,7 +5,7 @@ Where the results live (``RESULTS_DIR`` = ``wdail_np/results/``)
 ``python -m wdail_np sweep ... --out DIR`` writes one folder per run,
 ``DIR/<env>/<algo>[-<shape>]-n<num_trajs>-s<seed>[-fh]/``, holding ``config.json`` (from the start),
 ``progress.csv`` (a row per iteration, rewritten as the run goes) and ``summary.json`` (once it has
-finished). The folders of issue 6 ("reproduce the paper's experiments"):
+finished). The folders of the paper's experiments and the benchmark:
 
     folder                    what                                                     paper
     wdail_exp/                WDAIL, shape exp, the paper's critic loss (``wd``),      (authors' default
@@ -90,7 +90,7 @@ EXPERIMENTS: dict[str, dict] = {
         borrows={"exp1_reward_shapes": {"algo": "wdail", "reward_shape": "exp", "num_trajs": (1, 10),
                                         "critic_loss": LOSS}}),
     "exp3_survival_bias": _experiment(
-        "Experiment 3: survival bias (beyond the paper)", "explains Fig. 2 (§3.3; REFERENCE §3)",
+        "Experiment 3: survival bias (beyond the paper)", "explains Fig. 2 (§3.3)",
         "exp3_survival_bias",
         [dict(envs=("Hopper-v5",), algos=("wdail",), shapes=EXP3_SHAPES[:3], num_trajs=(4,), seeds=(0, 1, 2),
               critic_loss=LOSS),

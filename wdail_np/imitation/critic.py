@@ -100,7 +100,7 @@ def input_gradient_backward(dg: np.ndarray, cache: InputGradCache, second_deriva
     ``input_gradient``) is a computation graph z_ℓ → s_ℓ → u_ℓ built on top of the forward
     pass; the second sweep runs its adjoints, bars denoting ∂P/∂(·):
 
-    (a) up the layers, ℓ = 0 … L−1, starting from ū_0 = ∂P/∂g (REFERENCE.md §7):
+    (a) up the layers, ℓ = 0 … L−1, starting from ū_0 = ∂P/∂g (notes §7):
 
         s̄_ℓ   = ū_ℓ W_ℓ                     from u_ℓ = s_ℓ W_ℓᵀ     (N, n_ℓ₊₁)
         W̄_ℓ  += ū_ℓᵀ s_ℓ                    (same product, the W factor)
@@ -237,7 +237,7 @@ def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndar
 
     ``wd_loss="tanh_wd"`` is what the authors' code does: the Wasserstein term is taken on
     tanh(D), L = mean_E tanh D − mean_π tanh D, while the penalty and the reward keep the raw D
-    (REFERENCE §2 lists it among their code's inconsistencies). The term saturates once the two
+    (notes §2.2 lists it among their code's inconsistencies). The term saturates once the two
     sides are separated by a few units, so it stops pushing D_E and D_π apart; the penalty
     still keeps |∇D| near 1 between them. ``w_estimate`` is then that tanh gap (at most 2), not
     a W1 estimate. "wd" (default) is the paper's Eq. 11 as written.

@@ -17,7 +17,7 @@ strictly increasing where its value is representable. Two caps, both documented 
 - ``exp`` and ``neg_exp`` clip their exponent at ``EXP_CAP = 50`` (|f| ≤ e^50 ≈ 5.2e21,
   whose square still fits in float64, so return statistics stay finite). Beyond x = 50
   (resp. x < −50) the reward is constant. A critic that far out has drifted (a WGAN critic is
-  only defined up to a constant, REFERENCE §3), and no PPO step survives rewards of that size.
+  only defined up to a constant, notes §3.5), and no PPO step survives rewards of that size.
 - ``sigmoid``, ``softplus``, ``log_sigmoid`` and ``gail`` need no cap; in float64 they flatten
   only where the true value is below the resolution (σ(x) = 1.0 for x > 37, e^x underflows to
   0 for x < −745).
@@ -30,7 +30,7 @@ what differs is the network that produced the input (a BCE discriminator vs. a W
 Pass the logit (``Discriminator.values``), never σ(z), and never log of a probability computed
 in floating point: that is where NaN comes from once D saturates.
 
-Signs matter (REFERENCE §3): a positive reward pays the agent to stay alive, a negative one to
+Signs matter (notes §3.3): a positive reward pays the agent to stay alive, a negative one to
 end the episode. ``list_shapes`` gives the sign of each shape for the UI.
 
 Reward normalisation (the authors' option, off by default): divide by a running std of the

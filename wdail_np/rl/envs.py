@@ -3,10 +3,10 @@
 ``make_env(env_id, seed)`` seeds the env once with ``reset(seed=)`` and its action space, and
 checks that the task has a Box action space. ``fixed_horizon=True`` passes
 ``terminate_when_unhealthy=False`` (Hopper, Walker2d, Ant, Humanoid…): episodes then always last
-their full 1000 steps, which removes the survival bias that REFERENCE §3 describes.
+their full 1000 steps, which removes the survival bias that notes §3.3 describes.
 
 We step a single, plain (non-vector) env: no autoreset happens behind our back, so there are no
-fake "reset" transitions to filter (REFERENCE §3); the loop calls ``reset()`` itself after
+fake "reset" transitions to filter (notes §3.2); the loop calls ``reset()`` itself after
 ``terminated or truncated`` and keeps the true final observation for bootstrapping.
 
 ``env_state`` / ``set_env_state`` snapshot and restore everything a later ``step`` or ``reset``

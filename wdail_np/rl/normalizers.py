@@ -30,7 +30,7 @@ class RunningMeanStd:
 class ObsNormalizer:
     """(obs − mean) / √(var + eps), clipped to ±clip; statistics can be frozen.
 
-    The same object normalises the learner's states and the expert's states (REFERENCE §3:
+    The same object normalises the learner's states and the expert's states (notes §3.4:
     the expert must be seen through the learner's statistics). Saved with the policy.
     """
 

@@ -32,7 +32,7 @@ from .rollout import gae, Rollout, Runner
 
 @dataclass
 class PPOConfig:
-    """PPO settings. Defaults are the WDAIL authors' (REFERENCE §2)."""
+    """PPO settings. Defaults are the WDAIL authors' (notes §2.1)."""
 
     rollout_steps: int = 2048
     """T: environment steps collected per iteration (one env)."""
