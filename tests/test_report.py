@@ -133,3 +133,19 @@ def test_bc_on_every_pair_is_reported_beside_the_claims_not_in_them(tmp_path):
     section = text.split("## Supplementary: BC on every expert pair")[1].split("## ")[0]
     assert "| BC | 50 | … | **0.70** (0.70) | … |" in section
     assert "Walker2d: BC 1 traj 0.00, 50 traj 0.10" in text  # C7 reads Experiment 2's run only
+
+
+def test_report_leaves_out_runs_made_from_another_demo_file(tmp_path):
+    root = str(tmp_path)
+    exp1 = G.experiment_dir("exp1_reward_shapes", root)
+    for seed in (0, 1):
+        fake_run(exp1, "Hopper-v5", "wdail", "exp", 1, seed, [1.0], critic_loss=G.LOSS)
+    fake_run(exp1, "Walker2d-v5", "wdail", "exp", 1, 0, [0.1], critic_loss=G.LOSS, demos_sha256="f" * 64)
+    left = []
+    authors, _ = report.all_runs(root, left)
+    assert [(r.env, r.seed) for r in authors] == [("Hopper-v5", 0), ("Hopper-v5", 1)]
+    assert [(r.env, r.seed) for r in left] == [("Walker2d-v5", 0)]
+    text = report.claims_markdown(root)
+    assert "1 run left out of every table, figure and claim (Walker2d-v5: 1)" in text
+    exp1_table = report._section(text, "Experiment 1: final scores")
+    assert "**1.00** (1.00, 1.00)" in exp1_table and "0.10" not in exp1_table

@@ -22,8 +22,9 @@ from wdail_np.experiments.sweep import grid, run_name  # noqa: E402
 
 
 def fake_run(root, env, algo, shape, n, seed, scores, steps=None, finished=True, fh=False, critic_loss=None,
-             config=True, lengths=None):
-    """A run folder as train writes it: evaluations ``scores`` at ``steps`` (BC: env_steps 0)."""
+             config=True, lengths=None, demos_sha256="shipped"):
+    """A run folder as train writes it: evaluations ``scores`` at ``steps`` (BC: env_steps 0), made from
+    the shipped demo file unless ``demos_sha256`` names another (None: not recorded)."""
     folder = os.path.join(root, run_name(env, algo, shape, n, seed, fh))
     os.makedirs(folder, exist_ok=True)
     steps = steps if steps is not None else [50_000 * (i + 1) for i in range(len(scores))]
@@ -32,6 +33,8 @@ def fake_run(root, env, algo, shape, n, seed, scores, steps=None, finished=True,
                "steps": 1_000_000, "reward_shape": shape or "exp"}
         if critic_loss:
             cfg["critic_loss"] = critic_loss
+        if demos_sha256 is not None:
+            cfg["demos_sha256"] = R.shipped_sha256(env) if demos_sha256 == "shipped" else demos_sha256
         write_json(os.path.join(folder, "config.json"), cfg)
     rows = []
     for i, (s, x) in enumerate(zip(scores, steps)):
@@ -320,3 +323,27 @@ def test_algorithm_claims(tmp_path):
     for run in unfinished:
         run.finished = False
     assert all(c["verdict"] == "not yet measured" for c in claims.check_claims(unfinished))
+
+
+def test_runs_are_pooled_only_when_made_from_the_shipped_demo_file(tmp_path):
+    import hashlib
+    r = str(tmp_path / "results")
+    H = "Hopper-v5"
+    shipped = hashlib.sha256(open(os.path.join(G.RESULTS_DIR, "..", "data", f"{H}.npz"), "rb").read()).hexdigest()
+    assert R.shipped_sha256(H) == shipped and R.shipped_sha256("Ant-v5") is None  # none ships for Ant
+    fake_run(r, H, "wdail", "exp", 1, 0, [0.9])
+    fake_run(r, H, "wdail", "exp", 1, 1, [0.1], demos_sha256="0" * 64)  # an earlier version of the file
+    fake_run(r, H, "wdail", "exp", 1, 2, [0.2], demos_sha256=None)      # recorded before the sha256 was
+    everything = R.load_runs(r)
+    assert [x.seed for x in everything] == [0, 1, 2]  # reading alone keeps every run, with its sha256
+    assert [x.demos_sha256 for x in everything] == [shipped, "0" * 64, None]
+    assert [R.on_shipped_data(x) for x in everything] == [True, False, False]
+    left = []
+    kept = R.load_runs(r, left_out=left)
+    assert [x.seed for x in kept] == [0] and sorted(x.seed for x in left) == [1, 2]
+    assert R.aggregate(kept)[0]["final_scores"] == [0.9]
+    text = R.left_out_summary(left + left[:1])  # a run read twice (a borrowed one) counts once
+    assert text.startswith("2 runs left out of every table, figure and claim (Hopper-v5: 2)") and "1 recorded no" in text
+    assert R.left_out_summary([]).startswith("Every run was made from the demo files shipped now")
+    left = []
+    assert [x.seed for x in R.load_experiment("exp1_reward_shapes", str(tmp_path / "none"), left_out=left)] == []

@@ -15,6 +15,9 @@ Reads every run folder under ``wdail_np/results/`` (trains nothing) and writes
   the paper's loss as written (``wd``: ``wdail_exp`` and ``exp3_survival_bias_wd``). GAIL and BC runs
   (no critic loss) count in both.
 
+Only runs made from the demo files shipped now are read (``results.load_runs(..., left_out=...)``: a
+run's ``config.json`` records its demo file's sha256); claims.md says how many were left out, per task.
+
 and, with ``--readme README.md``, copies claims.md's tables into the README's marked blocks
 (``<!-- name:start -->`` … ``<!-- name:end -->``; ``README_BLOCKS`` lists them), leaving the prose
 around them to be written by hand.
@@ -61,16 +64,18 @@ def brief(cells: list[tuple[str, bool]], show: int = 4) -> str:
     return "; ".join(out) + (f"; … {more} more" if more > 0 else "") if out else "—"
 
 
-def all_runs(root: str | None = None) -> tuple[list, list]:
-    """(the authors'-loss runs, the paper's-loss runs): every finished or unfinished run under RESULTS_DIR,
-    each configuration and seed once, split by critic loss (GAIL and BC in both)."""
+def all_runs(root: str | None = None, left_out: list | None = None) -> tuple[list, list]:
+    """(the authors'-loss runs, the paper's-loss runs): every finished or unfinished run under RESULTS_DIR
+    made from the shipped demo files, each configuration and seed once, split by critic loss (GAIL and BC
+    in both). The runs made from other demo files go to ``left_out`` when it is a list."""
     root = root or G.RESULTS_DIR
+    left_out = [] if left_out is None else left_out
     folders = [G.experiment_dir(n, root) for n in G.EXPERIMENTS] + [os.path.join(root, d) for d in
                                                              ("wdail_exp", "wdail_exp_tanh", "exp3_survival_bias_wd")]
     runs, seen = [], set()
     # the same configuration and seed in two folders is one run (the same command gives the same run: e.g. the
     # paper's-loss exp s0 of exp3_survival_bias_wd is wdail_exp's): count it once, a finished copy first
-    for r in sorted(R.load_runs(*folders), key=lambda r: not r.finished):
+    for r in sorted(R.load_runs(*folders, left_out=left_out), key=lambda r: not r.finished):
         if (r.key, r.seed) not in seen:
             seen.add((r.key, r.seed))
             runs.append(r)
@@ -86,8 +91,10 @@ def draw_figures(out: str = FIGURES, root: str | None = None) -> list[str]:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    e1, e2, e3 = (R.load_experiment(n, root) for n in ("exp1_reward_shapes", "exp2_algorithms", "exp3_survival_bias"))
-    e3_wd = R.load_runs(os.path.join(root, "exp3_survival_bias_wd"))
+    left: list = []  # runs made from another demo file than the shipped one: not drawn
+    e1, e2, e3 = (R.load_experiment(n, root, left_out=left)
+                  for n in ("exp1_reward_shapes", "exp2_algorithms", "exp3_survival_bias"))
+    e3_wd = R.load_runs(os.path.join(root, "exp3_survival_bias_wd"), left_out=left)
     os.makedirs(out, exist_ok=True)
     jobs = [
         ("fig2_exp1_shapes.png", F.plot_score_vs_trajs, e1, {}, "Experiment 1 (paper Fig. 2): WDAIL, six reward shapes"),
@@ -181,7 +188,10 @@ def score_table_markdown(runs: list, envs=G.TASKS) -> list[str]:
 def claims_markdown(root: str | None = None) -> str:
     """The claims file: grid progress, a summary table (both losses), then every cell of every claim."""
     root = root or G.RESULTS_DIR
-    authors, paper = all_runs(root)
+    left: list = []
+    authors, paper = all_runs(root, left)
+    every_pair = os.path.join(root, BC_EVERY_PAIR)
+    every_pair_runs = R.load_runs(every_pair, left_out=left) if os.path.isdir(every_pair) else None
     hz = H.table(root)
     ca = C.check_claims(authors, [r for r in hz if r["critic_loss"] == G.LOSS])
     cp = C.check_claims(paper, [r for r in hz if r["critic_loss"] == "wd"])
@@ -193,7 +203,7 @@ def claims_markdown(root: str | None = None) -> str:
              "configuration, its number the mean final score over its finished seeds. Rules and thresholds: "
              f"`wdail_np/claims.py` (GOOD = {C.GOOD}, POOR = {C.POOR}, SAME = {C.SAME}, LIFT = {C.LIFT}, "
              f"TIE = {C.TIE}).", "",
-             "## The grids", "", *_status_lines(status), "",
+             "## The grids", "", *_status_lines(status), "", R.left_out_summary(left), "",
              "## Summary", "",
              "`tanh_wd`: the authors' critic loss, used by the three grids (and `wdail_exp_tanh`). `wd`: the "
              "paper's Eq. 11 as written, measured only by `wdail_exp` (exp, 1 and 4 trajectories) and "
@@ -206,17 +216,16 @@ def claims_markdown(root: str | None = None) -> str:
                      f"{brief(a['cells'])} | {verdict_word(p, False) if p['cells'] else 'not measured'} |")
     lines += ["", "## Experiment 1: final scores", "",
               "Mean final normalised score over the finished seeds (the seeds in brackets); `…`: none finished yet.", "",
-              *score_table_markdown(R.load_experiment("exp1_reward_shapes", root))]
+              *score_table_markdown(R.load_experiment("exp1_reward_shapes", root, left_out=[]))]
     lines += ["", "## Experiment 2: final scores", "",
               "Mean final normalised score over the finished seeds (the seeds in brackets); `…`: none finished yet. "
               "The random policy is 0 by definition.", "",
-              *score_table_markdown(R.load_experiment("exp2_algorithms", root))]
-    every_pair = os.path.join(root, BC_EVERY_PAIR)
-    if os.path.isdir(every_pair):
+              *score_table_markdown(R.load_experiment("exp2_algorithms", root, left_out=[]))]
+    if every_pair_runs is not None:
         lines += ["", "## Supplementary: BC on every expert pair", "",
                   f"`{BC_EVERY_PAIR}/`: BC as in Experiment 2 but with `--subsample 1` (all 1000 pairs of each "
                   "trajectory instead of every 20th); not part of any claim.", "",
-                  *score_table_markdown(R.load_runs(every_pair))]
+                  *score_table_markdown(every_pair_runs)]
     lines += ["", "## Experiment 3 evaluated with and without termination", "", *horizons_markdown(root)]
     for title, table in (("`tanh_wd` runs", ca), ("`wd` runs", cp)):
         lines += ["", f"## Every cell, {title}", ""]

@@ -7,6 +7,12 @@ say "no runs yet") and returns ``(fig, table)``, the table being the list of dic
 
 ``wdail_np.claims`` sets the paper's claims against these tables.
 
+Runs are pooled only when they were made from the same demonstrations: each run's ``config.json``
+records the sha256 of its demo file (``Run.demos_sha256``), and ``load_runs(..., left_out=[])`` keeps
+only the runs made from the file shipped now for their task (``on_shipped_data``), handing the others
+(made from an earlier version of a remade file, from another file, or recorded before the sha256 was)
+to ``left_out``. The report and the claims read the runs that way.
+
 Scores are normalised (random policy 0, expert 1). A run's *final* score is its last evaluation
 (10 deterministic episodes at the end of the budget); *best* is its best evaluation. Means and stds
 are over seeds, std with ddof=0 (with 2 seeds: half their difference), and only finished runs count.
@@ -21,9 +27,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..imitation.demos import shipped_demos_path
 from ..imitation.rewards import PAPER_SHAPES, SHAPES
 from ..rl.files import read_csv
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS
+from .provenance import file_sha256
 
 ALGO_ORDER = ("wdail", "gail", "bc")
 GROUP_KEYS = ("env", "algo", "reward_shape", "num_trajs", "fixed_horizon", "critic_loss")
@@ -53,6 +61,7 @@ class Run:
     final_score: float
     best_score: float
     rows: list[dict] = field(default_factory=list, repr=False)
+    demos_sha256: str | None = None  # of the demo file the run learned from (None: not recorded)
 
     @property
     def key(self) -> tuple:
@@ -102,7 +111,50 @@ def load_run(folder: str) -> Run:
     env_steps = int(rows[-1]["env_steps"]) if rows and np.isfinite(_finite(rows[-1].get("env_steps"))) else 0
     return Run(path=folder, env=env, algo=algo, reward_shape=shape, num_trajs=num_trajs, seed=seed,
                fixed_horizon=fixed_horizon, critic_loss=critic_loss, finished=summ is not None, env_steps=env_steps,
-               steps_planned=cfg.get("steps") if algo != "bc" else None, final_score=final, best_score=best, rows=rows)
+               steps_planned=cfg.get("steps") if algo != "bc" else None, final_score=final, best_score=best, rows=rows,
+               demos_sha256=cfg.get("demos_sha256"))
+
+
+_SHIPPED_SHA: dict[tuple, str | None] = {}
+
+
+def shipped_sha256(env_id: str) -> str | None:
+    """sha256 of the demo file shipped for ``env_id`` now (None when none ships); read once per file
+    version (the file's size and modification time key the cache)."""
+    try:
+        path = shipped_demos_path(env_id)
+    except FileNotFoundError:
+        return None
+    st = os.stat(path)
+    key = (path, st.st_size, st.st_mtime_ns)
+    if key not in _SHIPPED_SHA:
+        _SHIPPED_SHA[key] = file_sha256(path)
+    return _SHIPPED_SHA[key]
+
+
+def on_shipped_data(run: Run) -> bool:
+    """Was ``run`` made from the demo file shipped now for its task?"""
+    return run.demos_sha256 is not None and run.demos_sha256 == shipped_sha256(run.env)
+
+
+def left_out_summary(left_out: list[Run]) -> str:
+    """One sentence: how many runs were left out as not made from the shipped data, per task, and why."""
+    by_path = {os.path.normpath(r.path): r for r in left_out}
+    if not by_path:
+        return "Every run was made from the demo files shipped now (their sha256 matches)."
+    per_env: dict[str, int] = {}
+    for r in by_path.values():
+        per_env[r.env] = per_env.get(r.env, 0) + 1
+    unrecorded = sum(r.demos_sha256 is None for r in by_path.values())
+    tasks = ", ".join(f"{e}: {n}" for e, n in sorted(per_env.items(), key=lambda kv: _task_index(kv[0])))
+    return (f"{len(by_path)} run{'s' if len(by_path) != 1 else ''} left out of every table, figure and claim "
+            f"({tasks}): the sha256 of the demo file they learned from (in their config.json) is not that of the "
+            "file shipped now for their task, so they were made from an earlier version of a remade demo file "
+            "or from another file" + (f" ({unrecorded} recorded no sha256)" if unrecorded else "") + ".")
+
+
+def _task_index(env: str) -> tuple:
+    return (TASKS.index(env) if env in TASKS else len(TASKS), env)
 
 
 def find_run_dirs(root: str) -> list[str]:
@@ -114,9 +166,11 @@ def find_run_dirs(root: str) -> list[str]:
     return sorted(found)
 
 
-def load_runs(*roots: str, problems: list | None = None) -> list[Run]:
+def load_runs(*roots: str, problems: list | None = None, left_out: list | None = None) -> list[Run]:
     """Every run under the given folders (missing folders give no runs). Folders that cannot be read
-    are skipped; pass a list as ``problems`` to receive ``(folder, reason)`` for each."""
+    are skipped; pass a list as ``problems`` to receive ``(folder, reason)`` for each. Pass a list as
+    ``left_out`` to keep only the runs made from the shipped demo files (``on_shipped_data``): the
+    others are appended to it instead of returned."""
     runs = []
     for root in roots:
         for d in find_run_dirs(root):
@@ -125,14 +179,19 @@ def load_runs(*roots: str, problems: list | None = None) -> list[Run]:
             except (ValueError, KeyError, TypeError, OSError, csv.Error) as e:  # JSONDecodeError is a ValueError
                 if problems is not None:
                     problems.append((d, f"{type(e).__name__}: {e}"))
+    if left_out is not None:
+        left_out += [r for r in runs if not on_shipped_data(r)]
+        runs = [r for r in runs if on_shipped_data(r)]
     return sort_runs(runs)
 
 
-def load_experiment(name: str, root: str = RESULTS_DIR, problems: list | None = None) -> list[Run]:
-    """An experiment's runs: its own folder's, and those it borrows from another experiment."""
-    runs = load_runs(experiment_dir(name, root), problems=problems)
+def load_experiment(name: str, root: str = RESULTS_DIR, problems: list | None = None,
+                    left_out: list | None = None) -> list[Run]:
+    """An experiment's runs: its own folder's, and those it borrows from another experiment
+    (``problems``, ``left_out``: as for ``load_runs``)."""
+    runs = load_runs(experiment_dir(name, root), problems=problems, left_out=left_out)
     for other, criteria in EXPERIMENTS[name]["borrows"].items():  # other: a folder under root
-        runs += select(load_runs(os.path.join(root, other), problems=problems), **criteria)
+        runs += select(load_runs(os.path.join(root, other), problems=problems, left_out=left_out), **criteria)
     return sort_runs(runs)
 
 
