@@ -338,6 +338,7 @@ def test_gradcheck_main_fails_when_a_check_fails(capsys):
     assert "FAIL" in out and "1 failed" in out
 
 
+@pytest.mark.slow
 def test_gradcheck_cli_exits_zero():
     proc = subprocess.run([sys.executable, "-m", "wdail_np", "gradcheck"], cwd=ROOT,
                           capture_output=True, text=True, timeout=300)

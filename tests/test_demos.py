@@ -154,6 +154,7 @@ def test_baselines_layout_keeps_every_trajectory(tmp_path):
     assert d.random_return is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("env_id", SHIPPED_ENVS)
 def test_shipped_demos_reproduce_their_expert(env_id):
     path = os.path.join(DATA_DIR, f"{env_id}.npz")

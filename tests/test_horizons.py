@@ -2,6 +2,7 @@
 import os
 
 import numpy as np
+import pytest
 
 from wdail_np.experiments import horizons as H
 from wdail_np.experiments import results as R
@@ -19,6 +20,7 @@ def test_random_policy_falls_and_the_fixed_horizon_keeps_going():
     assert fh["return"] < term["return"]  # no healthy reward once fallen, control costs go on
 
 
+@pytest.mark.slow
 def test_evaluate_runs_reproduces_the_training_evaluation(tmp_path):
     # a run folder with an (untrained) policy: the 'with termination' column is train's own evaluation
     pol = GaussianPolicy(11, 3, rng=np.random.default_rng(1), log_std_init=-1.0)

@@ -138,6 +138,7 @@ def test_random_scanner_allows(src):
 # --------------------------------------------------------------------------------------------
 # The rules, applied to the repository
 # --------------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_no_autodiff_frameworks_imported():
     sources = [(str(p.relative_to(ROOT)), p.read_text(encoding="utf-8")) for p in _python_files(PACKAGE, ROOT / "tests")]
     sources += _notebook_sources()

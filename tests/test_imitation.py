@@ -17,6 +17,7 @@ SUMMARY_KEYS = {"algo", "env", "reward_shape", "num_trajs", "seed", "env_steps",
 quiet = dict(log=lambda s: None)
 
 
+@pytest.mark.slow
 def test_wdail_learns_inverted_pendulum(tmp_path):
     """WDAIL (exp shape, 4 shipped trajectories) reaches a normalised score >= 0.9."""
     s = train_main("wdail", ENV, str(tmp_path / "w"), steps=81_920, seed=0, warmup_iters=3, eval_every=10_240,
@@ -24,6 +25,7 @@ def test_wdail_learns_inverted_pendulum(tmp_path):
     assert s["final_normalized_score"] >= 0.9, s
 
 
+@pytest.mark.slow
 def test_gail_learns_inverted_pendulum(tmp_path):
     """GAIL (BCE discriminator with the gradient penalty, −log(1 − D)) reaches >= 0.9 on the same budget as
     WDAIL's test (1.0 in ~20 s when written). Without the penalty the discriminator saturates and the same
@@ -69,6 +71,7 @@ def test_summary_json_and_progress_columns(tmp_path):
         assert col in header, col
 
 
+@pytest.mark.slow
 def test_evaluate_prints_json(tmp_path):
     from wdail_np.rl.policy import GaussianPolicy
     pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0))
@@ -80,6 +83,7 @@ def test_evaluate_prints_json(tmp_path):
     assert {"mean_return", "std_return", "normalized_score"} <= set(out) and out["episodes"] == 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gp_lambda", [10.0, 0.0])
 def test_gail_discriminator_gets_the_penalty_it_is_given(tmp_path, gp_lambda):
     """GAIL's discriminator is penalised like the critic (λ = 10 by default); ``--gp-lambda 0`` is
@@ -124,6 +128,7 @@ def test_expert_states_go_through_the_learners_normaliser():
     assert np.abs(seen["x_policy"][:, :od].mean(axis=0)).max() < 1.0
 
 
+@pytest.mark.slow
 def test_demo_writes_curve_gif_and_summary(tmp_path):
     """The README's main job, at a tiny budget: every output it promises."""
     from wdail_np.experiments.commands import demo_main
@@ -137,6 +142,7 @@ def test_demo_writes_curve_gif_and_summary(tmp_path):
     assert "normalised score" in lines[-1] and s["env"] == "Hopper-v5" and s["num_trajs"] == 4
 
 
+@pytest.mark.slow
 def test_evaluate_gif(tmp_path):
     from wdail_np.experiments.commands import evaluate_main
     from wdail_np.rl.policy import GaussianPolicy

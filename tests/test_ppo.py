@@ -101,12 +101,40 @@ def test_actions_are_clipped_for_the_env_but_stored_unclipped():
     assert np.abs(ro.actions).max() > env.action_space.high[0]
 
 
+@pytest.mark.slow
 def test_ppo_learns_inverted_pendulum():
     """Deterministic mean return ≥ 900 from a fixed seed in ~60k steps (about 15 s)."""
     from wdail_np.rl.evaluation import evaluate_policy
-    from wdail_np.imitation.experts import train_ppo
+    from wdail_np.rl.env_reward import train_ppo
     agent, best, rows, info = train_ppo("InvertedPendulum-v5", 61_440, 0, PPOConfig(), eval_every=10**9,
                                         log=lambda s: None)
     ev = evaluate_policy("InvertedPendulum-v5", agent.policy, episodes=5, seed=123)
     assert ev["mean_return"] >= 900, ev
     assert {"policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "explained_variance"} <= set(rows[-1])
+
+
+@pytest.mark.slow
+def test_expert_run_resumed_from_its_checkpoint_equals_the_uninterrupted_run(tmp_path, monkeypatch):
+    """The expert's PPO loop is the imitation runs' loop: stopped after a checkpoint and run again,
+    it continues exactly (simulator state included): same curve, same parameters."""
+    from wdail_np.rl import env_reward
+    from wdail_np.rl.training import run_loop
+
+    cfg = PPOConfig(rollout_steps=256, minibatch_size=64, epochs=2)
+    args = ("InvertedPendulum-v5", 256 * 6, 0, cfg)
+    kw = dict(eval_every=512, eval_episodes=2, checkpoint_every=2, log=lambda *_: None)
+    agent_a, best_a, rows_a, _ = env_reward.train_ppo(*args, ckpt_path=str(tmp_path / "a.npz"), **kw)
+
+    def stop_after_4(trainer, iterations, *a, **k):  # an interruption right after iteration 4's checkpoint
+        return run_loop(trainer, min(iterations, 4), *a, **k)
+    monkeypatch.setattr(env_reward, "run_loop", stop_after_4)
+    env_reward.train_ppo(*args, ckpt_path=str(tmp_path / "b.npz"), **kw)
+    monkeypatch.undo()
+    agent_b, best_b, rows_b, _ = env_reward.train_ppo(*args, ckpt_path=str(tmp_path / "b.npz"), **kw)
+
+    drop = ("wall_seconds", "steps_per_second")
+    np.testing.assert_equal([{k: v for k, v in r.items() if k not in drop} for r in rows_a],
+                            [{k: v for k, v in r.items() if k not in drop} for r in rows_b])  # NaN == NaN here
+    for k, v in agent_a.state_dict().items():
+        np.testing.assert_array_equal(v, agent_b.state_dict()[k], err_msg=k)
+    assert best_a.keys() == best_b.keys() and all(np.array_equal(best_a[k], best_b[k]) for k in best_a)

@@ -28,8 +28,8 @@ from wdail_np.rl.envs import make_env
 from wdail_np.rl.ppo import PPO, PPOConfig
 from wdail_np.imitation.rewards import SHAPES
 from wdail_np.rl.files import read_csv
-from wdail_np.experiments.train import (CHECKPOINT, WALL_CLOCK_COLUMNS, TrainingInterrupted, load_checkpoint, resume_run,
-                            save_checkpoint, train_main)
+from wdail_np.experiments.train import CHECKPOINT, resume_run, train_main
+from wdail_np.rl.training import WALL_CLOCK_COLUMNS, TrainingInterrupted, load_checkpoint, save_checkpoint
 from wdail_np.imitation.wdail import AdversarialImitation, ImitationConfig
 
 ENV = "InvertedPendulum-v5"
@@ -137,6 +137,7 @@ def wait_for_line(lines, prefix, timeout=90):
             return seen
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_gives_the_uninterrupted_run(tmp_path, reference):
     """SIGKILL after iteration 3 (last checkpoint: iteration 2), then ``train --resume``: the
     final parameters, optimiser states, progress.csv and policy.npz are bit-for-bit those of an
@@ -163,6 +164,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_run(tmp_path, reference):
     assert_same_final_state(reference, out)
 
 
+@pytest.mark.slow
 def test_sigint_saves_a_checkpoint_and_resume_is_exact(tmp_path, reference):
     """Ctrl-C after iteration 3 (not a checkpoint iteration): the loop saves a checkpoint at 3 and
     raises TrainingInterrupted with the resume command; resuming gives the uninterrupted run."""
@@ -202,6 +204,7 @@ def test_second_ctrl_c_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
     assert load_checkpoint(str(out / CHECKPOINT))[1]["iteration"] == 2
 
 
+@pytest.mark.slow
 def test_ctrl_c_on_the_command_line(tmp_path):
     """The real CLI: SIGINT -> exit code 130, one line on stderr with the resume command, and a
     checkpoint that loads. Default settings (so an iteration takes a few seconds)."""
@@ -225,6 +228,7 @@ def test_ctrl_c_on_the_command_line(tmp_path):
     assert meta["iteration"] == int(m.group(1)) == len(rows)
 
 
+@pytest.mark.slow
 def test_same_seed_same_progress(tmp_path, reference):
     """Two runs of one command and seed: identical progress.csv apart from the wall-clock columns,
     identical policy.npz. A different seed differs (so the comparison can fail)."""
@@ -538,6 +542,7 @@ PENDULUM = make_env(ENV)
 
 @settings(max_examples=300, deadline=None, database=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
                                                                   HealthCheck.too_slow])
+@pytest.mark.slow
 @given(malformed_demo_file())
 def test_demo_loader_gives_demos_or_demo_error(tmp_path, case):
     """Random malformed files: load_demos returns valid Demos or raises DemoError, nothing else."""
@@ -608,12 +613,12 @@ def test_divergence_after_progress_keeps_the_last_good_checkpoint(tmp_path, monk
 def test_never_writes_a_non_finite_checkpoint(tmp_path):
     cfg = ImitationConfig(env_id=ENV, ppo=PPOConfig(**SMALL_PPO), **SMALL)
     tr = AdversarialImitation(cfg)
-    save_checkpoint(str(tmp_path), tr, [], 0.0)
+    save_checkpoint(str(tmp_path / CHECKPOINT), tr, [], 0.0, tr.cfg.to_dict())
     before = snapshot(tmp_path)
     tr.agent.opt._m[5] = np.nan  # an optimiser moment, parameters still finite
     with pytest.raises(FloatingPointError, match=r"non-finite values in ppo_adam/m/pi/W0 at iteration 0; "
                                                  r"not writing a checkpoint"):
-        save_checkpoint(str(tmp_path), tr, [], 0.0)
+        save_checkpoint(str(tmp_path / CHECKPOINT), tr, [], 0.0, tr.cfg.to_dict())
     assert snapshot(tmp_path) == before
 
 

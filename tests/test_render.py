@@ -58,6 +58,7 @@ def test_rollout_frames_checks_its_arguments():
         rollout_frames("InvertedPendulum-v5", pol, 10, seed=0, deterministic=False)
 
 
+@pytest.mark.slow
 def test_rollout_frames_shapes_and_motion(renderer, tmp_path):
     frames, rewards = rollout_frames("Hopper-v5", None, 30, seed=0, width=64, height=48, every=3)
     assert frames.shape == (11, 48, 64, 3) and frames.dtype == np.uint8
@@ -73,6 +74,7 @@ def test_rollout_frames_shapes_and_motion(renderer, tmp_path):
         assert im.n_frames == 11 and im.size == (64, 48)
 
 
+@pytest.mark.slow
 def test_locomotion_tasks_are_filmed_by_their_tracking_camera(renderer):
     """Gymnasium 1.4's default free camera does not follow the robot; we pick the XML's "track"."""
     default, _ = rollout_frames("Hopper-v5", None, 8, seed=0, width=32, height=24, every=4)

@@ -56,6 +56,7 @@ def test_report_splits_the_two_losses(tmp_path):
             "horizon 0.70 (that policy with termination: 0.02; 2 seeds)") in text
 
 
+@pytest.mark.slow
 def test_report_command_writes_every_figure(tmp_path, monkeypatch):
     root = tmp_path / "results"
     fake_run(G.experiment_dir("exp1_reward_shapes", str(root)), "Hopper-v5", "wdail", "exp", 1, 0, [0.5, 0.9],

@@ -136,6 +136,7 @@ def _texts(fig):
     return [t.get_text() for ax in fig.axes for t in ax.texts]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("plot", [F.plot_score_vs_trajs, F.plot_learning_curves, F.plot_shape_bars])
 def test_figures_with_and_without_runs(root, tmp_path, plot):
     out = str(tmp_path / "figs" / "f.png")

@@ -3,6 +3,8 @@ import csv
 import json
 import os
 
+import pytest
+
 from wdail_np.experiments.sweep import grid, summarize, sweep_main
 
 
@@ -15,6 +17,7 @@ def test_grid_names_and_arguments(tmp_path):
     assert argv[:3] == ["train", "--algo", "wdail"] and "--reward-shape" in argv and "--steps" in argv
 
 
+@pytest.mark.slow
 def test_sweep_runs_skips_finished_and_summarizes(tmp_path, capsys):
     out = str(tmp_path / "sw")
     args = (["InvertedPendulum-v5"], ["bc"], ["exp"], [1, 2], [0], 1000, 2, out)

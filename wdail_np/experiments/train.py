@@ -33,13 +33,10 @@ import dataclasses
 import json
 import os
 import shlex
-import signal
-import threading
 import time
 
 import numpy as np
 
-from .. import __version__
 from ..imitation.bc import BCConfig, train_bc
 from ..imitation.demos import load_demos, shipped_demos_path
 from ..imitation.rewards import SHAPES
@@ -47,30 +44,18 @@ from ..imitation.wdail import AdversarialImitation, authors_ppo, demos_from_stat
 from ..rl.envs import check_env_id
 from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import fmt_line, write_csv, write_json
-from ..rl.policy import read_npz, save_npz_atomic
+from ..rl.policy import read_npz
+from ..rl.training import TrainingInterrupted, load_checkpoint, run_loop, save_checkpoint
 from ..rl.ppo import PPOConfig
 
 ALGOS = ("wdail", "gail", "bc")
 CHECKPOINT = "checkpoint.npz"
-CHECKPOINT_FORMAT = "wdail_np.checkpoint"
 RUN_FILES = ("config.json", "progress.csv", "policy.npz", "summary.json", CHECKPOINT)
 DEFAULT_CHECKPOINT_EVERY = 10
-WALL_CLOCK_COLUMNS = ("wall_seconds", "steps_per_second")
-"""Columns of progress.csv that depend on the machine's speed; every other column is a function
-of the command and the seed alone."""
 
 
 class RunExistsError(RuntimeError):
     pass
-
-
-class TrainingInterrupted(KeyboardInterrupt):
-    """Ctrl-C / SIGTERM stopped a run; ``str(e)`` says what was saved and the command that resumes.
-    ``signum`` is the signal (the CLI exits with 128 + signum)."""
-
-    def __init__(self, message: str, signum: int = signal.SIGINT):
-        super().__init__(message)
-        self.signum = int(signum)
 
 
 def resume_command(out: str) -> str:
@@ -113,89 +98,6 @@ def _progress_line(row: dict, steps_total: int) -> str:
 
 
 # ---------------------------------------------------------------------------------------------
-# checkpoint.npz
-# ---------------------------------------------------------------------------------------------
-def _json(obj) -> str:
-    return json.dumps(obj, default=lambda o: o.item() if isinstance(o, np.generic) else str(o))
-
-
-def save_checkpoint(out: str, trainer: AdversarialImitation, rows: list[dict], wall_seconds: float) -> str:
-    """Write DIR/checkpoint.npz atomically; refuse (FloatingPointError) if any number is not finite."""
-    arrays = trainer.state_dict()
-    bad = [k for k, v in arrays.items() if v.dtype.kind in "fc" and not np.all(np.isfinite(v))]
-    if bad:
-        raise FloatingPointError(f"non-finite values in {', '.join(bad[:4])} at iteration {trainer.agent.iteration}; "
-                                 "not writing a checkpoint")
-    meta = {"format": CHECKPOINT_FORMAT, "version": __version__, "iteration": trainer.agent.iteration,
-            "env_steps": trainer.env_steps, "wall_seconds": float(wall_seconds), "config": trainer.cfg.to_dict()}
-    arrays["checkpoint/meta"] = np.array(_json(meta))
-    arrays["checkpoint/rows"] = np.array(_json(rows))
-    path = os.path.join(out, CHECKPOINT)
-    save_npz_atomic(path, arrays)
-    return path
-
-
-def load_checkpoint(path: str) -> tuple[dict, dict, list[dict]]:
-    """(arrays, meta, rows) of a checkpoint.npz, with errors that name the problem."""
-    state = read_npz(path, "checkpoint")
-    try:
-        meta = json.loads(str(state["checkpoint/meta"]))
-        rows = json.loads(str(state["checkpoint/rows"]))
-        if meta.get("format") != CHECKPOINT_FORMAT:
-            raise ValueError(f"format {meta.get('format')!r}")
-    except (KeyError, ValueError, AttributeError) as e:
-        raise ValueError(f"checkpoint {path!r} is not a wdail_np training checkpoint ({e})") from None
-    return state, meta, rows
-
-
-def _checkpoint(out: str, trainer: AdversarialImitation, rows: list[dict], wall_seconds: float, last: int) -> int:
-    """save_checkpoint; on non-finite state say which checkpoint is kept. Returns the new last iteration."""
-    try:
-        save_checkpoint(out, trainer, rows, wall_seconds)
-    except FloatingPointError as e:
-        raise FloatingPointError(f"{e}; the last good checkpoint (iteration {last}) is kept in "
-                                 f"{os.path.join(out, CHECKPOINT)}") from None
-    return trainer.agent.iteration
-
-
-class _StopOnSignal:
-    """While active (main thread only): the first SIGINT or SIGTERM asks the loop to stop after
-    the current iteration; a second SIGINT raises KeyboardInterrupt at once."""
-
-    def __init__(self):
-        self.signum = None
-        self._old = {}
-
-    def _handler(self, signum, frame):
-        if self.signum is not None:
-            if signum == signal.SIGINT:
-                raise KeyboardInterrupt
-            return
-        self.signum = signum
-        try:  # os.write is safe inside a signal handler (print is not)
-            os.write(2, b"\nstopping: finishing the current iteration, then saving a checkpoint "
-                        b"(Ctrl-C again to stop at once)\n")
-        except OSError:
-            pass
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            for s in (signal.SIGINT, signal.SIGTERM):
-                if signal.getsignal(s) is signal.SIG_IGN:  # e.g. a background job of a script: keep ignoring
-                    continue
-                try:
-                    self._old[s] = signal.signal(s, self._handler)
-                except (ValueError, OSError):
-                    pass
-        return self
-
-    def __exit__(self, *exc):
-        for s, h in self._old.items():
-            signal.signal(s, h)
-        return False
-
-
-# ---------------------------------------------------------------------------------------------
 # WDAIL / GAIL
 # ---------------------------------------------------------------------------------------------
 def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, log=print,
@@ -216,7 +118,7 @@ def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, l
         rows, wall0 = [], 0.0
         log(f"{cfg.algo} on {cfg.env_id}: shape {cfg.reward_shape}, {cfg.num_trajs} trajectories "
             f"({len(trainer.demos)} pairs, every {cfg.subsample}th), {cfg.steps} steps -> {out}")
-        save_checkpoint(out, trainer, rows, 0.0)
+        save_checkpoint(os.path.join(out, CHECKPOINT), trainer, rows, 0.0, cfg.to_dict())
     else:
         state, meta, rows = resume
         try:
@@ -226,44 +128,15 @@ def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, l
         except (KeyError, ValueError, TypeError) as e:
             raise ValueError(f"checkpoint in {out!r} does not fit this run ({type(e).__name__}: {e})") from None
         write_csv(os.path.join(out, "progress.csv"), rows)  # drop rows written after the checkpoint
-        log(f"resuming {cfg.algo} on {cfg.env_id} in {out} from iteration {trainer.agent.iteration}/{cfg.iterations} "
+        log(f"resuming {cfg.algo} on {cfg.env_id} in {out} from iteration {trainer.iterations_done}/{cfg.iterations} "
             f"({trainer.env_steps} env steps)")
-    ckpt_path = os.path.join(out, CHECKPOINT)
-    last_ckpt = trainer.agent.iteration
-    t0 = time.time() - wall0
-    stop = _StopOnSignal()
-    try:
-        # non-finite values are detected explicitly (check_finite) and reported in one line
-        with stop, np.errstate(all="ignore"):
-            while trainer.agent.iteration < cfg.iterations:
-                try:
-                    row = trainer.iteration()
-                except FloatingPointError as e:
-                    raise FloatingPointError(f"{e}; the last good checkpoint (iteration {last_ckpt}) is kept "
-                                             f"in {ckpt_path}") from None
-                row["wall_seconds"] = time.time() - t0
-                row["steps_per_second"] = row["env_steps"] / max(row["wall_seconds"], 1e-9)
-                rows.append(row)
-                write_csv(os.path.join(out, "progress.csv"), rows)
-                if np.isfinite(row["eval_return"]):
-                    trainer.agent.policy.save(os.path.join(out, "policy.npz"), env_id=cfg.env_id, algo=cfg.algo)
-                it = trainer.agent.iteration
-                done = it >= cfg.iterations
-                if done or stop.signum is not None or (checkpoint_every and it % checkpoint_every == 0):
-                    last_ckpt = _checkpoint(out, trainer, rows, row["wall_seconds"], last_ckpt)
-                log(_progress_line(row, cfg.steps))
-                if stop.signum is not None and not done:
-                    if last_ckpt != it:  # the signal came after the checkpoint decision (e.g. during log)
-                        last_ckpt = _checkpoint(out, trainer, rows, row["wall_seconds"], last_ckpt)
-                    raise TrainingInterrupted(
-                        f"interrupted after iteration {it}/{cfg.iterations} ({trainer.env_steps} env steps); "
-                        f"checkpoint saved to {ckpt_path}; resume with: {resume_command(out)}", stop.signum)
-    except TrainingInterrupted:
-        raise
-    except KeyboardInterrupt:
-        raise TrainingInterrupted(
-            f"stopped at once ({trainer.agent.iteration} of {cfg.iterations} iterations done); the last checkpoint "
-            f"(iteration {last_ckpt}) is {ckpt_path}; resume with: {resume_command(out)}") from None
+    def on_row(row):  # progress.csv after every iteration, policy.npz after every evaluation
+        write_csv(os.path.join(out, "progress.csv"), rows)
+        if np.isfinite(row["eval_return"]):
+            trainer.agent.policy.save(os.path.join(out, "policy.npz"), env_id=cfg.env_id, algo=cfg.algo)
+
+    run_loop(trainer, cfg.iterations, rows, wall0, os.path.join(out, CHECKPOINT), cfg.to_dict(), checkpoint_every,
+             resume_command(out), on_row=on_row, line=lambda row: _progress_line(row, cfg.steps), log=log)
     return _finish(out, rows, cfg.algo, cfg.env_id, cfg.reward_shape, cfg.num_trajs, cfg.seed,
                    {**{f"time_{k}": v for k, v in trainer.timing.items()}, "subsample": cfg.subsample,
                     "fixed_horizon": cfg.fixed_horizon, "expert_return": trainer.demos.expert_return,

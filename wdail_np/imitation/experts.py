@@ -9,26 +9,25 @@
 - records ``--episodes`` deterministic episodes of the best policy and as many uniform-random
   ones, and writes the demo file (format in ``wdail_np.demos``).
 
-Long runs are resumable: a checkpoint ``FILE.ckpt.npz`` is written atomically every few
-iterations; running the same command again continues from it (with a freshly seeded env: the
-simulator state itself is not saved), and a finished ``FILE.npz`` is not retrained.
+Long runs are resumable: a checkpoint ``FILE.ckpt.npz`` is written atomically every 20
+iterations, at the end and on Ctrl-C (the training loop and checkpoint of ``rl.training``, as
+for the imitation runs); running the same command again continues from it exactly (the
+simulator state included), and a finished ``FILE.npz`` is not retrained.
 """
 from __future__ import annotations
 
 import json
 import os
-import sys
-import time
+import shlex
 
 import numpy as np
 
 from .. import __version__
-from ..rl.envs import env_dims, make_env
-from ..rl.evaluation import evaluate_policy, run_episodes
-from ..rl.files import fmt_line, rng_state, set_rng_state, write_csv
-from ..rl.policy import read_npz, save_npz_atomic
-from ..rl.ppo import PPO, PPOConfig
-from ..rl.rollout import Runner
+from ..rl.env_reward import train_ppo
+from ..rl.envs import make_env
+from ..rl.evaluation import run_episodes
+from ..rl.files import write_csv
+from ..rl.ppo import PPOConfig
 from .demos import save_demos
 
 # rl-baselines3-zoo's tuned PPO settings for the MuJoCo tasks (256-256 ReLU, fan-in init,
@@ -57,62 +56,6 @@ def expert_config(env_id: str, **overrides) -> PPOConfig:
     return PPOConfig(**{**EXPERT_PRESETS.get(env_id, {}), **overrides})
 
 
-def train_ppo(env_id: str, steps: int, seed: int, cfg: PPOConfig, ckpt_path: str | None = None,
-              eval_every: int = 50_000, eval_episodes: int = 5, checkpoint_every: int = 20, log=print):
-    """PPO on the environment's reward. Returns (agent, best_arrays, rows, info)."""
-    if steps <= 0:
-        raise ValueError(f"--steps must be positive, got {steps}")
-    rng = np.random.default_rng(seed)
-    env = make_env(env_id, seed=seed)
-    od, ad = env_dims(env)
-    iters = max(steps // cfg.rollout_steps, 1)
-    agent = PPO(od, ad, cfg, rng, iters)
-    rows, best, best_ret, wall0 = [], None, -np.inf, 0.0
-    if ckpt_path and os.path.exists(ckpt_path):
-        st = read_npz(ckpt_path, "checkpoint")
-        agent.load_state_dict(st)
-        set_rng_state(rng, st["rng"])
-        rows = json.loads(str(st["rows"]))
-        best_ret = float(st["best_return"])
-        best = {k[len("best/"):]: v for k, v in st.items() if k.startswith("best/")} or None
-        wall0 = float(st["wall_seconds"])
-        env = make_env(env_id, seed=seed + 1 + agent.iteration)  # the simulator state is not saved
-        log(f"resuming {env_id} from iteration {agent.iteration}/{iters} ({ckpt_path})")
-    runner = Runner(env)
-    t0 = time.time() - wall0
-    next_eval = ((agent.iteration * cfg.rollout_steps) // eval_every + 1) * eval_every
-    recent: list[float] = []
-    while agent.iteration < iters:
-        ro = agent.collect(runner, rng)
-        m = agent.update(ro, ro.env_rewards, rng)
-        env_steps = agent.iteration * cfg.rollout_steps
-        recent = (recent + ro.episode_returns)[-10:]
-        row = {"iteration": agent.iteration, "env_steps": env_steps, "wall_seconds": time.time() - t0,
-               "train_return": float(np.mean(recent)) if recent else float("nan"), "eval_return": float("nan")}
-        if env_steps >= next_eval or agent.iteration == iters:
-            next_eval += eval_every
-            ev = evaluate_policy(env_id, agent.policy, eval_episodes, seed=seed + 10_000)
-            row["eval_return"] = ev["mean_return"]
-            if ev["mean_return"] >= best_ret:
-                best_ret, best = ev["mean_return"], agent.policy.state_dict()
-        row.update(m)
-        row["steps_per_second"] = env_steps / max(row["wall_seconds"], 1e-9)
-        rows.append(row)
-        log(fmt_line({"it": agent.iteration, "steps": env_steps, "return": row["train_return"],
-                      "eval": row["eval_return"], "kl": m["approx_kl"], "clip": m["clip_frac"],
-                      "ev": m["explained_variance"], "steps/s": round(row["steps_per_second"])}))
-        if ckpt_path and (agent.iteration % checkpoint_every == 0 or agent.iteration == iters):
-            st = agent.state_dict()
-            st.update({"rng": rng_state(rng), "rows": np.array(json.dumps(rows)), "best_return": np.array(best_ret),
-                       "wall_seconds": np.array(row["wall_seconds"])})
-            if best is not None:
-                st.update({f"best/{k}": v for k, v in best.items()})
-            save_npz_atomic(ckpt_path, st)
-    env.close()
-    return agent, best, rows, {"best_eval_return": best_ret, "iterations": iters,
-                               "wall_seconds": time.time() - t0}
-
-
 def record_demos(env_id: str, policy, episodes: int, seed: int):
     """``episodes`` deterministic expert episodes and as many uniform-random ones."""
     env = make_env(env_id, seed=seed)
@@ -133,7 +76,9 @@ def expert_main(env_id: str, steps: int, seed: int, out: str, episodes: int = 50
     cfg = expert_config(env_id, **overrides)
     base = out[:-4] if out.endswith(".npz") else out
     ckpt = base + ".ckpt.npz"
-    agent, best, rows, info = train_ppo(env_id, steps, seed, cfg, ckpt_path=ckpt, log=log)
+    command = (f"python -m wdail_np expert --env {shlex.quote(env_id)} --steps {steps} --seed {seed} "
+               f"--out {shlex.quote(out)} --episodes {episodes}")
+    agent, best, rows, info = train_ppo(env_id, steps, seed, cfg, ckpt_path=ckpt, log=log, resume_command=command)
     write_csv(base + "_curve.csv", rows)
     if best is not None:
         agent.policy.load_state_dict(best)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import time
+from contextlib import contextmanager, nullcontext
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -138,6 +139,46 @@ def critic_inputs(policy, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
     return np.concatenate([policy.obs_norm(obs), actions], axis=1)
 
 
+def algorithm_1(agent: PPO, adversary, runner: Runner, demos: Demos, shape: str, critic_epochs: int,
+                rng: np.random.Generator, low: np.ndarray, high: np.ndarray, clock=None):
+    """One pass of the paper's Algorithm 1: WDAIL with ``adversary`` a ``Critic``, GAIL with a
+    ``Discriminator`` and ``shape`` 'gail'. Returns (rollout, rewards, critic metrics, PPO metrics).
+
+    ``clock(part)``, if given, is a context manager timing the 'rollout', 'critic' and 'ppo' parts.
+    """
+    clock = clock or (lambda part: nullcontext())
+    with clock("rollout"):                                      # lines 2-6: T steps with π_θold
+        ro = agent.collect(runner, rng)
+    with clock("critic"):
+        x_pi = critic_inputs(agent.policy, ro.obs, np.clip(ro.actions, low, high))  # x = (norm(s), a)
+        x_E = critic_inputs(agent.policy, demos.obs, demos.actions)
+        # lines 7-13: J = critic_epochs · T / batch updates of L = −L_wd (Eq. 11) + λ L_gp (Eq. 12),
+        # i.e. the inner max of Eq. 13, each on a minibatch of policy and expert pairs with fresh interpolates
+        cm = adversary.fit(x_E, x_pi, rng, epochs=critic_epochs) if critic_epochs > 0 else {}
+        rewards = compute_reward(shape, adversary.values(x_pi))  # lines 14-18: r_t = f(D(s_t, a_t)), every step
+    with clock("ppo"):                                          # lines 19-24: GAE, then K epochs of L^CLIP (Eq. 10)
+        pm = agent.update(ro, rewards, rng)
+    return ro, rewards, cm, pm
+
+
+def progress_row(iteration: int, env_steps: int, ro, rewards: np.ndarray, critic_epochs: int, cm: dict,
+                 pm: dict) -> dict:
+    """The progress.csv row of one iteration (evaluation columns NaN until an evaluation fills them)."""
+    row = {"iteration": iteration, "env_steps": env_steps,
+           "train_return": float(np.mean(ro.episode_returns)) if ro.episode_returns else float("nan"),
+           "train_episode_length": float(np.mean(ro.episode_lengths)) if ro.episode_lengths else float("nan"),
+           "eval_return": float("nan"), "normalized_score": float("nan"),
+           "reward_mean": float(np.mean(rewards)), "reward_std": float(np.std(rewards)),
+           "critic_epochs": critic_epochs}
+    row.update({k: cm.get(k, float("nan")) for k in ("w_estimate", "gp", "loss", "grad_norm",
+                                                      "input_grad_norm", "d_expert", "d_policy")})
+    row["critic_loss"] = row.pop("loss")
+    row["critic_grad_norm"] = row.pop("grad_norm")
+    row.update({k: pm[k] for k in ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac",
+                                   "explained_variance", "lr", "log_std_mean")})
+    return row
+
+
 class AdversarialImitation:
     """State of a WDAIL / GAIL run (seed → env → demos → networks → optimisers) and its
     ``iteration``; ``train`` drives it."""
@@ -167,34 +208,25 @@ class AdversarialImitation:
     def expert_inputs(self) -> np.ndarray:
         return critic_inputs(self.agent.policy, self.demos.obs, self.demos.actions)
 
+    @property
+    def iterations_done(self) -> int:
+        return self.agent.iteration
+
+    @contextmanager
+    def clock(self, part: str):
+        """Adds the wall time of the block to ``timing[part]``."""
+        t = time.perf_counter()
+        yield
+        self.timing[part] += time.perf_counter() - t
+
     def iteration(self) -> dict:
-        """One pass of Algorithm 1's outer loop; returns the progress row (without wall time)."""
-        cfg, rng, agent = self.cfg, self.rng, self.agent
-        t0 = time.perf_counter()
-        ro = agent.collect(self.runner, rng)                                      # lines 2–6
-        t1 = time.perf_counter()
-        x_pi = critic_inputs(agent.policy, ro.obs, np.clip(ro.actions, self.low, self.high))
-        x_E = self.expert_inputs()
+        """One pass of Algorithm 1 (``algorithm_1``), then its progress row and, when due, an
+        evaluation; returns the row (without wall time)."""
+        cfg, agent = self.cfg, self.agent
         epochs = cfg.warmup_epochs if agent.iteration < cfg.warmup_iters else cfg.critic_epochs
-        cm = self.adversary.fit(x_E, x_pi, rng, epochs=epochs) if epochs > 0 else {}  # lines 7–13
-        rewards = compute_reward(cfg.reward_shape, self.adversary.values(x_pi))   # lines 14–18
-        t2 = time.perf_counter()
-        pm = agent.update(ro, rewards, rng)                                      # lines 19–24
-        t3 = time.perf_counter()
-        for k, dt in zip(("rollout", "critic", "ppo"), (t1 - t0, t2 - t1, t3 - t2)):
-            self.timing[k] += dt
-        row = {"iteration": agent.iteration, "env_steps": self.env_steps,
-               "train_return": float(np.mean(ro.episode_returns)) if ro.episode_returns else float("nan"),
-               "train_episode_length": float(np.mean(ro.episode_lengths)) if ro.episode_lengths else float("nan"),
-               "eval_return": float("nan"), "normalized_score": float("nan"),
-               "reward_mean": float(np.mean(rewards)), "reward_std": float(np.std(rewards)),
-               "critic_epochs": epochs}
-        row.update({k: cm.get(k, float("nan")) for k in ("w_estimate", "gp", "loss", "grad_norm",
-                                                          "input_grad_norm", "d_expert", "d_policy")})
-        row["critic_loss"] = row.pop("loss")
-        row["critic_grad_norm"] = row.pop("grad_norm")
-        row.update({k: pm[k] for k in ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac",
-                                       "explained_variance", "lr", "log_std_mean")})
+        ro, rewards, cm, pm = algorithm_1(agent, self.adversary, self.runner, self.demos, cfg.reward_shape, epochs,
+                                          self.rng, self.low, self.high, self.clock)
+        row = progress_row(agent.iteration, self.env_steps, ro, rewards, epochs, cm, pm)
         self.check_finite(row, rewards)
         if self.env_steps >= self.next_eval or agent.iteration >= cfg.iterations:
             while self.next_eval <= self.env_steps:

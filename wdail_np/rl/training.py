@@ -1,0 +1,171 @@
+"""The one PPO training loop, shared by the experts (true reward) and the imitation runs (WDAIL,
+GAIL), and its one checkpoint mechanism.
+
+A *trainer* is an object with
+
+- ``iteration() -> dict``: one pass of its algorithm (PPO on the env's reward, or Algorithm 1),
+  returning the progress row without wall-clock columns;
+- ``iterations_done`` and ``env_steps``;
+- ``state_dict() -> {name: array}`` and ``load_state_dict(state)``: everything the next
+  ``iteration`` reads (networks, optimisers, normalisers, the Generator, the Runner with the
+  simulator state and the episode in progress), so that a resumed run continues bit for bit.
+
+``run_loop`` drives it: wall-clock columns, the caller's per-row hook (progress.csv, policy.npz),
+a checkpoint every ``checkpoint_every`` iterations and at the end, and Ctrl-C / SIGTERM, which
+finish the current iteration, save a checkpoint and raise ``TrainingInterrupted`` (a second Ctrl-C
+stops at once; the last checkpoint stays valid). A checkpoint with a non-finite number is never
+written. Checkpoints are one npz (no pickles), written atomically (temporary file, then rename).
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from typing import Callable
+
+import numpy as np
+
+from .. import __version__
+from .policy import read_npz, save_npz_atomic
+
+CHECKPOINT_FORMAT = "wdail_np.checkpoint"
+WALL_CLOCK_COLUMNS = ("wall_seconds", "steps_per_second")
+"""Columns of a progress row that depend on the machine's speed; every other column is a
+function of the command and the seed alone."""
+
+
+class TrainingInterrupted(KeyboardInterrupt):
+    """Ctrl-C / SIGTERM stopped a run; ``str(e)`` says what was saved and the command that resumes.
+    ``signum`` is the signal (the CLI exits with 128 + signum)."""
+
+    def __init__(self, message: str, signum: int = signal.SIGINT):
+        super().__init__(message)
+        self.signum = int(signum)
+
+
+def _json(obj) -> str:
+    return json.dumps(obj, default=lambda o: o.item() if isinstance(o, np.generic) else str(o))
+
+
+def save_checkpoint(path: str, trainer, rows: list[dict], wall_seconds: float, config: dict) -> str:
+    """Write ``trainer.state_dict()``, the rows so far and ``config`` atomically to ``path``;
+    refuse (FloatingPointError) if any number is not finite."""
+    arrays = trainer.state_dict()
+    bad = [k for k, v in arrays.items() if v.dtype.kind in "fc" and not np.all(np.isfinite(v))]
+    if bad:
+        raise FloatingPointError(f"non-finite values in {', '.join(bad[:4])} at iteration {trainer.iterations_done}; "
+                                 "not writing a checkpoint")
+    meta = {"format": CHECKPOINT_FORMAT, "version": __version__, "iteration": trainer.iterations_done,
+            "env_steps": trainer.env_steps, "wall_seconds": float(wall_seconds), "config": config}
+    arrays["checkpoint/meta"] = np.array(_json(meta))
+    arrays["checkpoint/rows"] = np.array(_json(rows))
+    save_npz_atomic(path, arrays)
+    return path
+
+
+def load_checkpoint(path: str) -> tuple[dict, dict, list[dict]]:
+    """(arrays, meta, rows) of a checkpoint, with errors that name the problem."""
+    state = read_npz(path, "checkpoint")
+    try:
+        meta = json.loads(str(state["checkpoint/meta"]))
+        rows = json.loads(str(state["checkpoint/rows"]))
+        if meta.get("format") != CHECKPOINT_FORMAT:
+            raise ValueError(f"format {meta.get('format')!r}")
+    except (KeyError, ValueError, AttributeError) as e:
+        raise ValueError(f"checkpoint {path!r} is not a wdail_np training checkpoint ({e})") from None
+    return state, meta, rows
+
+
+class StopOnSignal:
+    """While active (main thread only): the first SIGINT or SIGTERM asks the loop to stop after
+    the current iteration; a second SIGINT raises KeyboardInterrupt at once."""
+
+    def __init__(self):
+        self.signum = None
+        self._old = {}
+
+    def _handler(self, signum, frame):
+        if self.signum is not None:
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            return
+        self.signum = signum
+        try:  # os.write is safe inside a signal handler (print is not)
+            os.write(2, b"\nstopping: finishing the current iteration, then saving a checkpoint "
+                        b"(Ctrl-C again to stop at once)\n")
+        except OSError:
+            pass
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                if signal.getsignal(s) is signal.SIG_IGN:  # e.g. a background job of a script: keep ignoring
+                    continue
+                try:
+                    self._old[s] = signal.signal(s, self._handler)
+                except (ValueError, OSError):
+                    pass
+        return self
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+        return False
+
+
+def run_loop(trainer, iterations: int, rows: list[dict], wall0: float, ckpt_path: str | None, config: dict,
+             checkpoint_every: int, resume_command: str, on_row: Callable[[dict], None] = lambda row: None,
+             line: Callable[[dict], str] = str, log=print) -> list[dict]:
+    """Run ``trainer.iteration()`` until ``iterations`` are done, appending to ``rows``.
+
+    The trainer is saved to ``ckpt_path`` (with ``config``; None: never) every ``checkpoint_every`` iterations
+    (0: never on the way), at the end and on a stop signal. ``on_row(row)`` runs after each row is
+    added; ``line(row)`` is the progress line logged; ``resume_command`` is what
+    ``TrainingInterrupted`` tells the user to run."""
+    t0 = time.time() - wall0
+    last = trainer.iterations_done
+    stop = StopOnSignal()
+
+    def save(row):
+        nonlocal last
+        if ckpt_path is None:
+            return
+        try:
+            save_checkpoint(ckpt_path, trainer, rows, row["wall_seconds"], config)
+        except FloatingPointError as e:
+            raise FloatingPointError(f"{e}; the last good checkpoint (iteration {last}) is kept in {ckpt_path}") from None
+        last = trainer.iterations_done
+
+    try:
+        # non-finite values are detected explicitly by the trainers and reported in one line
+        with stop, np.errstate(all="ignore"):
+            while trainer.iterations_done < iterations:
+                try:
+                    row = trainer.iteration()
+                except FloatingPointError as e:
+                    raise FloatingPointError(f"{e}; the last good checkpoint (iteration {last}) is kept "
+                                             f"in {ckpt_path}") from None
+                row["wall_seconds"] = time.time() - t0
+                row["steps_per_second"] = row["env_steps"] / max(row["wall_seconds"], 1e-9)
+                rows.append(row)
+                on_row(row)
+                it = trainer.iterations_done
+                done = it >= iterations
+                if done or stop.signum is not None or (checkpoint_every and it % checkpoint_every == 0):
+                    save(row)
+                log(line(row))
+                if stop.signum is not None and not done:
+                    if last != it:  # the signal came after the checkpoint decision (e.g. during log)
+                        save(row)
+                    raise TrainingInterrupted(
+                        f"interrupted after iteration {it}/{iterations} ({trainer.env_steps} env steps); "
+                        f"checkpoint saved to {ckpt_path}; resume with: {resume_command}", stop.signum)
+    except TrainingInterrupted:
+        raise
+    except KeyboardInterrupt:
+        raise TrainingInterrupted(
+            f"stopped at once ({trainer.iterations_done} of {iterations} iterations done); the last checkpoint "
+            f"(iteration {last}) is {ckpt_path}; resume with: {resume_command}") from None
+    return rows
