@@ -1,0 +1,56 @@
+"""Homework, chapter 01: backpropagation through a linear layer, tanh and a whole MLP.
+
+Replace each ``raise NotImplementedError(...)`` with your code, then grade it:
+
+    python -m wdail_np grade ch01          (or: python -m pytest tests/test_homework.py)
+
+A function that still raises NotImplementedError is skipped, not failed. Every check runs in
+float64 with tanh at random non-trivial parameters and compares your gradients with central
+finite differences (relative error <= 1e-6). Write each local derivative next to its forward
+formula, and name adjoints with a ``d`` prefix (the adjoint of ``h1`` is ``dh1``).
+"""
+import numpy as np
+
+
+def linear_backward(dz, cache):
+    """Adjoints of the linear layer z = x W + b.
+
+    dz    (N, D_out)  ∂L/∂z, the upstream gradient
+    cache (x, W)      as returned by ``linear_forward(x, W, b)``: x (N, D_in), W (D_in, D_out)
+
+    Returns ``(dx, grads)``: dx (N, D_in) and grads = {"W": (D_in, D_out), "b": (D_out,)}.
+    Each gradient has the shape of what it differentiates.
+    """
+    raise NotImplementedError("linear_backward: dx = dz Wᵀ, dW = xᵀ dz, db = Σ_n dz "
+                              "(hint: check every shape against the array it belongs to)")
+
+
+def tanh_backward(dy, cache):
+    """Adjoint of y = tanh(z), elementwise.
+
+    dy    (N, D)      ∂L/∂y
+    cache (z, act)    as returned by ``activation_forward(z, "tanh")``: z (N, D) is the input.
+                      Write tanh′ yourself (do not call ``act.df``).
+
+    Returns ``(dz, {})``: dz (N, D); tanh has no parameters, so its grads are an empty dict.
+    """
+    raise NotImplementedError("tanh_backward: dz = dy ⊙ tanh′(z), tanh′(z) = 1 − tanh²(z) "
+                              "(hint: tanh′ is a function of the output y = tanh z)")
+
+
+def mlp_backward(net, dy, cache, need_dx=True):
+    """The reverse sweep of ``MLP.forward``, for any depth: what ``net.backward`` computes.
+
+    net    an ``MLP``: ``net.num_layers`` layers, ``net.activations()`` their activations
+           (each with ``.f``, ``.df``, ``.name``; the last one is usually "identity")
+    dy     (N, out)  ∂L/∂y for the network's output y
+    cache  (hs, zs, params) from ``net.forward(params, x)``: per layer ℓ its input hs[ℓ]
+           (hs[0] = x) and pre-activation zs[ℓ] = hs[ℓ] W_ℓ + b_ℓ; params {"W0", "b0", ...}
+
+    Returns ``(dx, grads)``: dx (N, in) (may be None when ``need_dx`` is False) and grads keyed
+    like params. Per layer, from the top:
+
+        dz_ℓ = dh_ℓ₊₁ ⊙ f′_ℓ(z_ℓ);   dW_ℓ = h_ℓᵀ dz_ℓ;   db_ℓ = Σ_n dz_ℓ;   dh_ℓ = dz_ℓ W_ℓᵀ
+    """
+    raise NotImplementedError("mlp_backward: loop over the layers from the top, "
+                              "dz = dh ⊙ f′(z), dW = hᵀ dz, db = Σ dz, dh = dz Wᵀ")

@@ -1,0 +1,47 @@
+"""Homework, chapter 03: the WGAN-GP critic loss (paper Eq. 11-13).
+
+Replace each ``raise NotImplementedError(...)`` with your code, then grade it:
+
+    python -m wdail_np grade ch03
+
+    L_wd = mean_E D(x) − mean_π D(x)                                          (Eq. 11)
+    L_gp = mean_n (‖∇_x D(x̂_n)‖ − 1)²,  x̂ = ε x_π + (1 − ε) x_E,  ε ~ U[0, 1]  (Eq. 12)
+    the critic maximises L_wd − λ L_gp, i.e. minimises −L_wd + λ L_gp          (Eq. 13)
+
+Once these pass, ``train --homework`` uses them for the critic in a real run.
+"""
+import numpy as np
+
+# the two sweeps of chapter 02: the package's (or paste yours here once they pass)
+from wdail_np.critic import input_gradient, input_gradient_backward
+
+
+def gradient_penalty(g, lam=1.0):
+    """P = λ · mean_n (‖g_n‖ − 1)² and its gradient dP/dg.  g (N, d) -> (P float, dg (N, d)).
+
+    dP/dg_n = (2λ/N)(‖g_n‖ − 1) g_n / ‖g_n‖. At ‖g_n‖ = 0 the norm has no gradient: take
+    g_n/‖g_n‖ as 0 there (divide by max(‖g_n‖, 1e-12)), so the row adds to P but nothing is NaN.
+    """
+    raise NotImplementedError("gradient_penalty: Eq. 12, P = λ mean (‖g‖ − 1)², dP/dg = (2λ/N)(‖g‖ − 1) g/‖g‖ "
+                              "(hint: guard ‖g‖ = 0)")
+
+
+def wgan_gp_loss(net, params, x_expert, x_policy, x_hat, lam=10.0, wd_loss="wd"):
+    """The critic's loss −L_wd + λ L_gp and its gradient for every parameter.
+
+    net, params       the critic, an ``MLP`` with a scalar output, and its parameters
+    x_expert (N_E, d), x_policy (N_π, d)   the two batches (their sizes may differ)
+    x_hat (M, d)      the interpolates, where the penalty is taken; None or λ = 0: no penalty
+    wd_loss           "wd" (Eq. 11 as written) is what is graded
+
+    Returns ``(loss, parts, grads)``: loss a float, grads keyed like params, and parts a dict
+    with "w_estimate" (L_wd), "gp" (L_gp, without λ), "input_grad_norm" (mean ‖∇_x D(x̂)‖),
+    "d_expert" and "d_policy" (mean D on each side).
+
+    One forward pass on [x_E; x_π] (``net.forward``): ∂(−L_wd)/∂D is −1/N_E on expert rows and
+    +1/N_π on policy rows, pushed back by ``net.backward``. The penalty: g = input_gradient at
+    x̂, (L_gp, ∂L_gp/∂g) = gradient_penalty(g), then input_gradient_backward(∂L_gp/∂g) gives
+    ∂L_gp/∂params, added λ times.
+    """
+    raise NotImplementedError("wgan_gp_loss: Eq. 11-13, −(mean_E D − mean_π D) + λ L_gp(x̂), "
+                              "the gradient of each term added up (hint: mind which side gets the minus)")

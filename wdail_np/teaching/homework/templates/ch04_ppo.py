@@ -1,0 +1,63 @@
+"""Homework, chapter 04: PPO's pieces: GAE, the Gaussian log-probability's gradient, and the
+clipped surrogate of paper Eq. 10 with its backward.
+
+Replace each ``raise NotImplementedError(...)`` with your code, then grade it:
+
+    python -m wdail_np grade ch04
+
+Once these pass, ``train --homework`` uses them for the policy step of a real run.
+"""
+import numpy as np
+
+
+def gae(rewards, values, next_values, terminated, truncated, gamma, lam):
+    """Generalised Advantage Estimation over one time-ordered stream of T steps.
+
+    rewards (T,)       r_t
+    values (T,)        V(s_t)
+    next_values (T,)   V(s′_t) of the *true* next state, also at the last step of an episode
+    terminated (T,)    bool: the episode ended in a terminal state (the robot fell)
+    truncated (T,)     bool: the episode was cut by the time limit (it could have gone on)
+    gamma, lam         γ and λ
+
+    Returns ``(advantages (T,), returns (T,))``, returns = advantages + values:
+
+        δ_t = r_t + γ (1 − terminated_t) V(s′_t) − V(s_t)
+        Â_t = δ_t + γ λ (1 − done_t) Â_t+1,     done_t = terminated_t ∨ truncated_t
+
+    A terminated step has no future (nothing to bootstrap); a truncated one does (bootstrap
+    V(s′) of its real final state), and in both cases the next row starts a new episode.
+    The last step of the stream, if not terminated, is bootstrapped the same way.
+    """
+    raise NotImplementedError("gae: δ_t = r_t + γ(1 − terminated_t) V(s′_t) − V(s_t), then backwards "
+                              "Â_t = δ_t + γλ(1 − done_t) Â_t+1 (hint: terminated and truncated differ)")
+
+
+def gaussian_log_prob_backward(dlogp, a, mean, log_std):
+    """Backward of log π(a) = Σ_j [−(a_j − μ_j)²/(2σ_j²) − ℓ_j − ½ log 2π],  σ = e^ℓ.
+
+    dlogp (N,)      ∂L/∂log π for every sample
+    a, mean (N, A)  actions and the policy's means
+    log_std (A,)    ℓ, one vector shared by every state
+
+    Returns ``(dmean (N, A), dlog_std (A,))`` with
+        ∂log π/∂μ_j = (a_j − μ_j)/σ_j²,    ∂log π/∂ℓ_j = (a_j − μ_j)²/σ_j² − 1
+    """
+    raise NotImplementedError("gaussian_log_prob_backward: dmean = dlogp (a − μ)/σ², "
+                              "dlog_std = Σ_n dlogp ((a − μ)²/σ² − 1)")
+
+
+def clipped_surrogate(ratio, adv, clip):
+    """PPO's clipped surrogate as a loss to minimise, and its gradient (paper Eq. 10).
+
+    ratio (n,)   r_t = π_θ(a_t|s_t) / π_θold(a_t|s_t)
+    adv (n,)     Â_t
+    clip         ε (0.2)
+
+    Returns ``(loss, dratio (n,))`` with
+        loss = −L^CLIP = −mean_t min(r_t Â_t, clip(r_t, 1 − ε, 1 + ε) Â_t)
+    and dratio = ∂loss/∂r: −Â_t/n where the unclipped term r_t Â_t is the smaller (or equal)
+    one, 0 where the clipped term is smaller (the clip binds and r gets no gradient).
+    """
+    raise NotImplementedError("clipped_surrogate: Eq. 10, loss = −mean min(r Â, clip(r, 1−ε, 1+ε) Â) "
+                              "(hint: where is the gradient zero?)")

@@ -1,0 +1,151 @@
+"""The student's workspace: a folder with one Python file per chapter, made from the templates.
+
+- ``init(workspace)`` copies the templates there and never overwrites a file that exists;
+- ``grade(workspace, chapter)`` loads the files afresh (edits are seen at once) and grades
+  every function in them, printing the report card;
+- ``load_workspace(workspace, names)`` returns the functions the student has implemented (not
+  raising NotImplementedError) and that pass their grade, as a mapping name -> callable that
+  the training code takes as ``overrides``; an implemented function that fails its grade
+  stops it with a one-line error naming the function.
+
+A file is executed as a fresh module on every load (no bytecode is cached in the workspace).
+A file that cannot be loaded (a syntax error, a failing import) fails all its functions with
+the error; a function missing from its file is skipped.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import types
+from pathlib import Path
+from typing import Callable
+
+from .engine import Result, format_results, grade_function
+from .tasks import TASKS
+
+DEFAULT_WORKSPACE = os.path.join("notebooks", "homework")
+"""Where ``homework init`` puts the workspace, relative to the current folder."""
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+CHAPTERS: dict[str, str] = {"ch01": "ch01_backprop", "ch02": "ch02_double_backprop", "ch03": "ch03_critic_loss",
+                            "ch04": "ch04_ppo", "ch06": "ch06_bc", "ch09": "ch09_reward_shapes"}
+"""chapter -> the stem of its workspace file."""
+
+
+class HomeworkError(ValueError):
+    """A workspace that cannot be used as asked (missing, or an implemented function failing)."""
+
+
+def chapter_id(chapter: str) -> str:
+    """"ch01", "01", "1" or "ch01_backprop" -> "ch01"; anything else is a HomeworkError."""
+    c = str(chapter).strip().lower()
+    c = c.split("_")[0]
+    c = c[2:] if c.startswith("ch") else c
+    key = f"ch{int(c):02d}" if c.isdigit() else None
+    if key not in CHAPTERS:
+        raise HomeworkError(f"no homework for chapter {chapter!r}; chapters with homework: {', '.join(CHAPTERS)}")
+    return key
+
+
+def init(workspace: str = DEFAULT_WORKSPACE, log: Callable | None = print) -> dict[str, list[str]]:
+    """Copy every chapter's template into ``workspace`` (created if needed), keeping every file
+    that is already there. Returns {"created": [...], "kept": [...]} (file names)."""
+    ws = Path(workspace)
+    if ws.exists() and not ws.is_dir():
+        raise HomeworkError(f"homework folder {str(ws)!r} is a file, not a folder")
+    ws.mkdir(parents=True, exist_ok=True)
+    done = {"created": [], "kept": []}
+    for stem in CHAPTERS.values():
+        target = ws / f"{stem}.py"
+        if target.exists():
+            done["kept"].append(target.name)
+            continue
+        text = (TEMPLATES / f"{stem}.py").read_text(encoding="utf-8")
+        with open(target, "x", encoding="utf-8") as f:  # "x": never overwrite, even if created meanwhile
+            f.write(text)
+        done["created"].append(target.name)
+    if log:
+        if done["created"]:
+            log(f"created in {ws}: {', '.join(done['created'])}")
+        if done["kept"]:
+            log(f"kept (already there, not overwritten): {', '.join(done['kept'])}")
+        log(f"write your code in place of each 'raise NotImplementedError', then: python -m wdail_np grade --dir {ws}")
+    return done
+
+
+def _missing_workspace(ws: Path) -> HomeworkError:
+    return HomeworkError(f"homework folder {str(ws)!r} does not exist; create it with "
+                         f"'python -m wdail_np homework init --dir {ws}'")
+
+
+def load_module(workspace: str, chapter: str) -> types.ModuleType:
+    """Execute ``workspace/<chapter file>.py`` as a fresh module. Raises FileNotFoundError when the
+    file is missing, and whatever the file raises when it cannot be executed."""
+    path = Path(workspace) / f"{CHAPTERS[chapter_id(chapter)]}.py"
+    source = path.read_text(encoding="utf-8")  # FileNotFoundError if missing
+    name = f"wdail_homework_{path.stem}"
+    module = types.ModuleType(name)
+    module.__file__ = str(path)
+    sys.modules[name] = module  # dataclasses and pickling look a class's module up here
+    exec(compile(source, str(path), "exec"), module.__dict__)
+    return module
+
+
+def _grade_chapter(workspace: str, chapter: str, names=None) -> tuple[list[Result], dict[str, Callable]]:
+    tasks = [t for t in TASKS.values() if t.chapter == chapter and (names is None or t.name in names)]
+    file = f"{CHAPTERS[chapter]}.py"
+    try:
+        module = load_module(workspace, chapter)
+    except FileNotFoundError:
+        return [Result(chapter, t.name, "skipped", diagnosis=f"no {file} (homework init adds it)") for t in tasks], {}
+    except Exception as e:  # a syntax error or a failing import in the student's file
+        where = f" line {e.lineno}" if isinstance(e, SyntaxError) and e.lineno else ""
+        why = f"{file} cannot be loaded: {type(e).__name__}{where}: {e.msg if isinstance(e, SyntaxError) else e}"
+        return [Result(chapter, t.name, "fail", diagnosis=why) for t in tasks], {}
+    results, found = [], {}
+    for t in tasks:
+        fn = getattr(module, t.name, None)
+        if not callable(fn):
+            results.append(Result(chapter, t.name, "skipped", diagnosis=f"{file} defines no function {t.name}"))
+            continue
+        results.append(grade_function(t, fn))
+        found[t.name] = fn
+    return results, found
+
+
+def grade(workspace: str = DEFAULT_WORKSPACE, chapter: str | None = None, log: Callable | None = print,
+          names=None) -> list[Result]:
+    """Grade the workspace's functions (of one chapter, or all) and print the report card.
+    ``names`` restricts the grading to those functions."""
+    return _grade(workspace, chapter, log, names)[0]
+
+
+def _grade(workspace, chapter, log, names):
+    ws = Path(workspace)
+    if not ws.is_dir():
+        raise _missing_workspace(ws)
+    chapters = list(CHAPTERS) if chapter is None else [chapter_id(chapter)]
+    results, found = [], {}
+    for c in chapters:
+        r, f = _grade_chapter(str(ws), c, names)
+        results += r
+        found.update(f)
+    if log:
+        log(f"homework in {ws}\n" + format_results(results))
+    return results, found
+
+
+def load_workspace(workspace: str, names=None, log: Callable | None = None) -> dict[str, Callable]:
+    """name -> the workspace's function, for every function (of ``names``, default all) that the
+    student has implemented and that passes its grade. An implemented function that fails (or a
+    file that cannot be loaded) raises HomeworkError naming it; unattempted ones are left out."""
+    unknown = sorted(set(names or ()) - set(TASKS))
+    if unknown:
+        raise HomeworkError(f"no homework function {', '.join(unknown)}; known: {', '.join(TASKS)}")
+    results, found = _grade(workspace, None, log, names)
+    failed = [r for r in results if r.status == "fail"]
+    if failed:
+        r = failed[0]
+        more = f" (and {len(failed) - 1} more)" if len(failed) > 1 else ""
+        raise HomeworkError(f"homework function {r.name} ({CHAPTERS[r.chapter]}.py) fails its grade{more}: "
+                            f"{r.diagnosis}; 'python -m wdail_np grade {r.chapter} --dir {workspace}' shows the checks")
+    return {r.name: found[r.name] for r in results if r.passed}
