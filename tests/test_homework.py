@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from wdail_np.teaching import homework as hw
 from wdail_np.teaching.homework import templates
+from wdail_np.teaching.homework import workspace as hw
 from wdail_np.teaching.homework.mistakes import MISTAKES
 from wdail_np.teaching.homework.reference import REFERENCE
 

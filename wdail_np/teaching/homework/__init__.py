@@ -5,8 +5,9 @@
     python -m wdail_np grade [CHAPTER] [--dir DIR]                 # the report card
     python -m pytest tests/test_homework.py                        # the same, one test per function
 
-From a notebook: ``init(dir)``, ``grade(dir, "ch02")``, or ``check("tanh_backward", my_fn)`` for a
-function written in a cell. Modules (about 700 lines in all):
+From a notebook: ``from wdail_np.teaching.homework.workspace import check, grade, init``, then
+``init(dir)``, ``grade(dir, "ch02")``, or ``check("tanh_backward", my_fn)`` for a function
+written in a cell. Modules (about 900 lines in all):
 
 - ``templates/``: the stubs (ch01 backprop, ch02 double backprop, ch03 critic loss, ch04 PPO,
   ch06 BC, ch09 reward shapes); each raises NotImplementedError with a hint and its equation;
@@ -14,7 +15,7 @@ function written in a cell. Modules (about 700 lines in all):
   finite differences, the package's reference, the edge cases);
 - ``mistakes``: the known-wrong variants a failing answer is compared with to name its mistake;
 - ``engine``: the grading itself and the report card;
-- ``workspace``: init, loading the student's files, ``grade``, ``load_workspace``;
+- ``workspace``: init, loading the student's files, ``grade``, ``check``, ``load_workspace``;
 - ``reference``: every import of the package's own implementations, in one place.
 
 **The student's code in a real run.** ``load_workspace(dir, TRAINING_FUNCTIONS)`` grades the
@@ -30,25 +31,3 @@ and nothing below the experiment machinery imports this package:
 - BC's training loop looks up ``bc_loss_and_grads``;
 - config.json and summary.json list the overridden names under "homework".
 """
-from .engine import Result, format_results, grade_function
-from .tasks import TASKS
-from .workspace import CHAPTERS, DEFAULT_WORKSPACE, HomeworkError, chapter_id, grade, init, load_workspace
-
-TRAINING_FUNCTIONS = ("input_gradient", "input_gradient_backward", "gradient_penalty", "wgan_gp_loss", "gae",
-                      "gaussian_log_prob_backward", "clipped_surrogate", "bc_loss_and_grads")
-"""The workspace functions a training run can use in place of the package's."""
-
-
-def check(name: str, fn, log=print) -> Result:
-    """Grade one function written anywhere (e.g. in a notebook cell) as the homework's ``name``;
-    prints one line and returns the ``Result``."""
-    if name not in TASKS:
-        raise HomeworkError(f"no homework function {name!r}; known: {', '.join(TASKS)}")
-    r = grade_function(TASKS[name], fn)
-    if log:
-        log(r.line())
-    return r
-
-
-__all__ = ["CHAPTERS", "DEFAULT_WORKSPACE", "TASKS", "TRAINING_FUNCTIONS", "HomeworkError", "Result", "chapter_id",
-           "check", "format_results", "grade", "grade_function", "init", "load_workspace"]

@@ -10,17 +10,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from wdail_np.bc import bc_loss_and_grads
-from wdail_np.buffer import gae
-from wdail_np.checks import random_params
-from wdail_np.critic import (InputGradCache, gradient_penalty, input_gradient, input_gradient_backward,
-                             wgan_gp_loss)
-from wdail_np.distributions import gaussian_log_prob, gaussian_log_prob_backward
-from wdail_np.gradcheck import TOLERANCE, numerical_gradient, numerical_vjp, rel_error
-from wdail_np.layers import activation_backward, activation_forward, linear_backward, linear_forward
-from wdail_np.mlp import MLP
-from wdail_np.policy import GaussianPolicy
-from wdail_np import rewards
+from wdail_np.imitation import rewards
+from wdail_np.imitation.bc import bc_loss_and_grads
+from wdail_np.imitation.critic import (InputGradCache, gradient_penalty, input_gradient, input_gradient_backward,
+                                       wgan_gp_loss)
+from wdail_np.nn.checks import random_params
+from wdail_np.nn.distributions import gaussian_log_prob, gaussian_log_prob_backward
+from wdail_np.nn.gradcheck import TOLERANCE, numerical_gradient, numerical_vjp, rel_error
+from wdail_np.nn.layers import activation_backward, activation_forward, linear_backward, linear_forward
+from wdail_np.nn.mlp import MLP
+from wdail_np.rl.policy import GaussianPolicy
+from wdail_np.rl.rollout import gae
 
 __all__ = ["REFERENCE", "MLP", "GaussianPolicy", "InputGradCache", "TOLERANCE", "activation_forward",
            "clipped_surrogate", "gaussian_log_prob", "linear_forward", "numerical_gradient", "numerical_vjp",

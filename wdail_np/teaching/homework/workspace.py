@@ -23,6 +23,10 @@ from typing import Callable
 from .engine import Result, format_results, grade_function
 from .tasks import TASKS
 
+TRAINING_FUNCTIONS = ("input_gradient", "input_gradient_backward", "gradient_penalty", "wgan_gp_loss", "gae",
+                      "gaussian_log_prob_backward", "clipped_surrogate", "bc_loss_and_grads")
+"""The workspace functions a training run can use in place of the package's."""
+
 DEFAULT_WORKSPACE = os.path.join("notebooks", "homework")
 """Where ``homework init`` puts the workspace, relative to the current folder."""
 TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -75,6 +79,17 @@ def init(workspace: str = DEFAULT_WORKSPACE, log: Callable | None = print) -> di
 def _missing_workspace(ws: Path) -> HomeworkError:
     return HomeworkError(f"homework folder {str(ws)!r} does not exist; create it with "
                          f"'python -m wdail_np homework init --dir {ws}'")
+
+
+def check(name: str, fn: Callable, log: Callable | None = print) -> Result:
+    """Grade one function written anywhere (e.g. in a notebook cell) as the homework's ``name``;
+    prints one line and returns the ``Result``."""
+    if name not in TASKS:
+        raise HomeworkError(f"no homework function {name!r}; known: {', '.join(TASKS)}")
+    r = grade_function(TASKS[name], fn)
+    if log:
+        log(r.line())
+    return r
 
 
 def load_module(workspace: str, chapter: str) -> types.ModuleType:

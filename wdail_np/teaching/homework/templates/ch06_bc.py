@@ -9,7 +9,7 @@ Replace the ``raise NotImplementedError(...)`` with your code, then grade it:
 import numpy as np
 
 # chapter 04's Gaussian: the package's (or paste yours here once it passes)
-from wdail_np.distributions import gaussian_log_prob, gaussian_log_prob_backward
+from wdail_np.nn.distributions import gaussian_log_prob, gaussian_log_prob_backward
 
 
 def bc_loss_and_grads(policy, obs_n, actions):

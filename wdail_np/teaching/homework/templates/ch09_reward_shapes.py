@@ -12,7 +12,7 @@ needs nothing.) Underflow to 0 is fine.
 """
 import numpy as np
 
-from wdail_np.rewards import EXP_CAP  # 50: exp and neg_exp cap their exponent here
+from wdail_np.imitation.rewards import EXP_CAP  # 50: exp and neg_exp cap their exponent here
 
 
 def sigmoid(x):
