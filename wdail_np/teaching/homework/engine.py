@@ -123,11 +123,10 @@ def _arrays(obj, path="", depth=0):
 
 
 def _changed_arguments(before: tuple, after: tuple) -> list[str]:
-    changed = []
-    for (p, a), (_, b) in zip(_arrays(before), _arrays(after)):
-        if a.shape != b.shape or not np.array_equal(a, b, equal_nan=True):
-            changed.append(f"argument{p}")
-    return changed
+    """Paths of the arrays in ``before`` that are not the same in ``after`` (a call's arguments)."""
+    now = dict(_arrays(after))
+    return [f"argument{p}" for p, a in _arrays(before)
+            if p not in now or now[p].shape != a.shape or not np.array_equal(now[p], a, equal_nan=True)]
 
 
 def _close(a: np.ndarray, b: np.ndarray, tol: float = TOLERANCE) -> bool:
