@@ -247,12 +247,44 @@ def test_mlp_tanh_gradients_params_and_input(sizes, out_activation):
     assert errs[worst] <= TOLERANCE, f"{worst}: {errs[worst]:.2e} ({errs})"
 
 
-def test_mlp_predict_equals_forward():
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+@pytest.mark.parametrize("activation", sorted(ACTIVATIONS))
+def test_mlp_predict_equals_the_composed_forward_bit_for_bit(activation, dtype):
+    """``predict`` (one fused loop, no caches) gives exactly the bytes of ``forward`` (the layers'
+    functions composed), so rollouts act on the same numbers as training sees."""
     rng = rng_for(13)
-    net = MLP((3, 8, 8, 2))
+    net = MLP((3, 8, 8, 2), activation=activation, out_activation="tanh")
+    params = {k: v.astype(dtype) for k, v in checks.random_params(net, rng).items()}
+    x = rng.standard_normal((5, 3)).astype(dtype)
+    y = net.predict(params, x)
+    assert y.dtype == dtype
+    assert y.tobytes() == net.forward(params, x)[0].tobytes()
+
+
+def test_mlp_is_its_layers_composed():
+    """forward/backward are linear_forward/activation_forward and their backward functions in
+    sequence: the same numbers as calling chapter 1's functions by hand, layer by layer."""
+    rng = rng_for(16)
+    net = MLP((4, 6, 5, 2), activation="tanh")
     params = checks.random_params(net, rng)
-    x = rng.standard_normal((5, 3))
-    np.testing.assert_array_equal(net.predict(params, x), net.forward(params, x)[0])
+    x, dout = rng.standard_normal((7, 4)), rng.standard_normal((7, 2))
+    h, caches = x, []
+    for i, name in enumerate([a.name for a in net.activations()]):
+        z, lc = linear_forward(h, params[f"W{i}"], params[f"b{i}"])
+        h, ac = activation_forward(z, name)
+        caches.append((lc, ac))
+    y, cache = net.forward(params, x)
+    np.testing.assert_array_equal(y, h)
+    dh, grads = dout, {}
+    for i in reversed(range(net.num_layers)):
+        dz, _ = activation_backward(dh, caches[i][1])
+        dh, g = linear_backward(dz, caches[i][0])
+        grads[f"W{i}"], grads[f"b{i}"] = g["W"], g["b"]
+    dx, net_grads = net.backward(dout, cache)
+    np.testing.assert_array_equal(dx, dh)
+    for k in params:
+        np.testing.assert_array_equal(net_grads[k], grads[k])
+    assert net.backward(dout, cache, need_dx=False)[0] is None
 
 
 def test_mlp_rejects_bad_architecture():

@@ -7,7 +7,7 @@ Every layer is a pair of pure functions::
 
 Parameters live in plain dicts, gradients come back keyed like the parameters, and nothing is
 stored on objects. Every activation offers f, f' and f'' (the second derivative is needed by the
-gradient penalty's double backprop, see ``wdail_np.critic``).
+gradient penalty's double backprop, see ``wdail_np.imitation.critic``).
 
 Shapes: x is (N, D_in), W is (D_in, D_out), b is (D_out,).
 """
@@ -28,12 +28,15 @@ def linear_forward(x: np.ndarray, W: np.ndarray, b: np.ndarray):
     return z, (x, W)
 
 
-def linear_backward(dz: np.ndarray, cache):
-    """Adjoints of z = x W + b:  dx = dz Wᵀ,  dW = xᵀ dz,  db = Σ_n dz."""
+def linear_backward(dz: np.ndarray, cache, need_dx: bool = True):
+    """Adjoints of z = x W + b:  dx = dz Wᵀ,  dW = xᵀ dz,  db = Σ_n dz.
+
+    ``need_dx=False`` skips the product dz Wᵀ (dx is then None): the first layer of a network
+    whose input is data, not a parameter, needs only dW and db."""
     x, W = cache
     assert dz.shape == (x.shape[0], W.shape[1]), f"dz {dz.shape} vs z {(x.shape[0], W.shape[1])}"
-    dx = dz @ W.T
     grads = {"W": x.T @ dz, "b": dz.sum(axis=0)}
+    dx = dz @ W.T if need_dx else None
     return dx, grads
 
 
@@ -106,13 +109,17 @@ def get_activation(name: str) -> Activation:
 
 
 def activation_forward(z: np.ndarray, name: str):
-    """y = f(z); the cache keeps z (f' and f'' are evaluated from it)."""
+    """y = f(z); the cache keeps z and y (the backward pass reads f'(z) off y)."""
     act = get_activation(name)
-    return act.f(z), (z, act)
+    y = act.f(z)
+    return y, (z, y, act)
 
 
 def activation_backward(dy: np.ndarray, cache):
-    """dz = dy ⊙ f'(z). Activations have no parameters, so grads is empty."""
-    z, act = cache
+    """dz = dy ⊙ f'(z). Activations have no parameters, so grads is empty.
+
+    f'(z) is computed from the output y = f(z) kept by the forward pass (1 − y² for tanh), the
+    same numbers as from z without evaluating f a second time."""
+    z, y, act = cache
     assert dy.shape == z.shape, f"dy {dy.shape} vs z {z.shape}"
-    return dy * act.df(z), {}
+    return dy * act.df_y(y), {}

@@ -1,4 +1,4 @@
-"""A multi-layer perceptron built from the functional layers in ``wdail_np.layers``.
+"""A multi-layer perceptron composed of the functional layers in ``wdail_np.nn.layers``.
 
 ``MLP`` only describes the architecture (sizes and activations); the parameters are a plain dict
 ``{"W0", "b0", "W1", "b1", ...}`` that the caller owns, so the object has no hidden state::
@@ -8,16 +8,20 @@
     y, cache = net.forward(params, x)      # x (N, 11) -> y (N, 1)
     dx, grads = net.backward(dy, cache)    # grads keyed like params
 
-The cache keeps, per layer ℓ, its input h_ℓ and pre-activation z_ℓ = h_ℓ W_ℓ + b_ℓ; the critic's
-double backprop (``wdail_np.critic``) reads it too.
+Layer ℓ is ``linear_forward`` then ``activation_forward``; the backward pass runs their backward
+functions in reverse order, so the network is exactly its layers composed. The cache keeps, per
+layer ℓ, its input h_ℓ and pre-activation z_ℓ = h_ℓ W_ℓ + b_ℓ (``MLPCache``); the critic's double
+backprop (``wdail_np.imitation.double_backprop``) reads them too. ``predict`` is the same forward
+pass fused into one loop without caches, for rollouts (a test checks it equals ``forward``).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from .layers import get_activation
+from .layers import activation_backward, activation_forward, get_activation, linear_backward, linear_forward
 
 
 def orthogonal(shape: tuple[int, int], gain: float, rng: np.random.Generator, dtype=np.float64):
@@ -33,6 +37,19 @@ def orthogonal(shape: tuple[int, int], gain: float, rng: np.random.Generator, dt
     if rows < cols:
         q = q.T
     return (gain * q).astype(dtype)
+
+
+class MLPCache(NamedTuple):
+    """What ``MLP.forward`` keeps for the backward pass. Per layer ℓ = 0 … L−1:
+
+    hs[ℓ] (N, n_ℓ)     input of layer ℓ (hs[0] = x)
+    zs[ℓ] (N, n_ℓ₊₁)   pre-activation z_ℓ = h_ℓ W_ℓ + b_ℓ
+    layers[ℓ]          (linear cache, activation cache) of the layer's two functions
+    """
+
+    hs: list
+    zs: list
+    layers: list
 
 
 @dataclass(frozen=True)
@@ -83,42 +100,37 @@ class MLP:
         return params
 
     def forward(self, params: dict, x: np.ndarray):
-        """y = f_L(... f_1(x W_0 + b_0) ...). Returns (y, cache); cache = (hs, zs)."""
-        hs, zs = [], []
+        """y = f_L(... f_1(x W_0 + b_0) ...), layer by layer. Returns (y, ``MLPCache``)."""
+        hs, zs, layers = [], [], []
         h = x
         for i, act in enumerate(self._acts):
-            z = h @ params[f"W{i}"] + params[f"b{i}"]  # (N, size[i+1])
+            z, linear_cache = linear_forward(h, params[f"W{i}"], params[f"b{i}"])  # (N, size[i+1])
             hs.append(h)
             zs.append(z)
-            h = z if act.name == "identity" else act.f(z)
-        return h, (hs, zs, params)
+            h, activation_cache = activation_forward(z, act.name)
+            layers.append((linear_cache, activation_cache))
+        return h, MLPCache(hs, zs, layers)
 
     def predict(self, params: dict, x: np.ndarray) -> np.ndarray:
-        """Forward pass without keeping a cache (for rollouts and evaluation)."""
+        """``forward(params, x)[0]`` fused into one loop without caches (rollouts, evaluation)."""
         h = x
         for i, act in enumerate(self._acts):
             z = h @ params[f"W{i}"] + params[f"b{i}"]
-            h = z if act.name == "identity" else act.f(z)
+            h = act.f(z)
         return h
 
-    def backward(self, dy: np.ndarray, cache, need_dx: bool = True):
-        """Reverse sweep: dz = dh ⊙ f'(z); dW = hᵀ dz; db = Σ dz; dh_below = dz Wᵀ.
+    def backward(self, dy: np.ndarray, cache: MLPCache, need_dx: bool = True):
+        """The layers' backward functions in reverse order: dz = dh ⊙ f'(z), then dW = hᵀ dz,
+        db = Σ dz, dh_below = dz Wᵀ.
 
         ``need_dx=False`` skips the last product dx = dz_0 W_0ᵀ (returns None for dx) when only
         the parameter gradients are wanted, as in every training step."""
-        hs, zs, params = cache
-        assert dy.shape == zs[-1].shape, f"dy {dy.shape} vs output {zs[-1].shape}"
+        assert dy.shape == cache.zs[-1].shape, f"dy {dy.shape} vs output {cache.zs[-1].shape}"
         grads = {}
         dh = dy
-        L = self.num_layers
-        for i, act in reversed(list(enumerate(self._acts))):
-            # f'(z) from the layer's output where we kept it (hs[i+1] = f(z_i)), else from z
-            if act.name == "identity":  # f' = 1
-                dz = dh
-            else:
-                fprime = act.df_y(hs[i + 1]) if i + 1 < L else act.df(zs[i])
-                dz = dh * fprime  # (N, size[i+1])
-            grads[f"W{i}"] = hs[i].T @ dz
-            grads[f"b{i}"] = dz.sum(axis=0)
-            dh = dz @ params[f"W{i}"].T if (i > 0 or need_dx) else None
+        for i in reversed(range(self.num_layers)):
+            linear_cache, activation_cache = cache.layers[i]
+            dz, _ = activation_backward(dh, activation_cache)  # (N, size[i+1])
+            dh, layer_grads = linear_backward(dz, linear_cache, need_dx=i > 0 or need_dx)
+            grads[f"W{i}"], grads[f"b{i}"] = layer_grads["W"], layer_grads["b"]
         return dh, grads
