@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import re
 import shutil
@@ -20,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wdail_np.experiments import provenance
-from wdail_np.experiments.provenance import code_commit, demo_record, file_sha256, portable_path
+from wdail_np.experiments.provenance import code_commit, demo_record, file_sha256
+from wdail_np.rl.files import PACKAGE_DIR, portable_path
 
 ROOT = Path(__file__).resolve().parents[1]
 HAS_GIT = shutil.which("git") is not None
@@ -93,7 +94,7 @@ def repo(tmp_path):
     if not HAS_GIT:
         pytest.skip("git is not installed")
     root = tmp_path / "repo"
-    pkg = root / provenance.PACKAGE_DIR.name
+    pkg = root / PACKAGE_DIR.name
     (pkg / "results").mkdir(parents=True)
     (pkg / "core.py").write_text("x = 1\n")
     (root / "README.md").write_text("readme\n")
@@ -208,7 +209,6 @@ def test_the_citation_pattern():
         assert not CITATION.search(fine), fine
 
 
-@pytest.mark.xfail(strict=True, reason="the citations are replaced by pointers into the notes in the next step")
 def test_nothing_cites_a_file_outside_the_repository_or_an_issue_number():
     hits = {}
     for rel in _tracked_files():
@@ -254,3 +254,61 @@ def test_every_pointer_into_the_notes_names_a_section_that_exists():
             if m.group(1) not in anchors:
                 missing.append(f"{rel}: #{m.group(1)}")
     assert cited > 10 and not missing, missing
+
+
+# ---------------------------------------------------------------------------------------------
+# the records the code writes
+# ---------------------------------------------------------------------------------------------
+def _json(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+@pytest.mark.slow
+def test_a_bc_run_records_its_demo_file_by_name_with_its_sha256_and_resumes_only_with_it(tmp_path):
+    from wdail_np.experiments.train import resume_run, train_main
+    shipped = ROOT / "wdail_np" / "data" / "InvertedPendulum-v5.npz"
+    elsewhere = tmp_path / "far" / "away" / "pendulum_expert.npz"
+    elsewhere.parent.mkdir(parents=True)
+    shutil.copy(shipped, elsewhere)
+    out = tmp_path / "run"
+    train_main("bc", "InvertedPendulum-v5", str(out), num_trajs=1, steps=20, demos=str(elsewhere), log=lambda *_: None)
+    cfg = _json(out / "config.json")
+    assert cfg["demos"] == "pendulum_expert.npz" and cfg["demos_sha256"] == file_sha256(shipped)
+    assert "demos_file" not in cfg and str(tmp_path) not in json.dumps(cfg)
+    assert cfg["code_commit"] == code_commit()
+    (out / "summary.json").unlink()  # an unfinished BC run: --resume runs it again from its demo file
+    with pytest.raises(FileNotFoundError, match="pendulum_expert.npz.*pass --demos"):
+        resume_run(str(out), log=lambda *_: None)  # outside the repository: the record cannot find it
+    other = tmp_path / "other.npz"
+    other.write_bytes(elsewhere.read_bytes() + b"\0")
+    with pytest.raises(ValueError, match="--demos .*other.npz .the run used pendulum_expert.npz, sha256"):
+        resume_run(str(out), log=lambda *_: None, demos=str(other))
+    assert resume_run(str(out), log=lambda *_: None, demos=str(elsewhere))["final_normalized_score"] is not None
+
+
+@pytest.mark.slow
+def test_a_wdail_run_records_the_shipped_file_and_its_checkpoint_agrees(tmp_path):
+    from wdail_np.experiments.train import resume_run, train_main
+    out = tmp_path / "run"
+    kw = dict(num_trajs=1, steps=2048, eval_every=2048, eval_episodes=1, warmup_epochs=1, critic_epochs=1)
+    train_main("wdail", "InvertedPendulum-v5", str(out), log=lambda *_: None, **kw)
+    cfg = _json(out / "config.json")
+    assert cfg["demos"] == "wdail_np/data/InvertedPendulum-v5.npz"
+    assert cfg["demos_sha256"] == file_sha256(ROOT / cfg["demos"]) and "demos_file" not in cfg
+    with np.load(out / "checkpoint.npz", allow_pickle=False) as z:
+        assert json.loads(str(z["checkpoint/meta"]))["config"]["demos"] == cfg["demos"]
+    (out / "summary.json").unlink()
+    assert resume_run(str(out), log=lambda *_: None)["env_steps"] == 2048  # the record resumes as it is
+
+
+@pytest.mark.slow
+def test_an_expert_file_records_its_command_without_a_machine_path(tmp_path):
+    from wdail_np.imitation.experts import expert_main
+    out = tmp_path / "deep" / "pendulum.npz"
+    out.parent.mkdir()
+    expert_main("InvertedPendulum-v5", 512, 0, str(out), episodes=1, log=lambda *_: None,
+                rollout_steps=256, minibatch_size=64, epochs=1)
+    with np.load(out, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+    assert "--out pendulum.npz " in meta["command"] and str(tmp_path) not in json.dumps(meta)

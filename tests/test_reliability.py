@@ -1,4 +1,4 @@
-"""Reliability (issue 7): checkpoints and exact resume after SIGKILL and Ctrl-C, determinism, bad
+"""Reliability: checkpoints and exact resume after SIGKILL and Ctrl-C, determinism, bad
 input refused before anything in the output folder is touched, the demo loader under random
 malformed files, and divergence stopping with a message while the last good checkpoint stays.
 

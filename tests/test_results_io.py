@@ -18,6 +18,7 @@ from wdail_np.experiments import grids as G  # noqa: E402
 from wdail_np.experiments import figures as F  # noqa: E402
 from wdail_np.cli import build_parser  # noqa: E402
 from wdail_np.rl.files import write_csv, write_json  # noqa: E402
+from wdail_np.experiments.provenance import shipped_sha256  # noqa: E402
 from wdail_np.experiments.sweep import grid, run_name  # noqa: E402
 
 
@@ -34,7 +35,7 @@ def fake_run(root, env, algo, shape, n, seed, scores, steps=None, finished=True,
         if critic_loss:
             cfg["critic_loss"] = critic_loss
         if demos_sha256 is not None:
-            cfg["demos_sha256"] = R.shipped_sha256(env) if demos_sha256 == "shipped" else demos_sha256
+            cfg["demos_sha256"] = shipped_sha256(env) if demos_sha256 == "shipped" else demos_sha256
         write_json(os.path.join(folder, "config.json"), cfg)
     rows = []
     for i, (s, x) in enumerate(zip(scores, steps)):
@@ -331,7 +332,7 @@ def test_runs_are_pooled_only_when_made_from_the_shipped_demo_file(tmp_path):
     r = str(tmp_path / "results")
     H = "Hopper-v5"
     shipped = hashlib.sha256(open(os.path.join(G.RESULTS_DIR, "..", "data", f"{H}.npz"), "rb").read()).hexdigest()
-    assert R.shipped_sha256(H) == shipped and R.shipped_sha256("Ant-v5") is None  # none ships for Ant
+    assert shipped_sha256(H) == shipped and shipped_sha256("Ant-v5") is None  # none ships for Ant
     fake_run(r, H, "wdail", "exp", 1, 0, [0.9])
     fake_run(r, H, "wdail", "exp", 1, 1, [0.1], demos_sha256="0" * 64)  # an earlier version of the file
     fake_run(r, H, "wdail", "exp", 1, 2, [0.2], demos_sha256=None)      # recorded before the sha256 was

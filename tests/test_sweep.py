@@ -33,3 +33,5 @@ def test_sweep_runs_skips_finished_and_summarizes(tmp_path, capsys):
     assert capsys.readouterr().out == ""  # no pending commands
     history = json.load(open(os.path.join(out, "sweep_commands.json")))  # --print-commands records nothing
     assert len(history) == 2 and history[0]["command"].startswith("python -m wdail_np sweep --envs InvertedPendulum-v5")
+    assert " --out sw" in history[0]["command"] and str(tmp_path) not in json.dumps(history)  # no machine path
+    assert "code_commit" in history[0]

@@ -3,14 +3,19 @@
 A run record (``config.json``, ``sweep_commands.json``, a demo file's ``meta``) must mean the same
 on any machine, so it never holds an absolute path:
 
-- ``portable_path(path)``: a path inside the repository, relative to its root
+- ``portable_path(path)`` (from ``rl.files``, so the expert's recorder can use it too): a path
+  inside the repository, relative to its root
   (``wdail_np/data/Hopper-v5.npz``, the shipped file of a task); any other path by its file name
   only (``my_expert.npz``), since the folder it sat in exists only on that machine.
 - ``demo_record(path)``: the demo file as ``portable_path`` names it, and its sha256, so a run made
   from a demo file that has since been remade is told apart from one made from the current file.
+- ``shipped_sha256(env_id)``: the sha256 of the demo file shipped now for a task, the one a run's
+  ``demos_sha256`` must equal for the run to be pooled with the committed results.
 - ``code_commit()``: the git commit of the code that runs, ``"<sha>-dirty"`` when the package's
   files differ from it (``wdail_np/results/``, which runs write into, does not count), ``None``
   when neither git nor an archived commit says.
+- ``run_origin(demos, env_id)``: the demo record and the code commit, as a run's ``config.json``
+  holds them; ``recorded_demo_file`` finds a recorded demo file again (for a run that re-reads it).
 
 "The repository" is the folder that holds the ``wdail_np`` package (when the package is
 installed, that is site-packages, and shipped files still come out as ``wdail_np/data/...``).
@@ -19,7 +24,7 @@ commit that ``git archive`` wrote into ``_ARCHIVED_COMMIT`` below (the repositor
 ``.gitattributes`` marks this file ``export-subst``). Such a copy cannot tell whether it was
 edited after extraction.
 
-Standard library only; nothing here imports the rest of the package.
+Standard library only (and ``imitation.demos`` for where the shipped files are).
 """
 from __future__ import annotations
 
@@ -29,23 +34,13 @@ import re
 import subprocess
 from pathlib import Path
 
-PACKAGE_DIR = Path(__file__).resolve().parents[1]
-REPO_ROOT = PACKAGE_DIR.parent
+from ..imitation.demos import shipped_demos_path
+from ..rl.files import PACKAGE_DIR, portable_path, REPO_ROOT
+
 DIRTY = "-dirty"
 _ARCHIVED_COMMIT = "$Format:%H$"  # git archive replaces this with the commit (export-subst)
 _SHA1 = re.compile(r"^[0-9a-f]{40}$")
 _IGNORED_CHANGES = ("results",)  # run outputs inside the package: not code
-
-
-def portable_path(path, root: Path | None = None) -> str:
-    """``path`` relative to the repository root (POSIX separators) when it lies inside it, else its
-    file name alone."""
-    root = Path(REPO_ROOT if root is None else root).resolve()
-    p = Path(os.path.abspath(os.fspath(path))).resolve()
-    try:
-        return p.relative_to(root).as_posix()
-    except ValueError:
-        return p.name
 
 
 def file_sha256(path, chunk: int = 1 << 20) -> str:
@@ -63,6 +58,36 @@ def demo_record(path, root: Path | None = None) -> dict:
     if not os.path.isfile(path):
         raise FileNotFoundError(f"demo file {os.fspath(path)!r} does not exist")
     return {"demos": portable_path(path, root), "demos_sha256": file_sha256(path)}
+
+
+def run_origin(demos, env_id: str) -> dict:
+    """What a run's ``config.json`` records of its origin: ``demo_record`` of its demo file (``demos``;
+    None: the file shipped for ``env_id``) and ``code_commit``."""
+    return {**demo_record(demos or shipped_demos_path(env_id)), "code_commit": code_commit()}
+
+
+def recorded_demo_file(name: str, sha256: str, root: Path | None = None) -> str | None:
+    """The file a record's ``demos`` names inside the repository, if it is there with the recorded
+    bytes (``sha256``); None otherwise (a file outside the repository, or changed since)."""
+    path = Path(REPO_ROOT if root is None else root) / name
+    return str(path) if path.is_file() and file_sha256(path) == sha256 else None
+
+
+_SHIPPED_SHA: dict[tuple, str] = {}
+
+
+def shipped_sha256(env_id: str) -> str | None:
+    """sha256 of the demo file shipped for ``env_id`` now (None when none ships); hashed once per
+    version of the file (its size and modification time key the cache)."""
+    try:
+        path = shipped_demos_path(env_id)
+    except FileNotFoundError:
+        return None
+    st = os.stat(path)
+    key = (path, st.st_size, st.st_mtime_ns)
+    if key not in _SHIPPED_SHA:
+        _SHIPPED_SHA[key] = file_sha256(path)
+    return _SHIPPED_SHA[key]
 
 
 def _git(root: Path, *args: str) -> str | None:

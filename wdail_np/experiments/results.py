@@ -7,11 +7,9 @@ say "no runs yet") and returns ``(fig, table)``, the table being the list of dic
 
 ``wdail_np.claims`` sets the paper's claims against these tables.
 
-Runs are pooled only when they were made from the same demonstrations: each run's ``config.json``
-records the sha256 of its demo file (``Run.demos_sha256``), and ``load_runs(..., left_out=[])`` keeps
-only the runs made from the file shipped now for their task (``on_shipped_data``), handing the others
-(made from an earlier version of a remade file, from another file, or recorded before the sha256 was)
-to ``left_out``. The report and the claims read the runs that way.
+Runs are pooled only when made from the same demonstrations: ``load_runs(..., left_out=[])`` keeps the
+runs whose ``config.json`` records the sha256 of the demo file shipped now for their task
+(``on_shipped_data``) and hands the others to ``left_out``; the report and the claims read runs that way.
 
 Scores are normalised (random policy 0, expert 1). A run's *final* score is its last evaluation
 (10 deterministic episodes at the end of the budget); *best* is its best evaluation. Means and stds
@@ -27,11 +25,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..imitation.demos import shipped_demos_path
 from ..imitation.rewards import PAPER_SHAPES, SHAPES
 from ..rl.files import read_csv
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS
-from .provenance import file_sha256
+from .provenance import shipped_sha256
 
 ALGO_ORDER = ("wdail", "gail", "bc")
 GROUP_KEYS = ("env", "algo", "reward_shape", "num_trajs", "fixed_horizon", "critic_loss")
@@ -115,23 +112,6 @@ def load_run(folder: str) -> Run:
                demos_sha256=cfg.get("demos_sha256"))
 
 
-_SHIPPED_SHA: dict[tuple, str | None] = {}
-
-
-def shipped_sha256(env_id: str) -> str | None:
-    """sha256 of the demo file shipped for ``env_id`` now (None when none ships); read once per file
-    version (the file's size and modification time key the cache)."""
-    try:
-        path = shipped_demos_path(env_id)
-    except FileNotFoundError:
-        return None
-    st = os.stat(path)
-    key = (path, st.st_size, st.st_mtime_ns)
-    if key not in _SHIPPED_SHA:
-        _SHIPPED_SHA[key] = file_sha256(path)
-    return _SHIPPED_SHA[key]
-
-
 def on_shipped_data(run: Run) -> bool:
     """Was ``run`` made from the demo file shipped now for its task?"""
     return run.demos_sha256 is not None and run.demos_sha256 == shipped_sha256(run.env)
@@ -139,15 +119,13 @@ def on_shipped_data(run: Run) -> bool:
 
 def left_out_summary(left_out: list[Run]) -> str:
     """One sentence: how many runs were left out as not made from the shipped data, per task, and why."""
-    by_path = {os.path.normpath(r.path): r for r in left_out}
-    if not by_path:
+    runs = list({os.path.normpath(r.path): r for r in left_out}.values())  # a run read twice counts once
+    if not runs:
         return "Every run was made from the demo files shipped now (their sha256 matches)."
-    per_env: dict[str, int] = {}
-    for r in by_path.values():
-        per_env[r.env] = per_env.get(r.env, 0) + 1
-    unrecorded = sum(r.demos_sha256 is None for r in by_path.values())
-    tasks = ", ".join(f"{e}: {n}" for e, n in sorted(per_env.items(), key=lambda kv: _task_index(kv[0])))
-    return (f"{len(by_path)} run{'s' if len(by_path) != 1 else ''} left out of every table, figure and claim "
+    envs = [r.env for r in runs]
+    unrecorded = sum(r.demos_sha256 is None for r in runs)
+    tasks = ", ".join(f"{e}: {envs.count(e)}" for e in sorted(set(envs), key=_task_index))
+    return (f"{len(runs)} run{'s' if len(runs) != 1 else ''} left out of every table, figure and claim "
             f"({tasks}): the sha256 of the demo file they learned from (in their config.json) is not that of the "
             "file shipped now for their task, so they were made from an earlier version of a remade demo file "
             "or from another file" + (f" ({unrecorded} recorded no sha256)" if unrecorded else "") + ".")

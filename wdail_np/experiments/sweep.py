@@ -22,7 +22,8 @@ import time
 
 from .. import __version__
 from ..imitation.rewards import SHAPES
-from ..rl.files import write_csv, write_json
+from ..rl.files import portable_path, write_csv, write_json
+from .provenance import code_commit
 from .train import ALGOS, CHECKPOINT
 
 
@@ -104,9 +105,11 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
         return 0
     record = os.path.join(out, "sweep_commands.json")  # every sweep command that wrote into DIR
     history = json.load(open(record)) if os.path.exists(record) else []
-    cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample, fixed_horizon, critic_loss)
-    history.append({"command": cmd, "version": __version__, "started": time.strftime("%Y-%m-%d %H:%M:%S"),
-                    "runs": [os.path.relpath(f, out) for f, _ in runs]})
+    # --out as the repository sees it (by its name alone when outside): no machine path in the record
+    cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, portable_path(out), subsample,
+                       fixed_horizon, critic_loss)
+    history.append({"command": cmd, "version": __version__, "code_commit": code_commit(),
+                    "started": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": [os.path.relpath(f, out) for f, _ in runs]})
     write_json(record, history)
     log(f"sweep: {len(runs)} runs, {len(runs) - len(pending)} finished, {len(pending)} to go, {jobs} at a time -> {out}")
     running: list[tuple[str, subprocess.Popen, float]] = []

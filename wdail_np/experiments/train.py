@@ -2,9 +2,12 @@
 
 DIR receives ``config.json`` (at the start), ``progress.csv`` (a row per iteration, rewritten
 atomically as the run goes), ``policy.npz`` (at every evaluation and at the end),
-``summary.json`` (at the end) and, for WDAIL and GAIL, ``checkpoint.npz``.
+``summary.json`` (at the end) and, for WDAIL and GAIL, ``checkpoint.npz``. ``config.json`` holds the
+run's settings and where it came from, without machine paths: ``demos`` (the demo file relative to
+the repository, or its name alone when outside it), ``demos_sha256`` and ``code_commit``
+(``experiments.provenance``).
 
-Reliability rules (issue 7):
+Reliability rules:
 
 - **validate, then touch DIR.** The trainer (env, demo file, every setting) is built first; only
   then is DIR checked and written. A folder that already holds a run is refused unless
@@ -47,6 +50,7 @@ from ..rl.files import fmt_line, write_csv, write_json
 from ..rl.policy import read_npz
 from ..rl.training import TrainingInterrupted, load_checkpoint, run_loop, save_checkpoint
 from ..rl.ppo import PPOConfig
+from .provenance import file_sha256, recorded_demo_file, run_origin
 
 ALGOS = ("wdail", "gail", "bc")
 CHECKPOINT = "checkpoint.npz"
@@ -97,6 +101,21 @@ def _progress_line(row: dict, steps_total: int) -> str:
                      "steps/s": round(row.get("steps_per_second", 0.0))})
 
 
+def _saved_demo_file(out: str, saved: dict, given: str | None) -> str | None:
+    """The demo file to read again for the run saved in ``out`` (BC restarts from it): ``given``
+    (--demos, checked against the record by ``resume_run``), else the file the record names."""
+    if given is not None:
+        return given
+    if "demos_sha256" not in saved:  # written before the sha256 was recorded: an absolute path
+        return saved.get("demos_file") if saved.get("demos") else None
+    path = recorded_demo_file(saved["demos"], saved["demos_sha256"])
+    if path is None:
+        raise FileNotFoundError(f"--resume {out!r}: the run's demo file {saved['demos']!r} (sha256 "
+                                f"{saved['demos_sha256'][:12]}…) is not at hand: it lies outside the repository or "
+                                "has changed since; pass --demos FILE with the file the run used")
+    return path
+
+
 # ---------------------------------------------------------------------------------------------
 # WDAIL / GAIL
 # ---------------------------------------------------------------------------------------------
@@ -108,18 +127,20 @@ def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, l
         raise ValueError(f"--checkpoint-every must be >= 0 (0: only at the start, on Ctrl-C and at the end); "
                          f"got {checkpoint_every}")
     checkpoint_every = int(checkpoint_every)
+    config = cfg.to_dict()  # the settings as config.json and the checkpoints record them
     if resume is None:
         trainer = AdversarialImitation(cfg)  # validates env, demo file and settings: before DIR is touched
+        origin = run_origin(cfg.demos, cfg.env_id)
+        config["demos"] = origin.pop("demos")
         prepare_out_dir(out, overwrite)
         write_json(os.path.join(out, "config.json"),
-                   {"command": "train", **cfg.to_dict(), "num_expert_pairs": len(trainer.demos),
-                    "demos_file": os.path.abspath(cfg.demos or shipped_demos_path(cfg.env_id)),
+                   {"command": "train", **config, "num_expert_pairs": len(trainer.demos), **origin,
                     "checkpoint_every": checkpoint_every})
         rows, wall0 = [], 0.0
         log(f"{cfg.algo} on {cfg.env_id}: shape {cfg.reward_shape}, {cfg.num_trajs} trajectories "
             f"({len(trainer.demos)} pairs, every {cfg.subsample}th), {cfg.steps} steps -> {out}")
-        save_checkpoint(os.path.join(out, CHECKPOINT), trainer, rows, 0.0, cfg.to_dict())
-    else:
+        save_checkpoint(os.path.join(out, CHECKPOINT), trainer, rows, 0.0, config)
+    else:  # cfg comes from config.json: its demos is the recorded name already
         state, meta, rows = resume
         try:
             trainer = AdversarialImitation(cfg, demos=demos_from_state(state))
@@ -135,7 +156,7 @@ def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, l
         if np.isfinite(row["eval_return"]):
             trainer.agent.policy.save(os.path.join(out, "policy.npz"), env_id=cfg.env_id, algo=cfg.algo)
 
-    run_loop(trainer, cfg.iterations, rows, wall0, os.path.join(out, CHECKPOINT), cfg.to_dict(), checkpoint_every,
+    run_loop(trainer, cfg.iterations, rows, wall0, os.path.join(out, CHECKPOINT), config, checkpoint_every,
              resume_command(out), on_row=on_row, line=lambda row: _progress_line(row, cfg.steps), log=log)
     return _finish(out, rows, cfg.algo, cfg.env_id, cfg.reward_shape, cfg.num_trajs, cfg.seed,
                    {**{f"time_{k}": v for k, v in trainer.timing.items()}, "subsample": cfg.subsample,
@@ -173,11 +194,11 @@ def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: 
     rng = np.random.default_rng(seed)
     path = demos or shipped_demos_path(env_id)
     d = load_demos(path, num_trajs, subsample, rng, env_id=env_id)  # validated before DIR is touched
+    origin = run_origin(path, env_id)
     prepare_out_dir(out, overwrite)
     write_json(os.path.join(out, "config.json"), {"command": "train", "algo": "bc", "env_id": env_id,
                                                   "num_trajs": num_trajs, "subsample": subsample, "seed": seed,
-                                                  "demos": demos, "demos_file": os.path.abspath(path),
-                                                  "bc": cfg.to_dict(), "num_expert_pairs": len(d),
+                                                  **origin, "bc": cfg.to_dict(), "num_expert_pairs": len(d),
                                                   "eval_episodes": eval_episodes})
     t0 = time.time()
     eval_every = eval_every or max(cfg.updates // 4, 1)
@@ -273,7 +294,7 @@ def _saved_setting(saved: dict, option: str):
     return {"algo": saved.get("algo"), "env": saved.get("env_id"), "reward_shape": get("reward_shape"),
             "num_trajs": saved.get("num_trajs"), "subsample": saved.get("subsample"), "seed": saved.get("seed"),
             "steps": bcc.get("updates") if bc else saved.get("steps"),
-            "demos": saved.get("demos_file"), "eval_every": get("eval_every"), "eval_episodes": get("eval_episodes"),
+            "demos": saved.get("demos_sha256", saved.get("demos_file")), "eval_every": get("eval_every"), "eval_episodes": get("eval_episodes"),
             "fixed_horizon": get("fixed_horizon"), "critic_lr": get("critic_lr"), "critic_loss": get("critic_loss"),
             "gp_lambda": get("gp_lambda"),
             "lr": bcc.get("lr") if bc else ppo.get("lr")}.get(option)
@@ -305,7 +326,11 @@ def resume_run(out: str, log=print, checkpoint_every: int | None = None, **given
         if value is None:
             continue
         have = _saved_setting(saved, option)
-        if option == "demos":
+        if option == "demos" and "demos_sha256" in saved:  # the same file: the same bytes
+            if not (os.path.isfile(value) and file_sha256(value) == have):
+                clashes.append(f"--demos {value} (the run used {saved['demos']}, sha256 {have[:12]}…)")
+            continue
+        if option == "demos":  # recorded before the sha256 was: by its absolute path
             value = os.path.abspath(value)
         if option == "fixed_horizon" and not value:
             continue
@@ -320,7 +345,7 @@ def resume_run(out: str, log=print, checkpoint_every: int | None = None, **given
         bc = dict(saved["bc"])
         bc["hidden"] = tuple(bc["hidden"])
         log(f"bc keeps no checkpoint: running {out!r} again from the start with its saved settings")
-        demos = saved.get("demos_file") if saved.get("demos") else None  # absolute: cwd may have changed
+        demos = _saved_demo_file(out, saved, given.get("demos"))
         return train_behavioral_cloning(saved["env_id"], saved["num_trajs"], saved["subsample"], saved["seed"], out,
                                         demos, BCConfig(**bc), eval_episodes=saved.get("eval_episodes", _CONFIG_DEFAULTS["eval_episodes"]),
                                         overwrite=True, log=log)

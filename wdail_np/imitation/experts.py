@@ -26,7 +26,7 @@ from .. import __version__
 from ..rl.env_reward import train_ppo
 from ..rl.envs import make_env
 from ..rl.evaluation import run_episodes
-from ..rl.files import write_csv
+from ..rl.files import portable_path, write_csv
 from ..rl.ppo import PPOConfig
 from .demos import save_demos
 
@@ -89,8 +89,8 @@ def expert_main(env_id: str, steps: int, seed: int, out: str, episodes: int = 50
             "record_seed": seed + RECORD_SEED_OFFSET,
             "episodes": episodes, "ppo_config": cfg.to_dict(), "train_wall_seconds": info["wall_seconds"],
             "train_steps_per_second": rows[-1]["steps_per_second"],
-            "command": f"python -m wdail_np expert --env {env_id} --steps {steps} --seed {seed} --out {out} "
-                       f"--episodes {episodes}"}
+            "command": f"python -m wdail_np expert --env {env_id} --steps {steps} --seed {seed} "
+                       f"--out {portable_path(out)} --episodes {episodes}"}  # no machine path in a record
     pol_arrays = agent.policy.state_dict()
     pol_arrays["meta"] = np.array(json.dumps(agent.policy.metadata(env_id)))
     save_demos(out, trajs, rand, meta, pol_arrays)

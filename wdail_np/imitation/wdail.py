@@ -9,7 +9,7 @@ One iteration::
     GAE, then K PPO epochs (``ppo.PPO.update``)                 (lines 19–24, Eq. 10)
 
 The critic sees x = (norm(s), a): the learner's observation normaliser is applied to the
-expert's states too (REFERENCE §3), recomputed every iteration while the statistics move; the
+expert's states too (notes §3.4), recomputed every iteration while the statistics move; the
 actions are those the env executed (clipped to the bounds; the expert's are too). The env's
 reward is never used for learning, only reported. GAIL swaps the critic for a BCE
 discriminator and the shape for −log(1 − D).
@@ -50,7 +50,7 @@ def authors_ppo() -> PPOConfig:
 
 @dataclass
 class ImitationConfig:
-    """Settings of one imitation run. Defaults are the authors' (REFERENCE §2)."""
+    """Settings of one imitation run. Defaults are the authors' (notes §2.1)."""
 
     algo: str = "wdail"
     """'wdail' (Wasserstein critic + reward shape) or 'gail' (BCE discriminator, −log(1−D))."""

@@ -1,4 +1,5 @@
-"""Small helpers shared by the training commands: CSV progress files, JSON, RNG state, timing."""
+"""Small helpers shared by the training commands: CSV progress files, JSON, RNG state, timing, and
+paths as records name them (``portable_path``)."""
 from __future__ import annotations
 
 import csv
@@ -8,8 +9,23 @@ import math
 import os
 import tempfile
 from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
+
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
+REPO_ROOT = PACKAGE_DIR.parent  # the folder holding the package (site-packages when installed)
+
+
+def portable_path(path, root=None) -> str:
+    """``path`` as a record names it: relative to the repository root (POSIX separators) when it lies
+    inside it, else by its file name alone (its folder exists only on that machine). Never absolute."""
+    root = Path(REPO_ROOT if root is None else root).resolve()
+    p = Path(os.path.abspath(os.fspath(path))).resolve()
+    try:
+        return p.relative_to(root).as_posix()
+    except ValueError:
+        return p.name
 
 
 @contextmanager
