@@ -1,4 +1,4 @@
-"""Fuzzing the command line (issue 15), with hypothesis.
+"""Fuzzing the command line, with hypothesis.
 
 1. Flags: one flag of a command gets a hostile value (negative, zero, huge, NaN, inf, empty, a
    string where a number belongs, unicode, a path to a device, a FIFO or a folder).
@@ -35,7 +35,7 @@ TRACEBACK_WORDS = ("Traceback", "[Errno", "ufunc", "broadcast", "object has no a
 FUZZ = dict(deadline=None, database=None, phases=(Phase.explicit, Phase.reuse, Phase.generate),
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                                        HealthCheck.filter_too_much])
-xfail = pytest.mark.xfail(strict=True, reason="issue 15: not fixed yet")
+xfail = pytest.mark.xfail(strict=True, reason="a known defect, not fixed yet")
 
 
 class Hang(Exception):

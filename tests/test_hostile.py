@@ -1,4 +1,4 @@
-"""Hostile input (issue 15): the command line driven as a careless or curious user would.
+"""Hostile input: the command line driven as a careless or curious user would.
 
 Every case is a black-box run of ``python -m wdail_np ...`` (in a subprocess where a hang, a
 kill or a second process is involved, else ``cli.main(argv)`` in this process, which is faster)
@@ -38,7 +38,7 @@ TINY_BC = ["--steps", "50", "--eval-episodes", "1"]
 FORBIDDEN = ("Traceback", "[Errno", "ufunc", "broadcast", "object has no attribute", "is not iterable",
              "invalid literal for int()", "expected non-negative integer", "out of bounds for int64")
 
-xfail = pytest.mark.xfail(strict=True, reason="issue 15: not fixed yet")
+xfail = pytest.mark.xfail(strict=True, reason="a known defect, not fixed yet")
 
 
 def shipped(env: str) -> str:
