@@ -51,10 +51,11 @@ TASKS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
 # The experiments' grids
 # ---------------------------------------------------------------------------------------------
 def sweep_command(out: str, envs, algos, shapes, num_trajs, seeds, steps: int = 1_000_000,
-                  fixed_horizon: bool = False, jobs: int = 2, critic_loss: str | None = None) -> str:
+                  fixed_horizon: bool = False, jobs: int = 2, critic_loss: str | None = None,
+                  reward_input: str | None = None) -> str:
     """The ``python -m wdail_np sweep`` command line of one grid."""
     return command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, fixed_horizon=fixed_horizon,
-                        critic_loss=critic_loss)
+                        critic_loss=critic_loss, reward_input=reward_input)
 
 
 def _experiment(title, paper, folder, grids, note, borrows=None):
@@ -65,6 +66,7 @@ def _experiment(title, paper, folder, grids, note, borrows=None):
 
 
 LOSS = "tanh_wd"  # the WDAIL runs of Exp. 1-3 (see the module docstring for why)
+RAW = "raw"  # and they shape the raw D, as the paper (they were made before standardized D became the default)
 EXP3_SHAPES = ("linear", "log_sigmoid", "neg_exp", "exp")
 
 
@@ -72,13 +74,15 @@ EXPERIMENTS: dict[str, dict] = {
     "exp1_reward_shapes": _experiment(
         "Experiment 1: the six reward shapes", "Fig. 2 (score vs trajectories), Fig. 3 (learning curves)",
         "exp1_reward_shapes",
-        [dict(envs=TASKS, algos=("wdail",), shapes=PAPER_SHAPES, num_trajs=(1, 10), seeds=(0, 1), critic_loss=LOSS)],
+        [dict(envs=TASKS, algos=("wdail",), shapes=PAPER_SHAPES, num_trajs=(1, 10), seeds=(0, 1), critic_loss=LOSS,
+              reward_input=RAW)],
         "6 shapes x 3 tasks x 2 sizes x 2 seeds = 72 WDAIL runs of 1M steps (the paper: 4 sizes, 4 seeds)."),
     "exp2_algorithms": _experiment(
         "Experiment 2: WDAIL vs GAIL vs BC", "Fig. 4 (score vs trajectories), Fig. 5 (learning curves)",
         "exp2_algorithms",
         [dict(envs=TASKS, algos=("gail", "bc"), shapes=("exp",), num_trajs=(1, 5, 10, 50), seeds=(0, 1)),
-         dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(5, 50), seeds=(0, 1), critic_loss=LOSS)],
+         dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(5, 50), seeds=(0, 1), critic_loss=LOSS,
+              reward_input=RAW)],
         "GAIL and BC x 4 sizes x 3 tasks x 2 seeds (48 runs, the 24 BC ones about a minute each) and WDAIL exp at "
         "5 and 50 trajectories (12 runs); WDAIL exp at 1 and 10 trajectories is borrowed from Experiment 1 (the "
         "same command and seed give the same run, so running it twice would only cost 12 x 1M steps). exp is "
@@ -88,20 +92,20 @@ EXPERIMENTS: dict[str, dict] = {
         "and its gradient penalty (lambda 10, ImitationConfig.gp_lambda), as the GAIL code the authors' code grew "
         "from; without the penalty it saturates in the warm-up and Hopper stays at 0.00-0.04.",
         borrows={"exp1_reward_shapes": {"algo": "wdail", "reward_shape": "exp", "num_trajs": (1, 10),
-                                        "critic_loss": LOSS}}),
+                                        "critic_loss": LOSS, "reward_input": RAW}}),
     "exp3_survival_bias": _experiment(
         "Experiment 3: survival bias (beyond the paper)", "explains Fig. 2 (§3.3)",
         "exp3_survival_bias",
         [dict(envs=("Hopper-v5",), algos=("wdail",), shapes=EXP3_SHAPES[:3], num_trajs=(4,), seeds=(0, 1, 2),
-              critic_loss=LOSS),
+              critic_loss=LOSS, reward_input=RAW),
          dict(envs=("Hopper-v5",), algos=("wdail",), shapes=EXP3_SHAPES, num_trajs=(4,), seeds=(0, 1, 2),
-              fixed_horizon=True, critic_loss=LOSS)],
+              fixed_horizon=True, critic_loss=LOSS, reward_input=RAW)],
         "Hopper only: 4 shapes x with/without a fixed horizon x 3 seeds = 24 runs, 4 trajectories (the authors' "
         "default); the 3 terminating exp runs are borrowed from wdail_exp_tanh (the same command), so 21 are run "
         "here. Three seeds, not two: the committed Hopper runs (wdail_exp) end anywhere from 0.02 to 0.98. "
         "--fixed-horizon trains with terminate_when_unhealthy=False; evaluation keeps termination.",
         borrows={"wdail_exp_tanh": {"env": "Hopper-v5", "algo": "wdail", "reward_shape": "exp", "num_trajs": 4,
-                                    "fixed_horizon": False, "critic_loss": LOSS}}),
+                                    "fixed_horizon": False, "critic_loss": LOSS, "reward_input": RAW}}),
 }
 
 

@@ -26,12 +26,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..imitation.rewards import PAPER_SHAPES, SHAPES
+from ..imitation.wdail import LEGACY
 from ..rl.files import read_csv
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS
 from .provenance import shipped_sha256
 
 ALGO_ORDER = ("wdail", "gail", "bc")
-GROUP_KEYS = ("env", "algo", "reward_shape", "num_trajs", "fixed_horizon", "critic_loss")
+GROUP_KEYS = ("env", "algo", "reward_shape", "num_trajs", "fixed_horizon", "critic_loss", "reward_input")
 POSITIVE_SHAPES = tuple(s for s in PAPER_SHAPES if SHAPES[s].sign == "positive")  # sigmoid, exp, softplus
 _NAME = re.compile(r"^(?P<algo>wdail|gail|bc)(?:-(?P<shape>[a-z_]+))?-n(?P<n>\d+)-s(?P<seed>\d+)(?P<fh>-fh)?$")
 
@@ -59,6 +60,7 @@ class Run:
     best_score: float
     rows: list[dict] = field(default_factory=list, repr=False)
     demos_sha256: str | None = None  # of the demo file the run learned from (None: not recorded)
+    reward_input: str | None = None  # "standardized" or "raw" for WDAIL (runs recorded before it: raw)
 
     @property
     def key(self) -> tuple:
@@ -99,6 +101,7 @@ def load_run(folder: str) -> Run:
     seed = int(src["seed"] if "seed" in src else m["seed"])
     fixed_horizon = bool(src.get("fixed_horizon", bool(m and m["fh"])))
     critic_loss = cfg.get("critic_loss", "wd") if algo == "wdail" else None
+    reward_input = cfg.get("reward_input", LEGACY["reward_input"]) if algo == "wdail" else None
     scores = [r["normalized_score"] for r in rows if np.isfinite(_finite(r.get("normalized_score")))]
     if summ is not None:
         final, best = _finite(summ.get("final_normalized_score")), _finite(summ.get("best_normalized_score"))
@@ -109,7 +112,7 @@ def load_run(folder: str) -> Run:
     return Run(path=folder, env=env, algo=algo, reward_shape=shape, num_trajs=num_trajs, seed=seed,
                fixed_horizon=fixed_horizon, critic_loss=critic_loss, finished=summ is not None, env_steps=env_steps,
                steps_planned=cfg.get("steps") if algo != "bc" else None, final_score=final, best_score=best, rows=rows,
-               demos_sha256=cfg.get("demos_sha256"))
+               demos_sha256=cfg.get("demos_sha256"), reward_input=reward_input)
 
 
 def on_shipped_data(run: Run) -> bool:
@@ -217,6 +220,8 @@ def config_label(row, with_env: bool = False, with_trajs: bool = False) -> str:
         label += f" {get('reward_shape')}"
         if get("critic_loss") not in (None, "wd"):
             label += f" [{get('critic_loss')}]"
+        if get("reward_input") == "standardized":
+            label += " (standardized D)"
     if get("fixed_horizon"):
         label += ", fixed horizon"
     if with_trajs:

@@ -33,7 +33,7 @@ def run_name(env: str, algo: str, shape: str | None, num_trajs: int, seed: int, 
 
 
 def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=20, fixed_horizon=False, extra=(),
-         critic_loss=None):
+         critic_loss=None, reward_input=None):
     """[(folder, argv), ...] for every run of the grid (shapes apply to wdail only)."""
     runs = []
     for env, algo, n, seed in itertools.product(envs, algos, num_trajs, seeds):
@@ -49,12 +49,14 @@ def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=20, fixed_
                 argv += ["--fixed-horizon"]
             if critic_loss and algo == "wdail":
                 argv += ["--critic-loss", critic_loss]
+            if reward_input and algo == "wdail":
+                argv += ["--reward-input", reward_input]
             runs.append((folder, argv + list(extra)))
     return runs
 
 
 def command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
-                 critic_loss=None) -> str:
+                 critic_loss=None, reward_input=None) -> str:
     """The ``python -m wdail_np sweep`` command line of a grid (``subsample`` None: left at its default)."""
     argv = ["python", "-m", "wdail_np", "sweep", "--envs", *envs, "--algos", *algos, "--shapes", *shapes,
             "--num-trajs", *map(str, num_trajs), "--seeds", *map(str, seeds), "--steps", str(steps)]
@@ -62,6 +64,7 @@ def command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsam
     argv += ["--jobs", str(jobs), "--out", out]
     argv += ["--fixed-horizon"] if fixed_horizon else []
     argv += ["--critic-loss", critic_loss] if critic_loss else []
+    argv += ["--reward-input", reward_input] if reward_input else []
     return shlex.join(argv)
 
 
@@ -88,7 +91,7 @@ def summarize(out: str) -> str:
 
 
 def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=20, fixed_horizon=False,
-               print_commands=False, log=print, critic_loss=None) -> int:
+               print_commands=False, log=print, critic_loss=None, reward_input=None) -> int:
     bad = [a for a in algos if a not in ALGOS]
     if bad:
         raise ValueError(f"unknown algo(s) {bad}; valid: {list(ALGOS)}")
@@ -97,7 +100,8 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
         raise ValueError(f"unknown reward shape(s) {bad}; valid: {list(SHAPES)}")
     if jobs < 1 or steps <= 0:
         raise ValueError("--jobs and --steps must be positive")
-    runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon, critic_loss=critic_loss)
+    runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon, critic_loss=critic_loss,
+                reward_input=reward_input)
     pending = [(f, a) for f, a in runs if not is_done(f)]
     if print_commands:
         for folder, argv in pending:
@@ -107,7 +111,7 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
     history = json.load(open(record)) if os.path.exists(record) else []
     # --out as the repository sees it (by its name alone when outside): no machine path in the record
     cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, portable_path(out), subsample,
-                       fixed_horizon, critic_loss)
+                       fixed_horizon, critic_loss, reward_input)
     history.append({"command": cmd, "version": __version__, "code_commit": code_commit(),
                     "started": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": [os.path.relpath(f, out) for f, _ in runs]})
     write_json(record, history)

@@ -47,8 +47,8 @@ import numpy as np
 from ..nn.layers import _sigmoid
 from ..rl.normalizers import ReturnNormalizer
 
-__all__ = ["EXP_CAP", "SHAPES", "PAPER_SHAPES", "RewardShape", "ReturnNormalizer", "compute_reward",
-           "list_shapes", "reward_fn"]
+__all__ = ["EXP_CAP", "SHAPES", "PAPER_SHAPES", "REWARD_INPUTS", "RewardShape", "ReturnNormalizer",
+           "compute_reward", "list_shapes", "reward_fn", "reward_input"]
 
 EXP_CAP = 50.0  # largest exponent of exp / neg_exp; |reward| ≤ e^50 ≈ 5.2e21
 
@@ -130,3 +130,29 @@ def compute_reward(name: str, x: np.ndarray) -> np.ndarray:
 def list_shapes(include_gail: bool = True) -> list[tuple[str, str]]:
     """[(name, sign), ...] in the paper's order, sign one of "positive", "negative", "signed"."""
     return [(s.name, s.sign) for s in SHAPES.values() if include_gail or s.name != "gail"]
+
+
+# What the shape is applied to. "standardized" is this project's default for WDAIL, "raw" the
+# paper's r = f(D). GAIL always uses "raw" (its reward −log(1 − D) reads a probability).
+REWARD_INPUTS = ("standardized", "raw")
+STD_EPS = 1e-8
+
+
+def reward_input(d: np.ndarray, how: str) -> np.ndarray:
+    """The x that the shape reads, from the critic's outputs D on the rollout's T pairs (N,):
+
+    - ``"raw"``: x = D, the paper's r = f(D(s, a)).
+    - ``"standardized"``: x = (D − μ) / (σ + 1e-8), μ and σ the mean and standard deviation of D
+      over the rollout. A WGAN critic is defined only up to an additive constant, and its scale
+      is the Wasserstein distance between the policy's pairs and the expert's, which on Hopper
+      grows to ~20 when the policy is poor: then e^D is ~1e-7 on almost every step with rare
+      spikes, a reward too sparse to learn from. Standardised, x has mean 0 and spread 1 on
+      every rollout whatever the critic's offset and scale, and keeps D's order: the shape's sign
+      (and with it the survival bias of a positive shape) is unchanged.
+    """
+    d = np.asarray(d, dtype=np.float64)
+    if how == "raw":
+        return d.copy()
+    if how == "standardized":
+        return (d - d.mean()) / (d.std() + STD_EPS)
+    raise ValueError(f"unknown reward input {how!r}; valid: {list(REWARD_INPUTS)}")

@@ -54,3 +54,20 @@ def evaluate_policy(env_id: str, policy, episodes: int = 10, seed: int = 10_000,
 def normalized_score(R: float, random_return: float, expert_return: float) -> float:
     """(R − R_random) / (R_expert − R_random)."""
     return float((R - random_return) / (expert_return - random_return))
+
+
+RANDOM_BASELINE_SEED = 20_001  # the env seed of the random-policy episodes (as ``expert`` records them)
+RANDOM_BASELINE_EPISODES = 50
+
+
+def random_policy_return(env_id: str, episodes: int = RANDOM_BASELINE_EPISODES,
+                         seed: int = RANDOM_BASELINE_SEED) -> float:
+    """Mean return of uniform-random actions over ``episodes`` episodes of a fresh env seeded with
+    ``seed`` (its action space too): the 0 of the normalised score, for a demo file that does not
+    carry it (e.g. the OpenAI-baselines layout). The same for every run, whatever its seed."""
+    env = make_env(env_id, seed=seed)
+    try:
+        rets, _ = run_episodes(env, None, episodes)
+    finally:
+        env.close()
+    return float(rets.mean())

@@ -1,0 +1,154 @@
+"""The default's benchmark: WDAIL with today's defaults on every seed, read with statistics fit
+for a claim about every seed.
+
+``python -m wdail_np benchmark`` (trains nothing) reads the runs of ``BENCHMARK``'s grid
+(5 seeds x 3 tasks x 1 and 4 trajectories, 1M env steps, default settings; made by
+``BENCHMARK["command"]``, resumable) and writes ``wdail_np/results/robust_default/benchmark.json``,
+``benchmark.md`` and ``benchmark.png``: per cell the final score of every seed, the mean, the
+interquartile mean with its 95 % stratified-bootstrap interval (``stats``), the share of seeds
+≥ 0.8, and the same pooled over the three tasks. Also the ``demo`` seeds (``DEMO_DIR``).
+"""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+from ..rl.files import write_json
+from .grids import RESULTS_DIR, sweep_command, TASKS
+from .results import load_run, on_shipped_data
+from .stats import share_at_least, summarize
+from .sweep import grid, is_done
+
+TAU = 0.8  # a seed "works" at a final normalised score of at least this
+BENCHMARK = dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(4, 1), seeds=(0, 1, 2, 3, 4),
+                 steps=1_000_000)
+FOLDER = "robust_default"
+BENCHMARK["command"] = sweep_command(f"wdail_np/results/{FOLDER}", **BENCHMARK)
+DEMO_DIR = os.path.join(RESULTS_DIR, "demo_seeds")  # python -m wdail_np demo --seed S --out .../seed-S
+
+
+def benchmark_runs(root: str = RESULTS_DIR) -> dict[tuple[str, int], list]:
+    """{(env, num_trajs): [Run of each finished seed made from today's shipped data]}."""
+    out = os.path.join(root, FOLDER)
+    b = {k: v for k, v in BENCHMARK.items() if k != "command"}
+    cells: dict[tuple[str, int], list] = {}
+    for folder, _ in grid(b["envs"], b["algos"], b["shapes"], b["num_trajs"], b["seeds"], b["steps"], out):
+        run = load_run(folder) if is_done(folder) else None
+        key = (os.path.basename(os.path.dirname(folder)), int(folder.rsplit("-n", 1)[1].split("-")[0]))
+        cells.setdefault(key, [])
+        if run is not None and on_shipped_data(run):
+            cells[key].append(run)
+    return cells
+
+
+def benchmark_table(cells: dict, reps: int = 5000) -> dict:
+    """Per cell and pooled per number of trajectories: ``stats.summarize`` of the final scores
+    (and of the best), with the seeds."""
+    table = {"tau": TAU, "command": BENCHMARK["command"], "cells": [], "pooled": []}
+    for (env, n), runs in cells.items():
+        if not runs:
+            table["cells"].append({"env": env, "num_trajs": n, "seeds": [], "n": 0})
+            continue
+        finals = [r.final_score for r in runs]
+        row = {"env": env, "num_trajs": n, "seeds": [r.seed for r in runs],
+               **summarize(finals, tau=TAU, reps=reps), "best": [r.best_score for r in runs]}
+        table["cells"].append(row)
+    for n in sorted({n for _, n in cells}, reverse=True):
+        by_task = {env: [r.final_score for r in runs] for (env, m), runs in cells.items() if m == n and runs}
+        if by_task:
+            table["pooled"].append({"num_trajs": n, "tasks": sorted(by_task), **summarize(by_task, tau=TAU, reps=reps)})
+    return table
+
+
+def demo_seeds(root: str = DEMO_DIR) -> list[dict]:
+    """The recorded ``demo --seed S`` runs: seed, final and best score, env steps, wall time."""
+    out = []
+    for name in sorted(os.listdir(root)) if os.path.isdir(root) else []:
+        p = os.path.join(root, name, "summary.json")
+        if os.path.exists(p):
+            s = json.load(open(p))
+            out.append({"seed": s["seed"], "final": s["final_normalized_score"], "best": s["best_normalized_score"],
+                        "env_steps": s["env_steps"], "wall_seconds": s["wall_seconds"],
+                        "steps_per_second": s["steps_per_second"]})
+    return out
+
+
+def _fmt(x) -> str:
+    return "–" if x is None or not np.isfinite(x) else f"{x:.2f}"
+
+
+def benchmark_markdown(table: dict, demos: list[dict]) -> str:
+    lines = ["# The default's benchmark", "",
+             f"WDAIL, default settings (`exp` shape of the standardized critic output, critic loss `wd`), 1M env "
+             f"steps, every 20th expert pair; final normalised score of the deterministic policy (10 episodes). "
+             f"IQM = interquartile mean, CI = 95 % stratified bootstrap (5000 resamples); a seed works at ≥ {TAU}.",
+             "", f"Made by `{table['command']}`; read by `python -m wdail_np benchmark`.", "",
+             "| task | trajectories | seeds | final score per seed | mean | IQM [95 % CI] | seeds ≥ 0.8 | best per seed |",
+             "|---|---|---|---|---|---|---|---|"]
+    for c in table["cells"]:
+        if not c["n"]:
+            lines.append(f"| {c['env']} | {c['num_trajs']} | 0 | not run yet | | | | |")
+            continue
+        lo, hi = c["iqm_ci95"]
+        lines.append(f"| {c['env']} | {c['num_trajs']} | {c['n']} | {', '.join(_fmt(s) for s in c['scores'])} | "
+                     f"{_fmt(c['mean'])} | **{_fmt(c['iqm'])}** [{_fmt(lo)}, {_fmt(hi)}] | "
+                     f"{round(c['share_at_least_0.8'] * c['n'])} of {c['n']} | {', '.join(_fmt(s) for s in c['best'])} |")
+    for p in table["pooled"]:
+        lo, hi = p["iqm_ci95"]
+        lines.append(f"| all ({', '.join(p['tasks'])}) | {p['num_trajs']} | {p['n']} runs | min {_fmt(p['min'])} | "
+                     f"{_fmt(p['mean'])} | **{_fmt(p['iqm'])}** [{_fmt(lo)}, {_fmt(hi)}] | "
+                     f"{round(p['share_at_least_0.8'] * p['n'])} of {p['n']} | |")
+    if demos:
+        lines += ["", "`python -m wdail_np demo --seed S` (600k steps, Hopper-v5, 4 trajectories):", "",
+                  "| seed | final | best | minutes | env steps/s |", "|---|---|---|---|---|"]
+        lines += [f"| {d['seed']} | {_fmt(d['final'])} | {_fmt(d['best'])} | {d['wall_seconds'] / 60:.1f} | "
+                  f"{d['steps_per_second']:.0f} |" for d in demos]
+    return "\n".join(lines) + "\n"
+
+
+def plot_benchmark(cells: dict, table: dict, out: str) -> str:
+    """Final score of every seed (dots) and the cell's IQM with its 95 % interval (bar)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    labels = []
+    for i, c in enumerate(table["cells"]):
+        labels.append(f"{c['env'].split('-')[0]}\n{c['num_trajs']} traj")
+        if not c["n"]:
+            continue
+        lo, hi = c["iqm_ci95"]
+        ax.bar(i, c["iqm"], color="tab:blue", alpha=0.35, width=0.6)
+        ax.errorbar(i, c["iqm"], yerr=[[c["iqm"] - lo], [hi - c["iqm"]]], color="tab:blue", capsize=4)
+        ax.scatter(np.full(c["n"], i) + np.linspace(-0.15, 0.15, c["n"]), c["scores"], color="k", s=12, zorder=3)
+    ax.axhline(TAU, color="tab:red", lw=0.8, ls="--", label=f"every seed ≥ {TAU}")
+    ax.axhline(1.0, color="0.5", lw=0.8, ls=":", label="expert")
+    ax.set_xticks(range(len(labels)), labels)
+    ax.set_ylabel("final normalised score")
+    ax.set_title("WDAIL default: IQM with 95 % CI (bars), every seed (dots)")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def benchmark_main(root: str = RESULTS_DIR) -> int:
+    """``python -m wdail_np benchmark``: the tables and the figure from the runs that exist."""
+    cells = benchmark_runs(root)
+    table = benchmark_table(cells)
+    table["demo_seeds"] = demo_seeds(os.path.join(root, "demo_seeds"))
+    out = os.path.join(root, FOLDER)
+    os.makedirs(out, exist_ok=True)
+    write_json(os.path.join(out, "benchmark.json"), table)
+    md = benchmark_markdown(table, table["demo_seeds"])
+    with open(os.path.join(out, "benchmark.md"), "w") as f:
+        f.write(md)
+    if any(c["n"] for c in table["cells"]):
+        plot_benchmark(cells, table, os.path.join(out, "benchmark.png"))
+    print(md)
+    done = sum(c["n"] for c in table["cells"])
+    print(f"{done} of {len(cells) * len(BENCHMARK['seeds'])} runs finished; missing ones: {BENCHMARK['command']}")
+    return 0
