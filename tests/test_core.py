@@ -16,7 +16,7 @@ from wdail_np.nn.gradcheck import TOLERANCE, check_gradients, numerical_gradient
 from wdail_np.nn.layers import ACTIVATIONS, activation_backward, activation_forward, linear_backward, linear_forward
 from wdail_np.nn.losses import bce_with_logits, mse_loss
 from wdail_np.nn.mlp import MLP, orthogonal
-from wdail_np.rl.normalizers import RunningMeanStd
+from wdail_np.rl.normalizers import ObsNormalizer, RunningMeanStd
 from wdail_np.nn.optim import Adam, clip_grad_norm, global_norm, linear_schedule
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -554,6 +554,21 @@ def test_running_mean_std_batches_equal_numpy_moments():
         default.update(b)
     np.testing.assert_allclose(default.mean, data.mean(axis=0), rtol=1e-5)
     np.testing.assert_allclose(default.var, data.var(axis=0), rtol=1e-5)
+
+
+def test_step_normalizer_is_the_normaliser_one_observation_at_a_time():
+    """The rollout's per-step normalisation: __call__'s values to the last bit or so, the same
+    clipping, and the statistics of the moment it was made (later updates do not leak in)."""
+    rng = rng_for(28)
+    norm = ObsNormalizer(5, clip=2.0)
+    norm.update(rng.normal(1.0, 3.0, (300, 5)))
+    step = norm.step_normalizer()
+    obs = rng.normal(1.0, 4.0, (200, 5))  # some beyond ±2 std: clipped
+    one_at_a_time = np.array([step(o) for o in obs])
+    np.testing.assert_allclose(one_at_a_time, norm(obs), rtol=1e-15, atol=1e-15)
+    assert np.array_equal(one_at_a_time == 2.0, norm(obs) == 2.0) and (one_at_a_time == -2.0).any()
+    norm.update(rng.normal(-5.0, 1.0, (300, 5)))
+    np.testing.assert_array_equal(np.array([step(o) for o in obs]), one_at_a_time)
 
 
 @pytest.mark.parametrize("name", sorted(ACTIVATIONS))

@@ -63,15 +63,13 @@ class Runner:
         terminated = np.zeros(T, dtype=bool)
         truncated = np.zeros(T, dtype=bool)
         noise = np.exp(policy.params["log_std"]) * rng.standard_normal((T, self.act_dim))
-        mean_, var_, clip_ = policy.obs_norm.rms.mean, policy.obs_norm.rms.var, policy.obs_norm.clip
-        inv_std = 1.0 / np.sqrt(var_ + policy.obs_norm.eps)
+        normalize = policy.obs_norm.step_normalizer()  # the statistics of this rollout, for every step
         net, params = policy.net, policy.params
         low, high = env.action_space.low, env.action_space.high
         ep_returns, ep_lengths = [], []
         o = self.obs
         for t in range(T):
-            o_n = np.minimum(np.maximum((o - mean_) * inv_std, -clip_), clip_)  # = np.clip, 2x cheaper
-            a = net.predict(params, o_n[None])[0] + noise[t]
+            a = net.predict(params, normalize(o)[None])[0] + noise[t]
             o2, r, term, trunc, _ = env.step(np.minimum(np.maximum(a, low), high))
             obs[t], actions[t], rewards[t], next_obs[t] = o, a, r, o2
             self.ep_return += r
