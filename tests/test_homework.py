@@ -199,3 +199,146 @@ def test_missing_workspace_and_unknown_chapter_are_one_line_errors(tmp_path):
     with pytest.raises(hw.HomeworkError, match="no homework for chapter 'ch05'"):
         hw.grade(str(tmp_path), "ch05")
     assert [hw.chapter_id(c) for c in ("ch02", "2", "02", "ch02_double_backprop", "CH2")] == ["ch02"] * 5
+
+
+# --------------------------------------------------------------------------------------------
+# (c) the student's code in a real run: the command line and the training code's overrides
+# --------------------------------------------------------------------------------------------
+ENV = "InvertedPendulum-v5"
+# a tiny run: 2 iterations of 512 steps, one critic epoch, one evaluation at the end
+TINY = dict(steps=1024, warmup_iters=1, warmup_epochs=1, critic_epochs=1, eval_every=1024, eval_episodes=1)
+
+
+def _tiny(out, algo="wdail", **kw):
+    from wdail_np.rl.ppo import PPOConfig
+    if algo == "bc":
+        return train_main("bc", ENV, str(out), steps=300, eval_episodes=1, log=lambda s: None, **kw)
+    return train_main(algo, ENV, str(out), log=lambda s: None, ppo=PPOConfig(rollout_steps=512), **TINY, **kw)
+
+
+def _spies(names):
+    """The package's functions under ``names``, each wrapped to count its calls."""
+    calls = dict.fromkeys(names, 0)
+
+    def spy(name):
+        def wrapped(*args, **kw):
+            calls[name] += 1
+            return REFERENCE[name](*args, **kw)
+        return wrapped
+    return {n: spy(n) for n in names}, calls
+
+
+def _rows(out):
+    from wdail_np.rl.files import read_csv
+    from wdail_np.rl.training import WALL_CLOCK_COLUMNS
+    return [{k: repr(v) for k, v in r.items() if k not in WALL_CLOCK_COLUMNS}  # repr: nan equals nan
+            for r in read_csv(str(out / "progress.csv"))]
+
+
+def _recorded(out):
+    import json
+    return [json.loads((out / f).read_text())["homework"] for f in ("config.json", "summary.json")]
+
+
+from wdail_np.experiments.train import train_main  # noqa: E402  (the section's one import of the training code)
+
+
+@pytest.mark.slow
+def test_overrides_are_called_and_recorded_and_change_nothing_else(tmp_path):
+    """Every function a WDAIL run can take is called in place of the package's; wrapping the
+    package's own functions gives the very same run; config.json and summary.json list them."""
+    plain = tmp_path / "plain"
+    _tiny(plain)
+    assert _recorded(plain) == [[], []]
+    names = [n for n in hw.TRAINING_FUNCTIONS if n not in ("wgan_gp_loss", "bc_loss_and_grads")]
+    overrides, calls = _spies(names)
+    out = tmp_path / "homework"
+    _tiny(out, overrides=overrides)
+    assert all(calls[n] > 0 for n in names), calls
+    assert _recorded(out) == [sorted(names)] * 2
+    assert _rows(out) == _rows(plain)
+    # a student's whole critic loss replaces the package's, and with it the package's double backprop
+    overrides, calls = _spies(names + ["wgan_gp_loss"])
+    out = tmp_path / "loss"
+    _tiny(out, overrides=overrides)
+    assert calls["wgan_gp_loss"] > 0 and calls["input_gradient"] == 0, calls
+    assert _recorded(out) == [["clipped_surrogate", "gae", "gaussian_log_prob_backward", "wgan_gp_loss"]] * 2
+    assert _rows(out) == _rows(plain)
+    with pytest.raises(ValueError, match="implements the paper's Eq. 11"):
+        _tiny(tmp_path / "tanh", overrides=overrides, critic_loss="tanh_wd")
+    assert not (tmp_path / "tanh").exists()  # refused before the folder is touched
+
+
+@pytest.mark.slow
+def test_bc_and_gail_take_their_overrides(tmp_path):
+    overrides, calls = _spies(["bc_loss_and_grads", "gae"])
+    _tiny(tmp_path / "bc", "bc", overrides=overrides)
+    assert calls == {"bc_loss_and_grads": 300, "gae": 0}
+    assert _recorded(tmp_path / "bc") == [["bc_loss_and_grads"]] * 2
+    overrides, calls = _spies(["input_gradient_backward", "wgan_gp_loss", "gae"])
+    _tiny(tmp_path / "gail", "gail", overrides=overrides)
+    assert calls["input_gradient_backward"] > 0 and calls["gae"] > 0 and calls["wgan_gp_loss"] == 0
+    assert _recorded(tmp_path / "gail") == [["gae", "input_gradient_backward"]] * 2
+
+
+def test_cli_homework_init_and_grade(tmp_path, capsys):
+    from wdail_np.cli import main
+    ws = tmp_path / "hw"
+    assert main(["homework", "init", "--dir", str(ws)]) == 0
+    assert main(["homework", "init", "--dir", str(ws)]) == 0
+    out = capsys.readouterr().out
+    assert "created in" in out and "kept (already there, not overwritten)" in out
+    assert main(["grade", "--dir", str(ws)]) == 0  # nothing attempted: nothing failed
+    assert f"0 of {len(hw.TASKS)} attempted" in capsys.readouterr().out
+    _fill(ws, "gae", "[m.fn for m in __import__('wdail_np.teaching.homework.mistakes', fromlist=['_'])"
+                     ".MISTAKES['gae'] if m.name == 'bootstrapping after termination'][0]")
+    assert main(["grade", "ch04", "--dir", str(ws)]) == 1
+    out = " ".join(capsys.readouterr().out.split())  # the diagnosis column wraps
+    assert "FAIL" in out and "bootstrapping after termination" in out and "1 of 3 attempted, 0 correct" in out
+    assert main(["grade", "ch01", "--dir", str(ws)]) == 0
+
+
+def test_cli_train_refuses_a_failing_homework_function(tmp_path, capsys):
+    from wdail_np.cli import main
+    ws = tmp_path / "hw"
+    hw.init(str(ws), log=None)
+    _fill(ws, "input_gradient_backward", "lambda dg, cache: __import__('wdail_np.imitation.critic', "
+                                         "fromlist=['_']).input_gradient_backward(dg, cache, second_derivative=False)")
+    run = tmp_path / "run"
+    code = main(["train", "--algo", "wdail", "--env", ENV, "--steps", "2048", "--out", str(run), "--homework", str(ws)])
+    err = capsys.readouterr().err
+    assert code == 2 and not run.exists()
+    assert err.count("\n") == 1 and "error: homework function input_gradient_backward" in err
+    assert "missing f″ term" in err
+    code = main(["train", "--algo", "wdail", "--env", ENV, "--out", str(run), "--homework", str(tmp_path / "none")])
+    assert code == 2 and "homework init" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_cli_train_with_the_homework_records_it(tmp_path, capsys):
+    import json
+    from wdail_np.cli import main
+    ws = _reference_workspace(tmp_path)
+    out = tmp_path / "run"
+    assert main(["train", "--algo", "wdail", "--env", ENV, "--steps", "1024", "--eval-every", "1024",
+                 "--eval-episodes", "1", "--out", str(out), "--homework", str(ws)]) == 0
+    used = ["clipped_surrogate", "gae", "gaussian_log_prob_backward", "wgan_gp_loss"]
+    assert _recorded(out) == [used] * 2
+    assert "homework: clipped_surrogate, gae, gaussian_log_prob_backward, wgan_gp_loss" in capsys.readouterr().out
+    # a resumed homework run needs its workspace again
+    (out / "summary.json").unlink()
+    assert main(["train", "--resume", str(out)]) == 2
+    assert "the run used the homework functions clipped_surrogate" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_wdail_learns_inverted_pendulum_with_the_homework(tmp_path):
+    """A workspace holding the reference implementations drives the run: with the settings of the
+    package's own learning test (tests/test_imitation.py) it reaches the same threshold, and
+    config.json and summary.json list the functions that came from the workspace."""
+    ws = _reference_workspace(tmp_path)
+    overrides = hw.load_workspace(str(ws), hw.TRAINING_FUNCTIONS)
+    s = train_main("wdail", ENV, str(tmp_path / "w"), steps=81_920, seed=0, warmup_iters=3, eval_every=10_240,
+                   eval_episodes=5, log=lambda s: None, overrides=overrides)
+    assert s["final_normalized_score"] >= 0.9, s
+    assert _recorded(tmp_path / "w") == [["clipped_surrogate", "gae", "gaussian_log_prob_backward", "wgan_gp_loss"]] * 2

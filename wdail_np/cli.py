@@ -18,6 +18,8 @@ from .experiments.train import ALGOS, DEFAULT_CHECKPOINT_EVERY, resume_run, trai
 from .imitation.critic import CRITIC_LOSSES
 from .imitation.experts import expert_main
 from .rl.files import write_json
+from .teaching.homework.workspace import DEFAULT_WORKSPACE, grade, init as homework_init, load_workspace, \
+    TRAINING_FUNCTIONS
 
 
 def _gradcheck(args) -> int:
@@ -35,12 +37,14 @@ _RUN_OPTIONS = ("algo", "env", "reward_shape", "num_trajs", "subsample", "steps"
 
 def _train(args) -> int:
     given = {k: getattr(args, k) for k in _RUN_OPTIONS if getattr(args, k) is not None and getattr(args, k) is not False}
+    # the student's functions that pass their grade (one that fails stops here, named)
+    overrides = load_workspace(args.homework, TRAINING_FUNCTIONS) if args.homework is not None else None
     if args.resume is not None:
         if args.overwrite:
             raise ValueError("--resume continues a run and --overwrite replaces it: pass one of them")
         if args.out is not None and os.path.abspath(args.out) != os.path.abspath(args.resume):
             raise ValueError(f"--out {args.out!r} and --resume {args.resume!r} name different folders")
-        resume_run(args.resume, checkpoint_every=args.checkpoint_every, **given)
+        resume_run(args.resume, checkpoint_every=args.checkpoint_every, overrides=overrides, **given)
         return 0
     missing = [f"--{n}" for n in ("algo", "env", "out") if getattr(args, n) is None]
     if missing:
@@ -48,8 +52,18 @@ def _train(args) -> int:
     kw = {("env_id" if k == "env" else k): v for k, v in given.items()}
     if args.checkpoint_every is not None:
         kw["checkpoint_every"] = args.checkpoint_every
-    train_main(out=args.out, overwrite=args.overwrite, **kw)
+    train_main(out=args.out, overwrite=args.overwrite, overrides=overrides, **kw)
     return 0
+
+
+def _homework(args) -> int:
+    homework_init(args.dir)
+    return 0
+
+
+def _grade(args) -> int:
+    results = grade(args.dir, args.chapter)
+    return 1 if any(r.status == "fail" for r in results) else 0
 
 
 def _evaluate(args) -> int:
@@ -147,6 +161,10 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--checkpoint-every", type=int, default=None, metavar="N",
                    help=f"iterations between checkpoints (default {DEFAULT_CHECKPOINT_EVERY}; "
                         "0: only at the start, on Ctrl-C and at the end)")
+    t.add_argument("--homework", default=None, metavar="DIR",
+                   help="use the functions implemented in the homework workspace DIR (double backprop, critic loss, "
+                        "GAE, PPO's surrogate and log-prob backward; BC's loss) in place of the package's; refused if "
+                        "one fails its grade")
     t.set_defaults(func=_train)
 
     v = sub.add_parser("evaluate", help="deterministic return (and normalised score) of a saved policy")
@@ -203,6 +221,17 @@ def build_parser() -> argparse.ArgumentParser:
     hz = sub.add_parser("horizons", help="Experiment 3's policies scored with and without termination")
     hz.add_argument("--out", default=None, help="CSV to write (default: exp3_survival_bias/horizons.csv)")
     hz.set_defaults(func=_horizons)
+
+    hw = sub.add_parser("homework", help="the homework workspace: stubs of each chapter's derivations to write")
+    hw_sub = hw.add_subparsers(dest="action", required=True)
+    hi = hw_sub.add_parser("init", help="copy the stubs into DIR; a file that exists is never overwritten")
+    hi.add_argument("--dir", default=DEFAULT_WORKSPACE, help=f"the workspace (default {DEFAULT_WORKSPACE})")
+    hi.set_defaults(func=_homework)
+
+    gd = sub.add_parser("grade", help="grade the homework: finite differences, the reference, the classic mistakes")
+    gd.add_argument("chapter", nargs="?", default=None, help="ch01, ch02, ch03, ch04, ch06 or ch09 (default: all)")
+    gd.add_argument("--dir", default=DEFAULT_WORKSPACE, help=f"the workspace (default {DEFAULT_WORKSPACE})")
+    gd.set_defaults(func=_grade)
     return p
 
 

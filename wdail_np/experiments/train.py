@@ -40,7 +40,8 @@ import time
 
 import numpy as np
 
-from ..imitation.bc import BCConfig, train_bc
+from ..imitation.bc import BCConfig, OVERRIDABLE as BC_FUNCTIONS, train_bc
+from ..imitation.critic import OVERRIDABLE as CRITIC_FUNCTIONS
 from ..imitation.demos import load_demos, shipped_demos_path
 from ..imitation.rewards import SHAPES
 from ..imitation.wdail import AdversarialImitation, authors_ppo, demos_from_state, ImitationConfig
@@ -49,13 +50,46 @@ from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import fmt_line, write_csv, write_json
 from ..rl.policy import read_npz
 from ..rl.training import TrainingInterrupted, load_checkpoint, run_loop, save_checkpoint
-from ..rl.ppo import PPOConfig
+from ..rl.ppo import OVERRIDABLE as PPO_FUNCTIONS, PPOConfig
 from .provenance import file_sha256, recorded_demo_file, run_origin
 
 ALGOS = ("wdail", "gail", "bc")
 CHECKPOINT = "checkpoint.npz"
 RUN_FILES = ("config.json", "progress.csv", "policy.npz", "summary.json", CHECKPOINT)
 DEFAULT_CHECKPOINT_EVERY = 10
+HOMEWORK_FUNCTIONS = PPO_FUNCTIONS + CRITIC_FUNCTIONS + BC_FUNCTIONS
+"""The functions a run can be given in place of the package's (``overrides``: name -> function, e.g.
+a student's homework through ``train --homework DIR``); passed down explicitly to PPO, the critic
+and BC, which look them up by name."""
+
+
+def homework_used(overrides: dict | None, algo: str, critic_loss: str = "wd", gp_lambda: float = 10.0) -> list[str]:
+    """The names of ``overrides`` that a run of ``algo`` calls, sorted: what config.json and
+    summary.json list under "homework". The double backprop (``input_gradient``,
+    ``input_gradient_backward``, ``gradient_penalty``) is used only when there is a penalty, and
+    not at all next to a replaced ``wgan_gp_loss``, which brings its own; a replaced
+    ``wgan_gp_loss`` implements Eq. 11 as written, so it refuses ``critic_loss='tanh_wd'``."""
+    overrides = overrides or {}
+    unknown = sorted(set(overrides) - set(HOMEWORK_FUNCTIONS))
+    if unknown:
+        raise ValueError(f"no run can take {', '.join(unknown)} in place of the package's; "
+                         f"known: {', '.join(HOMEWORK_FUNCTIONS)}")
+    if algo == "bc":
+        return sorted(set(BC_FUNCTIONS) & set(overrides))
+    used = set(PPO_FUNCTIONS)
+    if algo == "wdail" and "wgan_gp_loss" in overrides:
+        if critic_loss != "wd":
+            raise ValueError(f"the homework's wgan_gp_loss implements the paper's Eq. 11 (critic loss 'wd'), not "
+                             f"{critic_loss!r}: drop --critic-loss {critic_loss} or the workspace's wgan_gp_loss")
+        used.add("wgan_gp_loss")
+    elif gp_lambda > 0:
+        used |= set(CRITIC_FUNCTIONS) - {"wgan_gp_loss"}
+    return sorted(used & set(overrides))
+
+
+def _log_homework(homework: list[str], log) -> None:
+    if homework:
+        log(f"homework: {', '.join(homework)} from the workspace, in place of the package's")
 
 
 class RunExistsError(RuntimeError):
@@ -120,21 +154,23 @@ def _saved_demo_file(out: str, saved: dict, given: str | None) -> str | None:
 # WDAIL / GAIL
 # ---------------------------------------------------------------------------------------------
 def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, log=print,
-                      checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY, resume: tuple | None = None) -> dict:
+                      checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY, resume: tuple | None = None,
+                      overrides: dict | None = None) -> dict:
     """WDAIL or GAIL into ``out``; returns the summary dict. ``resume`` = ``load_checkpoint(...)``
-    continues that run (``resume_run`` checks it first)."""
+    continues that run (``resume_run`` checks it first). ``overrides``: see ``HOMEWORK_FUNCTIONS``."""
+    homework = homework_used(overrides, cfg.algo, cfg.critic_loss, cfg.gp_lambda)
     if int(checkpoint_every) < 0:
         raise ValueError(f"--checkpoint-every must be >= 0 (0: only at the start, on Ctrl-C and at the end); "
                          f"got {checkpoint_every}")
     checkpoint_every = int(checkpoint_every)
     config = cfg.to_dict()  # the settings as config.json and the checkpoints record them
     if resume is None:
-        trainer = AdversarialImitation(cfg)  # validates env, demo file and settings: before DIR is touched
+        trainer = AdversarialImitation(cfg, overrides=overrides)  # validates env, demos, settings: before DIR
         origin = run_origin(cfg.demos, cfg.env_id)
         config["demos"] = origin.pop("demos")
         prepare_out_dir(out, overwrite)
         write_json(os.path.join(out, "config.json"),
-                   {"command": "train", **config, "num_expert_pairs": len(trainer.demos), **origin,
+                   {"command": "train", "homework": homework, **config, "num_expert_pairs": len(trainer.demos), **origin,
                     "checkpoint_every": checkpoint_every})
         rows, wall0 = [], 0.0
         log(f"{cfg.algo} on {cfg.env_id}: shape {cfg.reward_shape}, {cfg.num_trajs} trajectories "
@@ -143,7 +179,7 @@ def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, l
     else:  # cfg comes from config.json: its demos is the recorded name already
         state, meta, rows = resume
         try:
-            trainer = AdversarialImitation(cfg, demos=demos_from_state(state))
+            trainer = AdversarialImitation(cfg, demos=demos_from_state(state), overrides=overrides)
             trainer.load_state_dict(state)
             wall0 = float(meta["wall_seconds"])
         except (KeyError, ValueError, TypeError) as e:
@@ -151,6 +187,8 @@ def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, l
         write_csv(os.path.join(out, "progress.csv"), rows)  # drop rows written after the checkpoint
         log(f"resuming {cfg.algo} on {cfg.env_id} in {out} from iteration {trainer.iterations_done}/{cfg.iterations} "
             f"({trainer.env_steps} env steps)")
+    _log_homework(homework, log)
+
     def on_row(row):  # progress.csv after every iteration, policy.npz after every evaluation
         write_csv(os.path.join(out, "progress.csv"), rows)
         if np.isfinite(row["eval_return"]):
@@ -159,7 +197,7 @@ def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, l
     run_loop(trainer, cfg.iterations, rows, wall0, os.path.join(out, CHECKPOINT), config, checkpoint_every,
              resume_command(out), on_row=on_row, line=lambda row: _progress_line(row, cfg.steps), log=log)
     return _finish(out, rows, cfg.algo, cfg.env_id, cfg.reward_shape, cfg.num_trajs, cfg.seed,
-                   {**{f"time_{k}": v for k, v in trainer.timing.items()}, "subsample": cfg.subsample,
+                   {"homework": homework, **{f"time_{k}": v for k, v in trainer.timing.items()}, "subsample": cfg.subsample,
                     "fixed_horizon": cfg.fixed_horizon, "expert_return": trainer.demos.expert_return,
                     "random_return": trainer.demos.random_return}, log)
 
@@ -188,15 +226,17 @@ def _finish(out, rows, algo, env_id, shape, num_trajs, seed, extra, log) -> dict
 def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: int, out: str, demos: str | None = None,
                              cfg: BCConfig | None = None, eval_episodes: int = ImitationConfig.eval_episodes,
                              eval_every: int | None = None,
-                             overwrite: bool = False, log=print) -> dict:
-    """BC into ``out`` (``env_steps`` counts evaluation steps only: BC never trains on the env)."""
+                             overwrite: bool = False, log=print, overrides: dict | None = None) -> dict:
+    """BC into ``out`` (``env_steps`` counts evaluation steps only: BC never trains on the env).
+    ``overrides``: see ``HOMEWORK_FUNCTIONS``."""
+    homework = homework_used(overrides, "bc")
     cfg = cfg or BCConfig()
     rng = np.random.default_rng(seed)
     path = demos or shipped_demos_path(env_id)
     d = load_demos(path, num_trajs, subsample, rng, env_id=env_id)  # validated before DIR is touched
     origin = run_origin(path, env_id)
     prepare_out_dir(out, overwrite)
-    write_json(os.path.join(out, "config.json"), {"command": "train", "algo": "bc", "env_id": env_id,
+    write_json(os.path.join(out, "config.json"), {"command": "train", "homework": homework, "algo": "bc", "env_id": env_id,
                                                   "num_trajs": num_trajs, "subsample": subsample, "seed": seed,
                                                   **origin, "bc": cfg.to_dict(), "num_expert_pairs": len(d),
                                                   "eval_episodes": eval_episodes})
@@ -217,7 +257,7 @@ def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: 
     log(f"bc on {env_id}: {num_trajs} trajectories ({len(d)} pairs), {cfg.updates} updates -> {out}")
     try:
         with np.errstate(all="ignore"):  # a non-finite loss is reported by train_bc in one line
-            policy, rows = train_bc(d, cfg, rng, on_log)
+            policy, rows = train_bc(d, cfg, rng, on_log, overrides)
     except KeyboardInterrupt:
         raise TrainingInterrupted(f"interrupted; bc keeps no checkpoint (a run is short): start it again, with "
                                   f"the same settings and the same result, with: {resume_command(out)}") from None
@@ -230,7 +270,7 @@ def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: 
     write_csv(os.path.join(out, "progress.csv"), rows)
     policy.save(os.path.join(out, "policy.npz"), env_id=env_id, algo="bc")
     return _finish(out, rows, "bc", env_id, None, num_trajs, seed,
-                   {"subsample": subsample, "updates": cfg.updates, "expert_return": d.expert_return,
+                   {"homework": homework, "subsample": subsample, "updates": cfg.updates, "expert_return": d.expert_return,
                     "random_return": d.random_return}, log)
 
 
@@ -246,8 +286,9 @@ def _positive_int(name: str, value) -> int:
 def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_trajs: int = 4,
                subsample: int = 20, steps: int | None = None, seed: int = 0, demos: str | None = None,
                overwrite: bool = False, log=print, checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY,
-               lr: float | None = None, **kw) -> dict:
-    """What ``python -m wdail_np train`` runs; checks the arguments first.
+               lr: float | None = None, overrides: dict | None = None, **kw) -> dict:
+    """What ``python -m wdail_np train`` runs; checks the arguments first. ``overrides`` ({name:
+    function}, e.g. a student's homework) replace the package's functions (``HOMEWORK_FUNCTIONS``).
 
     ``lr``: the policy's learning rate (PPO's Adam, or BC's); other keywords go to
     ``ImitationConfig`` (e.g. ``critic_lr``, ``eval_episodes``, ``ppo=PPOConfig(...)``)."""
@@ -270,7 +311,7 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
                              "those settings belong to wdail and gail")
         cfg = BCConfig(**({"updates": steps} if steps is not None else {}), **({"lr": lr} if lr is not None else {}))
         return train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, eval_episodes,
-                                        overwrite=overwrite, log=log)
+                                        overwrite=overwrite, log=log, overrides=overrides)
     if lr is not None:
         ppo = kw.pop("ppo", None) or authors_ppo()
         ppo = PPOConfig(**ppo) if isinstance(ppo, dict) else ppo
@@ -278,7 +319,8 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
     cfg = ImitationConfig(algo=algo, env_id=env_id, reward_shape=reward_shape, num_trajs=num_trajs,
                           subsample=subsample, steps=steps if steps is not None else 1_000_000, seed=seed, demos=demos,
                           **kw)
-    return train_adversarial(cfg, out, overwrite=overwrite, log=log, checkpoint_every=checkpoint_every)
+    return train_adversarial(cfg, out, overwrite=overwrite, log=log, checkpoint_every=checkpoint_every,
+                             overrides=overrides)
 
 
 # CLI option -> how to read it from a saved config.json (None: the run did not record it)
@@ -304,7 +346,8 @@ _CONFIG_DEFAULTS = {f.name: f.default for f in dataclasses.fields(ImitationConfi
                     if f.default is not dataclasses.MISSING}
 
 
-def resume_run(out: str, log=print, checkpoint_every: int | None = None, **given) -> dict:
+def resume_run(out: str, log=print, checkpoint_every: int | None = None, overrides: dict | None = None,
+               **given) -> dict:
     """``train --resume DIR``: continue the run in ``out`` from ``out/checkpoint.npz`` with the
     settings of ``out/config.json``. ``given`` holds settings the user passed as well (CLI
     names, e.g. ``steps=...``); any that contradicts the saved run is refused. Only
@@ -339,6 +382,11 @@ def resume_run(out: str, log=print, checkpoint_every: int | None = None, **given
     if clashes:
         raise ValueError(f"--resume {out!r}: these settings contradict the saved run: {'; '.join(clashes)}; "
                          "drop them to continue the run as it was, or start a new run with another --out")
+    had = saved.get("homework", [])
+    now = homework_used(overrides, saved.get("algo"), saved.get("critic_loss", "wd"), saved.get("gp_lambda", 10.0))
+    if had != now:
+        raise ValueError(f"--resume {out!r}: the run used the homework functions {', '.join(had) or 'none'}, "
+                         f"this resume {', '.join(now) or 'none'}; pass --homework with the workspace the run used")
     if os.path.exists(os.path.join(out, "summary.json")):
         raise RunExistsError(f"the run in {out!r} is already finished (summary.json); nothing to resume")
     if saved.get("algo") == "bc":
@@ -348,7 +396,7 @@ def resume_run(out: str, log=print, checkpoint_every: int | None = None, **given
         demos = _saved_demo_file(out, saved, given.get("demos"))
         return train_behavioral_cloning(saved["env_id"], saved["num_trajs"], saved["subsample"], saved["seed"], out,
                                         demos, BCConfig(**bc), eval_episodes=saved.get("eval_episodes", _CONFIG_DEFAULTS["eval_episodes"]),
-                                        overwrite=True, log=log)
+                                        overwrite=True, log=log, overrides=overrides)
     ckpt_path = os.path.join(out, CHECKPOINT)
     if not os.path.exists(ckpt_path):
         raise FileNotFoundError(f"--resume {out!r}: there is no {CHECKPOINT} to resume from (the run was made "
@@ -366,4 +414,5 @@ def resume_run(out: str, log=print, checkpoint_every: int | None = None, **given
     if cfg.to_dict() != ckpt_cfg.to_dict():
         raise ValueError(f"--resume {out!r}: {CHECKPOINT} and config.json belong to different runs")
     every = saved.get("checkpoint_every", DEFAULT_CHECKPOINT_EVERY) if checkpoint_every is None else checkpoint_every
-    return train_adversarial(cfg, out, log=log, checkpoint_every=every, resume=(state, meta, rows))
+    return train_adversarial(cfg, out, log=log, checkpoint_every=every, resume=(state, meta, rows),
+                             overrides=overrides)

@@ -72,10 +72,15 @@ def split_pairs(n: int, val_fraction: float, rng: np.random.Generator):
     return perm[n_val:], perm[:n_val]
 
 
-def train_bc(demos: Demos, cfg: BCConfig, rng: np.random.Generator, on_log=None):
+OVERRIDABLE = ("bc_loss_and_grads",)
+"""What ``train_bc`` can be given in place of this module's functions (``overrides``)."""
+
+
+def train_bc(demos: Demos, cfg: BCConfig, rng: np.random.Generator, on_log=None, overrides: dict | None = None):
     """Fit a policy to ``demos``. ``on_log(update, policy)`` is called every ``log_every`` steps
     (after the row's train and validation losses are computed) and may return extra columns.
-    Returns (best policy, rows)."""
+    ``overrides`` may replace ``bc_loss_and_grads`` (e.g. by a student's). Returns (best policy, rows)."""
+    loss_and_grads = (overrides or {}).get("bc_loss_and_grads", bc_loss_and_grads)
     od, ad = demos.obs.shape[1], demos.actions.shape[1]
     policy = GaussianPolicy(od, ad, cfg.hidden, cfg.activation, rng)
     policy.obs_norm.update(demos.obs)
@@ -86,7 +91,7 @@ def train_bc(demos: Demos, cfg: BCConfig, rng: np.random.Generator, on_log=None)
     best_val, best, rows, run_loss = np.inf, None, [], []
     for u in range(1, cfg.updates + 1):
         idx = tr[rng.integers(0, tr.size, size=cfg.batch_size)]
-        loss, grads = bc_loss_and_grads(policy, obs_n[idx], demos.actions[idx])
+        loss, grads = loss_and_grads(policy, obs_n[idx], demos.actions[idx])
         opt.step(policy.params, grads)
         run_loss.append(loss)
         if u % cfg.log_every == 0 or u == cfg.updates:

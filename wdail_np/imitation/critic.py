@@ -210,13 +210,20 @@ def _add(total: dict, grads: dict, scale: float = 1.0) -> None:
         total[k] += scale * g
 
 
-def _penalty_terms(net: MLP, params: dict, x_hat, lam: float, grads: dict):
-    """λ L_gp on x̂, its parameter gradients added into ``grads``; returns (L_gp, mean ‖g‖)."""
+OVERRIDABLE = ("input_gradient", "input_gradient_backward", "gradient_penalty", "wgan_gp_loss")
+"""What the critic and the discriminator can be given in place of this module's functions
+(``overrides``, e.g. a student's homework); ``ops`` of the losses takes the first three."""
+
+
+def _penalty_terms(net: MLP, params: dict, x_hat, lam: float, grads: dict, ops: dict | None = None):
+    """λ L_gp on x̂, its parameter gradients added into ``grads``; returns (L_gp, mean ‖g‖).
+    ``ops`` may replace ``input_gradient``, ``gradient_penalty``, ``input_gradient_backward``."""
     if x_hat is None or lam == 0.0:
         return 0.0, float("nan")
-    g, cache = input_gradient(net, params, x_hat)  # first sweep               (N, d)
-    gp, dg = gradient_penalty(g)  # L_gp, ∂L_gp/∂g
-    _, gp_grads = input_gradient_backward(dg, cache)  # second sweep
+    ops = ops or {}
+    g, cache = ops.get("input_gradient", input_gradient)(net, params, x_hat)  # first sweep   (N, d)
+    gp, dg = ops.get("gradient_penalty", gradient_penalty)(g)  # L_gp, ∂L_gp/∂g
+    _, gp_grads = ops.get("input_gradient_backward", input_gradient_backward)(dg, cache)  # second sweep
     _add(grads, gp_grads, lam)
     return gp, float(np.mean(np.linalg.norm(g, axis=1)))
 
@@ -225,7 +232,7 @@ CRITIC_LOSSES = ("wd", "tanh_wd")
 
 
 def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray,
-                 x_hat: np.ndarray | None, lam: float = 10.0, wd_loss: str = "wd"):
+                 x_hat: np.ndarray | None, lam: float = 10.0, wd_loss: str = "wd", ops: dict | None = None):
     """The critic's loss −L_wd + λ L_gp (to minimise; the negative of paper Eq. 13's inner max).
 
     x_expert (N_E, d) and x_policy (N_π, d) may differ in size; x_hat (M, d) are the
@@ -241,6 +248,9 @@ def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndar
     sides are separated by a few units, so it stops pushing D_E and D_π apart; the penalty
     still keeps |∇D| near 1 between them. ``w_estimate`` is then that tanh gap (at most 2), not
     a W1 estimate. "wd" (default) is the paper's Eq. 11 as written.
+
+    ``ops`` ({name: function}) may replace the double backprop's ``input_gradient``,
+    ``input_gradient_backward`` and ``gradient_penalty`` (same signatures).
     """
     if wd_loss not in CRITIC_LOSSES:
         raise ValueError(f"unknown wd_loss {wd_loss!r}; valid: {list(CRITIC_LOSSES)}")
@@ -255,14 +265,14 @@ def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndar
     else:
         w = d_expert - d_policy  # L_wd, Eq. 11
     _, grads = net.backward(dD, cache)
-    gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads)
+    gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads, ops)
     parts = {"w_estimate": w, "gp": gp, "input_grad_norm": gnorm, "d_expert": d_expert,
              "d_policy": d_policy}
     return -w + lam * gp, parts, grads
 
 
 def gail_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray,
-              x_hat: np.ndarray | None = None, lam: float = 0.0):
+              x_hat: np.ndarray | None = None, lam: float = 0.0, ops: dict | None = None):
     """GAIL discriminator loss: BCE(z_E, 1) + BCE(z_π, 0) [+ λ L_gp], z = net(x) the logit.
 
     Label convention: **expert = 1, policy = 0**, so σ(z) = D(s, a) is the probability that a
@@ -270,7 +280,8 @@ def gail_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray
     grows towards the expert. (The paper's Eq. 3 writes the opposite convention, D → 1 on
     the policy, whose reward is then −log D; the two are the same with D ↔ 1 − D.) Each side
     is averaged separately, so the classes weigh the same whatever N_E and N_π are. The
-    optional penalty is the same L_gp on the logit's input gradient (λ = 0: off).
+    optional penalty is the same L_gp on the logit's input gradient (λ = 0: off), its double
+    backprop replaceable through ``ops`` as in ``wgan_gp_loss``.
 
     Returns ``(loss, parts, grads)``, parts = {"bce", "gp", "w_estimate" (mean logit gap
     z_E − z_π, for logging alongside the critic), "expert_acc", "policy_acc", "input_grad_norm",
@@ -282,7 +293,7 @@ def gail_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray
     lE, dzE = bce_with_logits(zE, np.ones_like(zE))  # expert = 1
     lP, dzP = bce_with_logits(zP, np.zeros_like(zP))  # policy = 0
     _, grads = net.backward(np.concatenate([dzE, dzP]), cache)
-    gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads)
+    gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads, ops)
     parts = {"bce": lE + lP, "gp": gp, "w_estimate": float(np.mean(zE) - np.mean(zP)),
              "expert_acc": float(np.mean(zE > 0)), "policy_acc": float(np.mean(zP < 0)),
              "input_grad_norm": gnorm, "d_expert": float(np.mean(zE)), "d_policy": float(np.mean(zP))}
@@ -305,7 +316,9 @@ class _Adversary:
 
     def __init__(self, input_dim: int, rng: np.random.Generator, hidden=(100, 100),
                  activation: str = "tanh", lr: float = 1e-3, batch_size: int = 128,
-                 gp_lambda: float = 10.0, zero_output: bool = False, dtype=np.float64):
+                 gp_lambda: float = 10.0, zero_output: bool = False, dtype=np.float64,
+                 overrides: dict | None = None):
+        self.overrides = dict(overrides or {})  # {name of OVERRIDABLE: function}: used in place of ours
         self.net = MLP((int(input_dim), *hidden, 1), activation=activation)
         # U(±1/√fan_in) for W and b: the PyTorch nn.Linear default the authors' critic uses
         self.dtype = np.dtype(dtype)
@@ -415,13 +428,13 @@ class Critic(_Adversary):
     def __init__(self, input_dim: int, rng: np.random.Generator, hidden=(100, 100),
                  activation: str = "tanh", lr: float = 1e-3, gp_lambda: float = 10.0,
                  batch_size: int = 128, lipschitz: str = "gp", clip_value: float = 0.01,
-                 zero_output: bool = False, dtype=np.float64, wd_loss: str = "wd"):
+                 zero_output: bool = False, dtype=np.float64, wd_loss: str = "wd", overrides: dict | None = None):
         if lipschitz not in ("gp", "clip", "none"):
             raise ValueError(f"unknown lipschitz {lipschitz!r}; valid: ['gp', 'clip', 'none']")
         if wd_loss not in CRITIC_LOSSES:
             raise ValueError(f"unknown wd_loss {wd_loss!r}; valid: {list(CRITIC_LOSSES)}")
         self.wd_loss = wd_loss
-        super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output, dtype)
+        super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output, dtype, overrides)
         self.lipschitz = lipschitz
         self.clip_value = float(clip_value)
         if lipschitz == "clip":
@@ -436,7 +449,10 @@ class Critic(_Adversary):
         x_hat = None
         if lam > 0.0:
             x_hat, _ = interpolate(*pair_batches(x_expert, x_policy, rng), rng)
-        return wgan_gp_loss(self.net, self.params, x_expert, x_policy, x_hat, lam, self.wd_loss)
+        loss = self.overrides.get("wgan_gp_loss")
+        if loss is not None:  # a replacement of the whole loss brings its own double backprop
+            return loss(self.net, self.params, x_expert, x_policy, x_hat, lam, self.wd_loss)
+        return wgan_gp_loss(self.net, self.params, x_expert, x_policy, x_hat, lam, self.wd_loss, self.overrides)
 
     def _after_step(self) -> None:
         if self.lipschitz == "clip":
@@ -453,8 +469,8 @@ class Discriminator(_Adversary):
 
     def __init__(self, input_dim: int, rng: np.random.Generator, hidden=(100, 100),
                  activation: str = "tanh", lr: float = 1e-3, gp_lambda: float = 0.0,
-                 batch_size: int = 128, zero_output: bool = False, dtype=np.float64):
-        super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output, dtype)
+                 batch_size: int = 128, zero_output: bool = False, dtype=np.float64, overrides: dict | None = None):
+        super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output, dtype, overrides)
 
     def loss_and_grads(self, x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator):
         """``(loss, parts, grads)`` of ``gail_loss`` (interpolates only if gp_lambda > 0)."""
@@ -463,4 +479,4 @@ class Discriminator(_Adversary):
         x_hat = None
         if self.gp_lambda > 0.0:
             x_hat, _ = interpolate(*pair_batches(x_expert, x_policy, rng), rng)
-        return gail_loss(self.net, self.params, x_expert, x_policy, x_hat, self.gp_lambda)
+        return gail_loss(self.net, self.params, x_expert, x_policy, x_hat, self.gp_lambda, self.overrides)

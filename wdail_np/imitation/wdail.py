@@ -181,9 +181,11 @@ def progress_row(iteration: int, env_steps: int, ro, rewards: np.ndarray, critic
 
 class AdversarialImitation:
     """State of a WDAIL / GAIL run (seed → env → demos → networks → optimisers) and its
-    ``iteration``; ``train`` drives it."""
+    ``iteration``; ``train`` drives it. ``overrides`` ({name: function}, e.g. a student's
+    homework) go to PPO and the critic, which use them in place of the package's functions
+    (``ppo.OVERRIDABLE``, ``critic.OVERRIDABLE``)."""
 
-    def __init__(self, cfg: ImitationConfig, demos: Demos | None = None):
+    def __init__(self, cfg: ImitationConfig, demos: Demos | None = None, overrides: dict | None = None):
         self.cfg = cfg
         self.rng = np.random.default_rng(cfg.seed)
         self.env = make_env(cfg.env_id, seed=cfg.seed, fixed_horizon=cfg.fixed_horizon)
@@ -191,12 +193,13 @@ class AdversarialImitation:
         self.low, self.high = self.env.action_space.low, self.env.action_space.high
         path = cfg.demos or shipped_demos_path(cfg.env_id)
         self.demos = demos or load_demos(path, cfg.num_trajs, cfg.subsample, self.rng, env=self.env)
-        self.agent = PPO(od, ad, cfg.ppo, self.rng, cfg.iterations)
+        self.agent = PPO(od, ad, cfg.ppo, self.rng, cfg.iterations, overrides)
         common = dict(hidden=cfg.critic_hidden, lr=cfg.critic_lr, batch_size=cfg.critic_batch, dtype=cfg.critic_dtype)
         if cfg.algo == "wdail":
-            self.adversary = Critic(od + ad, self.rng, gp_lambda=cfg.gp_lambda, wd_loss=cfg.critic_loss, **common)
+            self.adversary = Critic(od + ad, self.rng, gp_lambda=cfg.gp_lambda, wd_loss=cfg.critic_loss,
+                                    overrides=overrides, **common)
         else:
-            self.adversary = Discriminator(od + ad, self.rng, gp_lambda=cfg.gp_lambda, **common)
+            self.adversary = Discriminator(od + ad, self.rng, gp_lambda=cfg.gp_lambda, overrides=overrides, **common)
         self.runner = Runner(self.env)
         self.next_eval = cfg.eval_every
         self.timing = {"rollout": 0.0, "critic": 0.0, "ppo": 0.0, "eval": 0.0}

@@ -99,11 +99,32 @@ class PPOConfig:
         return d
 
 
-def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dict, cfg: PPOConfig):
+OVERRIDABLE = ("gae", "clipped_surrogate", "gaussian_log_prob_backward")
+"""What ``PPO`` can be given in place of this package's functions (``overrides``, e.g. a student's
+homework): GAE, the clipped surrogate with its backward, the Gaussian log-probability's backward."""
+
+
+def clipped_surrogate(ratio: np.ndarray, adv: np.ndarray, clip: float):
+    """L = −L^CLIP = −mean_t min(r_t Â_t, clip(r_t, 1−ε, 1+ε) Â_t) (paper Eq. 10) and ∂L/∂r.
+
+    ratio, adv (n,) -> (loss, dratio (n,)), with ∂L/∂r_t = −Â_t 1[r_t Â_t ≤ clip(r_t) Â_t] / n:
+    zero exactly where the clipped term is the smaller one (the clip binds).
+    """
+    clipped = np.clip(ratio, 1.0 - clip, 1.0 + clip)
+    surr1, surr2 = ratio * adv, clipped * adv
+    loss = -float(np.mean(np.minimum(surr1, surr2)))
+    dratio = -adv * (surr1 <= surr2) / ratio.shape[0]                  # zero where the clip binds
+    return loss, dratio
+
+
+def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dict, cfg: PPOConfig,
+                       surrogate=clipped_surrogate, log_prob_backward=gaussian_log_prob_backward):
     """Loss L = −L^CLIP + c_v L^V − c_H H on one minibatch, and its gradient.
 
     ``mb`` holds obs_n (n, D), actions (n, A), logp_old (n,), adv (n,), returns (n,),
     values_old (n,). Returns (metrics, grads) with grads keyed "pi/<k>" and "vf/<k>".
+    ``surrogate`` and ``log_prob_backward`` may replace ``clipped_surrogate`` and
+    ``gaussian_log_prob_backward`` (same signatures).
     """
     obs_n, actions, adv = mb["obs_n"], mb["actions"], mb["adv"]
     n = obs_n.shape[0]
@@ -114,9 +135,7 @@ def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dic
     logp = gaussian_log_prob(actions, mu, log_std)                     # (n,)
     log_ratio = logp - mb["logp_old"]
     ratio = np.exp(log_ratio)                                          # r_t (Eq. 10)
-    clipped = np.clip(ratio, 1.0 - eps, 1.0 + eps)
-    surr1, surr2 = ratio * adv, clipped * adv
-    policy_loss = -np.mean(np.minimum(surr1, surr2))
+    policy_loss, dratio = surrogate(ratio, adv, eps)                   # −L^CLIP and ∂/∂r
     entropy = gaussian_entropy(log_std)
     # value forward
     v, vcache = vnet.forward(vparams, obs_n)
@@ -135,9 +154,8 @@ def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dic
     loss = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * entropy
 
     # backward: surrogate -> ratio -> log π -> (μ, ℓ)
-    dratio = -adv * (surr1 <= surr2) / n                               # zero where the clip binds
     dlogp = dratio * ratio
-    dmu, dlog_std = gaussian_log_prob_backward(dlogp, actions, mu, log_std)
+    dmu, dlog_std = log_prob_backward(dlogp, actions, mu, log_std)
     _, gpi = policy.net.backward(dmu, pcache, need_dx=False)
     gpi["log_std"] = dlog_std - cfg.ent_coef                           # ∂(−c_H H)/∂ℓ = −c_H
     _, gvf = vnet.backward((cfg.vf_coef * dv)[:, None], vcache, need_dx=False)
@@ -168,8 +186,12 @@ class PPO:
     environment's reward.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, cfg: PPOConfig, rng: np.random.Generator, total_iters: int):
+    def __init__(self, obs_dim: int, act_dim: int, cfg: PPOConfig, rng: np.random.Generator, total_iters: int,
+                 overrides: dict | None = None):
         self.cfg = cfg
+        fns = {"gae": gae, "clipped_surrogate": clipped_surrogate,
+               "gaussian_log_prob_backward": gaussian_log_prob_backward}
+        self.fns = {k: (overrides or {}).get(k, f) for k, f in fns.items()}  # what update uses
         self.policy = GaussianPolicy(obs_dim, act_dim, cfg.hidden, cfg.activation, rng, init=cfg.init,
                                      log_std_init=cfg.log_std_init, out_gain=cfg.pi_out_gain, obs_clip=cfg.obs_clip)
         self.vnet = MLP((obs_dim, *cfg.hidden, 1), activation=cfg.activation)
@@ -204,7 +226,8 @@ class PPO:
             rewards = self.ret_norm.scale(rewards, ro.dones)
         values = self.values(ro.obs_n)
         next_values = self.values(ro.next_obs_n)
-        adv, returns = gae(rewards, values, next_values, ro.terminated, ro.truncated, cfg.gamma, cfg.gae_lambda)
+        adv, returns = self.fns["gae"](rewards, values, next_values, ro.terminated, ro.truncated, cfg.gamma,
+                                       cfg.gae_lambda)
         if cfg.norm_adv == "batch":
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         logp_old = self.policy.log_prob(ro.obs_n, ro.actions)
@@ -222,7 +245,8 @@ class PPO:
                     a = (a - a.mean()) / (a.std() + 1e-8)
                 mb = {"obs_n": ro.obs_n[idx], "actions": ro.actions[idx], "logp_old": logp_old[idx],
                       "adv": a, "returns": returns[idx], "values_old": values[idx]}
-                m, grads = ppo_loss_and_grads(self.policy, self.vnet, self.vparams, mb, cfg)
+                m, grads = ppo_loss_and_grads(self.policy, self.vnet, self.vparams, mb, cfg,
+                                              self.fns["clipped_surrogate"], self.fns["gaussian_log_prob_backward"])
                 m["grad_norm"] = self.opt.step(params, grads, lr=lr, max_grad_norm=cfg.max_grad_norm)
                 for k, val in m.items():
                     sums[k] = sums.get(k, 0.0) + val

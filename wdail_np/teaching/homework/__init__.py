@@ -7,7 +7,7 @@
 
 From a notebook: ``from wdail_np.teaching.homework.workspace import check, grade, init``, then
 ``init(dir)``, ``grade(dir, "ch02")``, or ``check("tanh_backward", my_fn)`` for a function
-written in a cell. Modules (about 900 lines in all):
+written in a cell. Modules (about 1,150 lines, and 290 of stubs):
 
 - ``templates/``: the stubs (ch01 backprop, ch02 double backprop, ch03 critic loss, ch04 PPO,
   ch06 BC, ch09 reward shapes); each raises NotImplementedError with a hint and its equation;
@@ -22,12 +22,13 @@ written in a cell. Modules (about 900 lines in all):
 workspace and returns name -> function for what the student implemented and got right (an
 implemented function that fails stops it with a one-line error naming it). The training code
 takes that mapping as ``overrides``, passed down explicitly (never by patching module globals),
-and nothing below the experiment machinery imports this package:
+and of the package only the command line imports this subpackage:
 
 - the critic (``Critic``) looks up ``wgan_gp_loss``; the package's loss in turn takes the
   double backprop (``input_gradient``, ``input_gradient_backward``) and ``gradient_penalty``;
 - PPO looks up ``gae`` and passes ``clipped_surrogate`` and ``gaussian_log_prob_backward`` to
   ``ppo_loss_and_grads``;
 - BC's training loop looks up ``bc_loss_and_grads``;
-- config.json and summary.json list the overridden names under "homework".
+- config.json and summary.json list the names the run used under "homework"
+  (``experiments.train.homework_used``), and a resumed run needs the same ones again.
 """

@@ -35,15 +35,14 @@ def _transposed(grads, *args):
 
 # -- ch01 --------------------------------------------------------------------------------------
 def _weight(cache, i: int):
-    """W_i from an MLP cache: (hs, zs, params), or (hs, zs, layers) with layers[i] = ((x, W), ...)."""
-    third = cache[2]
-    return third[f"W{i}"] if isinstance(third, dict) else third[i][0][1]
+    """W_i from an ``MLPCache``: layers[i] = ((h_i, W_i), activation cache)."""
+    return cache.layers[i][0][1]
 
 
 def _mlp_backward_with(fprime):
     """MLP.backward with f′(z) replaced by ``fprime(act, z)``."""
     def backward(net, dy, cache, need_dx=True):
-        hs, zs = cache[0], cache[1]
+        hs, zs = cache.hs, cache.zs
         grads, dh = {}, dy
         for i, act in reversed(list(enumerate(net.activations()))):
             dz = dh * fprime(act, zs[i])

@@ -5,11 +5,11 @@ only import what a student needs), so a move of the package's modules is a few l
 
 ``REFERENCE`` maps each graded function's name, as the student's workspace spells it, to the
 package's implementation with the same signature: a workspace function can take its place.
+``TRAINING_FUNCTIONS`` are the names a training run takes in place of the package's.
 """
 from __future__ import annotations
 
-import numpy as np
-
+from wdail_np.experiments.train import HOMEWORK_FUNCTIONS as TRAINING_FUNCTIONS
 from wdail_np.imitation import rewards
 from wdail_np.imitation.bc import bc_loss_and_grads
 from wdail_np.imitation.critic import (InputGradCache, gradient_penalty, input_gradient, input_gradient_backward,
@@ -20,25 +20,12 @@ from wdail_np.nn.gradcheck import TOLERANCE, numerical_gradient, numerical_vjp, 
 from wdail_np.nn.layers import activation_backward, activation_forward, linear_backward, linear_forward
 from wdail_np.nn.mlp import MLP
 from wdail_np.rl.policy import GaussianPolicy
+from wdail_np.rl.ppo import clipped_surrogate
 from wdail_np.rl.rollout import gae
 
-__all__ = ["REFERENCE", "MLP", "GaussianPolicy", "InputGradCache", "TOLERANCE", "activation_forward",
+__all__ = ["REFERENCE", "TRAINING_FUNCTIONS", "MLP", "GaussianPolicy", "InputGradCache", "TOLERANCE", "activation_forward",
            "clipped_surrogate", "gaussian_log_prob", "linear_forward", "numerical_gradient", "numerical_vjp",
            "random_params", "rel_error", "rewards"]
-
-
-def clipped_surrogate(ratio: np.ndarray, adv: np.ndarray, clip: float):
-    """L = −L^CLIP = −mean_t min(r_t Â_t, clip(r_t, 1−ε, 1+ε) Â_t) (paper Eq. 10) and ∂L/∂r.
-
-    ratio, adv (n,) -> (loss, dratio (n,)). ∂L/∂r_t = −Â_t 1[r_t Â_t ≤ clip(r_t) Â_t] / n: zero
-    exactly where the clipped term is the smaller one (the clip binds).
-    PHASE 1: this moves into the package's PPO module, where ``ppo_loss_and_grads`` calls it.
-    """
-    clipped = np.clip(ratio, 1.0 - clip, 1.0 + clip)
-    surr1, surr2 = ratio * adv, clipped * adv
-    loss = -float(np.mean(np.minimum(surr1, surr2)))
-    dratio = -adv * (surr1 <= surr2) / ratio.shape[0]
-    return loss, dratio
 
 
 REFERENCE = {

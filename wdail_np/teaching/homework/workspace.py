@@ -21,11 +21,8 @@ from pathlib import Path
 from typing import Callable
 
 from .engine import Result, format_results, grade_function
+from .reference import TRAINING_FUNCTIONS
 from .tasks import TASKS
-
-TRAINING_FUNCTIONS = ("input_gradient", "input_gradient_backward", "gradient_penalty", "wgan_gp_loss", "gae",
-                      "gaussian_log_prob_backward", "clipped_surrogate", "bc_loss_and_grads")
-"""The workspace functions a training run can use in place of the package's."""
 
 DEFAULT_WORKSPACE = os.path.join("notebooks", "homework")
 """Where ``homework init`` puts the workspace, relative to the current folder."""

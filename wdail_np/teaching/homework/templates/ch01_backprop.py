@@ -28,9 +28,9 @@ def linear_backward(dz, cache):
 def tanh_backward(dy, cache):
     """Adjoint of y = tanh(z), elementwise.
 
-    dy    (N, D)      ∂L/∂y
-    cache (z, act)    as returned by ``activation_forward(z, "tanh")``: z (N, D) is the input.
-                      Write tanh′ yourself (do not call ``act.df``).
+    dy    (N, D)         ∂L/∂y
+    cache (z, y, act)    as returned by ``activation_forward(z, "tanh")``: z (N, D) the input,
+                         y = tanh(z) the output. Write tanh′ yourself (do not call ``act.df``).
 
     Returns ``(dz, {})``: dz (N, D); tanh has no parameters, so its grads are an empty dict.
     """
@@ -42,15 +42,18 @@ def mlp_backward(net, dy, cache, need_dx=True):
     """The reverse sweep of ``MLP.forward``, for any depth: what ``net.backward`` computes.
 
     net    an ``MLP``: ``net.num_layers`` layers, ``net.activations()`` their activations
-           (each with ``.f``, ``.df``, ``.name``; the last one is usually "identity")
+           (each with ``.f``, ``.df``, ``.df_y``, ``.name``; the last one is usually "identity")
     dy     (N, out)  ∂L/∂y for the network's output y
-    cache  (hs, zs, params) from ``net.forward(params, x)``: per layer ℓ its input hs[ℓ]
-           (hs[0] = x) and pre-activation zs[ℓ] = hs[ℓ] W_ℓ + b_ℓ; params {"W0", "b0", ...}
+    cache  the ``MLPCache`` of ``net.forward(params, x)``: per layer ℓ its input ``cache.hs[ℓ]``
+           (hs[0] = x), its pre-activation ``cache.zs[ℓ]`` = h_ℓ W_ℓ + b_ℓ, and
+           ``cache.layers[ℓ]`` = (linear cache (h_ℓ, W_ℓ), activation cache (z_ℓ, y_ℓ, act))
 
     Returns ``(dx, grads)``: dx (N, in) (may be None when ``need_dx`` is False) and grads keyed
-    like params. Per layer, from the top:
+    like the parameters, {"W0", "b0", "W1", ...}. Per layer, from the top:
 
         dz_ℓ = dh_ℓ₊₁ ⊙ f′_ℓ(z_ℓ);   dW_ℓ = h_ℓᵀ dz_ℓ;   db_ℓ = Σ_n dz_ℓ;   dh_ℓ = dz_ℓ W_ℓᵀ
+
+    (a network is its layers composed: your two functions above, run in reverse order, do it).
     """
     raise NotImplementedError("mlp_backward: loop over the layers from the top, "
                               "dz = dh ⊙ f′(z), dW = hᵀ dz, db = Σ dz, dh = dz Wᵀ")
