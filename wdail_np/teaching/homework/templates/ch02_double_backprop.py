@@ -17,8 +17,8 @@ from wdail_np.imitation.critic import InputGradCache
 def input_gradient(net, params, x):
     """First sweep: g = ∂D/∂x for every row of x.  x (N, d) -> g (N, d), cache.
 
-    Run ``net.forward(params, x)`` (it returns D (N, 1) and (hs, zs, params)), then go down from
-    the seed u_L = ∂D/∂D = 1 (N, 1):
+    Run ``net.forward(params, x)`` (it returns D (N, 1) and an ``MLPCache`` whose ``hs`` and ``zs``
+    are each layer's input and pre-activation), then go down from the seed u_L = ∂D/∂D = 1 (N, 1):
 
         s_ℓ = u_ℓ₊₁ ⊙ f′_ℓ(z_ℓ)     (N, n_ℓ₊₁)
         u_ℓ = s_ℓ W_ℓᵀ             (N, n_ℓ)        g = u_0
