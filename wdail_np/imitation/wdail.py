@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import time
 from contextlib import contextmanager, nullcontext
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
@@ -29,8 +29,8 @@ from ..rl.files import rng_state, set_rng_state
 from ..rl.ppo import PPO, PPOConfig
 from ..rl.rollout import Runner
 from .critic import Critic, Discriminator
-from .demos import Demos, load_demos, shipped_demos_path
-from .rewards import compute_reward, SHAPES
+from .demos import Demos, load_demos, shipped_demos_path, with_random_return
+from .rewards import compute_reward, REWARD_INPUTS, reward_input, SHAPES
 
 
 def authors_ppo() -> PPOConfig:
@@ -57,7 +57,11 @@ class ImitationConfig:
     env_id: str = "Hopper-v5"
     """Gymnasium task."""
     reward_shape: str = "exp"
-    """WDAIL's f in r = f(D(s, a)): one of rewards.PAPER_SHAPES. GAIL always uses 'gail'."""
+    """WDAIL's f in r = f(x): one of rewards.PAPER_SHAPES. GAIL always uses 'gail'."""
+    reward_input: str = "standardized"
+    """What f reads (``rewards.reward_input``): 'standardized', x = (D − μ)/σ over the rollout
+    (the default: it makes WDAIL learn on every seed we tried; README "The default"), or 'raw',
+    x = D as the paper writes it. GAIL always uses 'raw'."""
     num_trajs: int = 4
     """Expert trajectories used (picked at random from the demo file)."""
     subsample: int = 20
@@ -108,6 +112,9 @@ class ImitationConfig:
             raise ValueError(f"unknown algo {self.algo!r} for the adversarial loop; valid: ['wdail', 'gail']")
         if self.algo == "gail":
             self.reward_shape = "gail"
+            self.reward_input = "raw"
+        if self.reward_input not in REWARD_INPUTS:
+            raise ValueError(f"unknown reward input {self.reward_input!r}; valid: {list(REWARD_INPUTS)}")
         if self.critic_loss not in ("wd", "tanh_wd"):
             raise ValueError(f"unknown critic loss {self.critic_loss!r}; valid: ['wd', 'tanh_wd']")
         if self.reward_shape not in SHAPES:
@@ -127,11 +134,23 @@ class ImitationConfig:
     def iterations(self) -> int:
         return max(self.steps // self.ppo.rollout_steps, 1)
 
+    @classmethod
+    def from_record(cls, record: dict) -> "ImitationConfig":
+        """The config of a saved run (``config.json`` or a checkpoint's copy of it). Settings added
+        since a run was saved take the value that reproduces that run (``LEGACY``), not today's
+        default: a run recorded before ``reward_input`` existed read the raw D."""
+        names = {f.name for f in fields(cls)}
+        return cls(**{**LEGACY, **{k: v for k, v in record.items() if k in names}})
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["critic_hidden"] = list(self.critic_hidden)
         d["ppo"] = self.ppo.to_dict()
         return d
+
+
+# settings added after runs were recorded -> the value those runs used
+LEGACY = {"reward_input": "raw"}
 
 
 def critic_inputs(policy, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
@@ -140,11 +159,13 @@ def critic_inputs(policy, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
 
 
 def algorithm_1(agent: PPO, adversary, runner: Runner, demos: Demos, shape: str, critic_epochs: int,
-                rng: np.random.Generator, low: np.ndarray, high: np.ndarray, clock=None):
+                rng: np.random.Generator, low: np.ndarray, high: np.ndarray, clock=None, x_input: str = "raw"):
     """One pass of the paper's Algorithm 1: WDAIL with ``adversary`` a ``Critic``, GAIL with a
     ``Discriminator`` and ``shape`` 'gail'. Returns (rollout, rewards, critic metrics, PPO metrics).
 
-    ``clock(part)``, if given, is a context manager timing the 'rollout', 'critic' and 'ppo' parts.
+    ``x_input`` says what the shape reads: D itself ('raw', the paper) or D standardised over
+    the rollout ('standardized', ``rewards.reward_input``). ``clock(part)``, if given, is a
+    context manager timing the 'rollout', 'critic' and 'ppo' parts.
     """
     clock = clock or (lambda part: nullcontext())
     with clock("rollout"):                                      # lines 2-6: T steps with π_θold
@@ -155,7 +176,8 @@ def algorithm_1(agent: PPO, adversary, runner: Runner, demos: Demos, shape: str,
         # lines 7-13: J = critic_epochs · T / batch updates of L = −L_wd (Eq. 11) + λ L_gp (Eq. 12),
         # i.e. the inner max of Eq. 13, each on a minibatch of policy and expert pairs with fresh interpolates
         cm = adversary.fit(x_E, x_pi, rng, epochs=critic_epochs) if critic_epochs > 0 else {}
-        rewards = compute_reward(shape, adversary.values(x_pi))  # lines 14-18: r_t = f(D(s_t, a_t)), every step
+        # lines 14-18: r_t = f(x_t), x_t = D(s_t, a_t) (or D standardised over the rollout), every step
+        rewards = compute_reward(shape, reward_input(adversary.values(x_pi), x_input))
     with clock("ppo"):                                          # lines 19-24: GAE, then K epochs of L^CLIP (Eq. 10)
         pm = agent.update(ro, rewards, rng)
     return ro, rewards, cm, pm
@@ -192,7 +214,8 @@ class AdversarialImitation:
         od, ad = env_dims(self.env)
         self.low, self.high = self.env.action_space.low, self.env.action_space.high
         path = cfg.demos or shipped_demos_path(cfg.env_id)
-        self.demos = demos or load_demos(path, cfg.num_trajs, cfg.subsample, self.rng, env=self.env)
+        self.demos = demos or with_random_return(load_demos(path, cfg.num_trajs, cfg.subsample, self.rng,
+                                                            env=self.env), cfg.env_id)
         self.agent = PPO(od, ad, cfg.ppo, self.rng, cfg.iterations, overrides)
         common = dict(hidden=cfg.critic_hidden, lr=cfg.critic_lr, batch_size=cfg.critic_batch, dtype=cfg.critic_dtype)
         if cfg.algo == "wdail":
@@ -228,7 +251,7 @@ class AdversarialImitation:
         cfg, agent = self.cfg, self.agent
         epochs = cfg.warmup_epochs if agent.iteration < cfg.warmup_iters else cfg.critic_epochs
         ro, rewards, cm, pm = algorithm_1(agent, self.adversary, self.runner, self.demos, cfg.reward_shape, epochs,
-                                          self.rng, self.low, self.high, self.clock)
+                                          self.rng, self.low, self.high, self.clock, cfg.reward_input)
         row = progress_row(agent.iteration, self.env_steps, ro, rewards, epochs, cm, pm)
         self.check_finite(row, rewards)
         if self.env_steps >= self.next_eval or agent.iteration >= cfg.iterations:
@@ -272,7 +295,8 @@ class AdversarialImitation:
                     "demos/picked": d.picked, "demos/picked_returns": d.picked_returns,
                     "demos/meta": np.array(json.dumps({"num_trajs": d.num_trajs, "env_id": d.env_id,
                                                        "expert_return": d.expert_return,
-                                                       "random_return": d.random_return}))})
+                                                       "random_return": d.random_return,
+                                                       "random_return_measured": d.random_return_measured}))})
         return out
 
     def load_state_dict(self, state: dict) -> None:
@@ -304,4 +328,5 @@ def demos_from_state(state: dict) -> Demos:
     return Demos(obs=np.array(state["demos/obs"]), actions=np.array(state["demos/actions"]),
                  traj_ids=np.array(state["demos/traj_ids"]), num_trajs=int(meta["num_trajs"]),
                  env_id=meta["env_id"], expert_return=meta["expert_return"], random_return=meta["random_return"],
-                 picked=np.array(state["demos/picked"]), picked_returns=np.array(state["demos/picked_returns"]))
+                 picked=np.array(state["demos/picked"]), picked_returns=np.array(state["demos/picked_returns"]),
+                 random_return_measured=bool(meta.get("random_return_measured", False)))
