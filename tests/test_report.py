@@ -7,7 +7,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-from wdail_np.experiments import report  # noqa: E402
+from wdail_np.experiments import claims, report  # noqa: E402
 from wdail_np.experiments import results as R  # noqa: E402
 from wdail_np.experiments import grids as G  # noqa: E402
 from wdail_np.cli import main as cli_main  # noqa: E402
@@ -16,10 +16,10 @@ from test_results_io import fake_run  # noqa: E402
 
 
 def test_verdict_words():
-    assert report.verdict_word({"cells": []}, True) == "not yet measured"
-    assert report.verdict_word({"cells": [("a", True), ("b", True)]}, True) == "confirmed (2 of 2 cells agree)"
-    assert report.verdict_word({"cells": [("a", False)]}, False) == "not confirmed (0 of 1 cells agree, so far)"
-    assert report.verdict_word({"cells": [("a", True), ("b", False)]}, False) == "partly (1 of 2 cells agree, so far)"
+    assert claims.verdict([], True) == "not yet measured"
+    assert claims.verdict([("a", True), ("b", True)], True) == "confirmed (2 of 2 cells agree)"
+    assert claims.verdict([("a", False)]) == "not confirmed (0 of 1 cells agree, so far)"
+    assert claims.verdict([("a", True), ("b", False)], False) == "partly (1 of 2 cells agree, so far)"
 
 
 def test_report_on_empty_results(tmp_path):

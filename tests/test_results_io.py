@@ -258,8 +258,15 @@ def test_format_table():
 # ---------------------------------------------------------------------------------------------
 # claims
 # ---------------------------------------------------------------------------------------------
-def _verdicts(runs):
-    return {c["id"]: c for c in claims.check_claims(runs)}
+def _verdicts(runs, complete=()):
+    return {c["id"]: c for c in claims.check_claims(runs, complete_experiments=complete)}
+
+
+def _unanimous(c, agree=True, complete=False):
+    """Every cell of claim c agrees (or, agree=False, none does), and the verdict says so."""
+    n = len(c["cells"])
+    word = f"{'confirmed' if agree else 'not confirmed'} ({n if agree else 0} of {n} cells agree"
+    return n > 0 and all(ok == agree for _, ok in c["cells"]) and c["verdict"] == word + ("" if complete else ", so far") + ")"
 
 
 def test_no_runs_no_numbers():
@@ -283,10 +290,10 @@ def test_claim_verdicts(tmp_path):
         fake_run(r, "Hopper-v5", "wdail", "log_sigmoid", 1, s, [0.0, 0.5])  # C2 disagrees; C4: 0.5 vs 0.05
         fake_run(r, "Hopper-v5", "wdail", "linear", 1, s, [0.5, 0.6], fh=True)  # C9: lifted by 0.55
     v = _verdicts(R.load_runs(r))
-    assert v["C1"]["verdict"] == "mixed so far (1 of 2 cells agree)"
-    assert v["C2"]["verdict"] == "mixed so far (1 of 2 cells agree)"
-    assert v["C4"]["verdict"] == "does not hold so far" and "0.50 vs linear 0.05" in v["C4"]["measured"]
-    assert v["C5"]["verdict"] == "mixed so far (1 of 2 cells agree)"  # exp reaches 0.8 at 100k, sigmoid never
+    assert v["C1"]["verdict"] == "partly (1 of 2 cells agree, so far)"
+    assert v["C2"]["verdict"] == "partly (1 of 2 cells agree, so far)"
+    assert _unanimous(v["C4"], agree=False) and "0.50 vs linear 0.05" in v["C4"]["measured"]
+    assert v["C5"]["verdict"] == "partly (1 of 2 cells agree, so far)"  # exp reaches 0.8 at 100k, sigmoid never
     assert "2 of 2 seeds reach 0.8" in v["C5"]["measured"] and "first at 100k" in v["C5"]["measured"]
     assert v["C9"]["verdict"] == "not yet measured"  # C9 reads both evaluations (horizons.csv), not train's alone
     hz = [horizon_row("linear", fh, s, term, fixed) for s in (0, 1)
@@ -294,10 +301,14 @@ def test_claim_verdicts(tmp_path):
     hz += [horizon_row("neg_exp", fh, 0, term, fixed) for fh, term, fixed in ((0, 0.0, 0.05), (1, 0.0, 0.2))]
     hz += [horizon_row("exp", fh, 0, 1.0, 0.9) for fh in (0, 1)]  # a positive shape: not a C9 cell
     c9 = claims.check_claims(R.load_runs(r), hz)[8]
-    assert c9["verdict"] == "mixed so far (1 of 2 cells agree)", c9  # linear lifted 0.0 -> 0.6, neg_exp only 0.2
+    assert c9["verdict"] == "partly (1 of 2 cells agree, so far)", c9  # linear lifted 0.0 -> 0.6, neg_exp only 0.2
     assert "linear 4 traj [tanh_wd]: trained and evaluated with termination 0.00, with a fixed horizon 0.60" in c9["measured"]
     for cid in ("C3", "C6", "C7", "C8"):
         assert v[cid]["verdict"] == "not yet measured", cid
+    # "so far" goes once every grid a claim reads is complete (C5 reads Exp. 2 too)
+    done = _verdicts(R.load_runs(r), complete=["exp1_reward_shapes"])
+    assert done["C1"]["verdict"] == "partly (1 of 2 cells agree)" and _unanimous(done["C4"], False, complete=True)
+    assert done["C5"]["verdict"] == "partly (1 of 2 cells agree, so far)"
 
 
 def test_algorithm_claims(tmp_path):
@@ -308,19 +319,19 @@ def test_algorithm_claims(tmp_path):
             fake_run(r, env, "gail", None, n, 0, [g])
             fake_run(r, env, "bc", None, n, 0, [b])
     v = _verdicts(R.load_runs(r))
-    assert v["C6"]["verdict"] == "mixed so far (2 of 4 cells agree)"  # at 5 trajectories GAIL beats WDAIL
+    assert v["C6"]["verdict"] == "partly (2 of 4 cells agree, so far)"  # at 5 trajectories GAIL beats WDAIL
     tie = r + "_tie"  # GAIL ahead by 0.04 < TIE: a tie, which counts as WDAIL ≥ GAIL
     for algo, score in (("wdail", 0.95), ("gail", 0.99), ("bc", 0.1)):
         fake_run(tie, "Hopper-v5", algo, "exp" if algo == "wdail" else None, 1, 0, [score])
-    assert _verdicts(R.load_runs(tie))["C6"]["verdict"] == "holds so far"
-    assert v["C7"]["verdict"] == "holds so far"
-    assert v["C8"]["verdict"] == "holds so far"  # 0.9 .. 0.92
+    assert _unanimous(_verdicts(R.load_runs(tie))["C6"])
+    assert _unanimous(v["C7"])
+    assert _unanimous(v["C8"])  # 0.9 .. 0.92
     # the other critic loss is a cell of its own, never mixed into the first one's means
     fake_run(r + "_tanh", "Hopper-v5", "wdail", "exp", 1, 0, [0.3], critic_loss="tanh_wd")
     v = _verdicts(R.load_runs(r, r + "_tanh"))
-    assert v["C6"]["verdict"] == "mixed so far (2 of 5 cells agree)"
+    assert v["C6"]["verdict"] == "partly (2 of 5 cells agree, so far)"
     assert "WDAIL [tanh_wd] 0.30, GAIL 0.60" in v["C6"]["measured"] and "WDAIL [wd] 0.90" in v["C6"]["measured"]
-    assert v["C8"]["verdict"] == "holds so far" and len(v["C8"]["cells"]) == 2  # tanh_wd: one size only
+    assert _unanimous(v["C8"]) and len(v["C8"]["cells"]) == 2  # tanh_wd: one size only
     unfinished = R.load_runs(r)
     for run in unfinished:
         run.finished = False

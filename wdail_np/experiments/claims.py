@@ -5,10 +5,10 @@ of trajectories, ...) with at least one finished seed, and the claim's rule says
 final normalised score should be. ``check_claims(runs)`` gives every claim a verdict:
 
 - ``not yet measured``: no finished run bears on it (nothing is ever filled in);
-- ``holds so far`` / ``does not hold so far``: every measured cell agrees / disagrees;
-- ``mixed so far (k of n cells agree)``.
-
-"so far" because the grids (``grids.EXPERIMENTS``) fill in over several sessions. The
+- ``confirmed`` / ``not confirmed``: every measured cell agrees / disagrees; ``partly``: some do;
+  each with how many, e.g. ``partly (13 of 14 cells agree)``, and ``, so far`` while a grid the claim
+  reads (``CLAIM_EXPERIMENTS``) is unfinished: the grids (``grids.EXPERIMENTS``) fill in over several
+  sessions, and a cell measured with one seed is a first reading. The
 thresholds are ours (the paper reads its figures by eye): a mean final score ≥ ``GOOD`` "imitates
 well", ≤ ``POOR`` is "random level", two means within ``SAME`` "perform the same", and in Exp. 3 a
 fixed horizon "lifts" a shape whose mean rises by ``LIFT`` or more. Every cell is listed with its
@@ -32,13 +32,21 @@ def _cell_text(r) -> str:
     return f"{config_label(r, with_env=True, with_trajs=True)}: {r['final']}"
 
 
-def _verdict(cells: list[tuple[str, bool]]) -> str:
-    """'not yet measured', 'holds so far', 'does not hold so far' or 'mixed so far'."""
+# which experiments' grids each claim reads: its verdict is final once they are all complete
+CLAIM_EXPERIMENTS = {"C1": ("exp1_reward_shapes",), "C2": ("exp1_reward_shapes",), "C3": ("exp1_reward_shapes",),
+                     "C4": ("exp1_reward_shapes",), "C5": ("exp1_reward_shapes", "exp2_algorithms"),
+                     "C6": ("exp2_algorithms",), "C7": ("exp2_algorithms",), "C8": ("exp2_algorithms",),
+                     "C9": ("exp3_survival_bias",)}
+
+
+def verdict(cells: list[tuple[str, bool]], complete: bool = False) -> str:
+    """'not yet measured' without cells; else 'confirmed' (every cell agrees), 'not confirmed' (none
+    does) or 'partly', with how many cells agree, and ', so far' unless ``complete``."""
     if not cells:
         return "not yet measured"
     ok = sum(m for _, m in cells)
-    return ("holds so far" if ok == len(cells) else "does not hold so far" if ok == 0 else
-            f"mixed so far ({ok} of {len(cells)} cells agree)")
+    word = "confirmed" if ok == len(cells) else "not confirmed" if ok == 0 else "partly"
+    return f"{word} ({ok} of {len(cells)} cells agree{'' if complete else ', so far'})"
 
 
 def _summarise(cells: list[tuple[str, bool]], show: int = 4) -> str:
@@ -202,16 +210,18 @@ CLAIMS = (
 )
 
 
-def check_claims(runs: list[Run], horizons: list[dict] | None = None) -> list[dict]:
+def check_claims(runs: list[Run], horizons: list[dict] | None = None, complete_experiments=()) -> list[dict]:
     """Each claim of the paper next to what the given (finished) runs say (C9: what ``horizons``, the
     rows of Exp. 3's ``horizons.csv``, say): ``id``, ``claim``,
     ``source``, ``rule`` (the test applied to each cell), ``cells`` [(text, agrees)], ``measured``
-    (a summary) and ``verdict``: 'not yet measured' when no run bears on it, else 'holds so far',
-    'does not hold so far' or 'mixed so far'. Numbers come only from the runs; nothing is filled in."""
+    (a summary) and ``verdict`` (``verdict``: 'not yet measured', 'confirmed', 'not confirmed' or
+    'partly', with ', so far' unless every experiment of ``CLAIM_EXPERIMENTS[id]`` is among
+    ``complete_experiments``). Numbers come only from the runs; nothing is filled in."""
     table = [r for r in aggregate(runs) if r["n_seeds"] > 0]
     out = []
     for cid, claim, source, rule, fn in CLAIMS:
         cells = fn(table, runs, horizons)
+        complete = all(name in complete_experiments for name in CLAIM_EXPERIMENTS[cid])
         out.append({"id": cid, "claim": claim, "source": source, "rule": rule, "cells": cells,
-                    "measured": _summarise(cells), "verdict": _verdict(cells)})
+                    "measured": _summarise(cells), "verdict": verdict(cells, complete)})
     return out

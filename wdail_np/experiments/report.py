@@ -35,17 +35,6 @@ BC_EVERY_PAIR = "bc_every_pair"  # supplementary: Exp. 2's BC on every expert pa
 CLAIMS_MD = os.path.join(G.RESULTS_DIR, "claims.md")
 
 
-def verdict_word(claim: dict, complete: bool) -> str:
-    """'confirmed', 'not confirmed' or 'partly', with how many cells agree, and 'so far' while a grid
-    the claim reads is unfinished; 'not yet measured' without cells."""
-    cells = claim["cells"]
-    if not cells:
-        return "not yet measured"
-    ok = sum(m for _, m in cells)
-    word = "confirmed" if ok == len(cells) else "not confirmed" if ok == 0 else "partly"
-    return f"{word} ({ok} of {len(cells)} cells agree{'' if complete else ', so far'})"
-
-
 _SHORT = ((r"-v5", ""), (r"WDAIL ", ""), (r" \[(tanh_wd|wd)\]", ""), (r" ± [\d.]+ \(\d+ seeds?\)", ""),
           (r" of (\d+) seeds reach ([\d.]+) within 1M steps.*", r"/\1 seeds reach \2"),
           (r"trained and evaluated with termination ([-\d.]+), with a fixed horizon ([-\d.]+) \(.*\)",
@@ -163,13 +152,6 @@ def _status_lines(status: dict[str, dict]) -> list[str]:
     return lines
 
 
-# which experiments' runs each claim reads
-CLAIM_EXPERIMENTS = {"C1": ("exp1_reward_shapes",), "C2": ("exp1_reward_shapes",), "C3": ("exp1_reward_shapes",),
-                     "C4": ("exp1_reward_shapes",), "C5": ("exp1_reward_shapes", "exp2_algorithms"),
-                     "C6": ("exp2_algorithms",), "C7": ("exp2_algorithms",), "C8": ("exp2_algorithms",),
-                     "C9": ("exp3_survival_bias",)}
-
-
 def score_table_markdown(runs: list, envs=G.TASKS) -> list[str]:
     """Rows = configurations (label, trajectories), columns = tasks: mean final score over the finished
     seeds with the seeds in brackets; '…' where a cell has no finished seed yet."""
@@ -193,10 +175,10 @@ def claims_markdown(root: str | None = None) -> str:
     every_pair = os.path.join(root, BC_EVERY_PAIR)
     every_pair_runs = R.load_runs(every_pair, left_out=left) if os.path.isdir(every_pair) else None
     hz = H.table(root)
-    ca = C.check_claims(authors, [r for r in hz if r["critic_loss"] == G.LOSS])
-    cp = C.check_claims(paper, [r for r in hz if r["critic_loss"] == "wd"])
     status = {n: G.experiment_status(n, root) for n in G.EXPERIMENTS}
-    done = {n: st["finished"] == st["expected"] for n, st in status.items()}
+    done = [n for n, st in status.items() if st["finished"] == st["expected"]]
+    ca = C.check_claims(authors, [r for r in hz if r["critic_loss"] == G.LOSS], complete_experiments=done)
+    cp = C.check_claims(paper, [r for r in hz if r["critic_loss"] == "wd"])  # no grid of its own: "so far"
     lines = ["# The paper's claims against our runs", "",
              "Written by `python -m wdail_np report` from the run folders under `wdail_np/results/` "
              "(nothing typed in). Scores are normalised (random policy 0, expert 1); a cell is one "
@@ -211,9 +193,8 @@ def claims_markdown(root: str | None = None) -> str:
              "| | claim | paper | verdict, `tanh_wd` runs | measured (mean final score per cell; ✗ disagrees) "
              "| verdict, `wd` runs |", "|---|---|---|---|---|---|"]
     for a, p in zip(ca, cp):
-        complete = all(done[n] for n in CLAIM_EXPERIMENTS[a["id"]])
-        lines.append(f"| {a['id']} | {a['claim']} | {a['source']} | {verdict_word(a, complete)} | "
-                     f"{brief(a['cells'])} | {verdict_word(p, False) if p['cells'] else 'not measured'} |")
+        lines.append(f"| {a['id']} | {a['claim']} | {a['source']} | {a['verdict']} | "
+                     f"{brief(a['cells'])} | {p['verdict'] if p['cells'] else 'not measured'} |")
     lines += ["", "## Experiment 1: final scores", "",
               "Mean final normalised score over the finished seeds (the seeds in brackets); `…`: none finished yet.", "",
               *score_table_markdown(R.load_experiment("exp1_reward_shapes", root, left_out=[]))]
