@@ -1,4 +1,4 @@
-"""Gradient checks of ``imitation.critic`` (listed in ``CHECKS``, run by ``python -m wdail_np gradcheck``).
+"""Gradient checks of ``imitation.critic`` and ``imitation.double_backprop`` (listed in ``CHECKS``, run by ``python -m wdail_np gradcheck``).
 
 All in float64 with tanh at random non-trivial parameters (``checks.random_params``): tanh has
 f″ ≠ 0, so a second sweep that forgot the f″ terms would fail here (with ReLU it would pass).
@@ -12,7 +12,8 @@ import numpy as np
 from ..nn.checks import random_params
 from ..nn.gradcheck import check_gradients, numerical_gradient, rel_error
 from ..nn.mlp import MLP
-from .critic import gail_loss, gradient_penalty, input_gradient, input_gradient_backward, wgan_gp_loss
+from .critic import gail_loss, wgan_gp_loss
+from .double_backprop import gradient_penalty, input_gradient, input_gradient_backward
 
 CRITIC_SIZES = (5, 8, 6, 1)  # (s, a) of size 5, two tanh hidden layers, scalar output
 

@@ -22,7 +22,7 @@ strictly increasing where its value is representable. Two caps, both documented 
   only where the true value is below the resolution (σ(x) = 1.0 for x > 37, e^x underflows to
   0 for x < −745).
 
-**GAIL's reward and the label convention.** ``wdail_np.critic.Discriminator`` labels expert
+**GAIL's reward and the label convention.** ``wdail_np.imitation.critic.Discriminator`` labels expert
 pairs 1 and policy pairs 0, and outputs a logit z with D = σ(z) = P(expert | s, a). The policy's
 reward is the classic −log(1 − D(s, a)) (what the authors' GAIL baseline uses), written on
 the logit as −log σ(−z) = softplus(z): so ``gail(z)`` and ``softplus(z)`` are the same function;

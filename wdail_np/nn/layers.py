@@ -7,7 +7,7 @@ Every layer is a pair of pure functions::
 
 Parameters live in plain dicts, gradients come back keyed like the parameters, and nothing is
 stored on objects. Every activation offers f, f' and f'' (the second derivative is needed by the
-gradient penalty's double backprop, see ``wdail_np.imitation.critic``).
+gradient penalty's double backprop, see ``wdail_np.imitation.double_backprop``).
 
 Shapes: x is (N, D_in), W is (D_in, D_out), b is (D_out,).
 """

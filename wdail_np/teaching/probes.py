@@ -30,7 +30,8 @@ import time
 
 import numpy as np
 
-from ..imitation.critic import Discriminator, input_gradient
+from ..imitation.critic import Discriminator
+from ..imitation.double_backprop import input_gradient
 from ..imitation.rewards import compute_reward
 from ..imitation.wdail import AdversarialImitation, critic_inputs
 from ..nn.layers import _sigmoid

@@ -11,7 +11,7 @@ the critic's gradient penalty in a real run.
 """
 import numpy as np
 
-from wdail_np.imitation.critic import InputGradCache
+from wdail_np.imitation.double_backprop import InputGradCache
 
 
 def input_gradient(net, params, x):

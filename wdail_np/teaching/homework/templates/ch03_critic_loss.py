@@ -13,7 +13,7 @@ Once these pass, ``train --homework`` uses them for the critic in a real run.
 import numpy as np
 
 # the two sweeps of chapter 02: the package's (or paste yours here once they pass)
-from wdail_np.imitation.critic import input_gradient, input_gradient_backward
+from wdail_np.imitation.double_backprop import input_gradient, input_gradient_backward
 
 
 def gradient_penalty(g, lam=1.0):
