@@ -6,12 +6,17 @@ writes a temporary kernelspec whose argv is ``sys.executable -m ipykernel_launch
 with one extra cell, that the kernel really runs under ``sys.prefix``.
 
 Each notebook runs with notebooks/ as its working directory, as in Jupyter; it must make the
-package importable itself (its first cell puts the repository root on ``sys.path``).
+package importable itself: its first cell imports the installed package (``pip install -r
+requirements.txt`` installs it, editable) or, when it is not installed, walks up to the
+``pyproject.toml`` that names wdail_np and puts that folder on ``sys.path``. A copy of notebooks/
+outside the repository runs too when the package is installed (the last test).
 Deselect with ``python -m pytest -m "not notebook"``.
 """
 from __future__ import annotations
 
 import json
+import shutil
+import subprocess
 import sys
 from pathlib import Path
 
@@ -30,19 +35,29 @@ CELL_TIMEOUT = 900  # seconds per cell
 pytestmark = pytest.mark.notebook
 
 
-@pytest.fixture(scope="module")
-def kernel_dir(tmp_path_factory) -> Path:
-    kernels = tmp_path_factory.mktemp("kernels")
+def _write_kernelspec(kernels: Path, env: dict) -> Path:
     spec_dir = kernels / KERNEL_NAME
-    spec_dir.mkdir()
+    spec_dir.mkdir(parents=True)
     spec = {
         "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
         "display_name": f"Python ({sys.executable})",
         "language": "python",
-        "env": {"WDAIL_FAST": "1"},
+        "env": env,
     }
     (spec_dir / "kernel.json").write_text(json.dumps(spec), encoding="utf-8")
     return kernels
+
+
+@pytest.fixture(scope="module")
+def kernel_dir(tmp_path_factory) -> Path:
+    return _write_kernelspec(tmp_path_factory.mktemp("kernels"), {"WDAIL_FAST": "1"})
+
+
+def _execute(nb, kernels: Path, cwd: Path):
+    km = KernelManager(kernel_name=KERNEL_NAME, kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(kernels)]))
+    client = NotebookClient(nb, km=km, timeout=CELL_TIMEOUT, startup_timeout=120,
+                            kernel_name=KERNEL_NAME, resources={"metadata": {"path": str(cwd)}})
+    client.execute()  # raises CellExecutionError, with the cell's traceback, on any error
 
 
 def test_there_is_a_notebook():
@@ -55,14 +70,35 @@ def test_notebook_runs_top_to_bottom(path, kernel_dir, monkeypatch):
     nb = nbformat.read(path, as_version=4)
     probe = nbformat.v4.new_code_cell("import os, sys\nprint(sys.prefix)\nprint(os.environ.get('WDAIL_FAST'))")
     nb.cells.append(probe)
-    km = KernelManager(kernel_name=KERNEL_NAME,
-                       kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(kernel_dir)]))
-    client = NotebookClient(nb, km=km, timeout=CELL_TIMEOUT, startup_timeout=120,
-                            kernel_name=KERNEL_NAME, resources={"metadata": {"path": str(NB_DIR)}})
-    client.execute()  # raises CellExecutionError, with the cell's traceback, on any error
+    _execute(nb, kernel_dir, NB_DIR)
     out = "".join(o.get("text", "") for o in nb.cells[-1].outputs if o.get("output_type") == "stream")
     prefix, fast = out.splitlines()[:2]
     assert prefix == sys.prefix, f"kernel ran under {prefix}, pytest under {sys.prefix}"
     assert fast == "1"
+    errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.get("output_type") == "error"]
+    assert not errors, errors
+
+
+@pytest.mark.slow
+def test_a_chapter_runs_from_a_copy_of_notebooks_outside_the_repository(tmp_path):
+    """notebooks/ copied alone (as a student downloads it) runs with the package importable.
+
+    Where the package is installed (CI: requirements.txt installs it) the copy relies on that;
+    where it is not, the kernel gets the repository on PYTHONPATH, as an installed package would be.
+    Either way no pyproject.toml lies above the copy, so the first cell cannot fall back on one.
+    """
+    copy = tmp_path / "course" / "notebooks"
+    shutil.copytree(NB_DIR, copy, ignore=shutil.ignore_patterns("homework", ".ipynb_checkpoints", "*.TXT"))
+    assert not any((p / "pyproject.toml").exists() for p in copy.parents), "a pyproject.toml above the copy"
+    installed = subprocess.run([sys.executable, "-c", "import wdail_np"], cwd=tmp_path,
+                               capture_output=True).returncode == 0
+    env = {"WDAIL_FAST": "1"} if installed else {"WDAIL_FAST": "1", "PYTHONPATH": str(ROOT)}
+    kernels = _write_kernelspec(tmp_path / "kernels", env)
+    path = copy / "02_input_gradients_and_double_backprop.ipynb"
+    nb = nbformat.read(path, as_version=4)
+    nb.cells.append(nbformat.v4.new_code_cell("import os, wdail_np\nprint(os.getcwd())"))
+    _execute(nb, kernels, copy)
+    out = "".join(o.get("text", "") for o in nb.cells[-1].outputs if o.get("output_type") == "stream")
+    assert Path(out.splitlines()[0]).resolve() == copy.resolve(), out
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.get("output_type") == "error"]
     assert not errors, errors
