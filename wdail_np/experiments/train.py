@@ -215,7 +215,7 @@ def _finish(out, rows, algo, env_id, shape, num_trajs, seed, extra, log) -> dict
     write_json(os.path.join(out, "summary.json"), summary)
     log(f"done: final eval return {summary['final_eval_return']:.1f}, normalised score "
         f"{summary['final_normalized_score'] if summary['final_normalized_score'] is None else round(summary['final_normalized_score'], 3)}"
-        f" (best {summary['best_normalized_score']}), {summary['wall_seconds']:.0f} s, "
+        f" (best {summary['best_normalized_score'] if summary['best_normalized_score'] is None else round(summary['best_normalized_score'], 3)}), {summary['wall_seconds']:.0f} s, "
         f"{summary['steps_per_second']:.0f} env steps/s -> {out}")
     return summary
 
