@@ -6,7 +6,8 @@ from wdail_np.teaching.probes import (LoopProbe, action_error, adversary_signals
                                per_step_stats, preview_advantages, run_with_probe, thinned_log)
 from wdail_np.imitation.critic import Critic, Discriminator
 from wdail_np.rl.policy import GaussianPolicy
-from wdail_np.imitation.wdail import AdversarialImitation, ImitationConfig
+from wdail_np.imitation.config import ImitationConfig
+from wdail_np.imitation.wdail import AdversarialImitation
 
 ENV = "InvertedPendulum-v5"
 

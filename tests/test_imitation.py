@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from wdail_np.experiments.train import train_main
-from wdail_np.imitation.wdail import AdversarialImitation, ImitationConfig
+from wdail_np.imitation.config import ImitationConfig
+from wdail_np.imitation.wdail import AdversarialImitation
 
 ENV = "InvertedPendulum-v5"
 SUMMARY_KEYS = {"algo", "env", "reward_shape", "num_trajs", "seed", "env_steps", "wall_seconds", "steps_per_second",

@@ -30,7 +30,8 @@ from wdail_np.imitation.rewards import SHAPES
 from wdail_np.rl.files import read_csv
 from wdail_np.experiments.train import CHECKPOINT, resume_run, train_main
 from wdail_np.rl.training import WALL_CLOCK_COLUMNS, TrainingInterrupted, load_checkpoint, save_checkpoint
-from wdail_np.imitation.wdail import AdversarialImitation, ImitationConfig
+from wdail_np.imitation.config import ImitationConfig
+from wdail_np.imitation.wdail import AdversarialImitation
 
 ENV = "InvertedPendulum-v5"
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -9,7 +9,7 @@ from wdail_np.experiments.train import is_new_best, train_main
 from wdail_np.imitation.demos import load_demos, shipped_demos_path, spread_warning
 from wdail_np.imitation.experts import QUALITY_FRAC, consistent_episodes, expert_main, expert_quality
 from wdail_np.imitation.rewards import compute_reward, REWARD_INPUTS, reward_input
-from wdail_np.imitation.wdail import ImitationConfig, LEGACY
+from wdail_np.imitation.config import ImitationConfig, LEGACY
 from wdail_np.rl.policy import load_policy, read_npz
 
 quiet = dict(log=lambda s: None)

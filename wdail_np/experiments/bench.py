@@ -15,7 +15,8 @@ import time
 
 import numpy as np
 
-from ..imitation.wdail import AdversarialImitation, ImitationConfig
+from ..imitation.config import ImitationConfig
+from ..imitation.wdail import AdversarialImitation
 from ..rl.envs import env_dims, make_env
 from ..rl.ppo import PPO, PPOConfig
 from ..rl.rollout import Runner

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..imitation.rewards import PAPER_SHAPES, SHAPES
-from ..imitation.wdail import LEGACY
+from ..imitation.config import LEGACY
 from ..rl.files import read_csv
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS
 from .provenance import shipped_sha256

@@ -44,7 +44,8 @@ from ..imitation.bc import BCConfig, OVERRIDABLE as BC_FUNCTIONS, train_bc
 from ..imitation.critic import OVERRIDABLE as CRITIC_FUNCTIONS
 from ..imitation.demos import load_demos, shipped_demos_path
 from ..imitation.rewards import SHAPES
-from ..imitation.wdail import AdversarialImitation, authors_ppo, demos_from_state, ImitationConfig
+from ..imitation.config import authors_ppo, ImitationConfig
+from ..imitation.wdail import AdversarialImitation, demos_from_state
 from ..rl.envs import check_env_id
 from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import fmt_line, write_csv, write_json

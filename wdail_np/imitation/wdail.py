@@ -19,138 +19,18 @@ from __future__ import annotations
 import json
 import time
 from contextlib import contextmanager, nullcontext
-from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
 from ..rl.envs import env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import rng_state, set_rng_state
-from ..rl.ppo import PPO, PPOConfig
+from ..rl.ppo import PPO
 from ..rl.rollout import Runner
+from .config import ImitationConfig
 from .critic import Critic, Discriminator
 from .demos import Demos, load_demos, shipped_demos_path, with_random_return
-from .rewards import compute_reward, REWARD_INPUTS, reward_input, SHAPES
-
-
-def authors_ppo() -> PPOConfig:
-    """The authors' PPO settings, with observation statistics frozen after 10 iterations and the
-    learned reward divided by a running std of its discounted return (their code, built on
-    ikostrikov's GAIL, does this in ``predict_reward``).
-
-    The normalisation matters for the ``exp`` shape: a WGAN critic is defined only up to an
-    additive constant c, and e^{D + c} = e^c e^D, so without it the reward's scale is arbitrary
-    (we saw policy rewards ~e^{-9} on Hopper, and no learning in 180k steps); dividing by the
-    return's std removes e^c, once the running statistics have caught up with the current scale
-    (they average over the whole run, so while D drifts they lag, and early on the running
-    variance's prior of 1 at weight 1e-4 dominates rewards as small as e^{-15}).
-    """
-    return PPOConfig(freeze_obs_norm_after=10, norm_reward=True)
-
-
-@dataclass
-class ImitationConfig:
-    """Settings of one imitation run. Defaults are the authors' (notes §2.1)."""
-
-    algo: str = "wdail"
-    """'wdail' (Wasserstein critic + reward shape) or 'gail' (BCE discriminator, −log(1−D))."""
-    env_id: str = "Hopper-v5"
-    """Gymnasium task."""
-    reward_shape: str = "exp"
-    """WDAIL's f in r = f(x): one of rewards.PAPER_SHAPES. GAIL always uses 'gail'."""
-    reward_input: str = "standardized"
-    """What f reads (``rewards.reward_input``): 'standardized', x = (D − μ)/σ over the rollout
-    (the default: it makes WDAIL learn on every seed we tried; README "The default"), or 'raw',
-    x = D as the paper writes it. GAIL always uses 'raw'."""
-    num_trajs: int = 4
-    """Expert trajectories used (picked at random from the demo file)."""
-    subsample: int = 20
-    """Keep every k-th expert pair of each trajectory, from a random offset."""
-    steps: int = 1_000_000
-    """Environment steps of the whole run."""
-    seed: int = 0
-    """Seeds the Generator, the training env and (offset) the evaluation env."""
-    demos: str | None = None
-    """Demo file; None: the file shipped for env_id."""
-    critic_hidden: tuple = (100, 100)
-    """Hidden widths of the critic / discriminator (tanh)."""
-    critic_lr: float = 1e-3
-    """Adam learning rate of the critic."""
-    gp_lambda: float = 10.0
-    """λ of the gradient penalty (Eq. 13), for WDAIL's critic and GAIL's discriminator alike: the
-    GAIL of ikostrikov's code, which the authors' code grew from, penalises its discriminator the
-    same way. Without it the discriminator saturates during the warm-up (logits ±35 on Hopper)
-    and GAIL's reward carries no signal. 0 turns it off."""
-    critic_batch: int = 128
-    """Policy pairs (and as many expert pairs) per critic step."""
-    critic_epochs: int = 5
-    """Passes over the rollout per iteration: J = critic_epochs · T / critic_batch."""
-    warmup_iters: int = 10
-    """During the first warmup_iters iterations the critic trains warmup_epochs passes."""
-    warmup_epochs: int = 100
-    """Critic passes per iteration during warm-up (the authors' 100)."""
-    critic_loss: str = "wd"
-    """'wd': the Wasserstein term of Eq. 11 as written; 'tanh_wd': on tanh(D), as the authors'
-    code does (the penalty and the reward keep the raw D; see ``critic.wgan_gp_loss``)."""
-    critic_dtype: str = "float32"
-    """Arithmetic of the critic during training. float32 makes its matrix products 2.3x and tanh
-    5x faster on our CPU; every gradient check of the critic runs in float64."""
-    eval_every: int = 50_000
-    """Evaluate the deterministic policy every this many env steps (and at the end)."""
-    eval_episodes: int = 10
-    """Episodes per evaluation."""
-    fixed_horizon: bool = False
-    """Train without termination (terminate_when_unhealthy=False); evaluation keeps it."""
-    ppo: PPOConfig = field(default_factory=authors_ppo)
-    """The policy step's settings."""
-
-    def __post_init__(self):
-        if isinstance(self.ppo, dict):
-            self.ppo = PPOConfig(**self.ppo)
-        self.critic_hidden = tuple(int(h) for h in self.critic_hidden)
-        if self.algo not in ("wdail", "gail"):
-            raise ValueError(f"unknown algo {self.algo!r} for the adversarial loop; valid: ['wdail', 'gail']")
-        if self.algo == "gail":
-            self.reward_shape = "gail"
-            self.reward_input = "raw"
-        if self.reward_input not in REWARD_INPUTS:
-            raise ValueError(f"unknown reward input {self.reward_input!r}; valid: {list(REWARD_INPUTS)}")
-        if self.critic_loss not in ("wd", "tanh_wd"):
-            raise ValueError(f"unknown critic loss {self.critic_loss!r}; valid: ['wd', 'tanh_wd']")
-        if self.reward_shape not in SHAPES:
-            raise ValueError(f"unknown reward shape {self.reward_shape!r}; valid: {list(SHAPES)}")
-        for name in ("steps", "num_trajs", "subsample", "critic_batch", "eval_every", "eval_episodes"):
-            if int(getattr(self, name)) <= 0:
-                raise ValueError(f"{name} must be positive; got {getattr(self, name)}")
-        if self.critic_epochs < 0 or self.warmup_epochs < 0 or self.warmup_iters < 0:
-            raise ValueError("critic_epochs, warmup_epochs and warmup_iters must be >= 0")
-        if not (np.isfinite(self.gp_lambda) and self.gp_lambda >= 0):
-            raise ValueError(f"gp_lambda must be a finite number >= 0; got {self.gp_lambda}")
-        for name, lr in (("critic_lr", self.critic_lr), ("ppo.lr", self.ppo.lr)):
-            if not (np.isfinite(lr) and lr > 0):
-                raise ValueError(f"{name} must be a positive finite number; got {lr}")
-
-    @property
-    def iterations(self) -> int:
-        return max(self.steps // self.ppo.rollout_steps, 1)
-
-    @classmethod
-    def from_record(cls, record: dict) -> "ImitationConfig":
-        """The config of a saved run (``config.json`` or a checkpoint's copy of it). Settings added
-        since a run was saved take the value that reproduces that run (``LEGACY``), not today's
-        default: a run recorded before ``reward_input`` existed read the raw D."""
-        names = {f.name for f in fields(cls)}
-        return cls(**{**LEGACY, **{k: v for k, v in record.items() if k in names}})
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["critic_hidden"] = list(self.critic_hidden)
-        d["ppo"] = self.ppo.to_dict()
-        return d
-
-
-# settings added after runs were recorded -> the value those runs used
-LEGACY = {"reward_input": "raw"}
+from .rewards import compute_reward, reward_input
 
 
 def critic_inputs(policy, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
