@@ -329,6 +329,10 @@ def test_cli_train_with_the_homework_records_it(tmp_path, capsys):
     (out / "summary.json").unlink()
     assert main(["train", "--resume", str(out)]) == 2
     assert "the run used the homework functions clipped_surrogate" in capsys.readouterr().err
+    config = json.loads((out / "config.json").read_text())
+    (out / "config.json").write_text(json.dumps({**config, "homework": 0}))
+    assert main(["train", "--resume", str(out), "--homework", str(ws)]) == 2
+    assert "config.json's homework is 0, not a list of function names" in capsys.readouterr().err
 
 
 @pytest.mark.slow

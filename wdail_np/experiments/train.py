@@ -384,6 +384,8 @@ def resume_run(out: str, log=print, checkpoint_every: int | None = None, overrid
         raise ValueError(f"--resume {out!r}: these settings contradict the saved run: {'; '.join(clashes)}; "
                          "drop them to continue the run as it was, or start a new run with another --out")
     had = saved.get("homework", [])
+    if not (isinstance(had, list) and all(isinstance(name, str) for name in had)):
+        raise ValueError(f"--resume {out!r}: config.json's homework is {had!r}, not a list of function names")
     now = homework_used(overrides, saved.get("algo"), saved.get("critic_loss", "wd"), saved.get("gp_lambda", 10.0))
     if had != now:
         raise ValueError(f"--resume {out!r}: the run used the homework functions {', '.join(had) or 'none'}, "
