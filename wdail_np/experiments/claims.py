@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from ..imitation.rewards import SHAPES
 from .horizons import summarize
-from .results import aggregate, config_label, GROUP_KEYS, group_runs, POSITIVE_SHAPES, Run, select, TASKS
+from .results import aggregate, config_label, curve, GROUP_KEYS, group_runs, POSITIVE_SHAPES, Run, select, TASKS
 
 GOOD = 0.8   # a mean final score at or above this "imitates well"
 POOR = 0.2   # at or below this "stays at random level"
@@ -109,7 +109,7 @@ def _claim_converge(table, runs, horizons=None):
                                         finished=True)).items():
         hits = []
         for r in group:
-            x, y = r.curve()
+            x, y = curve(r.rows)
             reached = x[(y >= GOOD) & (x <= 1_000_000)]
             hits.append(reached[0] if reached.size else None)
         k = sum(h is not None for h in hits)

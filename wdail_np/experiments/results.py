@@ -66,12 +66,16 @@ class Run:
     def key(self) -> tuple:
         return tuple(getattr(self, k) for k in GROUP_KEYS)
 
-    def curve(self, column: str = "normalized_score") -> tuple[np.ndarray, np.ndarray]:
-        """(env_steps, column) at the rows where the column is a finite number."""
-        pts = [(r["env_steps"], r[column]) for r in self.rows
-               if isinstance(r.get(column), (int, float)) and np.isfinite(r[column])]
-        x, y = (zip(*pts) if pts else ((), ()))
-        return np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+
+
+def curve(rows: list[dict], column: str = "normalized_score") -> tuple[np.ndarray, np.ndarray]:
+    """(env_steps, column) at the progress rows where the column is a finite number: a run's
+    learning curve (by default its evaluated normalised score), from ``Run.rows`` or from rows
+    still in memory."""
+    pts = [(r["env_steps"], r[column]) for r in rows
+           if isinstance(r.get(column), (int, float)) and np.isfinite(r[column])]
+    x, y = (zip(*pts) if pts else ((), ()))
+    return np.asarray(x, dtype=float), np.asarray(y, dtype=float)
 
 
 def _read_json(path):
@@ -276,7 +280,7 @@ def learning_curves(runs: list[Run], column: str = "normalized_score", grid=None
         row = dict(zip(GROUP_KEYS, key))
         row.update(label=config_label(row), n_seeds=len(group), n_finished=sum(r.finished for r in group),
                    steps=np.zeros(0), mean=np.zeros(0), std=np.zeros(0), n=np.zeros(0, dtype=int), flat=float("nan"))
-        curves = [c for c in (r.curve(column) for r in group) if c[0].size]
+        curves = [c for c in (curve(r.rows, column) for r in group) if c[0].size]
         if row["algo"] == "bc" or all(np.all(x == 0) for x, _ in curves):
             finals = [r.final_score for r in group if r.finished and np.isfinite(r.final_score)]
             row["flat"] = float(np.mean(finals)) if finals else float("nan")
