@@ -39,7 +39,8 @@ def test_homework(report_card, name):
     r = report_card[name]
     if r.status == "skipped":
         pytest.skip(f"{name}: {r.diagnosis}")
-    assert r.passed, r.line()
+    if not r.passed:
+        pytest.fail(r.line(), pytrace=False)  # the diagnosis, not a traceback of this test
 
 
 # --------------------------------------------------------------------------------------------
