@@ -181,11 +181,11 @@ def load_experiment(name: str, root: str = RESULTS_DIR, problems: list | None = 
 
 
 def _sort_key(key: tuple) -> tuple:
-    env, algo, shape, n, fh, loss = key
+    env, algo, shape, n, fh, loss, x_input = key
     order = list(TASKS) + [env]
     shapes = list(PAPER_SHAPES) + ["gail", None, shape]
     algos = list(ALGO_ORDER) + [algo]
-    return (order.index(env), env, algos.index(algo), shapes.index(shape), n, fh, str(loss))
+    return (order.index(env), env, algos.index(algo), shapes.index(shape), n, fh, str(loss), str(x_input))
 
 
 def sort_runs(runs: list[Run]) -> list[Run]:
