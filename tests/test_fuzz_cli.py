@@ -35,7 +35,6 @@ TRACEBACK_WORDS = ("Traceback", "[Errno", "ufunc", "broadcast", "object has no a
 FUZZ = dict(deadline=None, database=None, phases=(Phase.explicit, Phase.reuse, Phase.generate),
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture,
                                        HealthCheck.filter_too_much])
-xfail = pytest.mark.xfail(strict=True, reason="a known defect, not fixed yet")
 
 
 class Hang(Exception):
@@ -169,7 +168,7 @@ def resolve(value, d):
     return {"FIFO": str(d / "fifo"), "FOLDER": str(d / "folder")}.get(value, value)
 
 
-@xfail
+@pytest.mark.slow
 @settings(max_examples=70, **FUZZ)
 @given(command=st.sampled_from(sorted(COMMANDS)), data=st.data())
 def test_hostile_flag_values(base_runs, command, data):
@@ -206,7 +205,7 @@ def test_hostile_flag_values(base_runs, command, data):
         line = refusal_line(argv, code, err)
         named = [flag, "--out"] + ([value, v] if value else []) + [str(w) for w in watched]
         if command == "plot":
-            named += ["progress.csv", "figure"]
+            named += ["progress.csv", "figure", "dirs", "run folder"]
         assert any(n and n in line for n in named), f"{argv}: {line!r} names neither {flag} nor its value"
         if "non-finite" not in line:  # a run that diverged did start; every other refusal touched nothing
             assert [snapshot(w) for w in watched] == before, argv
@@ -306,7 +305,7 @@ NPZ_KINDS = ["remove", "nan", "inf", "huge", "reshape", "transpose", "retype_str
 CSV_KINDS = ["drop_column", "garble_cell", "garble_header", "extra_cells", "header_only", "empty", "binary"]
 
 
-@xfail
+@pytest.mark.slow
 @settings(max_examples=45, **FUZZ)
 @given(data=st.data())
 def test_mutated_run_folders(base_runs, data):

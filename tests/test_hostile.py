@@ -38,7 +38,7 @@ TINY_BC = ["--steps", "50", "--eval-episodes", "1"]
 FORBIDDEN = ("Traceback", "[Errno", "ufunc", "broadcast", "object has no attribute", "is not iterable",
              "invalid literal for int()", "expected non-negative integer", "out of bounds for int64")
 
-xfail = pytest.mark.xfail(strict=True, reason="a known defect, not fixed yet")
+slow = pytest.mark.slow  # runs trainings, subprocesses or whole commands
 
 
 def shipped(env: str) -> str:
@@ -235,7 +235,7 @@ def nan_at_0(a):
 # ============================================================================================
 # data loss
 # ============================================================================================
-@xfail
+@slow
 def test_empty_out_with_overwrite_keeps_the_run_in_the_current_folder(tmp_path, runs, capsys, monkeypatch):
     """``train --out "$UNSET" --overwrite`` deleted the run files of the current folder."""
     cwd = tmp_path / "cwd"
@@ -247,7 +247,7 @@ def test_empty_out_with_overwrite_keeps_the_run_in_the_current_folder(tmp_path, 
     assert snapshot(cwd) == before
 
 
-@xfail
+@slow
 @pytest.mark.parametrize("argv", [
     ["train", "--algo", "bc", "--env", ENV, *TINY_BC, "--out", ""],
     ["demo", "--out", "", "--steps", "2048"],
@@ -255,6 +255,7 @@ def test_empty_out_with_overwrite_keeps_the_run_in_the_current_folder(tmp_path, 
     ["plot", "RUN", "--out", ""],
     ["expert", "--env", ENV, "--steps", "2048", "--seed", "0", "--out", "", "--episodes", "1"],
 ], ids=["train", "demo", "sweep", "plot", "expert"])
+@slow
 def test_empty_out_is_refused_before_anything(tmp_path, runs, capsys, monkeypatch, argv):
     cwd = tmp_path / "cwd"
     cwd.mkdir()
@@ -264,7 +265,7 @@ def test_empty_out_is_refused_before_anything(tmp_path, runs, capsys, monkeypatc
     assert sorted(os.listdir(cwd)) == []
 
 
-@xfail
+@slow
 def test_demo_does_not_replace_a_train_run(run_copy):
     """``demo --out DIR`` replaced any run in DIR, a train run included, without --overwrite."""
     out = run_copy("finished")
@@ -274,7 +275,7 @@ def test_demo_does_not_replace_a_train_run(run_copy):
     assert snapshot(out) == before
 
 
-@xfail
+@slow
 def test_overwrite_is_all_or_nothing(run_copy, capsys):
     """A run whose policy.npz cannot be removed like a file: --overwrite either replaces the whole
     run or refuses with the old run intact (it used to delete config.json and progress.csv, then
@@ -293,7 +294,7 @@ def test_overwrite_is_all_or_nothing(run_copy, capsys):
         assert snapshot(out) == before
 
 
-@xfail
+@slow
 @pytest.mark.parametrize("algo", ["wdail", "bc"])
 @pytest.mark.parametrize("key", ["actions", "obs"])
 def test_absurd_finite_demo_values_are_refused_before_overwrite(tmp_path, run_copy, capsys, algo, key):
@@ -317,7 +318,6 @@ def bc_with_demos(tmp_path, capsys, demos, env=ENV):
     return r, out
 
 
-@xfail
 @pytest.mark.parametrize("case", ["expert_below_random", "actions_outside_bounds", "env_id_mismatch",
                                   "edited_expert_return"])
 def test_demo_content_that_would_give_wrong_results(tmp_path, capsys, case):
@@ -334,7 +334,6 @@ def test_demo_content_that_would_give_wrong_results(tmp_path, capsys, case):
     assert not out.exists()
 
 
-@xfail
 def test_demo_file_of_another_task_with_the_same_dimensions(tmp_path, capsys):
     """Walker2d-v5 and HalfCheetah-v5 both have obs_dim 17, act_dim 6."""
     walker = shipped("Walker2d-v5")
@@ -344,14 +343,13 @@ def test_demo_file_of_another_task_with_the_same_dimensions(tmp_path, capsys):
     assert not out.exists()
 
 
-@xfail
 def test_empty_demos_does_not_fall_back_to_the_shipped_file(tmp_path, capsys):
     r, out = bc_with_demos(tmp_path, capsys, "")
     assert_refused(r, "--demos")
     assert not out.exists()
 
 
-@xfail
+@slow
 def test_steps_not_a_multiple_of_the_rollout_is_said_and_recorded(tmp_path, capsys):
     """``--steps 1`` ran 2048 steps without a word. It is rounded to whole iterations (at least
     one): said once, and config.json records both the requested and the used number."""
@@ -365,7 +363,7 @@ def test_steps_not_a_multiple_of_the_rollout_is_said_and_recorded(tmp_path, caps
     assert json.loads((out / "summary.json").read_text())["env_steps"] == 2048
 
 
-@xfail
+@slow
 @pytest.mark.parametrize("what", ["steps", "subsample"])
 def test_sweep_does_not_count_a_finished_run_with_other_settings(tmp_path, runs, capsys, what):
     """A finished 6144-step run in the folder of a 12288-step grid was counted as done and put in
@@ -389,6 +387,7 @@ def test_sweep_does_not_count_a_finished_run_with_other_settings(tmp_path, runs,
     assert snapshot(folder) == before
 
 
+@slow
 def test_sweep_counts_a_matching_finished_run(tmp_path, runs, capsys):
     sw = tmp_path / "sweep"
     shutil.copytree(runs["finished"], sw / ENV / "wdail-exp-n4-s0")
@@ -398,7 +397,6 @@ def test_sweep_counts_a_matching_finished_run(tmp_path, runs, capsys):
     assert r.code == 0 and "wdail-exp-n4-s0" in (sw / "summary.csv").read_text(), r
 
 
-@xfail
 def test_sweep_summarize_does_not_create_a_missing_folder(tmp_path, capsys):
     missing = tmp_path / "no_such_sweep"
     r = call_cli(["sweep", "--out", missing, "--summarize"], capsys)
@@ -406,7 +404,7 @@ def test_sweep_summarize_does_not_create_a_missing_folder(tmp_path, capsys):
     assert not missing.exists()
 
 
-@xfail
+@slow
 def test_plot_of_runs_without_evaluations_is_refused(run_copy, tmp_path, capsys):
     out = run_copy("finished")
     prog = out / "progress.csv"
@@ -444,11 +442,10 @@ POLICY_CASES = {
     "env_id_a_number": {"meta": with_meta(env_id=5)},
     "missing_weight": {"pi/b1": None},
 }
-POLICY_REFUSED_ALREADY = {"negative_obs_dim"}
 
 
-@pytest.mark.parametrize("case", [pytest.param(c, marks=[] if c in POLICY_REFUSED_ALREADY else [xfail])
-                                  for c in sorted(POLICY_CASES)])
+@pytest.mark.parametrize("case", sorted(POLICY_CASES))
+@slow
 def test_evaluate_refuses_a_damaged_policy(tmp_path, runs, capsys, case):
     """NaN weights or a negative variance gave a return and exit 0; a wrong normaliser shape a
     broadcasting error; absurd layer sizes a MemoryError."""
@@ -458,7 +455,7 @@ def test_evaluate_refuses_a_damaged_policy(tmp_path, runs, capsys, case):
 
 
 # -- expert ----------------------------------------------------------------------------------
-@xfail
+@slow
 @pytest.mark.parametrize("kind", ["text", "policy"])
 def test_expert_out_naming_an_unrelated_file(tmp_path, runs, capsys, kind):
     """``expert --out`` naming a file that is not these demonstrations said 'already trained'."""
@@ -474,7 +471,6 @@ def test_expert_out_naming_an_unrelated_file(tmp_path, runs, capsys, kind):
     assert snapshot(tmp_path) == before
 
 
-@xfail
 def test_expert_out_holding_demonstrations_of_other_settings(tmp_path, capsys):
     target = tmp_path / "pendulum.npz"
     shutil.copy(shipped(ENV), target)
@@ -488,7 +484,7 @@ def test_expert_out_holding_demonstrations_of_other_settings(tmp_path, capsys):
     assert snapshot(tmp_path) == before
 
 
-@xfail
+@slow
 def test_expert_does_not_resume_a_checkpoint_made_with_other_settings(tmp_path):
     """A stale ``<out>.ckpt.npz`` (the expert killed while recording) was resumed by a command with
     other settings, whose settings were then recorded in the demo file."""
@@ -517,7 +513,7 @@ def test_expert_does_not_resume_a_checkpoint_made_with_other_settings(tmp_path):
 # ============================================================================================
 # tracebacks
 # ============================================================================================
-@xfail
+@slow
 @pytest.mark.parametrize("argv, flag", [
     (["evaluate", "--policy", "POLICY", "--seed", "-1", "--episodes", "1"], "--seed"),
     (["train", "--algo", "bc", "--env", ENV, *TINY_BC, "--seed", "-1", "--out", "NEW"], "--seed"),
@@ -540,6 +536,7 @@ def test_expert_does_not_resume_a_checkpoint_made_with_other_settings(tmp_path):
 ], ids=["evaluate_seed", "train_seed", "expert_seed", "gradcheck_seed", "sweep_seeds", "subsample_2e70",
         "gp_lambda_1e300", "bench_zero", "bench_negative", "plot_txt", "sweep_num_trajs", "sweep_subsample",
         "sweep_duplicate_seeds", "gail_reward_shape", "gail_critic_loss"])
+@slow
 def test_flag_values_are_refused_in_the_flags_words(tmp_path, runs, capsys, argv, flag):
     new = tmp_path / "new"
     subst = {"POLICY": runs["finished"] / "policy.npz", "RUN": runs["finished"], "NEW": new,
@@ -550,7 +547,7 @@ def test_flag_values_are_refused_in_the_flags_words(tmp_path, runs, capsys, argv
     assert sorted(os.listdir(tmp_path)) == [] and snapshot(runs["finished"]) == before
 
 
-@xfail
+@slow
 @pytest.mark.parametrize("argv, flag", [
     (["train", "--algo", "bc", "--env", ENV, "--steps", str(10**30), "--out", "NEW"], "--steps"),
     (["train", "--algo", "wdail", "--env", ENV, "--steps", "2048", "--eval-episodes", str(10**9), "--out", "NEW"],
@@ -560,6 +557,7 @@ def test_flag_values_are_refused_in_the_flags_words(tmp_path, runs, capsys, argv
      "--episodes"),
     (["train", "--algo", "wdail", "--env", ENV, "--steps", str(10**30), "--out", "NEW"], "--steps"),
 ], ids=["bc_steps_1e30", "eval_episodes_1e9", "evaluate_episodes_1e12", "expert_episodes_1e12", "steps_1e30"])
+@slow
 def test_absurd_budgets_are_refused_not_started(tmp_path, runs, argv, flag):
     subst = {"POLICY": runs["finished"] / "policy.npz", "NEW": tmp_path / "new", "NEW.npz": tmp_path / "new.npz"}
     r = run_cli([subst.get(a, a) for a in argv], timeout=30)
@@ -588,7 +586,7 @@ CONFIG_CASES = ["algo_bc", "ppo_int", "ppo_lr_string", "ppo_hidden_int", "critic
                 "seed_float"]
 
 
-@xfail
+@slow
 @pytest.mark.parametrize("case", CONFIG_CASES)
 def test_resume_with_an_edited_config(run_copy, capsys, case):
     out = run_copy("unfinished")
@@ -599,6 +597,7 @@ def test_resume_with_an_edited_config(run_copy, capsys, case):
     assert snapshot(out) == before
 
 
+@slow
 def test_resume_with_corrupt_config_json_names_it(run_copy, capsys):
     out = run_copy("unfinished")
     (out / "config.json").write_text("{not json")
@@ -621,7 +620,7 @@ CHECKPOINT_CASES = {
 }
 
 
-@xfail
+@slow
 @pytest.mark.parametrize("case", sorted(CHECKPOINT_CASES))
 def test_resume_with_a_damaged_checkpoint(run_copy, capsys, case):
     """Malformed rows gave tracebacks; NaN weights were loaded and the later divergence called the
@@ -637,7 +636,7 @@ def test_resume_with_a_damaged_checkpoint(run_copy, capsys, case):
     assert snapshot(out) == before
 
 
-@xfail
+@slow
 @pytest.mark.parametrize("case", ["no_env_steps", "garbled", "binary", "config_corrupt", "config_list"])
 def test_plot_of_a_damaged_run_folder(run_copy, tmp_path, capsys, case):
     out = run_copy("finished")
@@ -668,7 +667,7 @@ def test_plot_of_a_damaged_run_folder(run_copy, tmp_path, capsys, case):
 # ============================================================================================
 # hangs and special files
 # ============================================================================================
-@xfail
+@slow
 @pytest.mark.parametrize("where", ["demos", "policy", "checkpoint", "config"])
 def test_a_fifo_is_refused_not_read(tmp_path, run_copy, where):
     """``--demos`` naming a FIFO blocked forever (so did a FIFO in a run folder)."""
@@ -688,7 +687,7 @@ def test_a_fifo_is_refused_not_read(tmp_path, run_copy, where):
     assert not (tmp_path / "new").exists()
 
 
-@xfail
+@slow
 @pytest.mark.parametrize("where", ["demos", "policy", "config"])
 def test_a_folder_where_a_file_belongs(tmp_path, run_copy, capsys, where):
     """A folder as --demos gave '[Errno 21] Is a directory'."""
@@ -723,7 +722,6 @@ def test_a_device_as_demos(tmp_path, capsys, device):
 # ============================================================================================
 # unclear messages
 # ============================================================================================
-@xfail
 def test_unknown_env_in_sweep_is_refused_before_any_run(tmp_path, capsys):
     """The reason used to be only in the failed run's train.log."""
     sw = tmp_path / "sweep"
@@ -732,7 +730,7 @@ def test_unknown_env_in_sweep_is_refused_before_any_run(tmp_path, capsys):
     assert not sw.exists()
 
 
-@xfail
+@slow
 @pytest.mark.parametrize("name", ["sweep_commands.json", "summary.json"])
 def test_corrupt_json_of_a_sweep_is_named(tmp_path, runs, capsys, name):
     sw = tmp_path / "sweep"
@@ -750,7 +748,7 @@ def test_corrupt_json_of_a_sweep_is_named(tmp_path, runs, capsys, name):
 # ============================================================================================
 # litter and two writers
 # ============================================================================================
-@xfail
+@slow
 @pytest.mark.parametrize("how", ["resume", "overwrite"])
 def test_stale_temporaries_are_removed_on_the_next_start(run_copy, capsys, how):
     """``kill -9`` during a checkpoint write leaves ``tmp*.tmp.npz`` behind (atomic writes make a
@@ -765,7 +763,7 @@ def test_stale_temporaries_are_removed_on_the_next_start(run_copy, capsys, how):
     assert sorted(p.name for p in out.iterdir() if ".tmp" in p.name) == []
 
 
-@xfail
+@slow
 def test_a_second_writer_is_kept_out_of_a_run_folder(tmp_path):
     """While a run trains in DIR, a second ``--resume DIR`` or ``--overwrite`` is refused; after the
     first is killed (its lock stale), ``--resume`` takes over."""
@@ -784,4 +782,70 @@ def test_a_second_writer_is_kept_out_of_a_run_folder(tmp_path):
         stop(p)
     r = run_cli(["train", "--resume", out], timeout=300)
     assert r.code == 0, r
+    assert "no longer runs; taking the folder over" in r.out, r  # the dead process's lock
     assert json.loads((out / "summary.json").read_text())["env_steps"] == 10240
+    assert not (out / ".wdail_np.lock").exists()
+
+
+@slow
+def test_overwrite_keeps_what_is_not_the_run(run_copy, capsys):
+    """--overwrite replaces the run's files, not a sweep's train.log or the user's notes, and leaves
+    no hidden setup folder behind."""
+    out = run_copy("bc")
+    (out / "train.log").write_text("the sweep's log")
+    (out / "notes.txt").write_text("mine")
+    r = call_cli(["train", "--algo", "bc", "--env", ENV, *TINY_BC, "--seed", "3", "--out", out, "--overwrite"], capsys)
+    assert r.code == 0, r
+    assert (out / "train.log").read_text() == "the sweep's log" and (out / "notes.txt").read_text() == "mine"
+    assert json.loads((out / "config.json").read_text())["seed"] == 3
+    assert sorted(p.name for p in out.iterdir() if p.name.startswith(".")) == []
+
+
+@slow
+@pytest.mark.parametrize("cut", ["before_the_new_config", "after_the_new_config"])
+def test_a_replacement_cut_short_is_repaired(run_copy, capsys, cut):
+    """A process killed while --overwrite swapped the runs (old files set aside, new ones moving in):
+    the next start puts the old run back if the new config.json had not arrived, else drops the
+    old files."""
+    out = run_copy("bc")
+    old = snapshot(out)
+    aside = out / ".wdail_np.old-k2j3h4q1"
+    aside.mkdir()
+    for f in list(out.iterdir()):
+        if f.is_file():
+            f.rename(aside / f.name)
+    (out / "progress.csv").write_text("half of a new run")
+    if cut == "after_the_new_config":
+        (out / "config.json").write_text(json.dumps({"command": "train", "algo": "bc"}))
+    r = call_cli(["train", "--resume", out], capsys)
+    assert not aside.exists()
+    if cut == "before_the_new_config":
+        assert "restored the run" in r.out, r
+        assert {k: v[0] for k, v in snapshot(out).items()} == {k: v[0] for k, v in old.items()}
+    else:
+        assert "being replaced" in r.out, r
+        assert not (out / "summary.json").exists()
+
+
+@pytest.mark.parametrize("earlier, replaced", [("demo", True), ("train", False)])
+def test_demo_replaces_an_earlier_demo_and_refuses_a_train_run(tmp_path, earlier, replaced):
+    """``demo`` follows train's rule for a folder holding another kind of run; an earlier demo it
+    replaces (the README's main job, run again)."""
+    from wdail_np.experiments.runfolder import new_run, RunExistsError
+    out = tmp_path / "runs_demo"
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps({"command": earlier}))
+    (out / "summary.json").write_text("{}")
+    before = snapshot(out)
+    try:
+        with new_run(str(out), ("config.json", "summary.json"), lambda o: f"output folder {o!r} already holds a run",
+                     overwrite=False, kind="demo", log=lambda s: None) as setup:
+            Path(setup.path("config.json")).write_text(json.dumps({"command": "demo", "new": True}))
+            setup.commit()
+    except RunExistsError as e:
+        assert not replaced and "--overwrite" in str(e) and str(out) in str(e)
+        assert snapshot(out) == before
+        return
+    assert replaced
+    assert json.loads((out / "config.json").read_text())["new"] and not (out / "summary.json").exists()
+    assert sorted(p.name for p in out.iterdir()) == ["config.json"]

@@ -318,11 +318,12 @@ BAD_ARGS = [
     ("negative_steps", ["--steps", "-5"], r"error: --steps must be a positive integer; got -5"),
     ("zero_trajectories", ["--num-trajs", "0"], r"error: --num-trajs must be a positive integer; got 0"),
     ("zero_subsample", ["--subsample", "0"], r"error: --subsample must be a positive integer; got 0"),
-    ("zero_eval_every", ["--eval-every", "0"], r"error: eval_every must be positive; got 0"),
-    ("zero_eval_episodes", ["--eval-episodes", "0"], r"error: eval_episodes must be positive; got 0"),
-    ("nan_critic_lr", ["--critic-lr", "nan"], r"error: critic_lr must be a positive finite number; got nan"),
-    ("negative_gp_lambda", ["--gp-lambda", "-1"], r"error: gp_lambda must be a finite number >= 0; got -1.0"),
-    ("negative_lr", ["--lr", "-1"], r"error: ppo.lr must be a positive finite number; got -1.0"),
+    ("zero_eval_every", ["--eval-every", "0"], r"error: --eval-every must be a positive integer; got 0"),
+    ("zero_eval_episodes", ["--eval-episodes", "0"], r"error: --eval-episodes must be a positive integer; got 0"),
+    ("nan_critic_lr", ["--critic-lr", "nan"], r"error: --critic-lr must be a positive finite number; got nan"),
+    ("negative_gp_lambda", ["--gp-lambda", "-1"],
+     r"error: --gp-lambda must be a finite number from 0 to 1e\+06; got -1.0"),
+    ("negative_lr", ["--lr", "-1"], r"error: --lr must be a positive finite number; got -1.0"),
     ("negative_checkpoint_every", ["--checkpoint-every", "-1"],
      r"error: --checkpoint-every must be >= 0 \(0: only at the start, on Ctrl-C and at the end\); got -1"),
 ]
@@ -343,7 +344,7 @@ def test_bad_arguments(capsys, existing_run, extra, message):
 @pytest.mark.parametrize("extra, message", [
     (["--steps", "0"], r"error: --steps must be a positive integer; got 0"),
     (["--num-trajs", "1000"], r"error: asked for 1000 trajectories but demo file .* holds only \d+"),
-    (["--lr", "0"], r"error: BCConfig.lr must be a positive finite number; got 0.0"),
+    (["--lr", "0"], r"error: --lr must be a positive finite number; got 0.0"),
     (["--critic-lr", "1e-3", "--gp-lambda", "0"],
      r"error: bc has no --critic-lr, --gp-lambda: those settings belong to wdail and gail"),
     (["--critic-loss", "tanh_wd"], r"error: bc has no --critic-loss: those settings belong to wdail and gail"),
@@ -443,7 +444,7 @@ def test_resume_refusals(tmp_path, capsys, existing_run, case):
 
 @pytest.mark.parametrize("damage, message", [
     ("truncated", r"error: checkpoint '.*checkpoint\.npz' is not a valid npz file .*"),
-    ("missing_array", r"error: checkpoint in '.*' does not fit this run \(KeyError: 'critic/params/W0'\)"),
+    ("missing_array", r"error: checkpoint '.*checkpoint\.npz' does not fit this run \('critic/params/W0' is missing\)"),
     ("no_meta", r"error: checkpoint '.*checkpoint\.npz' is not a wdail_np training checkpoint \('checkpoint/meta'\)"),
 ])
 def test_damaged_checkpoint_is_refused(capsys, existing_run, damage, message):

@@ -13,7 +13,8 @@ from .experiments.gradchecks import gradcheck_main
 from .experiments.grids import grids_main
 from .experiments.horizons import horizons_main
 from .experiments.report import CLAIMS_MD, FIGURES, report_main
-from .experiments.sweep import summarize, sweep_main
+from .experiments.sweep import grid_runs, summarize, sweep_main
+from .experiments.validate import validate_args
 from .experiments.train import ALGOS, DEFAULT_CHECKPOINT_EVERY, resume_run, train_main, TrainingInterrupted
 from .imitation.critic import CRITIC_LOSSES
 from .imitation.experts import expert_main
@@ -78,7 +79,7 @@ def _plot(args) -> int:
 
 
 def _demo(args) -> int:
-    demo_main(args.out, args.steps, args.seed)
+    demo_main(args.out, args.steps, args.seed, overwrite=args.overwrite)
     return 0
 
 
@@ -91,7 +92,7 @@ def _bench(args) -> int:
 
 def _sweep(args) -> int:
     if args.summarize:
-        print(f"wrote {summarize(args.out)}")
+        print(f"wrote {summarize(args.out, grid_runs(args))}")
         return 0
     return sweep_main(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.jobs, args.out,
                       subsample=args.subsample, fixed_horizon=args.fixed_horizon, print_commands=args.print_commands,
@@ -110,8 +111,15 @@ def _horizons(args) -> int:
     return horizons_main(args.out)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its refusals as everything else's: one line on stderr, exit code 2."""
+
+    def error(self, message):
+        self.exit(2, f"error: {message} (see: {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m wdail_np", description=__doc__)
+    p = _Parser(prog="python -m wdail_np", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     g = sub.add_parser("gradcheck", help="check every hand-written gradient against finite differences")
     g.add_argument("--seed", type=int, default=0)
@@ -184,6 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default="runs/demo")
     d.add_argument("--steps", type=int, default=DEMO_STEPS)
     d.add_argument("--seed", type=int, default=0)
+    d.add_argument("--overwrite", action="store_true",
+                   help="replace a train run already in --out (an earlier demo is always replaced)")
     d.set_defaults(func=_demo)
 
     b = sub.add_parser("bench", help="WDAIL loop steps/s next to the raw env step rate")
@@ -236,8 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(argv)  # a malformed flag: one line, exit code 2
     try:
+        validate_args(args)  # every flag, before anything on disk is touched
         return args.func(args)
     except TrainingInterrupted as e:
         # Ctrl-C / SIGTERM: what was saved and the command that resumes

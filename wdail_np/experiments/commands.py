@@ -6,10 +6,12 @@ import os
 
 from ..imitation.demos import DemoError, load_demos, shipped_demos_path
 from ..rl.envs import make_env
+from ..rl.limits import check_int, check_seed, MAX_EPISODES
 from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.policy import check_policy_dims, load_policy
-from .plotting import plot_runs
+from .plotting import eval_curve, load_run, plot_runs
 from .train import train_main
+from .validate import check_path, FIGURE_SUFFIXES
 
 # The README's main job: WDAIL, shape exp, 4 shipped Hopper-v5 trajectories (every 20th pair).
 DEMO_ENV = "Hopper-v5"
@@ -18,9 +20,10 @@ DEMO_STEPS = 600_000
 
 def evaluate_main(policy_path: str, episodes: int = 10, seed: int = 10_000, gif: str | None = None,
                   env_id: str | None = None) -> dict:
-    """Deterministic return of a saved policy (and its normalised score when demos ship)."""
-    if episodes <= 0:
-        raise ValueError(f"--episodes must be positive, got {episodes}")
+    """Deterministic return of a saved policy (and its normalised score when demos ship). The
+    flags are checked (``validate``) and the policy file whole (``load_policy``) before any episode."""
+    check_int("--episodes", episodes, 1, MAX_EPISODES)
+    check_seed("--seed", seed)
     pol, meta = load_policy(policy_path)
     env_id = env_id or meta.get("env_id")
     if not env_id:
@@ -48,15 +51,24 @@ def evaluate_main(policy_path: str, episodes: int = 10, seed: int = 10_000, gif:
 
 
 def plot_main(run_dirs: list[str], out: str) -> dict:
+    """The learning curves of ``run_dirs`` into the figure ``out``; a folder without an evaluated
+    normalised score yet is refused (its curve would be missing without a word)."""
+    check_path("--out", out, "the figure to write", suffixes=FIGURE_SUFFIXES)
+    for d in run_dirs:
+        if not eval_curve(load_run(d)[1])[0].size:
+            raise ValueError(f"plot: {os.path.join(d, 'progress.csv')!r} holds no evaluated normalised score yet "
+                             "(no evaluation has finished): plot the run after its first evaluation")
     groups = plot_runs(run_dirs, out)
     return {"figure": out, "configurations": groups}
 
 
-def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, overwrite: bool = True, log=print,
+def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, overwrite: bool = False, log=print,
               gif_steps: int = 300) -> dict:
-    """WDAIL (exp) from 4 shipped Hopper-v5 trajectories; then a learning-curve PNG and a GIF."""
+    """WDAIL (exp) from 4 shipped Hopper-v5 trajectories; then a learning-curve PNG and a GIF.
+    An earlier demo in ``out`` is replaced; any other run there is refused unless ``overwrite``
+    (``runfolder.new_run``), as ``train`` refuses it."""
     summary = train_main("wdail", DEMO_ENV, out, reward_shape="exp", num_trajs=4, subsample=20, steps=steps,
-                         seed=seed, overwrite=overwrite, log=log, eval_every=50_000)
+                         seed=seed, overwrite=overwrite, log=log, eval_every=50_000, command="demo")
     png = os.path.join(out, "learning_curve.png")
     plot_main([out], png)
     gif = os.path.join(out, "policy.gif")

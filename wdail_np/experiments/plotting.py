@@ -5,22 +5,29 @@ and differ only by seed are drawn as one line with a band.
 """
 from __future__ import annotations
 
-import json
 import os
 from collections import defaultdict
 
 import numpy as np
 
-from ..rl.files import read_csv
+from ..rl.files import read_csv, read_json
 
 
 def load_run(run_dir: str) -> tuple[dict, list[dict]]:
+    """(config.json, progress.csv's rows) of a run folder; a damaged file is refused in one line
+    naming it (``read_json``, ``read_csv``; every row needs its env_steps)."""
     cfg_path = os.path.join(run_dir, "config.json")
     prog = os.path.join(run_dir, "progress.csv")
-    if not os.path.exists(prog):
+    if not os.path.lexists(prog):
         raise FileNotFoundError(f"{run_dir!r} has no progress.csv: not a training run folder")
-    cfg = json.load(open(cfg_path)) if os.path.exists(cfg_path) else {}
-    return cfg, read_csv(prog)
+    cfg = read_json(cfg_path, "config.json") if os.path.lexists(cfg_path) else {}
+    rows = read_csv(prog, "progress.csv")
+    for i, r in enumerate(rows):
+        v = r.get("env_steps")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+            raise ValueError(f"progress.csv {prog!r}: row {i + 1} has no env_steps (a column of every progress "
+                             "file): the file was edited or is not a progress file")
+    return cfg, rows
 
 
 def run_label(cfg: dict) -> str:

@@ -8,12 +8,18 @@ a checkpoint is started again from scratch with ``--overwrite``. So the same com
 re-run in a later session until the grid is complete. ``--print-commands`` prints the pending ``train`` commands instead (one per
 line, for GNU parallel or a Slurm array); ``--summarize`` collects every ``summary.json`` under
 DIR into ``DIR/summary.csv``.
+
+A run is what it says: before anything starts (or is printed), every finished folder of the grid
+is checked against the grid's command (``mismatch``: the options the command passes, compared
+with the folder's config.json). A folder holding a run with other settings (a 4096-step run in a
+1M-step grid) is refused by name, never counted as done, never run over, and ``--summarize``
+leaves it out of summary.csv, saying so. The grid itself (envs with shipped demonstrations, algos,
+shapes, numbers, no value twice) is checked first (``validate.check_grid``).
 """
 from __future__ import annotations
 
 import glob
 import itertools
-import json
 import os
 import shlex
 import subprocess
@@ -21,10 +27,10 @@ import sys
 import time
 
 from .. import __version__
-from ..imitation.rewards import SHAPES
-from ..rl.files import portable_path, write_csv, write_json
+from ..rl.files import portable_path, read_json, write_csv, write_json
 from .provenance import code_commit
-from .train import ALGOS, CHECKPOINT
+from .train import CHECKPOINT, saved_setting
+from .validate import check_grid, check_out_folder, check_run_record
 
 
 def run_name(env: str, algo: str, shape: str | None, num_trajs: int, seed: int, fixed_horizon: bool = False) -> str:
@@ -79,10 +85,69 @@ def run_argv(folder: str, argv: list[str]) -> list[str]:
     return [*argv, "--overwrite"]
 
 
-def summarize(out: str) -> str:
+_INTS = ("num_trajs", "subsample", "seed", "steps")
+
+
+def grid_settings(argv: list[str]) -> dict:
+    """The settings a grid's ``train`` command passes ({option: value}; --out left out)."""
+    out, i = {}, 1
+    while i < len(argv):
+        flag = argv[i]
+        if flag == "--fixed-horizon":
+            out["fixed_horizon"] = True
+            i += 1
+            continue
+        opt, value = flag[2:].replace("-", "_"), argv[i + 1]
+        if opt != "out":
+            out[opt] = int(value) if opt in _INTS else value
+        i += 2
+    return out
+
+
+def mismatch(folder: str, argv: list[str]) -> str | None:
+    """None if the run in ``folder`` was made with the settings ``argv`` passes; else what differs."""
+    try:
+        saved = read_json(os.path.join(folder, "config.json"), "config.json")
+        check_run_record(saved, os.path.join(folder, "config.json"))
+    except (OSError, ValueError) as e:
+        return f"its record cannot be read: {e}"
+    want = grid_settings(argv)
+    want.setdefault("fixed_horizon", False)
+    diffs = []
+    for opt, value in want.items():
+        have = saved_setting(saved, opt)
+        if opt == "fixed_horizon":
+            have = bool(have)
+        if have != value:
+            diffs.append(f"--{opt.replace('_', '-')} {have} (the grid has {value})")
+    return "; ".join(diffs) or None
+
+
+def mismatched(runs) -> list[tuple[str, str]]:
+    """[(folder, what differs)] for the grid's finished folders whose run has other settings."""
+    return [(f, m) for f, a in runs if is_done(f) for m in [mismatch(f, a)] if m]
+
+
+def grid_runs(args) -> list:
+    """The grid of a parsed ``sweep`` command line (argparse's namespace)."""
+    return grid(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.out, args.subsample,
+                args.fixed_horizon, critic_loss=args.critic_loss, reward_input=getattr(args, "reward_input", None))
+
+
+def summarize(out: str, runs=None) -> str:
+    """Every summary.json under ``out`` into ``out/summary.csv``; with ``runs`` (the grid), a
+    grid folder whose run has other settings is left out, with a note on stderr."""
+    if not os.path.isdir(out):
+        raise ValueError(f"sweep --out {out!r}: no such folder (nothing to summarise)")
+    skip = {os.path.realpath(f): m for f, m in mismatched(runs or [])}
     rows = []
     for path in sorted(glob.glob(os.path.join(out, "**", "summary.json"), recursive=True)):
-        s = json.load(open(path))
+        folder = os.path.dirname(path)
+        if os.path.realpath(folder) in skip:
+            print(f"note: not summarised: {folder!r} holds a run with other settings than the grid's "
+                  f"({skip[os.path.realpath(folder)]})", file=sys.stderr)
+            continue
+        s = read_json(path, "summary.json")
         s["run"] = os.path.relpath(os.path.dirname(path), out)
         rows.append({k: v for k, v in s.items() if not isinstance(v, (dict, list))})
     dest = os.path.join(out, "summary.csv")
@@ -92,23 +157,22 @@ def summarize(out: str) -> str:
 
 def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=20, fixed_horizon=False,
                print_commands=False, log=print, critic_loss=None, reward_input=None) -> int:
-    bad = [a for a in algos if a not in ALGOS]
-    if bad:
-        raise ValueError(f"unknown algo(s) {bad}; valid: {list(ALGOS)}")
-    bad = [s for s in shapes if s not in SHAPES]
-    if bad:
-        raise ValueError(f"unknown reward shape(s) {bad}; valid: {list(SHAPES)}")
-    if jobs < 1 or steps <= 0:
-        raise ValueError("--jobs and --steps must be positive")
+    check_out_folder("--out", out)
+    check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs)  # before any run starts
     runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon, critic_loss=critic_loss,
                 reward_input=reward_input)
+    bad = mismatched(runs)
+    if bad:
+        more = f" ({len(bad) - 1} more such folder(s))" if len(bad) > 1 else ""
+        raise ValueError(f"sweep: {bad[0][0]!r} holds a finished run with other settings ({bad[0][1]}){more}; it is "
+                         "neither counted nor run over: move it away, or choose another --out")
     pending = [(f, a) for f, a in runs if not is_done(f)]
     if print_commands:
         for folder, argv in pending:
             print(shlex.join([sys.executable, "-m", "wdail_np", *run_argv(folder, argv)]))
         return 0
     record = os.path.join(out, "sweep_commands.json")  # every sweep command that wrote into DIR
-    history = json.load(open(record)) if os.path.exists(record) else []
+    history = read_json(record, "sweep_commands.json", kind=list) if os.path.lexists(record) else []
     # --out as the repository sees it (by its name alone when outside): no machine path in the record
     cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, portable_path(out), subsample,
                        fixed_horizon, critic_loss, reward_input)
@@ -138,7 +202,7 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
                     failed.append(folder)
                 left = len(queue) + len(running)
                 log(f"  {'finished' if ok else 'FAILED'} {folder} in {time.time() - t0:.0f} s ({left} left)")
-    log(f"summary: {summarize(out)}")
+    log(f"summary: {summarize(out, runs)}")
     if failed:
         log(f"{len(failed)} run(s) failed; see train.log in: {', '.join(failed)}")
         return 1

@@ -37,26 +37,32 @@ import json
 import os
 import shlex
 import time
+from contextlib import ExitStack
 
 import numpy as np
 
 from ..imitation.bc import BCConfig, OVERRIDABLE as BC_FUNCTIONS, train_bc
 from ..imitation.critic import OVERRIDABLE as CRITIC_FUNCTIONS
-from ..imitation.demos import load_demos, shipped_demos_path
+from ..imitation.demos import load_demos, shipped_demos_path, spread_warning, with_random_return
 from ..imitation.rewards import SHAPES
-from ..imitation.config import authors_ppo, ImitationConfig
+from ..imitation.config import authors_ppo, ImitationConfig, LEGACY
 from ..imitation.wdail import AdversarialImitation, demos_from_state
-from ..rl.envs import check_env_id
+from ..rl.envs import check_env_id, env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import fmt_line, write_csv, write_json
+from ..rl.files import read_json, remove_stale_temporaries
 from ..rl.policy import read_npz
-from ..rl.training import TrainingInterrupted, load_checkpoint, run_loop, save_checkpoint
+from ..rl.limits import (check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
+                         MAX_GP_LAMBDA)
+from ..rl.training import TrainingInterrupted, load_checkpoint, restore, rounded_steps_note, run_loop, save_checkpoint
 from ..rl.ppo import OVERRIDABLE as PPO_FUNCTIONS, PPOConfig
 from .provenance import file_sha256, recorded_demo_file, run_origin
+from .runfolder import existing_run, new_run, RunExistsError
+from .validate import ALGOS, check_run_record
 
-ALGOS = ("wdail", "gail", "bc")
 CHECKPOINT = "checkpoint.npz"
-RUN_FILES = ("config.json", "progress.csv", "policy.npz", "summary.json", CHECKPOINT)
+BEST_POLICY = "policy_best.npz"
+RUN_FILES = ("config.json", "progress.csv", "policy.npz", BEST_POLICY, "summary.json", CHECKPOINT)
 DEFAULT_CHECKPOINT_EVERY = 10
 HOMEWORK_FUNCTIONS = PPO_FUNCTIONS + CRITIC_FUNCTIONS + BC_FUNCTIONS
 """The functions a run can be given in place of the package's (``overrides``: name -> function, e.g.
@@ -93,40 +99,24 @@ def _log_homework(homework: list[str], log) -> None:
         log(f"homework: {', '.join(homework)} from the workspace, in place of the package's")
 
 
-class RunExistsError(RuntimeError):
-    pass
-
-
 def resume_command(out: str) -> str:
     return f"python -m wdail_np train --resume {shlex.quote(out)}"
 
 
 def _describe_existing(out: str) -> str:
-    if os.path.exists(os.path.join(out, "summary.json")):
+    """What the run in ``out`` is, for the message refusing to replace it."""
+    if os.path.lexists(os.path.join(out, "summary.json")):
         return f"output folder {out!r} already holds a finished run"
     ckpt = os.path.join(out, CHECKPOINT)
-    if os.path.exists(ckpt):
+    if os.path.lexists(ckpt):
         try:
             it = json.loads(str(read_npz(ckpt, "checkpoint")["checkpoint/meta"]))["iteration"]
             where = f" (checkpoint at iteration {it})"
-        except (ValueError, KeyError, TypeError):
+        except (ValueError, KeyError, TypeError, OSError):
             where = ""
         return (f"output folder {out!r} already holds an unfinished run{where}; continue it with "
                 f"'{resume_command(out)}'")
     return f"output folder {out!r} already holds a run"
-
-
-def prepare_out_dir(out: str, overwrite: bool) -> None:
-    """Create DIR; refuse one that already holds a run (unless overwrite). Call it only once the
-    new run's inputs are validated: with ``overwrite`` it removes the old run's files."""
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise ValueError(f"--out {out!r} is a file, not a folder")
-    held = [f for f in RUN_FILES if os.path.exists(os.path.join(out, f))]
-    if held and not overwrite:
-        raise RunExistsError(f"{_describe_existing(out)}; pass --overwrite to replace it or choose another --out")
-    for f in held:
-        os.remove(os.path.join(out, f))
-    os.makedirs(out, exist_ok=True)
 
 
 def _progress_line(row: dict, steps_total: int) -> str:
@@ -156,9 +146,16 @@ def _saved_demo_file(out: str, saved: dict, given: str | None) -> str | None:
 # ---------------------------------------------------------------------------------------------
 def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, log=print,
                       checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY, resume: tuple | None = None,
-                      overrides: dict | None = None) -> dict:
+                      overrides: dict | None = None, command: str = "train") -> dict:
     """WDAIL or GAIL into ``out``; returns the summary dict. ``resume`` = ``load_checkpoint(...)``
-    continues that run (``resume_run`` checks it first). ``overrides``: see ``HOMEWORK_FUNCTIONS``."""
+    continues that run (``resume_run`` checks it first). ``overrides``: see ``HOMEWORK_FUNCTIONS``.
+    ``command`` ('train', 'demo') is recorded in config.json (``runfolder.new_run``'s rule for
+    replacing a run). The folder is held (``runfolder``) until the run ends."""
+    with ExitStack() as hold:
+        return _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overrides, command, hold)
+
+
+def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overrides, command, hold) -> dict:
     homework = homework_used(overrides, cfg.algo, cfg.critic_loss, cfg.gp_lambda)
     if int(checkpoint_every) < 0:
         raise ValueError(f"--checkpoint-every must be >= 0 (0: only at the start, on Ctrl-C and at the end); "
@@ -169,50 +166,109 @@ def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, l
         trainer = AdversarialImitation(cfg, overrides=overrides)  # validates env, demos, settings: before DIR
         origin = run_origin(cfg.demos, cfg.env_id)
         config["demos"] = origin.pop("demos")
-        prepare_out_dir(out, overwrite)
-        write_json(os.path.join(out, "config.json"),
-                   {"command": "train", "homework": homework, **config, "num_expert_pairs": len(trainer.demos), **origin,
-                    "checkpoint_every": checkpoint_every})
+        setup = hold.enter_context(new_run(out, RUN_FILES, _describe_existing, overwrite, command, log))
+        steps_used = cfg.iterations * cfg.ppo.rollout_steps  # whole iterations: said once, both recorded
+        write_json(setup.path("config.json"),
+                   {"command": command, "homework": homework, **config, "steps_used": steps_used,
+                    "num_expert_pairs": len(trainer.demos), **origin, "checkpoint_every": checkpoint_every})
         rows, wall0 = [], 0.0
-        log(f"{cfg.algo} on {cfg.env_id}: shape {cfg.reward_shape}, {cfg.num_trajs} trajectories "
-            f"({len(trainer.demos)} pairs, every {cfg.subsample}th), {cfg.steps} steps -> {out}")
-        save_checkpoint(os.path.join(out, CHECKPOINT), trainer, rows, 0.0, config)
+        log(f"{cfg.algo} on {cfg.env_id}: shape {cfg.reward_shape} of the {cfg.reward_input} D, {cfg.num_trajs} "
+            f"trajectories ({len(trainer.demos)} pairs, every {cfg.subsample}th), {cfg.steps} steps -> {out}")
+        _log_demo_notes(trainer.demos, log)
+        if rounded_steps_note(cfg.steps, cfg.ppo.rollout_steps, cfg.iterations):
+            log(rounded_steps_note(cfg.steps, cfg.ppo.rollout_steps, cfg.iterations))
+        save_checkpoint(setup.path(CHECKPOINT), trainer, rows, 0.0, config)
+        setup.commit()
     else:  # cfg comes from config.json: its demos is the recorded name already
         state, meta, rows = resume
+        ckpt = os.path.join(out, CHECKPOINT)
+        hold.enter_context(existing_run(out, RUN_FILES, log))
         try:
-            trainer = AdversarialImitation(cfg, demos=demos_from_state(state), overrides=overrides)
-            trainer.load_state_dict(state)
-            wall0 = float(meta["wall_seconds"])
+            demos = _restored_demos(state, cfg, ckpt)
+        except (KeyError, TypeError, IndexError) as e:
+            raise ValueError(f"checkpoint {ckpt!r} does not fit this run ({type(e).__name__}: {e})") from None
+        try:
+            trainer = AdversarialImitation(cfg, demos=demos, overrides=overrides)
         except (KeyError, ValueError, TypeError) as e:
-            raise ValueError(f"checkpoint in {out!r} does not fit this run ({type(e).__name__}: {e})") from None
+            raise ValueError(f"--resume {out!r}: the run config.json describes cannot be rebuilt "
+                             f"({type(e).__name__}: {e}); start it again with --overwrite") from None
+        restore(trainer, resume, ckpt)
+        wall0 = float(meta["wall_seconds"])
+        remove_stale_temporaries(out, log)
         write_csv(os.path.join(out, "progress.csv"), rows)  # drop rows written after the checkpoint
         log(f"resuming {cfg.algo} on {cfg.env_id} in {out} from iteration {trainer.iterations_done}/{cfg.iterations} "
             f"({trainer.env_steps} env steps)")
     _log_homework(homework, log)
 
-    def on_row(row):  # progress.csv after every iteration, policy.npz after every evaluation
+    def on_row(row):  # progress.csv after every iteration, policy.npz (and policy_best.npz) after evaluations
         write_csv(os.path.join(out, "progress.csv"), rows)
         if np.isfinite(row["eval_return"]):
             trainer.agent.policy.save(os.path.join(out, "policy.npz"), env_id=cfg.env_id, algo=cfg.algo)
+            if is_new_best(rows):
+                trainer.agent.policy.save(os.path.join(out, BEST_POLICY), env_id=cfg.env_id, algo=cfg.algo,
+                                          env_steps=int(row["env_steps"]))
 
     run_loop(trainer, cfg.iterations, rows, wall0, os.path.join(out, CHECKPOINT), config, checkpoint_every,
-             resume_command(out), on_row=on_row, line=lambda row: _progress_line(row, cfg.steps), log=log)
+             resume_command(out), on_row=on_row, line=lambda row: _progress_line(row, cfg.iterations * cfg.ppo.rollout_steps),
+             log=log)
     return _finish(out, rows, cfg.algo, cfg.env_id, cfg.reward_shape, cfg.num_trajs, cfg.seed,
                    {"homework": homework, **{f"time_{k}": v for k, v in trainer.timing.items()}, "subsample": cfg.subsample,
-                    "fixed_horizon": cfg.fixed_horizon, "expert_return": trainer.demos.expert_return,
-                    "random_return": trainer.demos.random_return}, log)
+                    "fixed_horizon": cfg.fixed_horizon, "critic_loss": cfg.critic_loss,
+                    "reward_input": cfg.reward_input, **_demo_summary(trainer.demos)}, log)
+
+
+def _restored_demos(state: dict, cfg: ImitationConfig, path: str):
+    """The expert pairs a checkpoint stores, checked against the run's env (their widths) first."""
+    d = demos_from_state(state)
+    env = make_env(cfg.env_id)
+    od, ad = env_dims(env)
+    env.close()
+    m = d.obs.shape[0] if d.obs.ndim == 2 else -1
+    if (d.obs.ndim, d.actions.shape, d.traj_ids.shape) != (2, (m, ad), (m,)) or d.obs.shape[1] != od or m < 1:
+        raise ValueError(f"checkpoint {path!r} does not fit this run (its expert pairs have shapes {d.obs.shape}, "
+                         f"{d.actions.shape}; {cfg.env_id} has obs_dim={od}, act_dim={ad})")
+    return d
+
+
+def is_new_best(rows: list[dict]) -> bool:
+    """Whether the last row's evaluation beats every earlier one (the first evaluation does):
+    then ``policy_best.npz`` is (re)written. Read from the rows, so a resumed run agrees."""
+    evals = [r["eval_return"] for r in rows if np.isfinite(r.get("eval_return", float("nan")))]
+    return bool(evals) and np.isfinite(rows[-1].get("eval_return", float("nan"))) and \
+        (len(evals) == 1 or evals[-1] > max(evals[:-1]))
+
+
+def _demo_summary(d) -> dict:
+    """What summary.json says of the expert data: the references of the normalised score and
+    the picked trajectories' returns."""
+    return {"expert_return": d.expert_return, "random_return": d.random_return,
+            "random_return_measured": bool(d.random_return_measured),
+            "picked_returns": [float(r) for r in d.picked_returns],
+            "picked_return_mean": float(np.mean(d.picked_returns)) if len(d.picked_returns) else None}
+
+
+def _log_demo_notes(d, log) -> None:
+    if d.random_return_measured:
+        log(f"note: the demo file holds no random-policy return; measured {d.random_return:.1f} "
+            "(uniform random actions, 50 episodes) for the normalised score")
+    warn = spread_warning(d)
+    if warn:
+        log(warn)
 
 
 def _finish(out, rows, algo, env_id, shape, num_trajs, seed, extra, log) -> dict:
     evals = [r for r in rows if np.isfinite(r.get("eval_return", float("nan")))]
     scores = [r["normalized_score"] for r in evals if np.isfinite(r.get("normalized_score", float("nan")))]
+    best = max(evals, key=lambda r: r["eval_return"]) if evals else None  # the first of equal returns
     last = rows[-1]
     summary = {"algo": algo, "env": env_id, "reward_shape": shape, "num_trajs": num_trajs, "seed": seed,
                "env_steps": int(last["env_steps"]), "wall_seconds": float(last["wall_seconds"]),
                "steps_per_second": float(last["steps_per_second"]),
                "final_eval_return": float(evals[-1]["eval_return"]) if evals else None,
                "final_normalized_score": float(scores[-1]) if scores else None,
-               "best_normalized_score": float(max(scores)) if scores else None, **extra}
+               "best_normalized_score": float(max(scores)) if scores else None,
+               "best_eval_return": float(best["eval_return"]) if best else None,
+               "best_env_steps": int(best["env_steps"]) if best else None, **extra}
     write_json(os.path.join(out, "summary.json"), summary)
     log(f"done: final eval return {summary['final_eval_return']:.1f}, normalised score "
         f"{summary['final_normalized_score'] if summary['final_normalized_score'] is None else round(summary['final_normalized_score'], 3)}"
@@ -229,18 +285,26 @@ def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: 
                              eval_every: int | None = None,
                              overwrite: bool = False, log=print, overrides: dict | None = None) -> dict:
     """BC into ``out`` (``env_steps`` counts evaluation steps only: BC never trains on the env).
-    ``overrides``: see ``HOMEWORK_FUNCTIONS``."""
+    ``overrides``: see ``HOMEWORK_FUNCTIONS``. The folder is held (``runfolder``) until the run ends."""
+    with ExitStack() as hold:
+        return _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, eval_episodes,
+                                         eval_every, overwrite, log, overrides, hold)
+
+
+def _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, eval_episodes, eval_every,
+                              overwrite, log, overrides, hold) -> dict:
     homework = homework_used(overrides, "bc")
     cfg = cfg or BCConfig()
     rng = np.random.default_rng(seed)
     path = demos or shipped_demos_path(env_id)
-    d = load_demos(path, num_trajs, subsample, rng, env_id=env_id)  # validated before DIR is touched
+    d = with_random_return(load_demos(path, num_trajs, subsample, rng, env_id=env_id), env_id)  # before DIR is touched
     origin = run_origin(path, env_id)
-    prepare_out_dir(out, overwrite)
-    write_json(os.path.join(out, "config.json"), {"command": "train", "homework": homework, "algo": "bc", "env_id": env_id,
+    setup = hold.enter_context(new_run(out, RUN_FILES, _describe_existing, overwrite, "train", log))
+    write_json(setup.path("config.json"), {"command": "train", "homework": homework, "algo": "bc", "env_id": env_id,
                                                   "num_trajs": num_trajs, "subsample": subsample, "seed": seed,
                                                   **origin, "bc": cfg.to_dict(), "num_expert_pairs": len(d),
                                                   "eval_episodes": eval_episodes})
+    setup.commit()
     t0 = time.time()
     eval_every = eval_every or max(cfg.updates // 4, 1)
 
@@ -256,6 +320,7 @@ def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: 
         return row
 
     log(f"bc on {env_id}: {num_trajs} trajectories ({len(d)} pairs), {cfg.updates} updates -> {out}")
+    _log_demo_notes(d, log)
     try:
         with np.errstate(all="ignore"):  # a non-finite loss is reported by train_bc in one line
             policy, rows = train_bc(d, cfg, rng, on_log, overrides)
@@ -271,25 +336,19 @@ def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: 
     write_csv(os.path.join(out, "progress.csv"), rows)
     policy.save(os.path.join(out, "policy.npz"), env_id=env_id, algo="bc")
     return _finish(out, rows, "bc", env_id, None, num_trajs, seed,
-                   {"homework": homework, "subsample": subsample, "updates": cfg.updates, "expert_return": d.expert_return,
-                    "random_return": d.random_return}, log)
+                   {"homework": homework, "subsample": subsample, "updates": cfg.updates, **_demo_summary(d)}, log)
 
 
 # ---------------------------------------------------------------------------------------------
 # entry points
 # ---------------------------------------------------------------------------------------------
-def _positive_int(name: str, value) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
-        raise ValueError(f"{name} must be a positive integer; got {value!r}")
-    return int(value)
-
-
 def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_trajs: int = 4,
                subsample: int = 20, steps: int | None = None, seed: int = 0, demos: str | None = None,
                overwrite: bool = False, log=print, checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY,
-               lr: float | None = None, overrides: dict | None = None, **kw) -> dict:
-    """What ``python -m wdail_np train`` runs; checks the arguments first. ``overrides`` ({name:
-    function}, e.g. a student's homework) replace the package's functions (``HOMEWORK_FUNCTIONS``).
+               lr: float | None = None, overrides: dict | None = None, command: str = "train", **kw) -> dict:
+    """What ``python -m wdail_np train`` runs; checks the arguments first (``experiments.validate``,
+    with the flags' names). ``overrides`` ({name: function}, e.g. a student's homework) replace the
+    package's functions (``HOMEWORK_FUNCTIONS``); ``command`` is recorded (``demo`` passes 'demo').
 
     ``lr``: the policy's learning rate (PPO's Adam, or BC's); other keywords go to
     ``ImitationConfig`` (e.g. ``critic_lr``, ``eval_episodes``, ``ppo=PPOConfig(...)``)."""
@@ -299,13 +358,25 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
     if reward_shape not in SHAPES:
         raise ValueError(f"unknown reward shape {reward_shape!r}; valid: {list(SHAPES)}")
     if steps is not None:
-        _positive_int("--steps", steps)
-    _positive_int("--num-trajs", num_trajs)
-    _positive_int("--subsample", subsample)
+        check_int("--steps", steps, 1, MAX_BC_UPDATES if algo == "bc" else MAX_ENV_STEPS)
+    check_int("--num-trajs", num_trajs, 1, MAX_COUNT)
+    check_int("--subsample", subsample, 1, MAX_COUNT)
+    check_seed("--seed", seed)
+    if demos is not None and str(demos).strip() == "":
+        raise ValueError("--demos is empty (''): name a demo file, or leave --demos out to use the file shipped "
+                         "for --env")
+    if lr is not None:
+        check_float("--lr", lr)
+    for flag, key, hi in (("--eval-every", "eval_every", MAX_ENV_STEPS), ("--eval-episodes", "eval_episodes", MAX_EPISODES)):
+        if kw.get(key) is not None:
+            check_int(flag, kw[key], 1, hi)
+    if kw.get("critic_lr") is not None:
+        check_float("--critic-lr", kw["critic_lr"])
+    if kw.get("gp_lambda") is not None:
+        check_float("--gp-lambda", kw["gp_lambda"], 0.0, MAX_GP_LAMBDA, lo_open=False)
     if algo == "bc":
         eval_episodes = kw.pop("eval_episodes", None)
-        eval_episodes = ImitationConfig.eval_episodes if eval_episodes is None else _positive_int("--eval-episodes",
-                                                                                                  eval_episodes)
+        eval_episodes = ImitationConfig.eval_episodes if eval_episodes is None else eval_episodes
         other = sorted(k for k, v in kw.items() if v is not None and v is not False)
         if other:  # refused rather than silently ignored
             raise ValueError(f"bc has no {', '.join('--' + k.replace('_', '-') for k in other)}: "
@@ -321,11 +392,11 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
                           subsample=subsample, steps=steps if steps is not None else 1_000_000, seed=seed, demos=demos,
                           **kw)
     return train_adversarial(cfg, out, overwrite=overwrite, log=log, checkpoint_every=checkpoint_every,
-                             overrides=overrides)
+                             overrides=overrides, command=command)
 
 
 # CLI option -> how to read it from a saved config.json (None: the run did not record it)
-def _saved_setting(saved: dict, option: str):
+def saved_setting(saved: dict, option: str):
     bc = saved.get("algo") == "bc"
     ppo, bcc = saved.get("ppo") or {}, saved.get("bc") or {}
 
@@ -339,6 +410,7 @@ def _saved_setting(saved: dict, option: str):
             "steps": bcc.get("updates") if bc else saved.get("steps"),
             "demos": saved.get("demos_sha256", saved.get("demos_file")), "eval_every": get("eval_every"), "eval_episodes": get("eval_episodes"),
             "fixed_horizon": get("fixed_horizon"), "critic_lr": get("critic_lr"), "critic_loss": get("critic_loss"),
+            "reward_input": None if bc else saved.get("reward_input", LEGACY["reward_input"]),
             "gp_lambda": get("gp_lambda"),
             "lr": bcc.get("lr") if bc else ppo.get("lr")}.get(option)
 
@@ -352,24 +424,27 @@ def resume_run(out: str, log=print, checkpoint_every: int | None = None, overrid
     """``train --resume DIR``: continue the run in ``out`` from ``out/checkpoint.npz`` with the
     settings of ``out/config.json``. ``given`` holds settings the user passed as well (CLI
     names, e.g. ``steps=...``); any that contradicts the saved run is refused. Only
-    ``checkpoint_every`` may change (it does not affect the results)."""
+    ``checkpoint_every`` may change (it does not affect the results). The folder is held (its
+    lock, ``runfolder.existing_run``) from the first check to the end of the run; config.json
+    (``validate.check_run_record``) and the checkpoint (``load_checkpoint``, ``restore``) are
+    checked before anything is written."""
     if not os.path.isdir(out):
         raise FileNotFoundError(f"--resume {out!r}: no such folder")
+    with existing_run(out, RUN_FILES, log):
+        return _resume_run(out, log, checkpoint_every, overrides, given)
+
+
+def _resume_run(out: str, log, checkpoint_every, overrides, given: dict) -> dict:
     cfg_path = os.path.join(out, "config.json")
-    if not os.path.exists(cfg_path):
+    if not os.path.lexists(cfg_path):
         raise FileNotFoundError(f"--resume {out!r}: the folder holds no run (no config.json)")
-    try:
-        with open(cfg_path) as f:
-            saved = json.load(f)
-        if not isinstance(saved, dict):
-            raise ValueError("not a JSON object")
-    except ValueError as e:
-        raise ValueError(f"--resume {out!r}: config.json is unreadable ({e})") from None
+    saved = read_json(cfg_path, "config.json")
+    check_run_record(saved, cfg_path)
     clashes = []
     for option, value in given.items():
         if value is None:
             continue
-        have = _saved_setting(saved, option)
+        have = saved_setting(saved, option)
         if option == "demos" and "demos_sha256" in saved:  # the same file: the same bytes
             if not (os.path.isfile(value) and file_sha256(value) == have):
                 clashes.append(f"--demos {value} (the run used {saved['demos']}, sha256 {have[:12]}…)")
@@ -406,11 +481,10 @@ def resume_run(out: str, log=print, checkpoint_every: int | None = None, overrid
                                 "before checkpoints existed, or was stopped before its first one); start it again "
                                 "with --overwrite")
     state, meta, rows = load_checkpoint(ckpt_path)
-    names = {f.name for f in dataclasses.fields(ImitationConfig)}
     try:
-        cfg = ImitationConfig(**{k: v for k, v in saved.items() if k in names})
-        # through ImitationConfig too, so a field added (with its default) since the checkpoint matches
-        ckpt_cfg = ImitationConfig(**{k: v for k, v in dict(meta.get("config") or {}).items() if k in names})
+        cfg = ImitationConfig.from_record(saved)
+        # through ImitationConfig too, so a field added since the checkpoint matches
+        ckpt_cfg = ImitationConfig.from_record(dict(meta.get("config") or {}))
     except (TypeError, ValueError) as e:
         raise ValueError(f"--resume {out!r}: config.json or {CHECKPOINT} does not describe a WDAIL/GAIL run "
                          f"({e})") from None

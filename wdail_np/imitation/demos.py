@@ -178,6 +178,54 @@ def _check_actions(eps, path: str, name: str, low: np.ndarray, high: np.ndarray)
     return low, high
 
 
+MAX_ABS_STATE = 1e6
+"""Largest state component a demo file may hold: MuJoCo states are O(1) to O(100); numbers like
+1e300 are finite, but no task produces them, and the critic would overflow on them."""
+ACTION_SLACK = 0.5
+"""Actions may lie outside the env's bounds by this fraction of the bounds' width (a recorder
+that kept the unclipped Gaussian sample); they are clipped as the env clips them. Further out,
+the file does not hold this task's actions."""
+
+
+def _check_content(a: dict, path: str, baselines: bool, ep_returns: np.ndarray, scalars: dict) -> None:
+    """Checks that need no env: states of a plausible size, returns that make a normalised score
+    meaningful (expert above random) and agree with the recorded rewards (native layout)."""
+    obs = _real(a, "obs", path)
+    if obs.size and np.max(np.abs(obs)) > MAX_ABS_STATE:
+        raise DemoError(f"demo file {path!r}: 'obs' holds values as large as {np.max(np.abs(obs)):.3g}; no task's "
+                        "states come near that: the file is damaged or holds something else; re-record it")
+    exp, rnd = scalars.get("expert_return_mean"), scalars.get("random_return_mean")
+    if exp is not None and rnd is not None and exp < rnd:
+        raise DemoError(f"demo file {path!r}: the expert's mean return ({exp:.6g}) is below the random policy's "
+                        f"({rnd:.6g}), so normalised scores would be meaningless; re-record the demonstrations "
+                        "with a trained expert (python -m wdail_np expert)")
+    if baselines:
+        return
+    starts = a["episode_starts"]
+    sums = np.add.reduceat(_real(a, "rewards", path).astype(np.float64), starts[:-1])
+    if not np.allclose(sums, ep_returns, rtol=1e-4, atol=1e-3):
+        i = int(np.argmax(np.abs(sums - ep_returns)))
+        raise DemoError(f"demo file {path!r}: 'ep_returns' disagrees with the recorded rewards (episode {i}: "
+                        f"{ep_returns[i]:.6g} against a sum of {sums[i]:.6g}): the file was edited; re-record it")
+    if exp is not None and not np.isclose(exp, ep_returns.mean(), rtol=1e-4, atol=1e-3):
+        raise DemoError(f"demo file {path!r}: 'expert_return_mean' ({exp:.6g}) is not the mean of its episodes' "
+                        f"returns ({ep_returns.mean():.6g}): the file was edited; re-record it")
+
+
+def _check_actions(eps, path: str, name: str, low: np.ndarray, high: np.ndarray):
+    """Refuse actions far outside the env's bounds (``ACTION_SLACK``); returns the bounds to clip to."""
+    width = np.where(np.isfinite(high - low), high - low, np.inf)
+    lo, hi = low - ACTION_SLACK * width, high + ACTION_SLACK * width
+    for o, ac in eps:
+        out = (ac < lo) | (ac > hi)
+        if np.any(out):
+            worst = float(ac[out][np.argmax(np.abs(ac[out]))])
+            raise DemoError(f"demo file {path!r}: 'actions' reach {worst:.3g}, far outside {name}'s action bounds "
+                            f"[{float(np.min(low)):.3g}, {float(np.max(high)):.3g}]: the file holds another task's "
+                            "actions, or scaled ones; re-record it")
+    return low, high
+
+
 def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng: np.random.Generator | None = None,
                env=None, env_id: str | None = None) -> Demos:
     """Load and validate a demo file, pick ``num_trajs`` trajectories (at random with ``rng``,
@@ -203,6 +251,7 @@ def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng:
     if len(scalars) == 2 and scalars["expert_return_mean"] == scalars["random_return_mean"]:
         raise DemoError(f"demo file {path!r}: expert and random returns are equal ({scalars['random_return_mean']}), "
                         "so normalised scores are undefined")
+    _check_content(a, path, baselines, ep_returns, scalars)
     _check_content(a, path, baselines, ep_returns, scalars)
     meta = {}
     if "meta" in a:
@@ -234,6 +283,11 @@ def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng:
             raise DemoError(f"demo file {path!r} was recorded on {recorded}, not {name}: pass --demos a file of "
                             f"{name} (or --env {recorded})")
         bounds = _check_actions(eps, path, name, low, high)
+        recorded = meta.get("env_id")
+        if recorded is not None and env.spec is not None and recorded != name:
+            raise DemoError(f"demo file {path!r} was recorded on {recorded}, not {name}: pass --demos a file of "
+                            f"{name} (or --env {recorded})")
+        bounds = _check_actions(eps, path, name, low, high)
     E = len(eps)
     if num_trajs is None:
         num_trajs = E
@@ -243,6 +297,10 @@ def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng:
         raise DemoError(f"asked for {num_trajs} trajectories but demo file {path!r} holds only {E}")
     if not isinstance(subsample, (int, np.integer)) or subsample < 1:
         raise DemoError(f"subsample must be a positive integer, got {subsample!r}")
+    longest = max(o.shape[0] for o, _ in eps)
+    if subsample > longest:
+        raise DemoError(f"--subsample {subsample} is longer than every trajectory of demo file {path!r} (the "
+                        f"longest has {longest} steps): use at most {longest}")
     longest = max(o.shape[0] for o, _ in eps)
     if subsample > longest:
         raise DemoError(f"--subsample {subsample} is longer than every trajectory of demo file {path!r} (the "

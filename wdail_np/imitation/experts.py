@@ -27,6 +27,8 @@ from ..rl.env_reward import train_ppo
 from ..rl.envs import make_env
 from ..rl.evaluation import run_episodes
 from ..rl.files import portable_path, write_csv
+from ..rl.limits import check_int, check_seed, MAX_EPISODES
+from ..rl.policy import read_npz
 from ..rl.ppo import PPOConfig
 from .demos import save_demos
 
@@ -68,14 +70,19 @@ def record_demos(env_id: str, policy, episodes: int, seed: int):
 
 
 def expert_main(env_id: str, steps: int, seed: int, out: str, episodes: int = 50, log=print, **overrides) -> int:
-    if os.path.exists(out):
+    check_int("--episodes", episodes, 1, MAX_EPISODES)
+    check_seed("--seed", seed)
+    if os.path.lexists(out):
+        _check_existing(out, env_id, steps, seed)
         log(f"{out} exists: expert already trained (delete it to retrain)")
         return 0
-    if episodes <= 0:
-        raise ValueError(f"--episodes must be positive, got {episodes}")
     cfg = expert_config(env_id, **overrides)
     base = out[:-4] if out.endswith(".npz") else out
     ckpt = base + ".ckpt.npz"
+    for p in (ckpt, base + "_curve.csv"):  # what the run writes besides --out
+        if os.path.isdir(p) or (os.path.lexists(p) and not os.path.isfile(p)):
+            raise ValueError(f"--out {out!r}: {p!r} (where the run writes its checkpoint or learning curve) is not a "
+                             "file: move it away or choose another --out")
     command = (f"python -m wdail_np expert --env {shlex.quote(env_id)} --steps {steps} --seed {seed} "
                f"--out {shlex.quote(out)} --episodes {episodes}")
     agent, best, rows, info = train_ppo(env_id, steps, seed, cfg, ckpt_path=ckpt, log=log, resume_command=command)
@@ -86,6 +93,7 @@ def expert_main(env_id: str, steps: int, seed: int, out: str, episodes: int = 50
     rets = np.array([t["rewards"].sum() for t in trajs])
     meta = {"format": "wdail_np.demos", "version": __version__, "env_id": env_id,
             "obs_dim": agent.policy.obs_dim, "act_dim": agent.policy.act_dim, "seed": seed, "steps": steps,
+            "steps_used": info["iterations"] * cfg.rollout_steps,
             "record_seed": seed + RECORD_SEED_OFFSET,
             "episodes": episodes, "ppo_config": cfg.to_dict(), "train_wall_seconds": info["wall_seconds"],
             "train_steps_per_second": rows[-1]["steps_per_second"],
@@ -100,3 +108,21 @@ def expert_main(env_id: str, steps: int, seed: int, out: str, episodes: int = 50
     if os.path.exists(ckpt):
         os.remove(ckpt)
     return 0
+
+
+def _check_existing(out: str, env_id: str, steps, seed: int) -> None:
+    """An existing ``--out`` counts as 'already trained' only if it is a demo file this command
+    made (same env, steps and seed); anything else is refused and left as it is."""
+    try:
+        meta = json.loads(str(read_npz(out, "--out file")["meta"]))
+        if not isinstance(meta, dict) or meta.get("format") != "wdail_np.demos":
+            raise ValueError
+    except (KeyError, ValueError):
+        raise ValueError(f"--out {out!r} exists and is not a demo file (it is left as it is): choose another "
+                         "--out") from None
+    diffs = [f"--{k.replace('_id', '')}: {meta.get(k)} in the file, {v} here"
+             for k, v in (("env_id", env_id), ("steps", steps), ("seed", seed))
+             if v is not None and meta.get(k) is not None and meta.get(k) != v]
+    if diffs:
+        raise ValueError(f"--out {out!r} holds demonstrations made with other settings ({', '.join(diffs)}): choose "
+                         "another --out, or delete it to train this expert")

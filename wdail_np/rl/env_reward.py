@@ -16,9 +16,10 @@ import numpy as np
 from .envs import env_dims, make_env
 from .evaluation import evaluate_policy
 from .files import fmt_line, rng_state, set_rng_state
+from .limits import check_int, MAX_ENV_STEPS
 from .ppo import PPO, PPOConfig
 from .rollout import Runner
-from .training import load_checkpoint, run_loop, save_checkpoint
+from .training import load_checkpoint, restore, rounded_steps_note, run_loop, save_checkpoint
 
 
 class EnvRewardPPO:
@@ -26,8 +27,7 @@ class EnvRewardPPO:
 
     def __init__(self, env_id: str, steps: int, seed: int, cfg: PPOConfig, eval_every: int = 50_000,
                  eval_episodes: int = 5):
-        if steps <= 0:
-            raise ValueError(f"--steps must be positive, got {steps}")
+        check_int("--steps", steps, 1, MAX_ENV_STEPS)
         self.env_id, self.seed, self.cfg = env_id, seed, cfg
         self.eval_every, self.eval_episodes = eval_every, eval_episodes
         self.rng = np.random.default_rng(seed)
@@ -91,6 +91,17 @@ class EnvRewardPPO:
         self.best = {k[len("best/"):]: np.array(v) for k, v in state.items() if k.startswith("best/")} or None
 
 
+def _differences(config: dict, saved: dict) -> str:
+    """'--steps 2048 (the checkpoint has 4096); ...' for the settings two configs disagree on."""
+    flags = {"env_id": "--env", "steps": "--steps", "seed": "--seed"}
+    out = [f"{flags.get(k, k)} {config.get(k)} (the checkpoint has {saved.get(k)})"
+           for k in sorted(set(config) | set(saved)) if k != "ppo" and config.get(k) != saved.get(k)]
+    ppo, sppo = config.get("ppo") or {}, saved.get("ppo") if isinstance(saved.get("ppo"), dict) else {}
+    out += [f"ppo.{k} {ppo.get(k)} (the checkpoint has {sppo.get(k)})" for k in sorted(set(ppo) | set(sppo))
+            if json.loads(json.dumps(ppo.get(k))) != sppo.get(k)]
+    return "; ".join(out[:4]) or "other settings"
+
+
 def train_ppo(env_id: str, steps: int, seed: int, cfg: PPOConfig, ckpt_path: str | None = None,
               eval_every: int = 50_000, eval_episodes: int = 5, checkpoint_every: int = 20, log=print,
               resume_command: str = ""):
@@ -105,10 +116,13 @@ def train_ppo(env_id: str, steps: int, seed: int, cfg: PPOConfig, ckpt_path: str
     if ckpt_path and os.path.exists(ckpt_path):
         state, meta, rows = load_checkpoint(ckpt_path)
         if json.loads(json.dumps(config)) != meta.get("config"):
-            raise ValueError(f"checkpoint {ckpt_path!r} belongs to another run (delete it to start again)")
-        trainer.load_state_dict(state)
+            raise ValueError(f"checkpoint {ckpt_path!r} belongs to another run ({_differences(config, meta['config'])}): "
+                             "run the command that made it to continue it, or delete it to start again")
+        restore(trainer, (state, meta, rows), ckpt_path)
         wall0 = float(meta["wall_seconds"])
         log(f"resuming {env_id} from iteration {trainer.iterations_done}/{trainer.iterations} ({ckpt_path})")
+    elif rounded_steps_note(steps, cfg.rollout_steps, trainer.iterations):
+        log(rounded_steps_note(steps, cfg.rollout_steps, trainer.iterations))
     run_loop(trainer, trainer.iterations, rows, wall0, ckpt_path, config, checkpoint_every, resume_command,
              line=trainer.progress_line, log=log)
     trainer.env.close()

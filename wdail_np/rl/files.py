@@ -1,5 +1,12 @@
 """Small helpers shared by the training commands: CSV progress files, JSON, RNG state, timing, and
-paths as records name them (``portable_path``)."""
+paths as records name them (``portable_path``).
+
+Every file this package reads goes through ``check_file`` first: by ``stat``, before anything is
+opened, a missing path, a folder, a FIFO (whose ``open`` would block forever) or a device is
+refused with one line naming the file. ``read_json`` and ``read_csv`` name the file in every
+error too. Temporaries of ``atomic_file`` are ``tmp<8 characters>.tmp[.npz]`` beside their
+target; ``stale_temporaries`` finds those a killed process left.
+"""
 from __future__ import annotations
 
 import csv
@@ -7,6 +14,8 @@ import io
 import json
 import math
 import os
+import re
+import stat
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
@@ -26,6 +35,78 @@ def portable_path(path, root=None) -> str:
         return p.relative_to(root).as_posix()
     except ValueError:
         return p.name
+
+
+def check_file(path, what: str = "file") -> str:
+    """``path`` if it names an existing regular file; else a one-line error naming it: missing
+    (FileNotFoundError), empty, a folder, a FIFO, a device or a socket (ValueError). Decided by
+    ``stat``, so a FIFO is never opened (that would block until something writes to it)."""
+    path = os.fspath(path)
+    if path == "":
+        raise ValueError(f"{what} is empty (''): name the file")
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{what} {path!r} does not exist") from None
+    except OSError as e:
+        raise ValueError(f"{what} {path!r} cannot be read ({e.strerror})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ValueError(f"{what} {path!r} is a folder, not a file: name the file itself")
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a FIFO (named pipe)" if stat.S_ISFIFO(st.st_mode) else "a device" if
+                stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "a socket" if stat.S_ISSOCK(st.st_mode)
+                else "not a regular file")
+        raise ValueError(f"{what} {path!r} is {kind}, not a regular file: name the file itself")
+    return path
+
+
+def read_json(path, what: str = "JSON file", kind: type | None = dict):
+    """The JSON in ``path`` (checked by ``check_file``), of type ``kind`` (None: any); every
+    problem is one line naming the file."""
+    check_file(path, what)
+    try:
+        with open(path, encoding="utf-8") as f:
+            obj = json.load(f)
+    except UnicodeDecodeError:
+        raise ValueError(f"{what} {os.fspath(path)!r} is not UTF-8 text") from None
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{what} {os.fspath(path)!r} is not valid JSON ({e.msg} at line {e.lineno}, column "
+                         f"{e.colno}); restore it or start again") from None
+    except RecursionError:
+        raise ValueError(f"{what} {os.fspath(path)!r} is nested too deeply to be a record") from None
+    if kind is not None and not isinstance(obj, kind):
+        want = {dict: "an object", list: "a list"}.get(kind, kind.__name__)
+        raise ValueError(f"{what} {os.fspath(path)!r} holds a JSON {type(obj).__name__}, not {want}")
+    return obj
+
+
+_TEMPORARY = re.compile(r"tmp[a-z0-9_]{8}\.tmp(\.npz)?")
+
+
+def stale_temporaries(folder) -> list[str]:
+    """The temporaries of ``atomic_file`` in ``folder`` (file names): what a process killed during
+    a write leaves behind. Only call it while no other process writes there (a run folder's lock)."""
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return []
+    return sorted(n for n in names if _TEMPORARY.fullmatch(n) and os.path.isfile(os.path.join(folder, n))
+                  and not os.path.islink(os.path.join(folder, n)))
+
+
+def remove_stale_temporaries(folder, log=None) -> list[str]:
+    """Remove ``stale_temporaries(folder)``; with ``log``, say so in one line."""
+    gone = []
+    for n in stale_temporaries(folder):
+        try:
+            os.remove(os.path.join(folder, n))
+            gone.append(n)
+        except OSError:
+            pass
+    if gone and log is not None:
+        log(f"note: removed {len(gone)} temporary file(s) left in {os.fspath(folder)} by an interrupted write "
+            f"({', '.join(gone)})")
+    return gone
 
 
 @contextmanager
@@ -70,9 +151,20 @@ def write_csv(path: str, rows: list[dict]) -> None:
     write_text_atomic(path, buf.getvalue())
 
 
-def read_csv(path: str) -> list[dict]:
-    with open(path) as f:
-        rows = list(csv.DictReader(f))
+def read_csv(path: str, what: str = "CSV file") -> list[dict]:
+    """Rows of a CSV file written by ``write_csv`` (numbers parsed, empty cells NaN); a file that
+    is not text, or has rows longer than its header, is refused in one line naming it."""
+    check_file(path, what)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+    except UnicodeDecodeError:
+        raise ValueError(f"{what} {path!r} is not UTF-8 text") from None
+    except csv.Error as e:
+        raise ValueError(f"{what} {path!r} is not a valid CSV file ({e})") from None
+    for i, r in enumerate(rows):
+        if None in r:
+            raise ValueError(f"{what} {path!r}: line {i + 2} has more cells than the header")
     return [{k: _parse(v) for k, v in r.items()} for r in rows]
 
 
@@ -82,8 +174,8 @@ def _fmt(v):
     return v
 
 
-def _parse(v: str):
-    if v == "":
+def _parse(v: str | None):
+    if v is None or v == "":  # None: a row shorter than the header
         return float("nan")
     try:
         return int(v)

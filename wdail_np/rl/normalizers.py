@@ -8,6 +8,30 @@ from __future__ import annotations
 import numpy as np
 
 
+def check_statistics(state: dict, prefix: str, shapes: dict) -> dict:
+    """The saved statistics ``prefix + name`` for each of ``shapes`` ({name: shape}), checked:
+    present, numbers of that shape, finite; variance >= 0, count and clip > 0. A ValueError
+    names the first array that is not (the caller adds the file)."""
+    out = {}
+    for name, shape in shapes.items():
+        key = f"{prefix}{name}"
+        if key not in state:
+            raise ValueError(f"{key!r} is missing")
+        v = np.asarray(state[key])
+        if v.dtype.kind not in ("b" if name == "frozen" else "fiu"):
+            raise ValueError(f"{key!r} holds {v.dtype} values, not {'a flag' if name == 'frozen' else 'numbers'}")
+        if v.shape != tuple(shape):
+            raise ValueError(f"{key!r} has shape {v.shape}, expected {tuple(shape)}")
+        if name != "frozen" and not np.all(np.isfinite(v)):
+            raise ValueError(f"{key!r} contains NaN or inf values")
+        if name == "var" and np.any(v < 0):
+            raise ValueError(f"{key!r} holds a negative variance")
+        if name in ("count", "clip") and not v > 0:
+            raise ValueError(f"{key!r} must be positive; got {v}")
+        out[name] = v
+    return out
+
+
 class RunningMeanStd:
     """Running mean and variance of a stream of vectors shaped ``shape``."""
 
@@ -71,11 +95,15 @@ class ObsNormalizer:
                 f"{prefix}frozen": np.array(self.frozen)}
 
     def load_state_dict(self, state: dict, prefix: str = "obs_norm/") -> None:
-        self.rms.mean = np.array(state[f"{prefix}mean"], dtype=np.float64)
-        self.rms.var = np.array(state[f"{prefix}var"], dtype=np.float64)
-        self.rms.count = float(state[f"{prefix}count"])
-        self.clip = float(state[f"{prefix}clip"])
-        self.frozen = bool(state[f"{prefix}frozen"])
+        """Restore the statistics, checked first (``check_statistics``): a normaliser with a
+        negative or NaN variance would turn every observation into NaN."""
+        shape = self.rms.mean.shape
+        s = check_statistics(state, prefix, {"mean": shape, "var": shape, "count": (), "clip": (), "frozen": ()})
+        self.rms.mean = np.array(s["mean"], dtype=np.float64)
+        self.rms.var = np.array(s["var"], dtype=np.float64)
+        self.rms.count = float(s["count"])
+        self.clip = float(s["clip"])
+        self.frozen = bool(s["frozen"])
 
 
 class ReturnNormalizer:
@@ -112,7 +140,8 @@ class ReturnNormalizer:
                 f"{prefix}count": np.array(self.rms.count), f"{prefix}ret": np.array(self.ret)}
 
     def load_state_dict(self, state: dict, prefix: str = "ret_norm/") -> None:
-        self.rms.mean = np.array(state[f"{prefix}mean"], dtype=np.float64)
-        self.rms.var = np.array(state[f"{prefix}var"], dtype=np.float64)
-        self.rms.count = float(state[f"{prefix}count"])
-        self.ret = float(state[f"{prefix}ret"])
+        s = check_statistics(state, prefix, {"mean": (), "var": (), "count": (), "ret": ()})
+        self.rms.mean = np.array(s["mean"], dtype=np.float64)
+        self.rms.var = np.array(s["var"], dtype=np.float64)
+        self.rms.count = float(s["count"])
+        self.ret = float(s["ret"])

@@ -14,9 +14,10 @@ import numpy as np
 
 from .. import __version__
 from ..nn.distributions import gaussian_log_prob, gaussian_sample
+from ..nn.layers import ACTIVATIONS
 from ..nn.mlp import MLP
 from .envs import env_dims
-from .files import atomic_file
+from .files import atomic_file, check_file
 from .normalizers import ObsNormalizer
 
 
@@ -67,14 +68,22 @@ class GaussianPolicy:
         return out
 
     def load_state_dict(self, state: dict, prefix: str = "pi/") -> None:
+        """Restore parameters and normaliser; every array is checked first (present, numbers of
+        the right shape, finite): a ValueError names the first that is not."""
         for k in self.params:
             key = f"{prefix}{k}"
             if key not in state:
-                raise ValueError(f"policy checkpoint is missing {key!r}")
-            if state[key].shape != self.params[k].shape:
-                raise ValueError(f"policy checkpoint {key!r} has shape {state[key].shape}, "
-                                 f"expected {self.params[k].shape}")
-            self.params[k] = np.array(state[key], dtype=self.params[k].dtype, order="K")  # memory order kept
+                raise ValueError(f"policy checkpoint {key!r} is missing")
+            v = np.asarray(state[key])
+            if v.dtype.kind not in "fiu":
+                raise ValueError(f"policy checkpoint {key!r} holds {v.dtype} values, not numbers")
+            if v.shape != self.params[k].shape:
+                raise ValueError(f"policy checkpoint {key!r} has shape {v.shape}, expected {self.params[k].shape}")
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"policy checkpoint {key!r} contains NaN or inf values (the run that saved it "
+                                 "diverged, or the file is damaged)")
+        for k in self.params:
+            self.params[k] = np.array(state[f"{prefix}{k}"], dtype=self.params[k].dtype, order="K")  # order kept
         self.obs_norm.load_state_dict(state)
 
     def save(self, path: str, env_id: str | None = None, **extra_meta) -> None:
@@ -92,9 +101,9 @@ def save_npz_atomic(path: str, arrays: dict, compress: bool = False) -> None:
 
 
 def read_npz(path: str, what: str = "file") -> dict[str, np.ndarray]:
-    """Load every array of an npz without pickle, with errors that name the problem."""
-    if not os.path.exists(path):
-        raise FileNotFoundError(f"{what} {path!r} does not exist")
+    """Load every array of an npz without pickle, with errors that name the problem (a missing
+    path, a folder, a FIFO or a device is refused by ``check_file`` before anything is opened)."""
+    check_file(path, what)
     with open(path, "rb") as f:
         magic = f.read(4)
     if magic != b"PK\x03\x04":
@@ -113,22 +122,65 @@ def read_npz(path: str, what: str = "file") -> dict[str, np.ndarray]:
         raise ValueError(f"{what} {path!r} is not a valid npz file ({type(e).__name__}: {e})") from None
 
 
+MAX_DIM = 100_000
+"""Largest obs_dim, act_dim and hidden width a policy file may claim."""
+MAX_PARAMETERS = 50_000_000
+"""Largest number of weights a policy file may claim (the package's are 10^4 to 10^5): metadata
+claiming more is refused before anything is allocated."""
+
+
+def policy_metadata(meta, what: str = "policy") -> dict:
+    """The metadata of a policy file, checked (a JSON object; obs_dim, act_dim and the hidden
+    widths whole numbers from 1 to ``MAX_DIM``, at most ``MAX_PARAMETERS`` weights in all; a
+    known activation; env_id a string or null) before a network of that size is built."""
+    if not isinstance(meta, dict):
+        raise ValueError(f"{what}: its metadata is not a JSON object")
+    missing = [k for k in ("obs_dim", "act_dim", "hidden", "activation") if k not in meta]
+    if missing:
+        raise ValueError(f"{what}: its metadata lacks {', '.join(missing)}: not a wdail_np policy")
+
+    def whole(v):
+        return isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= MAX_DIM
+
+    for k in ("obs_dim", "act_dim"):
+        if not whole(meta[k]):
+            raise ValueError(f"{what}: metadata {k} must be a whole number from 1 to {MAX_DIM}; got {meta[k]!r}")
+    hidden = meta["hidden"]
+    if not isinstance(hidden, list) or len(hidden) > 64 or not all(whole(h) for h in hidden):
+        raise ValueError(f"{what}: metadata hidden must be a list of layer widths from 1 to {MAX_DIM}; "
+                         f"got {str(hidden)[:80]}")
+    sizes = [meta["obs_dim"], *hidden, meta["act_dim"]]
+    n = sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
+    if n > MAX_PARAMETERS:
+        raise ValueError(f"{what}: metadata claims layers {sizes}, {n:.3g} weights (at most {MAX_PARAMETERS:.0e}): "
+                         "not a policy this package wrote")
+    if meta["activation"] not in ACTIVATIONS:
+        raise ValueError(f"{what}: metadata activation {meta['activation']!r} is not one of {sorted(ACTIVATIONS)}")
+    if meta.get("env_id") is not None and not isinstance(meta["env_id"], str):
+        raise ValueError(f"{what}: metadata env_id must be a gymnasium id; got {meta['env_id']!r}")
+    return meta
+
+
 def policy_from_arrays(arrays: dict, prefix: str = "", what: str = "policy") -> tuple[GaussianPolicy, dict]:
     """Rebuild a policy from checkpoint arrays: a policy.npz (prefix ""), or the expert stored
-    inside a demo file (prefix "expert/")."""
+    inside a demo file (prefix "expert/"). Metadata (``policy_metadata``) and every array
+    (shapes, numbers, finite; the normaliser's variance >= 0) are checked; a ValueError names the
+    file (``what``) and the array."""
     sub = {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)}
     if "meta" not in sub:
         raise ValueError(f"{what} has no {prefix + 'meta'!r} entry: not a wdail_np policy checkpoint")
     try:
+        if sub["meta"].dtype.kind != "U" or sub["meta"].shape != ():
+            raise ValueError("not one string")
         meta = json.loads(str(sub["meta"]))
-        pol = GaussianPolicy(meta["obs_dim"], meta["act_dim"], hidden=meta["hidden"],
-                             activation=meta["activation"])
-    except (KeyError, TypeError, ValueError) as e:
+    except ValueError as e:
         raise ValueError(f"{what} has unreadable metadata ({type(e).__name__}: {e})") from None
+    meta = policy_metadata(meta, what)
+    pol = GaussianPolicy(meta["obs_dim"], meta["act_dim"], hidden=meta["hidden"], activation=meta["activation"])
     try:
         pol.load_state_dict(sub)
-    except KeyError as e:
-        raise ValueError(f"{what} is missing {e}") from None
+    except (KeyError, ValueError, TypeError) as e:
+        raise ValueError(f"{what}: {str(e).replace('policy checkpoint ', '')}") from None
     return pol, meta
 
 

@@ -66,16 +66,101 @@ def save_checkpoint(path: str, trainer, rows: list[dict], wall_seconds: float, c
 
 
 def load_checkpoint(path: str) -> tuple[dict, dict, list[dict]]:
-    """(arrays, meta, rows) of a checkpoint, with errors that name the problem."""
+    """(arrays, meta, rows) of a checkpoint, with errors that name the problem: the file (no
+    FIFO, folder or device; an npz without pickles), its meta (format, iteration, env_steps,
+    wall_seconds, config), its rows (one JSON object with ``env_steps`` per iteration done) and
+    its numbers (all finite: a checkpoint with a NaN or inf is never written, so one that holds
+    any is damaged). ``restore`` then checks the arrays against the trainer they are loaded into."""
     state = read_npz(path, "checkpoint")
     try:
         meta = json.loads(str(state["checkpoint/meta"]))
         rows = json.loads(str(state["checkpoint/rows"]))
+        if not isinstance(meta, dict):
+            raise ValueError("its meta is not a JSON object")
         if meta.get("format") != CHECKPOINT_FORMAT:
             raise ValueError(f"format {meta.get('format')!r}")
     except (KeyError, ValueError, AttributeError) as e:
         raise ValueError(f"checkpoint {path!r} is not a wdail_np training checkpoint ({e})") from None
+    problem = _meta_problem(meta) or _rows_problem(rows, meta["iteration"])
+    if problem:
+        raise ValueError(f"checkpoint {path!r} is damaged ({problem}); start the run again")
+    bad = [k for k, v in state.items() if v.dtype.kind in "fc" and not np.all(np.isfinite(v))]
+    if bad:
+        raise ValueError(f"checkpoint {path!r} holds NaN or inf values ({', '.join(bad[:3])}); checkpoints are "
+                         "never written so: the file is damaged, start the run again")
     return state, meta, rows
+
+
+def _whole(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+
+def _meta_problem(meta: dict) -> str | None:
+    if not _whole(meta.get("iteration")):
+        return f"iteration {meta.get('iteration')!r} is not a whole number"
+    if not _whole(meta.get("env_steps")):
+        return f"env_steps {meta.get('env_steps')!r} is not a whole number"
+    w = meta.get("wall_seconds")
+    if isinstance(w, bool) or not isinstance(w, (int, float)) or not np.isfinite(w) or w < 0:
+        return f"wall_seconds {w!r} is not a time"
+    if not isinstance(meta.get("config"), dict):
+        return "its config is not a JSON object"
+    return None
+
+
+def _rows_problem(rows, iterations: int) -> str | None:
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        return "its progress rows are not a list of JSON objects"
+    if len(rows) != iterations:
+        return f"{len(rows)} progress rows for {iterations} iterations"
+    for i, r in enumerate(rows):
+        v = r.get("env_steps")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+            return f"progress row {i + 1} has no env_steps"
+    return None
+
+
+def rounded_steps_note(steps: int, rollout_steps: int, iterations: int) -> str | None:
+    """The line said once when ``--steps`` is not a whole number of rollouts: a run does
+    ``iterations = max(steps // rollout_steps, 1)`` whole iterations (the records keep both numbers)."""
+    used = iterations * rollout_steps
+    if used == steps:
+        return None
+    return (f"note: --steps {steps} is not a multiple of the rollout length {rollout_steps}: the run does "
+            f"{iterations} iteration{'s' if iterations != 1 else ''} = {used} env steps")
+
+
+VARIABLE_SHAPE = ("trainer/recent", "demos/")
+"""State arrays whose shape depends on the run (the last returns kept, the expert pairs picked)."""
+
+
+def restore(trainer, loaded: tuple, path: str) -> None:
+    """Load ``loaded`` (``load_checkpoint(path)``) into ``trainer``, a fresh trainer built from the
+    run's settings: every array the trainer has must be in the checkpoint with its dtype kind and
+    shape (``best/…`` those of the policy), and the restored trainer must be at the checkpoint's
+    iteration. Any mismatch is a ValueError naming the file and the array."""
+    state, meta, _ = loaded
+    ref = trainer.state_dict()
+    for k, v in state.items():
+        if k.startswith("best/") and k[5:] in ref:
+            ref.setdefault(k, ref[k[5:]])
+    for k, want in ref.items():
+        if k not in state:
+            raise ValueError(f"checkpoint {path!r} does not fit this run ({k!r} is missing)")
+        got = state[k]
+        if got.dtype.kind != want.dtype.kind and not {got.dtype.kind, want.dtype.kind} <= {"i", "u"}:
+            raise ValueError(f"checkpoint {path!r} does not fit this run ({k!r} holds {got.dtype}, "
+                             f"expected {want.dtype})")
+        if got.shape != want.shape and not k.startswith(VARIABLE_SHAPE):
+            raise ValueError(f"checkpoint {path!r} does not fit this run ({k!r} has shape {got.shape}, "
+                             f"expected {want.shape})")
+    try:
+        trainer.load_state_dict(state)
+    except (KeyError, ValueError, TypeError, IndexError, AttributeError) as e:
+        raise ValueError(f"checkpoint {path!r} does not fit this run ({type(e).__name__}: {e})") from None
+    if trainer.iterations_done != meta["iteration"]:
+        raise ValueError(f"checkpoint {path!r} is damaged (its state is at iteration {trainer.iterations_done}, "
+                         f"its record at {meta['iteration']}); start the run again")
 
 
 class StopOnSignal:

@@ -1,0 +1,284 @@
+"""The command line's flags, checked before anything on disk is touched.
+
+``validate_args(args)`` runs first for every command (``cli.main``): each flag's type, range and
+finiteness, paths that must be non-empty (an unset shell variable gives ``--out ""``), file names
+with the right extension, env ids, reward shapes and settings that belong to another algorithm.
+A refusal is a ValueError whose message is one line that names the flag and says what to do;
+the CLI prints it as ``error: ...`` and exits with code 2. The same functions check the Python
+API's arguments (``train_main``, ``sweep_main``, ``evaluate_main``), so a rule lives in one place.
+
+What needs a file's content is checked next to the format's reader: demo files in
+``imitation.demos.load_demos``, policies in ``rl.policy.policy_from_arrays``, checkpoints in
+``rl.training.load_checkpoint`` / ``restore``, records in ``rl.files.read_json`` / ``read_csv``;
+run folders (locks, another run inside, all-or-nothing replacement) in ``experiments.runfolder``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import fields, is_dataclass, MISSING
+
+from ..imitation.bc import BCConfig
+from ..imitation.demos import shipped_demos_path
+from ..imitation.rewards import SHAPES
+from ..imitation.wdail import ImitationConfig
+from ..rl.envs import check_env_id
+from ..rl.limits import (check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
+                         MAX_GP_LAMBDA, MAX_ITERATIONS, MAX_JOBS)
+
+ALGOS = ("wdail", "gail", "bc")
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def check_path(flag: str, value, what: str = "a file", suffixes: tuple = (), folder_ok: bool = False) -> str:
+    """A path flag: not empty (an unset shell variable), not all spaces, ending in one of
+    ``suffixes``, and (unless ``folder_ok``) not an existing folder."""
+    if value is None:
+        return value
+    if value.strip() == "":
+        raise ValueError(f"{flag} is empty ({value!r}; an unset shell variable?): name {what}")
+    if suffixes and not value.lower().endswith(suffixes):
+        raise ValueError(f"{flag} {value!r} must end in {' or '.join(suffixes)}")
+    if not folder_ok and os.path.isdir(value):
+        raise ValueError(f"{flag} {value!r} is a folder: name {what}")
+    return value
+
+
+def check_out_folder(flag: str, value) -> str:
+    """An output folder: not empty; if it exists, a folder."""
+    check_path(flag, value, "the output folder", folder_ok=True)
+    if value is not None and os.path.exists(value) and not os.path.isdir(value):
+        raise ValueError(f"{flag} {value!r} is a file, not a folder")
+    return value
+
+
+def check_env(flag: str, env_id) -> str:
+    if env_id is not None:
+        if env_id.strip() == "":
+            raise ValueError(f"{flag} is empty ({env_id!r}): name a gymnasium id, e.g. Hopper-v5")
+        check_env_id(env_id)
+    return env_id
+
+
+def check_unique(flag: str, values) -> list:
+    seen = set()
+    for v in values:
+        if v in seen:
+            raise ValueError(f"{flag} lists {v} twice: each value once")
+        seen.add(v)
+    return values
+
+
+# ---------------------------------------------------------------------------------------------
+# per command (argparse's namespace; dest names)
+# ---------------------------------------------------------------------------------------------
+def _train(a) -> None:
+    for flag, v in (("--out", a.out), ("--resume", a.resume)):
+        if v is not None and v.strip() == "":
+            raise ValueError(f"{flag} is empty ({v!r}; an unset shell variable?): name the run's folder")
+    if a.resume is None:
+        check_out_folder("--out", a.out)
+    check_env("--env", a.env)
+    if a.demos is not None and a.demos.strip() == "":
+        raise ValueError(f"--demos is empty ({a.demos!r}): name a demo file, or leave --demos out to use the "
+                         "file shipped for --env")
+    if a.reward_shape is not None and a.reward_shape not in SHAPES:
+        raise ValueError(f"unknown reward shape {a.reward_shape!r}; valid: {list(SHAPES)}")
+    if a.algo in ("gail", "bc"):
+        other = [f for f, v in (("--reward-shape", a.reward_shape), ("--critic-loss", a.critic_loss),
+                                ("--reward-input", getattr(a, "reward_input", None))) if v is not None]
+        if other and a.algo == "gail":
+            raise ValueError(f"gail has no {', '.join(other)}: its reward is -log(1 - D) of its discriminator; "
+                             "those settings belong to wdail")
+        if "--reward-shape" in other:
+            raise ValueError("bc has no --reward-shape: that setting belongs to wdail")
+    if a.steps is not None:
+        check_int("--steps", a.steps, 1, MAX_BC_UPDATES if a.algo == "bc" else MAX_ENV_STEPS)
+    for flag, v, hi in (("--num-trajs", a.num_trajs, MAX_COUNT), ("--subsample", a.subsample, MAX_COUNT),
+                        ("--eval-every", a.eval_every, MAX_ENV_STEPS), ("--eval-episodes", a.eval_episodes, MAX_EPISODES)):
+        if v is not None:
+            check_int(flag, v, 1, hi)
+    if a.seed is not None:
+        check_seed("--seed", a.seed)
+    if a.checkpoint_every is not None and not (isinstance(a.checkpoint_every, int) and a.checkpoint_every >= 0):
+        raise ValueError(f"--checkpoint-every must be >= 0 (0: only at the start, on Ctrl-C and at the end); "
+                         f"got {a.checkpoint_every}")
+    for flag, v in (("--lr", a.lr), ("--critic-lr", a.critic_lr)):
+        if v is not None:
+            check_float(flag, v)
+    if a.gp_lambda is not None:
+        check_float("--gp-lambda", a.gp_lambda, 0.0, MAX_GP_LAMBDA, lo_open=False)
+
+
+def _evaluate(a) -> None:
+    check_path("--policy", a.policy, "the policy file (policy.npz)", folder_ok=True)
+    check_int("--episodes", a.episodes, 1, MAX_EPISODES)
+    check_seed("--seed", a.seed)
+    check_env("--env", a.env)
+    if a.gif is not None:
+        check_path("--gif", a.gif, "the GIF to write", suffixes=(".gif",))
+        parent = os.path.dirname(os.path.abspath(a.gif))
+        if not os.path.isdir(parent):
+            raise ValueError(f"--gif {a.gif!r}: the folder {parent!r} does not exist")
+
+
+def _plot(a) -> None:
+    check_path("--out", a.out, "the figure to write", suffixes=FIGURE_SUFFIXES)
+    for d in a.dirs:
+        if d.strip() == "":
+            raise ValueError(f"plot: a run folder is empty ({d!r}): name the run's folder")
+        if not os.path.isdir(d):
+            raise ValueError(f"plot: {d!r} is not a folder: name run folders (each with progress.csv)")
+
+
+def _demo(a) -> None:
+    check_out_folder("--out", a.out)
+    check_int("--steps", a.steps, 1, MAX_ENV_STEPS)
+    check_seed("--seed", a.seed)
+
+
+def _bench(a) -> None:
+    check_env("--env", a.env)
+    check_int("--iterations", a.iterations, 1, MAX_ITERATIONS)
+    if a.json is not None:
+        check_path("--json", a.json, "the JSON file to write")
+
+
+def _sweep(a) -> None:
+    check_out_folder("--out", a.out)
+    if a.summarize and not os.path.isdir(a.out):
+        raise ValueError(f"sweep --out {a.out!r}: no such folder (nothing to summarise)")
+    check_grid(a.envs, a.algos, a.shapes, a.num_trajs, a.seeds, a.steps, a.subsample, a.jobs)
+
+
+def check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs) -> None:
+    """A sweep's grid, before any run starts: every env known and with shipped demonstrations
+    (sweep passes no --demos), every algo and shape known, numbers in range, no value twice."""
+    bad = [a for a in algos if a not in ALGOS]
+    if bad:
+        raise ValueError(f"--algos: unknown algo(s) {bad}; valid: {list(ALGOS)}")
+    bad = [s for s in shapes if s not in SHAPES]
+    if bad:
+        raise ValueError(f"--shapes: unknown reward shape(s) {bad}; valid: {list(SHAPES)}")
+    for flag, values in (("--envs", envs), ("--algos", algos), ("--shapes", shapes), ("--num-trajs", num_trajs),
+                         ("--seeds", seeds)):
+        check_unique(flag, values)
+    for env in envs:
+        if env.strip() == "":
+            raise ValueError("--envs lists an empty env id")
+        check_env("--envs", env)
+        shipped_demos_path(env)
+    for n in num_trajs:
+        check_int("--num-trajs", n, 1, MAX_COUNT)
+    for s in seeds:
+        check_seed("--seeds", s)
+    check_int("--steps", steps, 1, MAX_ENV_STEPS)
+    if subsample is not None:
+        check_int("--subsample", subsample, 1, MAX_COUNT)
+    check_int("--jobs", jobs, 1, MAX_JOBS)
+
+
+def _expert(a) -> None:
+    check_env("--env", a.env)
+    if a.steps is not None:
+        check_int("--steps", a.steps, 1, MAX_ENV_STEPS)
+    check_seed("--seed", a.seed)
+    check_path("--out", a.out, "the demo file to write (FILE.npz)", suffixes=(".npz",))
+    check_int("--episodes", a.episodes, 1, MAX_EPISODES)
+    if getattr(a, "from_policy", None) is not None:
+        check_path("--from-policy", a.from_policy, "the expert's file")
+
+
+def _gradcheck(a) -> None:
+    check_seed("--seed", a.seed)
+
+
+CHECKS = {"train": _train, "evaluate": _evaluate, "plot": _plot, "demo": _demo, "bench": _bench, "sweep": _sweep,
+          "expert": _expert, "gradcheck": _gradcheck}
+
+
+def validate_args(args) -> None:
+    """Check the parsed flags of ``args.command`` (ValueError: one line naming the flag)."""
+    check = CHECKS.get(getattr(args, "command", None))
+    if check is not None:
+        check(args)
+
+
+# ---------------------------------------------------------------------------------------------
+# a run's record (config.json), before a resume reads it
+# ---------------------------------------------------------------------------------------------
+def _kind_ok(default, annotation: str, v) -> str | None:
+    """None if ``v`` has the JSON type a setting with this default and annotation takes, else
+    what it should be."""
+    if v is None and "None" in annotation:
+        return None
+    if isinstance(default, bool) or annotation == "bool":
+        return None if isinstance(v, bool) else "true or false"
+    if isinstance(default, int) or annotation.startswith("int"):
+        return None if isinstance(v, int) and not isinstance(v, bool) else "a whole number"
+    if isinstance(default, float) or annotation.startswith("float"):
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        return None if ok else "a finite number"
+    if isinstance(default, str) or annotation.startswith("str"):
+        return None if isinstance(v, str) else "a string"
+    if isinstance(default, (tuple, list)):
+        ok = isinstance(v, list) and all(isinstance(h, int) and not isinstance(h, bool) and 1 <= h <= MAX_COUNT
+                                         for h in v)
+        return None if ok else "a list of layer widths"
+    return None
+
+
+def check_settings(cls, record, where: str, path: str) -> None:
+    """Every field of dataclass ``cls`` present in ``record`` has its type (nested dataclasses,
+    e.g. ``ppo``, recursively); fields absent take their default (or ``LEGACY``) later."""
+    if not isinstance(record, dict):
+        raise ValueError(f"{path!r}: {where.rstrip('.') or 'the record'} is not a JSON object; restore the file or "
+                         "start the run again with --overwrite")
+    for f in fields(cls):
+        if f.name not in record:
+            continue
+        default = f.default if f.default is not MISSING else (
+            f.default_factory() if f.default_factory is not MISSING else None)
+        v = record[f.name]
+        if is_dataclass(default):
+            check_settings(type(default), v, f"{where}{f.name}.", path)
+            continue
+        want = _kind_ok(default, str(f.type), v)
+        if want:
+            raise ValueError(f"{path!r}: {where}{f.name} must be {want}; got {json_repr(v)} (the file was edited): "
+                             "restore it, or start the run again with --overwrite")
+
+
+def json_repr(v) -> str:
+    s = json.dumps(v)
+    return s if len(s) <= 60 else s[:57] + "..."
+
+
+def check_run_record(saved: dict, path: str) -> None:
+    """A run's config.json as ``--resume`` reads it: a known algo and env, each setting of the
+    type it takes (``check_settings``), and BC's own block."""
+    algo = saved.get("algo")
+    if algo not in ALGOS:
+        raise ValueError(f"{path!r}: algo must be one of {list(ALGOS)}; got {json_repr(algo)} (the file was edited): "
+                         "restore it, or start the run again with --overwrite")
+    if not isinstance(saved.get("env_id"), str):
+        raise ValueError(f"{path!r}: env_id must be a gymnasium id; got {json_repr(saved.get('env_id'))}")
+    try:
+        check_env("--env", saved["env_id"])
+    except ValueError as e:
+        raise ValueError(f"{path!r}: {e}") from None
+    every = saved.get("checkpoint_every", 0)
+    if isinstance(every, bool) or not isinstance(every, int) or every < 0:
+        raise ValueError(f"{path!r}: checkpoint_every must be a whole number >= 0; got {json_repr(every)} (the file "
+                         "was edited): restore it, or pass --checkpoint-every N")
+    if algo == "bc":
+        for k in ("num_trajs", "subsample", "seed", "bc"):
+            if k not in saved:
+                raise ValueError(f"{path!r}: a bc run's record needs {k!r} (the file was edited): restore it, or "
+                                 "start the run again with --overwrite")
+        check_settings(ImitationConfig, {k: saved[k] for k in ("num_trajs", "subsample", "seed", "eval_episodes")
+                                         if k in saved}, "", path)
+        check_settings(BCConfig, saved["bc"], "bc.", path)
+    else:
+        check_settings(ImitationConfig, saved, "", path)
