@@ -178,65 +178,9 @@ def _check_actions(eps, path: str, name: str, low: np.ndarray, high: np.ndarray)
     return low, high
 
 
-MAX_ABS_STATE = 1e6
-"""Largest state component a demo file may hold: MuJoCo states are O(1) to O(100); numbers like
-1e300 are finite, but no task produces them, and the critic would overflow on them."""
-ACTION_SLACK = 0.5
-"""Actions may lie outside the env's bounds by this fraction of the bounds' width (a recorder
-that kept the unclipped Gaussian sample); they are clipped as the env clips them. Further out,
-the file does not hold this task's actions."""
-
-
-def _check_content(a: dict, path: str, baselines: bool, ep_returns: np.ndarray, scalars: dict) -> None:
-    """Checks that need no env: states of a plausible size, returns that make a normalised score
-    meaningful (expert above random) and agree with the recorded rewards (native layout)."""
-    obs = _real(a, "obs", path)
-    if obs.size and np.max(np.abs(obs)) > MAX_ABS_STATE:
-        raise DemoError(f"demo file {path!r}: 'obs' holds values as large as {np.max(np.abs(obs)):.3g}; no task's "
-                        "states come near that: the file is damaged or holds something else; re-record it")
-    exp, rnd = scalars.get("expert_return_mean"), scalars.get("random_return_mean")
-    if exp is not None and rnd is not None and exp < rnd:
-        raise DemoError(f"demo file {path!r}: the expert's mean return ({exp:.6g}) is below the random policy's "
-                        f"({rnd:.6g}), so normalised scores would be meaningless; re-record the demonstrations "
-                        "with a trained expert (python -m wdail_np expert)")
-    if baselines:
-        return
-    starts = a["episode_starts"]
-    sums = np.add.reduceat(_real(a, "rewards", path).astype(np.float64), starts[:-1])
-    if not np.allclose(sums, ep_returns, rtol=1e-4, atol=1e-3):
-        i = int(np.argmax(np.abs(sums - ep_returns)))
-        raise DemoError(f"demo file {path!r}: 'ep_returns' disagrees with the recorded rewards (episode {i}: "
-                        f"{ep_returns[i]:.6g} against a sum of {sums[i]:.6g}): the file was edited; re-record it")
-    if exp is not None and not np.isclose(exp, ep_returns.mean(), rtol=1e-4, atol=1e-3):
-        raise DemoError(f"demo file {path!r}: 'expert_return_mean' ({exp:.6g}) is not the mean of its episodes' "
-                        f"returns ({ep_returns.mean():.6g}): the file was edited; re-record it")
-
-
-def _check_actions(eps, path: str, name: str, low: np.ndarray, high: np.ndarray):
-    """Refuse actions far outside the env's bounds (``ACTION_SLACK``); returns the bounds to clip to."""
-    width = np.where(np.isfinite(high - low), high - low, np.inf)
-    lo, hi = low - ACTION_SLACK * width, high + ACTION_SLACK * width
-    for o, ac in eps:
-        out = (ac < lo) | (ac > hi)
-        if np.any(out):
-            worst = float(ac[out][np.argmax(np.abs(ac[out]))])
-            raise DemoError(f"demo file {path!r}: 'actions' reach {worst:.3g}, far outside {name}'s action bounds "
-                            f"[{float(np.min(low)):.3g}, {float(np.max(high)):.3g}]: the file holds another task's "
-                            "actions, or scaled ones; re-record it")
-    return low, high
-
-
-def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng: np.random.Generator | None = None,
-               env=None, env_id: str | None = None) -> Demos:
-    """Load and validate a demo file, pick ``num_trajs`` trajectories (at random with ``rng``,
-    else the first ones), and keep every ``subsample``-th pair of each from a random offset.
-
-    With ``env`` (or ``env_id``), obs/action dims are checked against it. Every problem raises
-    ``DemoError`` with a message naming it.
-    """
-    a = read_demo_file(path)
-    baselines = "acs" in a and "actions" not in a
-    eps, ep_returns = (_episodes_baselines if baselines else _episodes_native)(a, path)
+def _check_numbers(a, path: str, baselines: bool) -> dict:
+    """Every array finite, the two return scalars (where present) single finite numbers that
+    differ; returns them as {name: float}."""
     for key in (("obs", "acs", "rews", "ep_rets") if baselines else ("obs", "actions", "rewards", "ep_returns")):
         if not np.all(np.isfinite(_real(a, key, path))):
             raise DemoError(f"demo file {path!r}: {key!r} contains NaN or inf values")
@@ -251,43 +195,52 @@ def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng:
     if len(scalars) == 2 and scalars["expert_return_mean"] == scalars["random_return_mean"]:
         raise DemoError(f"demo file {path!r}: expert and random returns are equal ({scalars['random_return_mean']}), "
                         "so normalised scores are undefined")
-    _check_content(a, path, baselines, ep_returns, scalars)
-    _check_content(a, path, baselines, ep_returns, scalars)
-    meta = {}
-    if "meta" in a:
-        try:
-            if a["meta"].dtype.kind != "U" or a["meta"].shape != ():
-                raise ValueError
-            meta = json.loads(str(a["meta"]))
-            if not isinstance(meta, dict):
-                raise ValueError
-        except ValueError:
-            raise DemoError(f"demo file {path!r}: 'meta' is not a JSON object") from None
+    return scalars
+
+
+def _read_meta(a, path: str) -> dict:
+    """The file's ``meta`` JSON object ({} without one)."""
+    if "meta" not in a:
+        return {}
+    try:
+        if a["meta"].dtype.kind != "U" or a["meta"].shape != ():
+            raise ValueError
+        meta = json.loads(str(a["meta"]))
+        if not isinstance(meta, dict):
+            raise ValueError
+    except ValueError:
+        raise DemoError(f"demo file {path!r}: 'meta' is not a JSON object") from None
+    return meta
+
+
+def _check_env(eps, path: str, meta: dict, env, env_id: str | None):
+    """With ``env`` (or ``env_id``): the dims, the recorded task and the actions' range checked
+    against it; returns the action bounds to clip to, or None without an env."""
     obs_dim, act_dim = eps[0][0].shape[1], eps[0][1].shape[1]
-    if obs_dim == 0 or act_dim == 0:
-        raise DemoError(f"demo file {path!r}: states have {obs_dim} and actions {act_dim} components")
     own_env = env is None and env_id is not None
     if own_env:
         env = make_env(env_id)
-    if env is not None:
-        od, ad = env_dims(env)
-        name = env.spec.id if env.spec is not None else "the env"
-        low, high = np.asarray(env.action_space.low, np.float64), np.asarray(env.action_space.high, np.float64)
-        if own_env:  # only its dimensions were needed
-            env.close()
-        if (obs_dim, act_dim) != (od, ad):
-            raise DemoError(f"demo file {path!r} has obs_dim={obs_dim}, act_dim={act_dim} "
-                            f"(recorded on {meta.get('env_id', 'an unknown env')}); {name} has obs_dim={od}, act_dim={ad}")
-        recorded = meta.get("env_id")
-        if recorded is not None and env.spec is not None and recorded != name:
-            raise DemoError(f"demo file {path!r} was recorded on {recorded}, not {name}: pass --demos a file of "
-                            f"{name} (or --env {recorded})")
-        bounds = _check_actions(eps, path, name, low, high)
-        recorded = meta.get("env_id")
-        if recorded is not None and env.spec is not None and recorded != name:
-            raise DemoError(f"demo file {path!r} was recorded on {recorded}, not {name}: pass --demos a file of "
-                            f"{name} (or --env {recorded})")
-        bounds = _check_actions(eps, path, name, low, high)
+    if env is None:
+        return None
+    od, ad = env_dims(env)
+    name = env.spec.id if env.spec is not None else "the env"
+    low, high = np.asarray(env.action_space.low, np.float64), np.asarray(env.action_space.high, np.float64)
+    has_spec = env.spec is not None
+    if own_env:  # only its dimensions were needed
+        env.close()
+    if (obs_dim, act_dim) != (od, ad):
+        raise DemoError(f"demo file {path!r} has obs_dim={obs_dim}, act_dim={act_dim} "
+                        f"(recorded on {meta.get('env_id', 'an unknown env')}); {name} has obs_dim={od}, act_dim={ad}")
+    recorded = meta.get("env_id")
+    if recorded is not None and has_spec and recorded != name:
+        raise DemoError(f"demo file {path!r} was recorded on {recorded}, not {name}: pass --demos a file of "
+                        f"{name} (or --env {recorded})")
+    return _check_actions(eps, path, name, low, high)
+
+
+def _pick(eps, path: str, num_trajs, subsample, rng: np.random.Generator | None):
+    """``num_trajs`` trajectories (at random with ``rng``, else the first ones), every
+    ``subsample``-th pair of each from a random offset: (obs, actions, traj_ids, picked)."""
     E = len(eps)
     if num_trajs is None:
         num_trajs = E
@@ -301,10 +254,6 @@ def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng:
     if subsample > longest:
         raise DemoError(f"--subsample {subsample} is longer than every trajectory of demo file {path!r} (the "
                         f"longest has {longest} steps): use at most {longest}")
-    longest = max(o.shape[0] for o, _ in eps)
-    if subsample > longest:
-        raise DemoError(f"--subsample {subsample} is longer than every trajectory of demo file {path!r} (the "
-                        f"longest has {longest} steps): use at most {longest}")
     picked = np.sort(rng.choice(E, size=num_trajs, replace=False)) if rng is not None else np.arange(num_trajs)
     obs_l, act_l, ids = [], [], []
     for j, i in enumerate(picked):
@@ -314,12 +263,33 @@ def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng:
         obs_l.append(o[start::subsample])
         act_l.append(ac[start::subsample])
         ids.append(np.full(obs_l[-1].shape[0], j))
-    actions = np.concatenate(act_l).astype(np.float64)
-    if env is not None:  # the env clips what it executes, and the learner's actions are clipped for the critic too
+    return np.concatenate(obs_l), np.concatenate(act_l), np.concatenate(ids), picked
+
+
+def load_demos(path: str, num_trajs: int | None = None, subsample: int = 1, rng: np.random.Generator | None = None,
+               env=None, env_id: str | None = None) -> Demos:
+    """Load and validate a demo file, pick ``num_trajs`` trajectories (at random with ``rng``,
+    else the first ones), and keep every ``subsample``-th pair of each from a random offset.
+
+    With ``env`` (or ``env_id``), obs/action dims are checked against it. Every problem raises
+    ``DemoError`` with a message naming it.
+    """
+    a = read_demo_file(path)
+    baselines = "acs" in a and "actions" not in a
+    eps, ep_returns = (_episodes_baselines if baselines else _episodes_native)(a, path)
+    scalars = _check_numbers(a, path, baselines)
+    _check_content(a, path, baselines, ep_returns, scalars)
+    meta = _read_meta(a, path)
+    obs_dim, act_dim = eps[0][0].shape[1], eps[0][1].shape[1]
+    if obs_dim == 0 or act_dim == 0:
+        raise DemoError(f"demo file {path!r}: states have {obs_dim} and actions {act_dim} components")
+    bounds = _check_env(eps, path, meta, env, env_id)
+    obs, actions, traj_ids, picked = _pick(eps, path, num_trajs, subsample, rng)
+    actions = actions.astype(np.float64)
+    if bounds is not None:  # the env clips what it executes, and the learner's actions are clipped for the critic too
         actions = np.clip(actions, *bounds)
-    return Demos(obs=np.concatenate(obs_l).astype(np.float64), actions=actions,
-                 traj_ids=np.concatenate(ids), num_trajs=int(num_trajs), env_id=meta.get("env_id"),
-                 expert_return=scalars.get("expert_return_mean", float(ep_returns.mean())),
+    return Demos(obs=obs.astype(np.float64), actions=actions, traj_ids=traj_ids, num_trajs=int(len(picked)),
+                 env_id=meta.get("env_id"), expert_return=scalars.get("expert_return_mean", float(ep_returns.mean())),
                  random_return=scalars.get("random_return_mean"), picked=picked, picked_returns=ep_returns[picked])
 
 
