@@ -132,7 +132,7 @@ def test_expert_states_go_through_the_learners_normaliser():
 @pytest.mark.slow
 def test_demo_writes_curve_gif_and_summary(tmp_path):
     """The README's main job, at a tiny budget: every output it promises."""
-    from wdail_np.experiments.commands import demo_main
+    from wdail_np.experiments.evaluate_plot_demo import demo_main
     from wdail_np.rl.render import rendering_available
     lines = []
     s = demo_main(out=str(tmp_path / "demo"), steps=4096, log=lines.append, gif_steps=20)
@@ -145,7 +145,7 @@ def test_demo_writes_curve_gif_and_summary(tmp_path):
 
 @pytest.mark.slow
 def test_evaluate_gif(tmp_path):
-    from wdail_np.experiments.commands import evaluate_main
+    from wdail_np.experiments.evaluate_plot_demo import evaluate_main
     from wdail_np.rl.policy import GaussianPolicy
     from wdail_np.rl.render import rendering_available
     if not rendering_available()[0]:

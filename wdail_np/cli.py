@@ -8,7 +8,7 @@ import os
 import sys
 
 from .experiments.bench import bench_main
-from .experiments.commands import demo_main, DEMO_STEPS, evaluate_main, plot_main
+from .experiments.evaluate_plot_demo import demo_main, DEMO_STEPS, evaluate_main, plot_main
 from .experiments.gradchecks import gradcheck_main
 from .experiments.grids import grids_main
 from .experiments.horizons import horizons_main

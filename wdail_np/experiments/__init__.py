@@ -1,2 +1,2 @@
-"""The experiment machinery: run folders, checkpoints and resume, the commands behind the CLI,
+"""The experiment machinery: run folders, checkpoints and resume, the commands behind the CLI (train, sweep, evaluate, plot, demo),
 sweeps, the paper's grids, reading results, figures, claims, the report, horizons, the benchmark."""

@@ -18,7 +18,6 @@ are over seeds, std with ddof=0 (with 2 seeds: half their difference), and only 
 from __future__ import annotations
 
 import csv
-import json
 import os
 import re
 from dataclasses import dataclass, field
@@ -27,7 +26,7 @@ import numpy as np
 
 from ..imitation.rewards import PAPER_SHAPES, SHAPES
 from ..imitation.config import LEGACY
-from ..rl.files import read_csv
+from ..rl.files import read_csv, read_json
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS
 from .provenance import shipped_sha256
 
@@ -78,8 +77,10 @@ def curve(rows: list[dict], column: str = "normalized_score") -> tuple[np.ndarra
     return np.asarray(x, dtype=float), np.asarray(y, dtype=float)
 
 
-def _read_json(path):
-    return json.load(open(path)) if os.path.exists(path) else None
+def _read_record(folder: str, name: str):
+    """A run folder's JSON file ``name`` (None when absent); a damaged one is refused naming it."""
+    path = os.path.join(folder, name)
+    return read_json(path, name) if os.path.lexists(path) else None
 
 
 def _finite(v) -> float:
@@ -87,11 +88,18 @@ def _finite(v) -> float:
 
 
 def load_run(folder: str) -> Run:
-    """Read one run folder (raises ValueError / OSError when it is not one)."""
-    cfg = _read_json(os.path.join(folder, "config.json")) or {}
-    summ = _read_json(os.path.join(folder, "summary.json"))
+    """Read one run folder: config.json, summary.json (there once the run finished) and progress.csv,
+    each optional. A damaged file, a progress row without its env_steps, or a folder that is no run
+    at all raises ValueError / OSError in one line naming it (``load_runs`` reports and skips it)."""
+    cfg = _read_record(folder, "config.json") or {}
+    summ = _read_record(folder, "summary.json")
     prog = os.path.join(folder, "progress.csv")
-    rows = read_csv(prog) if os.path.exists(prog) else []
+    rows = read_csv(prog, "progress.csv") if os.path.lexists(prog) else []
+    for i, r in enumerate(rows):
+        v = r.get("env_steps")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+            raise ValueError(f"progress.csv {prog!r}: row {i + 1} has no env_steps (a column of every progress "
+                             "file): the file was edited or is not a progress file")
     m = _NAME.match(os.path.basename(os.path.normpath(folder)))
     if not cfg and not summ and m is None:
         raise ValueError("no config.json or summary.json, and the folder name is not <algo>[-<shape>]-n<N>-s<seed>")
@@ -112,7 +120,7 @@ def load_run(folder: str) -> Run:
     else:
         final = float(scores[-1]) if scores else float("nan")
         best = float(max(scores)) if scores else float("nan")
-    env_steps = int(rows[-1]["env_steps"]) if rows and np.isfinite(_finite(rows[-1].get("env_steps"))) else 0
+    env_steps = int(rows[-1]["env_steps"]) if rows else 0
     return Run(path=folder, env=env, algo=algo, reward_shape=shape, num_trajs=num_trajs, seed=seed,
                fixed_horizon=fixed_horizon, critic_loss=critic_loss, finished=summ is not None, env_steps=env_steps,
                steps_planned=cfg.get("steps") if algo != "bc" else None, final_score=final, best_score=best, rows=rows,

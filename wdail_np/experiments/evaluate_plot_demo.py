@@ -1,4 +1,5 @@
-"""``evaluate``, ``plot`` and ``demo``: the commands around a training run."""
+"""The ``evaluate``, ``plot`` and ``demo`` commands: a saved policy's return, the learning curves of
+run folders, and the README's main job (a WDAIL run with its curve and a GIF)."""
 from __future__ import annotations
 
 import json
@@ -9,7 +10,8 @@ from ..rl.envs import make_env
 from ..rl.limits import check_int, check_seed, MAX_EPISODES
 from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.policy import check_policy_dims, load_policy
-from .plotting import eval_curve, load_run, plot_runs
+from .plotting import plot_runs
+from .results import curve, load_run
 from .train import train_main
 from .validate import check_path, FIGURE_SUFFIXES
 
@@ -55,7 +57,7 @@ def plot_main(run_dirs: list[str], out: str) -> dict:
     normalised score yet is refused (its curve would be missing without a word)."""
     check_path("--out", out, "the figure to write", suffixes=FIGURE_SUFFIXES)
     for d in run_dirs:
-        if not eval_curve(load_run(d)[1])[0].size:
+        if not curve(load_run(d).rows)[0].size:
             raise ValueError(f"plot: {os.path.join(d, 'progress.csv')!r} holds no evaluated normalised score yet "
                              "(no evaluation has finished): plot the run after its first evaluation")
     groups = plot_runs(run_dirs, out)
