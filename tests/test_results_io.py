@@ -92,17 +92,18 @@ def test_load_runs_reads_every_kind_of_folder(root):
     r = by["Walker2d-v5/wdail-neg_exp-n1-s3-fh"]  # read from the folder's name
     assert (r.env, r.algo, r.reward_shape, r.num_trajs, r.seed, r.fixed_horizon) == ("Walker2d-v5", "wdail", "neg_exp",
                                                                                       1, 3, True)
-    assert by["Hopper-v5/bc-n1-s0"].key == ("Hopper-v5", "bc", None, 1, False, None)
-    assert by["Hopper-v5/gail-n1-s0"].key == ("Hopper-v5", "gail", "gail", 1, False, None)
+    assert by["Hopper-v5/bc-n1-s0"].key == ("Hopper-v5", "bc", None, 1, False, None, None)
+    assert by["Hopper-v5/gail-n1-s0"].key == ("Hopper-v5", "gail", "gail", 1, False, None, None)
     assert by["Hopper-v5/wdail-exp-n1-s0"].critic_loss == "wd"  # config without the field: the default
+    assert by["Hopper-v5/wdail-exp-n1-s0"].reward_input == "raw"  # recorded before the option: the raw D
 
 
 def test_select_and_group(root):
     runs = R.load_runs(root)
     assert {r.reward_shape for r in R.select(runs, algo="wdail", env=("Walker2d-v5",))} == {"sigmoid", "neg_exp"}
     groups = R.group_runs(R.select(runs, env="Hopper-v5"))
-    assert [r.seed for r in groups[("Hopper-v5", "wdail", "exp", 1, False, "wd")]] == [0, 1, 2]
-    assert list(groups)[0] == ("Hopper-v5", "wdail", "linear", 1, False, "wd")  # the paper's order of shapes
+    assert [r.seed for r in groups[("Hopper-v5", "wdail", "exp", 1, False, "wd", "raw")]] == [0, 1, 2]
+    assert list(groups)[0] == ("Hopper-v5", "wdail", "linear", 1, False, "wd", "raw")  # the paper's order of shapes
 
 
 def test_aggregate_matches_numpy(root):
@@ -111,7 +112,8 @@ def test_aggregate_matches_numpy(root):
     row = table[("Hopper-v5", "exp", 1, False, "wd")]
     assert row["n_seeds"] == 2 and row["seeds"] == [0, 1] and row["n_running"] == 1
     assert row["final_mean"] == pytest.approx(np.mean([0.9, 0.7])) and row["final_std"] == pytest.approx(0.1)
-    assert row["best_mean"] == pytest.approx(0.8) and row["final"] == "0.80 ± 0.10 (2 seeds)"
+    assert row["best_mean"] == pytest.approx(0.8) and row["final"] == "0.80 ± 0.10 (2 seeds; IQM 0.80 [0.70, 0.90])"
+    assert row["final_iqm"] == pytest.approx(0.8) and row["final_iqm_ci95"] == pytest.approx([0.7, 0.9])
     assert table[("Hopper-v5", "exp", 1, False, "tanh_wd")]["label"] == "WDAIL exp [tanh_wd]"
     assert table[("Hopper-v5", "linear", 1, True, "wd")]["label"] == "WDAIL linear, fixed horizon"
     started = table[("Walker2d-v5", "sigmoid", 1, False, "wd")]

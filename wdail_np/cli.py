@@ -13,10 +13,12 @@ from .experiments.gradchecks import gradcheck_main
 from .experiments.grids import grids_main
 from .experiments.horizons import horizons_main
 from .experiments.report import CLAIMS_MD, FIGURES, report_main
+from .experiments.benchmark import benchmark_main
 from .experiments.sweep import grid_runs, summarize, sweep_main
 from .experiments.validate import validate_args
 from .experiments.train import ALGOS, DEFAULT_CHECKPOINT_EVERY, resume_run, train_main, TrainingInterrupted
 from .imitation.critic import CRITIC_LOSSES
+from .imitation.rewards import REWARD_INPUTS
 from .imitation.experts import expert_main
 from .rl.files import write_json
 from .teaching.homework.workspace import DEFAULT_WORKSPACE, grade, init as homework_init, load_workspace, \
@@ -28,12 +30,13 @@ def _gradcheck(args) -> int:
 
 
 def _expert(args) -> int:
-    return expert_main(args.env, args.steps, args.seed, args.out, episodes=args.episodes)
+    return expert_main(args.env, args.steps, args.seed, args.out, episodes=args.episodes,
+                       from_policy=args.from_policy)
 
 
 # train options that a resumed run must not contradict (argparse dest names)
 _RUN_OPTIONS = ("algo", "env", "reward_shape", "num_trajs", "subsample", "steps", "seed", "demos", "eval_every",
-                "eval_episodes", "fixed_horizon", "critic_lr", "lr", "critic_loss", "gp_lambda")
+                "eval_episodes", "fixed_horizon", "critic_lr", "lr", "critic_loss", "reward_input", "gp_lambda")
 
 
 def _train(args) -> int:
@@ -96,11 +99,15 @@ def _sweep(args) -> int:
         return 0
     return sweep_main(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.jobs, args.out,
                       subsample=args.subsample, fixed_horizon=args.fixed_horizon, print_commands=args.print_commands,
-                      critic_loss=args.critic_loss)
+                      critic_loss=args.critic_loss, reward_input=args.reward_input)
 
 
 def _report(args) -> int:
     return report_main(args.figures, args.claims, readme=args.readme)
+
+
+def _benchmark(args) -> int:
+    return benchmark_main()
 
 
 def _grids(args) -> int:
@@ -127,10 +134,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     e = sub.add_parser("expert", help="train a PPO expert on the true reward and record demonstrations")
     e.add_argument("--env", required=True, help="gymnasium id, e.g. Hopper-v5")
-    e.add_argument("--steps", type=int, required=True, help="PPO environment steps")
+    e.add_argument("--steps", type=int, default=None, help="PPO environment steps (needed unless --from-policy)")
     e.add_argument("--seed", type=int, default=0)
     e.add_argument("--out", required=True, help="demo file to write (.npz)")
-    e.add_argument("--episodes", type=int, default=50, help="expert episodes to record")
+    e.add_argument("--episodes", type=int, default=50, help="expert episodes to ship (default 50)")
+    e.add_argument("--from-policy", default=None, metavar="FILE",
+                   help="skip training: record from this expert (a demo file's stored expert, or a policy.npz)")
     e.set_defaults(func=_expert)
 
     t = sub.add_parser(
@@ -160,6 +169,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--critic-loss", choices=CRITIC_LOSSES, default=None,
                    help="WDAIL critic: 'wd' = Eq. 11 as written (default); 'tanh_wd' = tanh(D) in the Wasserstein "
                         "term only, as the authors' code")
+    t.add_argument("--reward-input", choices=REWARD_INPUTS, default=None,
+                   help="what the WDAIL reward shape reads: 'standardized' = D standardised over each rollout "
+                        "(default; robust on every seed we tried), 'raw' = D itself, as the paper")
     t.add_argument("--gp-lambda", type=float, default=None,
                    help="gradient-penalty weight of the WDAIL critic and the GAIL discriminator (Eq. 13; default 10; "
                         "0 for classic GAIL without a penalty)")
@@ -212,6 +224,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--subsample", type=int, default=20)
     sw.add_argument("--fixed-horizon", action="store_true")
     sw.add_argument("--critic-loss", choices=CRITIC_LOSSES, default=None, help="passed to train (wdail runs)")
+    sw.add_argument("--reward-input", choices=REWARD_INPUTS, default=None, help="passed to train (wdail runs)")
     sw.add_argument("--jobs", type=int, default=2)
     sw.add_argument("--out", required=True)
     sw.add_argument("--print-commands", action="store_true", help="print pending train commands and exit")
@@ -227,6 +240,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     gr = sub.add_parser("grids", help="the three experiments' exact sweep commands and how far each grid has got")
     gr.set_defaults(func=_grids)
+
+    bm = sub.add_parser("benchmark", help="the default's benchmark (5 seeds x 3 tasks x 1 and 4 trajectories): "
+                                          "per-seed scores, IQM with 95 % bootstrap CI; reads runs, trains nothing")
+    bm.set_defaults(func=_benchmark)
 
     hz = sub.add_parser("horizons", help="Experiment 3's policies scored with and without termination")
     hz.add_argument("--out", default=None, help="CSV to write (default: exp3_survival_bias/horizons.csv)")

@@ -35,7 +35,8 @@ BC_EVERY_PAIR = "bc_every_pair"  # supplementary: Exp. 2's BC on every expert pa
 CLAIMS_MD = os.path.join(G.RESULTS_DIR, "claims.md")
 
 
-_SHORT = ((r"-v5", ""), (r"WDAIL ", ""), (r" \[(tanh_wd|wd)\]", ""), (r" ± [\d.]+ \(\d+ seeds?\)", ""),
+_SHORT = ((r"-v5", ""), (r"WDAIL ", ""), (r" \[(tanh_wd|wd)\]", ""),
+          (r" ± [\d.]+ \(\d+ seeds?(; IQM [-\d.]+ \[[-\d.]+, [-\d.]+\])?\)", ""),
           (r" of (\d+) seeds reach ([\d.]+) within 1M steps.*", r"/\1 seeds reach \2"),
           (r"trained and evaluated with termination ([-\d.]+), with a fixed horizon ([-\d.]+) \(.*\)",
            r"\1 with termination, \2 without"))

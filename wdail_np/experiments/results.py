@@ -29,6 +29,7 @@ from ..imitation.config import LEGACY
 from ..rl.files import read_csv, read_json
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS
 from .provenance import shipped_sha256
+from .stats import iqm, stratified_bootstrap_ci
 
 ALGO_ORDER = ("wdail", "gail", "bc")
 GROUP_KEYS = ("env", "algo", "reward_shape", "num_trajs", "fixed_horizon", "critic_loss", "reward_input")
@@ -243,11 +244,12 @@ def config_label(row, with_env: bool = False, with_trajs: bool = False) -> str:
     return label
 
 
-def score_text(mean: float, std: float, n: int) -> str:
-    """'0.34 ± 0.45 (3 seeds)', or 'not yet measured' without seeds."""
+def score_text(mean: float, std: float, n: int, iqm_ci: tuple | None = None) -> str:
+    """'0.34 ± 0.45 (3 seeds; IQM 0.03 [0.02, 0.98])', or 'not yet measured' without seeds."""
     if n == 0 or not np.isfinite(mean):
         return "not yet measured"
-    return f"{mean:.2f} ± {std:.2f} ({n} seed{'s' if n != 1 else ''})"
+    extra = f"; IQM {iqm_ci[0]:.2f} [{iqm_ci[1]:.2f}, {iqm_ci[2]:.2f}]" if iqm_ci else ""
+    return f"{mean:.2f} ± {std:.2f} ({n} seed{'s' if n != 1 else ''}{extra})"
 
 
 # ---------------------------------------------------------------------------------------------
@@ -271,7 +273,11 @@ def aggregate(runs: list[Run]) -> list[dict]:
                    final_scores=[float(v) for v in final], best_scores=[float(v) for v in best],
                    n_running=len(group) - len(done),
                    running_steps=[r.env_steps for r in group if not r.finished])
-        row["final"] = score_text(row["final_mean"], row["final_std"], row["n_seeds"])
+        if done:  # the interquartile mean and its 95 % bootstrap interval, as the benchmark reports them
+            row["final_iqm"] = iqm(final)
+            row["final_iqm_ci95"] = list(stratified_bootstrap_ci(final, reps=2000))
+        row["final"] = score_text(row["final_mean"], row["final_std"], row["n_seeds"],
+                                  (row["final_iqm"], *row["final_iqm_ci95"]) if done else None)
         table.append(row)
     return table
 
