@@ -3,7 +3,7 @@
 
     python -m wdail_np homework init [--dir notebooks/homework]   # the stubs, one file per chapter
     python -m wdail_np grade [CHAPTER] [--dir DIR]                 # the report card
-    python -m pytest tests/test_homework.py                        # the same, one test per function
+    python -m pytest tests/teaching/test_homework.py                        # the same, one test per function
 
 From a notebook: ``from wdail_np.teaching.homework.workspace import check, grade, init``, then
 ``init(dir)``, ``grade(dir, "ch02")``, or ``check("tanh_backward", my_fn)`` for a function

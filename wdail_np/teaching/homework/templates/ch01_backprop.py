@@ -2,7 +2,7 @@
 
 Replace each ``raise NotImplementedError(...)`` with your code, then grade it:
 
-    python -m wdail_np grade ch01          (or: python -m pytest tests/test_homework.py)
+    python -m wdail_np grade ch01          (or: python -m pytest tests/teaching/test_homework.py)
 
 A function that still raises NotImplementedError is skipped, not failed. Every check runs in
 float64 with tanh at random non-trivial parameters and compares your gradients with central

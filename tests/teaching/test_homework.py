@@ -19,7 +19,7 @@ from wdail_np.teaching.homework import workspace as hw
 from wdail_np.teaching.homework.mistakes import MISTAKES
 from wdail_np.teaching.homework.reference import REFERENCE
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 WORKSPACE = Path(os.environ.get("WDAIL_HOMEWORK") or ROOT / hw.DEFAULT_WORKSPACE)
 
 
@@ -339,7 +339,7 @@ def test_cli_train_with_the_homework_records_it(tmp_path, capsys):
 @pytest.mark.slow
 def test_wdail_learns_inverted_pendulum_with_the_homework(tmp_path):
     """A workspace holding the reference implementations drives the run: with the settings of the
-    package's own learning test (tests/test_imitation.py) it reaches the same threshold, and
+    package's own learning test (tests/imitation/test_imitation.py) it reaches the same threshold, and
     config.json and summary.json list the functions that came from the workspace."""
     ws = _reference_workspace(tmp_path)
     overrides = hw.load_workspace(str(ws), hw.TRAINING_FUNCTIONS)

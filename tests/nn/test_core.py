@@ -19,7 +19,7 @@ from wdail_np.nn.mlp import MLP, orthogonal
 from wdail_np.rl.normalizers import ObsNormalizer, RunningMeanStd
 from wdail_np.nn.optim import Adam, clip_grad_norm, global_norm, linear_schedule
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SEEDS = [0, 1, 2]
 
 
