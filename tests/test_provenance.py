@@ -266,7 +266,8 @@ def _json(path):
 
 @pytest.mark.slow
 def test_a_bc_run_records_its_demo_file_by_name_with_its_sha256_and_resumes_only_with_it(tmp_path):
-    from wdail_np.experiments.train import resume_run, train_main
+    from wdail_np.experiments.resume import resume_run
+    from wdail_np.experiments.train import train_main
     shipped = ROOT / "wdail_np" / "data" / "InvertedPendulum-v5.npz"
     elsewhere = tmp_path / "far" / "away" / "pendulum_expert.npz"
     elsewhere.parent.mkdir(parents=True)
@@ -289,7 +290,8 @@ def test_a_bc_run_records_its_demo_file_by_name_with_its_sha256_and_resumes_only
 
 @pytest.mark.slow
 def test_a_wdail_run_records_the_shipped_file_and_its_checkpoint_agrees(tmp_path):
-    from wdail_np.experiments.train import resume_run, train_main
+    from wdail_np.experiments.resume import resume_run
+    from wdail_np.experiments.train import train_main
     out = tmp_path / "run"
     kw = dict(num_trajs=1, steps=2048, eval_every=2048, eval_episodes=1, warmup_epochs=1, critic_epochs=1)
     train_main("wdail", "InvertedPendulum-v5", str(out), log=lambda *_: None, **kw)
