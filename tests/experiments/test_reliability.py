@@ -35,7 +35,7 @@ from wdail_np.imitation.config import ImitationConfig
 from wdail_np.imitation.wdail import AdversarialImitation
 
 ENV = "InvertedPendulum-v5"
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SHIPPED = os.path.join(DATA_DIR, f"{ENV}.npz")
 T = 512
 ITERS = 8
