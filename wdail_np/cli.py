@@ -127,8 +127,17 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The command line: one subcommand per job, added in the order ``--help`` lists them."""
     p = _Parser(prog="python -m wdail_np", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
+    for add in (_add_checks_and_experts, _add_train, _add_run_tools, _add_bench, _add_sweep, _add_results,
+                _add_homework):
+        add(sub)
+    return p
+
+
+def _add_checks_and_experts(sub) -> None:
+    """``gradcheck`` and ``expert``."""
     g = sub.add_parser("gradcheck", help="check every hand-written gradient against finite differences")
     g.add_argument("--seed", type=int, default=0)
     g.set_defaults(func=_gradcheck)
@@ -143,6 +152,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="skip training: record from this expert (a demo file's stored expert, or a policy.npz)")
     e.set_defaults(func=_expert)
 
+
+def _add_train(sub) -> None:
+    """``train``: WDAIL, GAIL or BC into a run folder, or ``--resume`` one."""
     t = sub.add_parser(
         "train", help="imitate an expert with WDAIL, GAIL or BC",
         description="Imitate an expert with WDAIL, GAIL or BC; writes config.json, progress.csv, policy.npz, "
@@ -188,6 +200,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "one fails its grade")
     t.set_defaults(func=_train)
 
+
+def _add_run_tools(sub) -> None:
+    """``evaluate``, ``plot`` and ``demo``."""
     v = sub.add_parser("evaluate", help="deterministic return (and normalised score) of a saved policy")
     v.add_argument("--policy", required=True, help="policy.npz")
     v.add_argument("--episodes", type=int, default=10)
@@ -209,12 +224,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="replace a train run already in --out (an earlier demo is always replaced)")
     d.set_defaults(func=_demo)
 
+
+def _add_bench(sub) -> None:
+    """``bench``."""
     b = sub.add_parser("bench", help="WDAIL loop steps/s next to the raw env step rate")
     b.add_argument("--env", default="Hopper-v5")
     b.add_argument("--iterations", type=int, default=5)
     b.add_argument("--json", default=None, help="also write the numbers to this JSON file")
     b.set_defaults(func=_bench)
 
+
+def _add_sweep(sub) -> None:
+    """``sweep``: a resumable grid of train runs."""
     sw = sub.add_parser("sweep", help="a resumable grid of train runs, J processes at a time")
     sw.add_argument("--envs", nargs="+", default=["Hopper-v5"])
     sw.add_argument("--algos", nargs="+", default=["wdail"])
@@ -232,6 +253,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--summarize", action="store_true", help="collect summary.json files into DIR/summary.csv")
     sw.set_defaults(func=_sweep)
 
+
+def _add_results(sub) -> None:
+    """``report``, ``grids``, ``benchmark`` and ``horizons``: the experiments' results."""
     rp = sub.add_parser("report", help="the experiments' figures and the claims table from the committed runs")
     rp.add_argument("--figures", default=FIGURES, help="folder for the PNG figures")
     rp.add_argument("--claims", default=CLAIMS_MD, help="Markdown file for the claims table")
@@ -243,13 +267,16 @@ def build_parser() -> argparse.ArgumentParser:
     gr.set_defaults(func=_grids)
 
     bm = sub.add_parser("benchmark", help="the default's benchmark (5 seeds x 3 tasks x 1 and 4 trajectories): "
-                                          "per-seed scores, IQM with 95 % bootstrap CI; reads runs, trains nothing")
+                                          "per-seed scores, IQM with 95 %% bootstrap CI; reads runs, trains nothing")
     bm.set_defaults(func=_benchmark)
 
     hz = sub.add_parser("horizons", help="Experiment 3's policies scored with and without termination")
     hz.add_argument("--out", default=None, help="CSV to write (default: exp3_survival_bias/horizons.csv)")
     hz.set_defaults(func=_horizons)
 
+
+def _add_homework(sub) -> None:
+    """``homework`` and ``grade``."""
     hw = sub.add_parser("homework", help="the homework workspace: stubs of each chapter's derivations to write")
     hw_sub = hw.add_subparsers(dest="action", required=True)
     hi = hw_sub.add_parser("init", help="copy the stubs into DIR; a file that exists is never overwritten")
@@ -260,7 +287,6 @@ def build_parser() -> argparse.ArgumentParser:
     gd.add_argument("chapter", nargs="?", default=None, help="ch01, ch02, ch03, ch04, ch06 or ch09 (default: all)")
     gd.add_argument("--dir", default=DEFAULT_WORKSPACE, help=f"the workspace (default {DEFAULT_WORKSPACE})")
     gd.set_defaults(func=_grade)
-    return p
 
 
 def main(argv=None) -> int:
