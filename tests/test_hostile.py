@@ -486,28 +486,27 @@ def test_expert_out_holding_demonstrations_of_other_settings(tmp_path, capsys):
 
 @slow
 def test_expert_does_not_resume_a_checkpoint_made_with_other_settings(tmp_path):
-    """A stale ``<out>.ckpt.npz`` (the expert killed while recording) was resumed by a command with
-    other settings, whose settings were then recorded in the demo file."""
+    """A stale ``<out>.ckpt.npz`` (an expert stopped by Ctrl-C) was resumed by a command with other
+    settings, whose settings were then recorded in the demo file."""
     out = tmp_path / "ex.npz"
     ckpt = tmp_path / "ex.ckpt.npz"
-    p, lines = start(["expert", "--env", ENV, "--steps", "4096", "--seed", "0", "--out", out, "--episodes", "300"])
+    p, lines = start(["expert", "--env", ENV, "--steps", "6144", "--seed", "0", "--out", out, "--episodes", "1"])
     try:
-        wait_for_line(p, lines, "it 2 ")
-        t_end = time.time() + 60
-        while not ckpt.exists() and time.time() < t_end and p.poll() is None:
-            time.sleep(0.02)
-        p.kill()
+        wait_for_line(p, lines, "it 1 ")
+        p.send_signal(signal.SIGINT)  # finishes the iteration, saves the checkpoint, exits 130
+        p.wait(timeout=120)
     finally:
         stop(p)
-    assert ckpt.exists() and not out.exists(), "the expert finished before it could be killed"
+    assert p.returncode == 130 and ckpt.exists() and not out.exists(), p.stderr.read()
     before = snapshot(tmp_path)
     r = run_cli(["expert", "--env", ENV, "--steps", "2048", "--seed", "1", "--out", out, "--episodes", "1"])
     assert_refused(r, str(ckpt))
     assert snapshot(tmp_path) == before
-    r = run_cli(["expert", "--env", ENV, "--steps", "4096", "--seed", "0", "--out", out, "--episodes", "1"])
+    r = run_cli(["expert", "--env", ENV, "--steps", "6144", "--seed", "0", "--out", out, "--episodes", "1"],
+                timeout=300)
     assert r.code == 0 and "resuming" in r.out, r  # the same settings continue it
     meta = json.loads(str(np.load(out, allow_pickle=False)["meta"]))
-    assert (meta["seed"], meta["steps"]) == (0, 4096) and not ckpt.exists()
+    assert (meta["seed"], meta["steps"]) == (0, 6144) and not ckpt.exists()
 
 
 # ============================================================================================
