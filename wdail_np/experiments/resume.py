@@ -29,6 +29,9 @@ def _saved_demo_file(out: str, saved: dict, given: str | None) -> str | None:
         return given
     if "demos_sha256" not in saved:  # written before the sha256 was recorded: an absolute path
         return saved.get("demos_file") if saved.get("demos") else None
+    if not isinstance(saved.get("demos"), str) or not isinstance(saved["demos_sha256"], str):
+        raise ValueError(f"--resume {out!r}: config.json's 'demos' and 'demos_sha256' must be text (the file was "
+                         "edited); restore them, or pass --demos FILE with the file the run used")
     path = recorded_demo_file(saved["demos"], saved["demos_sha256"])
     if path is None:
         raise FileNotFoundError(f"--resume {out!r}: the run's demo file {saved['demos']!r} (sha256 "
