@@ -30,7 +30,7 @@ import numpy as np
 from .. import __version__
 from ..rl.env_reward import train_ppo
 from ..rl.envs import make_env
-from ..rl.evaluation import run_episodes
+from ..rl.evaluation import random_returns, run_episodes
 from ..rl.files import portable_path, write_csv
 from ..rl.limits import check_int, check_seed, MAX_EPISODES
 from ..rl.policy import policy_from_arrays, read_npz
@@ -125,15 +125,6 @@ def record_consistent(env_id: str, policy, episodes: int, seed: int, check: int 
         f"({q['terminated_early']} fell); shipping {episodes} episodes, {len(rejected)} rejected "
         f"({', '.join(f'{r:.0f}' for r in q['rejected_returns']) or 'none'})")
     return [trajs[i] for i in shipped], q
-
-
-def random_returns(env_id: str, episodes: int, seed: int) -> np.ndarray:
-    """``episodes`` uniform-random episodes on an env seeded ``seed``: the 0 of the normalised score."""
-    env = make_env(env_id, seed=seed)
-    try:
-        return run_episodes(env, None, episodes)[0]
-    finally:
-        env.close()
 
 
 def expert_main(env_id: str, steps: int | None, seed: int, out: str, episodes: int = 50, log=print,

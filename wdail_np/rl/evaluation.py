@@ -65,9 +65,13 @@ def random_policy_return(env_id: str, episodes: int = RANDOM_BASELINE_EPISODES,
     """Mean return of uniform-random actions over ``episodes`` episodes of a fresh env seeded with
     ``seed`` (its action space too): the 0 of the normalised score, for a demo file that does not
     carry it (e.g. the OpenAI-baselines layout). The same for every run, whatever its seed."""
+    return float(random_returns(env_id, episodes, seed).mean())
+
+
+def random_returns(env_id: str, episodes: int, seed: int) -> np.ndarray:
+    """The returns of ``episodes`` uniform-random episodes on a fresh env seeded ``seed``."""
     env = make_env(env_id, seed=seed)
     try:
-        rets, _ = run_episodes(env, None, episodes)
+        return run_episodes(env, None, episodes)[0]
     finally:
         env.close()
-    return float(rets.mean())
