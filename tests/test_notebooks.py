@@ -9,7 +9,8 @@ Each notebook runs with notebooks/ as its working directory, as in Jupyter; it m
 package importable itself: its first cell imports the installed package (``pip install -r
 requirements.txt`` installs it, editable) or, when it is not installed, walks up to the
 ``pyproject.toml`` that names wdail_np and puts that folder on ``sys.path``. A copy of notebooks/
-outside the repository runs too when the package is installed (the last test).
+outside the repository runs too when the package is installed: every chapter runs from such a copy, and
+chapter 02 also from notebooks/ itself (the last test).
 Deselect with ``python -m pytest -m "not notebook"``.
 """
 from __future__ import annotations
@@ -48,9 +49,29 @@ def _write_kernelspec(kernels: Path, env: dict) -> Path:
     return kernels
 
 
+def _package_installed(cwd: Path) -> bool:
+    return subprocess.run([sys.executable, "-c", "import wdail_np"], cwd=cwd, capture_output=True).returncode == 0
+
+
 @pytest.fixture(scope="module")
 def kernel_dir(tmp_path_factory) -> Path:
     return _write_kernelspec(tmp_path_factory.mktemp("kernels"), {"WDAIL_FAST": "1"})
+
+
+@pytest.fixture(scope="module")
+def course_copy(tmp_path_factory):
+    """notebooks/ copied alone, as a student downloads it, and a kernel that can import the package.
+
+    Where the package is installed (CI: requirements.txt installs it) the copy relies on that;
+    where it is not, the kernel gets the repository on PYTHONPATH, as an installed package would be.
+    Either way no pyproject.toml lies above the copy, so the first cell cannot fall back on one.
+    """
+    base = tmp_path_factory.mktemp("course")
+    copy = base / "notebooks"
+    shutil.copytree(NB_DIR, copy, ignore=shutil.ignore_patterns("homework", ".ipynb_checkpoints", "*.TXT"))
+    assert not any((p / "pyproject.toml").exists() for p in copy.parents), "a pyproject.toml above the copy"
+    env = {"WDAIL_FAST": "1"} if _package_installed(base) else {"WDAIL_FAST": "1", "PYTHONPATH": str(ROOT)}
+    return copy, _write_kernelspec(base / "kernels", env)
 
 
 def _execute(nb, kernels: Path, cwd: Path):
@@ -65,40 +86,34 @@ def test_there_is_a_notebook():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
-def test_notebook_runs_top_to_bottom(path, kernel_dir, monkeypatch):
+def test_notebook_runs_top_to_bottom_from_a_copy_outside_the_repository(path, course_copy, monkeypatch):
+    """Each chapter, from the copy of notebooks/ (its working directory, as in Jupyter), in fast mode."""
     monkeypatch.setenv("WDAIL_FAST", "1")
-    nb = nbformat.read(path, as_version=4)
-    probe = nbformat.v4.new_code_cell("import os, sys\nprint(sys.prefix)\nprint(os.environ.get('WDAIL_FAST'))")
+    copy, kernels = course_copy
+    nb = nbformat.read(copy / path.name, as_version=4)
+    probe = nbformat.v4.new_code_cell("import os, sys\nprint(sys.prefix)\nprint(os.environ.get('WDAIL_FAST'))\n"
+                                      "print(os.getcwd())")
     nb.cells.append(probe)
-    _execute(nb, kernel_dir, NB_DIR)
+    _execute(nb, kernels, copy)
     out = "".join(o.get("text", "") for o in nb.cells[-1].outputs if o.get("output_type") == "stream")
-    prefix, fast = out.splitlines()[:2]
+    prefix, fast, cwd = out.splitlines()[:3]
     assert prefix == sys.prefix, f"kernel ran under {prefix}, pytest under {sys.prefix}"
     assert fast == "1"
+    assert Path(cwd).resolve() == copy.resolve(), cwd
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.get("output_type") == "error"]
     assert not errors, errors
 
 
 @pytest.mark.slow
-def test_a_chapter_runs_from_a_copy_of_notebooks_outside_the_repository(tmp_path):
-    """notebooks/ copied alone (as a student downloads it) runs with the package importable.
-
-    Where the package is installed (CI: requirements.txt installs it) the copy relies on that;
-    where it is not, the kernel gets the repository on PYTHONPATH, as an installed package would be.
-    Either way no pyproject.toml lies above the copy, so the first cell cannot fall back on one.
-    """
-    copy = tmp_path / "course" / "notebooks"
-    shutil.copytree(NB_DIR, copy, ignore=shutil.ignore_patterns("homework", ".ipynb_checkpoints", "*.TXT"))
-    assert not any((p / "pyproject.toml").exists() for p in copy.parents), "a pyproject.toml above the copy"
-    installed = subprocess.run([sys.executable, "-c", "import wdail_np"], cwd=tmp_path,
-                               capture_output=True).returncode == 0
-    env = {"WDAIL_FAST": "1"} if installed else {"WDAIL_FAST": "1", "PYTHONPATH": str(ROOT)}
-    kernels = _write_kernelspec(tmp_path / "kernels", env)
-    path = copy / "02_input_gradients_and_double_backprop.ipynb"
-    nb = nbformat.read(path, as_version=4)
-    nb.cells.append(nbformat.v4.new_code_cell("import os, wdail_np\nprint(os.getcwd())"))
-    _execute(nb, kernels, copy)
+def test_a_chapter_runs_inside_the_repository(kernel_dir, monkeypatch):
+    """notebooks/ in the repository, as a student who cloned it opens it (its first cell finds the package
+    installed or, failing that, through the pyproject.toml above it)."""
+    monkeypatch.setenv("WDAIL_FAST", "1")
+    nb = nbformat.read(NB_DIR / "02_input_gradients_and_double_backprop.ipynb", as_version=4)
+    nb.cells.append(nbformat.v4.new_code_cell("import os, sys, wdail_np\nprint(sys.prefix)\nprint(os.getcwd())"))
+    _execute(nb, kernel_dir, NB_DIR)
     out = "".join(o.get("text", "") for o in nb.cells[-1].outputs if o.get("output_type") == "stream")
-    assert Path(out.splitlines()[0]).resolve() == copy.resolve(), out
+    prefix, cwd = out.splitlines()[:2]
+    assert prefix == sys.prefix and Path(cwd).resolve() == NB_DIR.resolve(), out
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if o.get("output_type") == "error"]
     assert not errors, errors
