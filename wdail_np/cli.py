@@ -17,7 +17,8 @@ from .experiments.benchmark import benchmark_main
 from .experiments.sweep import grid_runs, summarize, sweep_main
 from .experiments.validate import validate_args
 from .experiments.resume import resume_run
-from .experiments.train import ALGOS, DEFAULT_CHECKPOINT_EVERY, train_main, TrainingInterrupted
+from .experiments.train import DEFAULT_CHECKPOINT_EVERY, train_main, TrainingInterrupted
+from .imitation.config import ALGOS
 from .imitation.critic import CRITIC_LOSSES
 from .imitation.rewards import REWARD_INPUTS
 from .imitation.experts import expert_main

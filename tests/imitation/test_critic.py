@@ -320,5 +320,5 @@ def test_tanh_wd_loss_matches_finite_differences_and_is_bounded():
         m = c.update(xe, xp, rng, batch_size=64)
     assert 1.0 < m["w_estimate"] <= 2.0           # a tanh gap, not a W1 estimate
     assert m["d_expert"] - m["d_policy"] < 10.0   # the raw critic stops separating (W1 here is 17)
-    with pytest.raises(ValueError, match="unknown wd_loss"):
+    with pytest.raises(ValueError, match=r"unknown critic loss \(wd_loss\)"):
         Critic(3, rng, wd_loss="tanh")

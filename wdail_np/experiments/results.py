@@ -25,13 +25,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..imitation.rewards import PAPER_SHAPES, SHAPES
-from ..imitation.config import LEGACY
+from ..imitation.config import ALGOS, LEGACY
 from ..rl.files import read_csv, read_json
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS
 from .provenance import shipped_sha256
 from .stats import iqm, stratified_bootstrap_ci
 
-ALGO_ORDER = ("wdail", "gail", "bc")
+ALGO_ORDER = ALGOS
 GROUP_KEYS = ("env", "algo", "reward_shape", "num_trajs", "fixed_horizon", "critic_loss", "reward_input")
 POSITIVE_SHAPES = tuple(s for s in PAPER_SHAPES if SHAPES[s].sign == "positive")  # sigmoid, exp, softplus
 _NAME = re.compile(r"^(?P<algo>wdail|gail|bc)(?:-(?P<shape>[a-z_]+))?-n(?P<n>\d+)-s(?P<seed>\d+)(?P<fh>-fh)?$")

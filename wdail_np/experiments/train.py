@@ -45,20 +45,19 @@ from ..imitation.bc import BCConfig, OVERRIDABLE as BC_FUNCTIONS, train_bc
 from ..imitation.critic import OVERRIDABLE as CRITIC_FUNCTIONS
 from ..imitation.demos import load_demos, shipped_demos_path, spread_warning, with_random_return
 from ..imitation.rewards import SHAPES
-from ..imitation.config import authors_ppo, ImitationConfig
+from ..imitation.config import ALGOS, authors_ppo, ImitationConfig
 from ..imitation.wdail import AdversarialImitation, demos_from_state
 from ..rl.envs import check_env_id, env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import fmt_line, write_csv, write_json
 from ..rl.files import remove_stale_temporaries
 from ..rl.policy import read_npz
-from ..rl.limits import (check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
+from ..rl.limits import (check_choice, check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
                          MAX_GP_LAMBDA)
 from ..rl.training import TrainingInterrupted, restore, rounded_steps_note, run_loop, save_checkpoint
 from ..rl.ppo import OVERRIDABLE as PPO_FUNCTIONS, PPOConfig
 from .provenance import run_origin
 from .runfolder import existing_run, new_run
-from .validate import ALGOS
 
 CHECKPOINT = "checkpoint.npz"
 BEST_POLICY = "policy_best.npz"
@@ -337,11 +336,9 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
 
     ``lr``: the policy's learning rate (PPO's Adam, or BC's); other keywords go to
     ``ImitationConfig`` (e.g. ``critic_lr``, ``eval_episodes``, ``ppo=PPOConfig(...)``)."""
-    if algo not in ALGOS:
-        raise ValueError(f"unknown algo {algo!r}; valid: {list(ALGOS)}")
+    check_choice("algo", algo, ALGOS)
     check_env_id(env_id)
-    if reward_shape not in SHAPES:
-        raise ValueError(f"unknown reward shape {reward_shape!r}; valid: {list(SHAPES)}")
+    check_choice("reward shape", reward_shape, SHAPES)
     if steps is not None:
         check_int("--steps", steps, 1, MAX_BC_UPDATES if algo == "bc" else MAX_ENV_STEPS)
     check_int("--num-trajs", num_trajs, 1, MAX_COUNT)

@@ -22,12 +22,11 @@ from dataclasses import fields, is_dataclass, MISSING
 from ..imitation.bc import BCConfig
 from ..imitation.demos import shipped_demos_path
 from ..imitation.rewards import SHAPES
-from ..imitation.wdail import ImitationConfig
+from ..imitation.config import ALGOS, ImitationConfig
 from ..rl.envs import check_env_id
-from ..rl.limits import (check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
+from ..rl.limits import (check_choice, check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
                          MAX_GP_LAMBDA, MAX_ITERATIONS, MAX_JOBS)
 
-ALGOS = ("wdail", "gail", "bc")
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
 
@@ -83,8 +82,8 @@ def _train(a) -> None:
     if a.demos is not None and a.demos.strip() == "":
         raise ValueError(f"--demos is empty ({a.demos!r}): name a demo file, or leave --demos out to use the "
                          "file shipped for --env")
-    if a.reward_shape is not None and a.reward_shape not in SHAPES:
-        raise ValueError(f"unknown reward shape {a.reward_shape!r}; valid: {list(SHAPES)}")
+    if a.reward_shape is not None:
+        check_choice("reward shape", a.reward_shape, SHAPES)
     if a.algo in ("gail", "bc"):
         other = [f for f, v in (("--reward-shape", a.reward_shape), ("--critic-loss", a.critic_loss),
                                 ("--reward-input", getattr(a, "reward_input", None))) if v is not None]

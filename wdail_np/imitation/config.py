@@ -8,8 +8,15 @@ from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
+from ..rl.limits import check_choice
 from ..rl.ppo import PPOConfig
+from .critic import CRITIC_LOSSES
 from .rewards import REWARD_INPUTS, SHAPES
+
+ALGOS = ("wdail", "gail", "bc")
+"""Every algorithm a run can be (the one list: the command line, the run records and the tables read it)."""
+ADVERSARIAL_ALGOS = ALGOS[:2]
+"""The algorithms of the adversarial loop (``ImitationConfig``); BC has its own (``imitation.bc``)."""
 
 
 def authors_ppo() -> PPOConfig:
@@ -87,17 +94,13 @@ class ImitationConfig:
         if isinstance(self.ppo, dict):
             self.ppo = PPOConfig(**self.ppo)
         self.critic_hidden = tuple(int(h) for h in self.critic_hidden)
-        if self.algo not in ("wdail", "gail"):
-            raise ValueError(f"unknown algo {self.algo!r} for the adversarial loop; valid: ['wdail', 'gail']")
+        check_choice("algo for the adversarial loop", self.algo, ADVERSARIAL_ALGOS)
         if self.algo == "gail":
             self.reward_shape = "gail"
             self.reward_input = "raw"
-        if self.reward_input not in REWARD_INPUTS:
-            raise ValueError(f"unknown reward input {self.reward_input!r}; valid: {list(REWARD_INPUTS)}")
-        if self.critic_loss not in ("wd", "tanh_wd"):
-            raise ValueError(f"unknown critic loss {self.critic_loss!r}; valid: ['wd', 'tanh_wd']")
-        if self.reward_shape not in SHAPES:
-            raise ValueError(f"unknown reward shape {self.reward_shape!r}; valid: {list(SHAPES)}")
+        check_choice("reward input", self.reward_input, REWARD_INPUTS)
+        check_choice("critic loss", self.critic_loss, CRITIC_LOSSES)
+        check_choice("reward shape", self.reward_shape, SHAPES)
         for name in ("steps", "num_trajs", "subsample", "critic_batch", "eval_every", "eval_episodes"):
             if int(getattr(self, name)) <= 0:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)}")

@@ -24,6 +24,7 @@ import numpy as np
 from ..nn.losses import bce_with_logits
 from ..nn.mlp import MLP
 from ..nn.optim import Adam, global_norm
+from ..rl.limits import check_choice
 from .double_backprop import gradient_penalty, input_gradient, input_gradient_backward
 from .rewards import compute_reward
 
@@ -113,8 +114,7 @@ def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndar
     ``ops`` ({name: function}) may replace the double backprop's ``input_gradient``,
     ``input_gradient_backward`` and ``gradient_penalty`` (same signatures).
     """
-    if wd_loss not in CRITIC_LOSSES:
-        raise ValueError(f"unknown wd_loss {wd_loss!r}; valid: {list(CRITIC_LOSSES)}")
+    check_choice("critic loss (wd_loss)", wd_loss, CRITIC_LOSSES)
     nE, nP = x_expert.shape[0], x_policy.shape[0]
     D, cache = net.forward(params, np.concatenate([x_expert, x_policy]))  # (N_E + N_π, 1)
     d_expert, d_policy = float(np.mean(D[:nE])), float(np.mean(D[nE:]))
@@ -292,8 +292,7 @@ class Critic(_Adversary):
                  zero_output: bool = False, dtype=np.float64, wd_loss: str = "wd", overrides: dict | None = None):
         if lipschitz not in ("gp", "clip", "none"):
             raise ValueError(f"unknown lipschitz {lipschitz!r}; valid: ['gp', 'clip', 'none']")
-        if wd_loss not in CRITIC_LOSSES:
-            raise ValueError(f"unknown wd_loss {wd_loss!r}; valid: {list(CRITIC_LOSSES)}")
+        check_choice("critic loss (wd_loss)", wd_loss, CRITIC_LOSSES)
         self.wd_loss = wd_loss
         super().__init__(input_dim, rng, hidden, activation, lr, batch_size, gp_lambda, zero_output, dtype, overrides)
         self.lipschitz = lipschitz

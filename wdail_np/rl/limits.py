@@ -23,6 +23,14 @@ MAX_JOBS = 256
 MAX_GP_LAMBDA = 1e6
 
 
+def check_choice(what: str, value, valid) -> str:
+    """``value`` if it is one of ``valid`` (the one list of a setting's values); else
+    ``ValueError("unknown <what> <value>; valid: [...]")``."""
+    if not isinstance(value, str) or value not in valid:
+        raise ValueError(f"unknown {what} {value!r}; valid: {list(valid)}")
+    return value
+
+
 def check_int(flag: str, value, lo: int = 1, hi: int | None = None) -> int:
     """``value`` as an int from ``lo`` to ``hi``; else a ValueError naming ``flag``."""
     if isinstance(value, np.integer):
