@@ -17,7 +17,8 @@ PKG = ROOT / "wdail_np"
 # rank of each layer: a module may import modules of its own rank or lower
 RANK = {"nn": 0, "rl": 1, "imitation": 2, "experiments": 3, "teaching": 4, "cli": 5, "__main__": 6}
 # imports allowed inside functions: optional or heavy, loaded only when a figure or a frame is made
-LAZY_OK = ("matplotlib", "mujoco", "PIL", "gymnasium", "wdail_np.rl.render")
+LAZY_OK = ("matplotlib", "mujoco", "PIL", "gymnasium", "wdail_np.rl.render",
+           "nbformat", "nbclient", "jupyter_client")  # the notebook machinery: only the chapter timer runs kernels
 
 
 def package_modules() -> dict[str, Path]:

@@ -19,7 +19,7 @@ from .experiments.validate import validate_args
 from .experiments.resume import resume_run
 from .experiments.train import DEFAULT_CHECKPOINT_EVERY, train_main, TrainingInterrupted
 from .imitation.config import ALGOS
-from .imitation.critic import CRITIC_LOSSES
+from .imitation.adversary_losses import CRITIC_LOSSES
 from .imitation.rewards import REWARD_INPUTS
 from .imitation.experts import expert_main
 from .rl.files import write_json

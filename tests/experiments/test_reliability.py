@@ -29,7 +29,8 @@ from wdail_np.rl.ppo import PPO, PPOConfig
 from wdail_np.imitation.rewards import SHAPES
 from wdail_np.rl.files import read_csv
 from wdail_np.experiments.resume import resume_run
-from wdail_np.experiments.train import CHECKPOINT, train_main
+from wdail_np.experiments.run_files import CHECKPOINT
+from wdail_np.experiments.train import train_main
 from wdail_np.rl.training import WALL_CLOCK_COLUMNS, TrainingInterrupted, load_checkpoint, save_checkpoint
 from wdail_np.imitation.config import ImitationConfig
 from wdail_np.imitation.wdail import AdversarialImitation

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from wdail_np.nn.checks import random_params
-from wdail_np.imitation.critic import (Critic, Discriminator, gail_loss, interpolate, pair_batches, sample_rows,
-                                       wgan_gp_loss)
+from wdail_np.imitation.adversary_losses import gail_loss, wgan_gp_loss
+from wdail_np.imitation.critic import Critic, Discriminator, interpolate, pair_batches, sample_rows
 from wdail_np.imitation.double_backprop import gradient_penalty, input_gradient, input_gradient_backward
 from wdail_np.nn.gradcheck import TOLERANCE, check_gradients, numerical_gradient, rel_error
 from wdail_np.nn.mlp import MLP

@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from wdail_np.experiments.train import is_new_best, train_main
+from wdail_np.experiments.run_files import is_new_best
+from wdail_np.experiments.train import train_main
 from wdail_np.imitation.demos import load_demos, shipped_demos_path, spread_warning
 from wdail_np.imitation.experts import QUALITY_FRAC, consistent_episodes, expert_main, expert_quality
 from wdail_np.imitation.rewards import compute_reward, REWARD_INPUTS, reward_input

@@ -17,7 +17,9 @@ from ..rl.files import read_json
 from ..rl.training import load_checkpoint
 from .provenance import file_sha256, recorded_demo_file
 from .runfolder import existing_run, RunExistsError
-from .train import (CHECKPOINT, DEFAULT_CHECKPOINT_EVERY, homework_used, RUN_FILES, train_adversarial,
+from .overrides import homework_used
+from .run_files import CHECKPOINT, RUN_FILES
+from .train import (DEFAULT_CHECKPOINT_EVERY, train_adversarial,
                     train_behavioral_cloning)
 from .validate import check_run_record
 

@@ -30,7 +30,7 @@ from .. import __version__
 from ..rl.files import portable_path, read_json, write_csv, write_json
 from .provenance import code_commit
 from .resume import saved_setting
-from .train import CHECKPOINT
+from .run_files import CHECKPOINT
 from .validate import check_grid, check_out_folder, check_run_record
 
 

@@ -33,17 +33,14 @@ Reliability rules:
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
-import shlex
 import time
 from contextlib import ExitStack
 
 import numpy as np
 
-from ..imitation.bc import BCConfig, OVERRIDABLE as BC_FUNCTIONS, train_bc
-from ..imitation.critic import OVERRIDABLE as CRITIC_FUNCTIONS
-from ..imitation.demos import load_demos, shipped_demos_path, spread_warning, with_random_return
+from ..imitation.bc import BCConfig, train_bc
+from ..imitation.demos import load_demos, shipped_demos_path, with_random_return
 from ..imitation.rewards import SHAPES
 from ..imitation.config import ALGOS, authors_ppo, ImitationConfig
 from ..imitation.wdail import AdversarialImitation, demos_from_state
@@ -51,80 +48,17 @@ from ..rl.envs import check_env_id, env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import fmt_line, write_csv, write_json
 from ..rl.files import remove_stale_temporaries
-from ..rl.policy import read_npz
 from ..rl.limits import (check_choice, check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
                          MAX_GP_LAMBDA)
 from ..rl.training import TrainingInterrupted, restore, rounded_steps_note, run_loop, save_checkpoint
-from ..rl.ppo import OVERRIDABLE as PPO_FUNCTIONS, PPOConfig
+from ..rl.ppo import PPOConfig
+from .overrides import homework_used, log_homework
 from .provenance import run_origin
+from .run_files import (BEST_POLICY, CHECKPOINT, demo_summary, describe_existing, is_new_best, log_demo_notes,
+                        progress_line, resume_command, RUN_FILES, write_summary)
 from .runfolder import existing_run, new_run
 
-CHECKPOINT = "checkpoint.npz"
-BEST_POLICY = "policy_best.npz"
-RUN_FILES = ("config.json", "progress.csv", "policy.npz", BEST_POLICY, "summary.json", CHECKPOINT)
 DEFAULT_CHECKPOINT_EVERY = 10
-HOMEWORK_FUNCTIONS = PPO_FUNCTIONS + CRITIC_FUNCTIONS + BC_FUNCTIONS
-"""The functions a run can be given in place of the package's (``overrides``: name -> function, e.g.
-a student's homework through ``train --homework DIR``); passed down explicitly to PPO, the critic
-and BC, which look them up by name."""
-
-
-def homework_used(overrides: dict | None, algo: str, critic_loss: str = "wd", gp_lambda: float = 10.0) -> list[str]:
-    """The names of ``overrides`` that a run of ``algo`` calls, sorted: what config.json and
-    summary.json list under "homework". The double backprop (``input_gradient``,
-    ``input_gradient_backward``, ``gradient_penalty``) is used only when there is a penalty, and
-    not at all next to a replaced ``wgan_gp_loss``, which brings its own; a replaced
-    ``wgan_gp_loss`` implements Eq. 11 as written, so it refuses ``critic_loss='tanh_wd'``."""
-    overrides = overrides or {}
-    unknown = sorted(set(overrides) - set(HOMEWORK_FUNCTIONS))
-    if unknown:
-        raise ValueError(f"no run can take {', '.join(unknown)} in place of the package's; "
-                         f"known: {', '.join(HOMEWORK_FUNCTIONS)}")
-    if algo == "bc":
-        return sorted(set(BC_FUNCTIONS) & set(overrides))
-    used = set(PPO_FUNCTIONS)
-    if algo == "wdail" and "wgan_gp_loss" in overrides:
-        if critic_loss != "wd":
-            raise ValueError(f"the homework's wgan_gp_loss implements the paper's Eq. 11 (critic loss 'wd'), not "
-                             f"{critic_loss!r}: drop --critic-loss {critic_loss} or the workspace's wgan_gp_loss")
-        used.add("wgan_gp_loss")
-    elif gp_lambda > 0:
-        used |= set(CRITIC_FUNCTIONS) - {"wgan_gp_loss"}
-    return sorted(used & set(overrides))
-
-
-def _log_homework(homework: list[str], log) -> None:
-    if homework:
-        log(f"homework: {', '.join(homework)} from the workspace, in place of the package's")
-
-
-def resume_command(out: str) -> str:
-    return f"python -m wdail_np train --resume {shlex.quote(out)}"
-
-
-def _describe_existing(out: str) -> str:
-    """What the run in ``out`` is, for the message refusing to replace it."""
-    if os.path.lexists(os.path.join(out, "summary.json")):
-        return f"output folder {out!r} already holds a finished run"
-    ckpt = os.path.join(out, CHECKPOINT)
-    if os.path.lexists(ckpt):
-        try:
-            it = json.loads(str(read_npz(ckpt, "checkpoint")["checkpoint/meta"]))["iteration"]
-            where = f" (checkpoint at iteration {it})"
-        except (ValueError, KeyError, TypeError, OSError):
-            where = ""
-        return (f"output folder {out!r} already holds an unfinished run{where}; continue it with "
-                f"'{resume_command(out)}'")
-    return f"output folder {out!r} already holds a run"
-
-
-def _progress_line(row: dict, steps_total: int) -> str:
-    return fmt_line({"it": row.get("iteration", row.get("updates")), "steps": f"{row['env_steps']}/{steps_total}",
-                     "train": row.get("train_return", float("nan")), "eval": row.get("eval_return", float("nan")),
-                     "score": row.get("normalized_score", float("nan")), "W": row.get("w_estimate", float("nan")),
-                     "steps/s": round(row.get("steps_per_second", 0.0))})
-
-
 # ---------------------------------------------------------------------------------------------
 # WDAIL / GAIL
 # ---------------------------------------------------------------------------------------------
@@ -132,7 +66,7 @@ def train_adversarial(cfg: ImitationConfig, out: str, overwrite: bool = False, l
                       checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY, resume: tuple | None = None,
                       overrides: dict | None = None, command: str = "train") -> dict:
     """WDAIL or GAIL into ``out``; returns the summary dict. ``resume`` = ``load_checkpoint(...)``
-    continues that run (``resume.resume_run`` checks it first). ``overrides``: see ``HOMEWORK_FUNCTIONS``.
+    continues that run (``resume.resume_run`` checks it first). ``overrides``: see ``overrides.HOMEWORK_FUNCTIONS``.
     ``command`` ('train', 'demo') is recorded in config.json (``runfolder.new_run``'s rule for
     replacing a run). The folder is held (``runfolder``) until the run ends."""
     with ExitStack() as hold:
@@ -150,7 +84,7 @@ def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overr
         trainer = AdversarialImitation(cfg, overrides=overrides)  # validates env, demos, settings: before DIR
         origin = run_origin(cfg.demos, cfg.env_id)
         config["demos"] = origin.pop("demos")
-        setup = hold.enter_context(new_run(out, RUN_FILES, _describe_existing, overwrite, command, log))
+        setup = hold.enter_context(new_run(out, RUN_FILES, describe_existing, overwrite, command, log))
         steps_used = cfg.iterations * cfg.ppo.rollout_steps  # whole iterations: said once, both recorded
         write_json(setup.path("config.json"),
                    {"command": command, "homework": homework, **config, "steps_used": steps_used,
@@ -158,7 +92,7 @@ def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overr
         rows, wall0 = [], 0.0
         log(f"{cfg.algo} on {cfg.env_id}: shape {cfg.reward_shape} of the {cfg.reward_input} D, {cfg.num_trajs} "
             f"trajectories ({len(trainer.demos)} pairs, every {cfg.subsample}th), {cfg.steps} steps -> {out}")
-        _log_demo_notes(trainer.demos, log)
+        log_demo_notes(trainer.demos, log)
         if rounded_steps_note(cfg.steps, cfg.ppo.rollout_steps, cfg.iterations):
             log(rounded_steps_note(cfg.steps, cfg.ppo.rollout_steps, cfg.iterations))
         save_checkpoint(setup.path(CHECKPOINT), trainer, rows, 0.0, config)
@@ -182,7 +116,7 @@ def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overr
         write_csv(os.path.join(out, "progress.csv"), rows)  # drop rows written after the checkpoint
         log(f"resuming {cfg.algo} on {cfg.env_id} in {out} from iteration {trainer.iterations_done}/{cfg.iterations} "
             f"({trainer.env_steps} env steps)")
-    _log_homework(homework, log)
+    log_homework(homework, log)
 
     def on_row(row):  # progress.csv after every iteration, policy.npz (and policy_best.npz) after evaluations
         write_csv(os.path.join(out, "progress.csv"), rows)
@@ -193,12 +127,12 @@ def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overr
                                           env_steps=int(row["env_steps"]))
 
     run_loop(trainer, cfg.iterations, rows, wall0, os.path.join(out, CHECKPOINT), config, checkpoint_every,
-             resume_command(out), on_row=on_row, line=lambda row: _progress_line(row, cfg.iterations * cfg.ppo.rollout_steps),
+             resume_command(out), on_row=on_row, line=lambda row: progress_line(row, cfg.iterations * cfg.ppo.rollout_steps),
              log=log)
-    return _finish(out, rows, cfg.algo, cfg.env_id, cfg.reward_shape, cfg.num_trajs, cfg.seed,
+    return write_summary(out, rows, cfg.algo, cfg.env_id, cfg.reward_shape, cfg.num_trajs, cfg.seed,
                    {"homework": homework, **{f"time_{k}": v for k, v in trainer.timing.items()}, "subsample": cfg.subsample,
                     "fixed_horizon": cfg.fixed_horizon, "critic_loss": cfg.critic_loss,
-                    "reward_input": cfg.reward_input, **_demo_summary(trainer.demos)}, log)
+                    "reward_input": cfg.reward_input, **demo_summary(trainer.demos)}, log)
 
 
 def _restored_demos(state: dict, cfg: ImitationConfig, path: str):
@@ -214,53 +148,6 @@ def _restored_demos(state: dict, cfg: ImitationConfig, path: str):
     return d
 
 
-def is_new_best(rows: list[dict]) -> bool:
-    """Whether the last row's evaluation beats every earlier one (the first evaluation does):
-    then ``policy_best.npz`` is (re)written. Read from the rows, so a resumed run agrees."""
-    evals = [r["eval_return"] for r in rows if np.isfinite(r.get("eval_return", float("nan")))]
-    return bool(evals) and np.isfinite(rows[-1].get("eval_return", float("nan"))) and \
-        (len(evals) == 1 or evals[-1] > max(evals[:-1]))
-
-
-def _demo_summary(d) -> dict:
-    """What summary.json says of the expert data: the references of the normalised score and
-    the picked trajectories' returns."""
-    return {"expert_return": d.expert_return, "random_return": d.random_return,
-            "random_return_measured": bool(d.random_return_measured),
-            "picked_returns": [float(r) for r in d.picked_returns],
-            "picked_return_mean": float(np.mean(d.picked_returns)) if len(d.picked_returns) else None}
-
-
-def _log_demo_notes(d, log) -> None:
-    if d.random_return_measured:
-        log(f"note: the demo file holds no random-policy return; measured {d.random_return:.1f} "
-            "(uniform random actions, 50 episodes) for the normalised score")
-    warn = spread_warning(d)
-    if warn:
-        log(warn)
-
-
-def _finish(out, rows, algo, env_id, shape, num_trajs, seed, extra, log) -> dict:
-    evals = [r for r in rows if np.isfinite(r.get("eval_return", float("nan")))]
-    scores = [r["normalized_score"] for r in evals if np.isfinite(r.get("normalized_score", float("nan")))]
-    best = max(evals, key=lambda r: r["eval_return"]) if evals else None  # the first of equal returns
-    last = rows[-1]
-    summary = {"algo": algo, "env": env_id, "reward_shape": shape, "num_trajs": num_trajs, "seed": seed,
-               "env_steps": int(last["env_steps"]), "wall_seconds": float(last["wall_seconds"]),
-               "steps_per_second": float(last["steps_per_second"]),
-               "final_eval_return": float(evals[-1]["eval_return"]) if evals else None,
-               "final_normalized_score": float(scores[-1]) if scores else None,
-               "best_normalized_score": float(max(scores)) if scores else None,
-               "best_eval_return": float(best["eval_return"]) if best else None,
-               "best_env_steps": int(best["env_steps"]) if best else None, **extra}
-    write_json(os.path.join(out, "summary.json"), summary)
-    log(f"done: final eval return {summary['final_eval_return']:.1f}, normalised score "
-        f"{summary['final_normalized_score'] if summary['final_normalized_score'] is None else round(summary['final_normalized_score'], 3)}"
-        f" (best {summary['best_normalized_score'] if summary['best_normalized_score'] is None else round(summary['best_normalized_score'], 3)}), {summary['wall_seconds']:.0f} s, "
-        f"{summary['steps_per_second']:.0f} env steps/s -> {out}")
-    return summary
-
-
 # ---------------------------------------------------------------------------------------------
 # BC
 # ---------------------------------------------------------------------------------------------
@@ -269,7 +156,7 @@ def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: 
                              eval_every: int | None = None,
                              overwrite: bool = False, log=print, overrides: dict | None = None) -> dict:
     """BC into ``out`` (``env_steps`` counts evaluation steps only: BC never trains on the env).
-    ``overrides``: see ``HOMEWORK_FUNCTIONS``. The folder is held (``runfolder``) until the run ends."""
+    ``overrides``: see ``overrides.HOMEWORK_FUNCTIONS``. The folder is held (``runfolder``) until the run ends."""
     with ExitStack() as hold:
         return _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, eval_episodes,
                                          eval_every, overwrite, log, overrides, hold)
@@ -283,7 +170,7 @@ def _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cf
     path = demos or shipped_demos_path(env_id)
     d = with_random_return(load_demos(path, num_trajs, subsample, rng, env_id=env_id), env_id)  # before DIR is touched
     origin = run_origin(path, env_id)
-    setup = hold.enter_context(new_run(out, RUN_FILES, _describe_existing, overwrite, "train", log))
+    setup = hold.enter_context(new_run(out, RUN_FILES, describe_existing, overwrite, "train", log))
     write_json(setup.path("config.json"), {"command": "train", "homework": homework, "algo": "bc", "env_id": env_id,
                                                   "num_trajs": num_trajs, "subsample": subsample, "seed": seed,
                                                   **origin, "bc": cfg.to_dict(), "num_expert_pairs": len(d),
@@ -304,7 +191,7 @@ def _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cf
         return row
 
     log(f"bc on {env_id}: {num_trajs} trajectories ({len(d)} pairs), {cfg.updates} updates -> {out}")
-    _log_demo_notes(d, log)
+    log_demo_notes(d, log)
     try:
         with np.errstate(all="ignore"):  # a non-finite loss is reported by train_bc in one line
             policy, rows = train_bc(d, cfg, rng, on_log, overrides)
@@ -319,8 +206,8 @@ def _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cf
     rows.append(final)
     write_csv(os.path.join(out, "progress.csv"), rows)
     policy.save(os.path.join(out, "policy.npz"), env_id=env_id, algo="bc")
-    return _finish(out, rows, "bc", env_id, None, num_trajs, seed,
-                   {"homework": homework, "subsample": subsample, "updates": cfg.updates, **_demo_summary(d)}, log)
+    return write_summary(out, rows, "bc", env_id, None, num_trajs, seed,
+                   {"homework": homework, "subsample": subsample, "updates": cfg.updates, **demo_summary(d)}, log)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -332,7 +219,7 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
                lr: float | None = None, overrides: dict | None = None, command: str = "train", **kw) -> dict:
     """What ``python -m wdail_np train`` runs; checks the arguments first (``experiments.validate``,
     with the flags' names). ``overrides`` ({name: function}, e.g. a student's homework) replace the
-    package's functions (``HOMEWORK_FUNCTIONS``); ``command`` is recorded (``demo`` passes 'demo').
+    package's functions (``overrides.HOMEWORK_FUNCTIONS``); ``command`` is recorded (``demo`` passes 'demo').
 
     ``lr``: the policy's learning rate (PPO's Adam, or BC's); other keywords go to
     ``ImitationConfig`` (e.g. ``critic_lr``, ``eval_episodes``, ``ppo=PPOConfig(...)``)."""

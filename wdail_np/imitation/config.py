@@ -10,7 +10,7 @@ import numpy as np
 
 from ..rl.limits import check_choice
 from ..rl.ppo import PPOConfig
-from .critic import CRITIC_LOSSES
+from .adversary_losses import CRITIC_LOSSES
 from .rewards import REWARD_INPUTS, SHAPES
 
 ALGOS = ("wdail", "gail", "bc")
@@ -77,7 +77,7 @@ class ImitationConfig:
     """Critic passes per iteration during warm-up (the authors' 100)."""
     critic_loss: str = "wd"
     """'wd': the Wasserstein term of Eq. 11 as written; 'tanh_wd': on tanh(D), as the authors'
-    code does (the penalty and the reward keep the raw D; see ``critic.wgan_gp_loss``)."""
+    code does (the penalty and the reward keep the raw D; see ``adversary_losses.wgan_gp_loss``)."""
     critic_dtype: str = "float32"
     """Arithmetic of the critic during training. float32 makes its matrix products 2.3x and tanh
     5x faster on our CPU; every gradient check of the critic runs in float64."""

@@ -30,5 +30,5 @@ and of the package only the command line imports this subpackage:
   ``ppo_loss_and_grads``;
 - BC's training loop looks up ``bc_loss_and_grads``;
 - config.json and summary.json list the names the run used under "homework"
-  (``experiments.train.homework_used``), and a resumed run needs the same ones again.
+  (``experiments.overrides.homework_used``), and a resumed run needs the same ones again.
 """

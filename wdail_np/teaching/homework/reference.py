@@ -9,10 +9,10 @@ package's implementation with the same signature: a workspace function can take 
 """
 from __future__ import annotations
 
-from wdail_np.experiments.train import HOMEWORK_FUNCTIONS as TRAINING_FUNCTIONS
+from wdail_np.experiments.overrides import HOMEWORK_FUNCTIONS as TRAINING_FUNCTIONS
 from wdail_np.imitation import rewards
 from wdail_np.imitation.bc import bc_loss_and_grads
-from wdail_np.imitation.critic import wgan_gp_loss
+from wdail_np.imitation.adversary_losses import wgan_gp_loss
 from wdail_np.imitation.double_backprop import InputGradCache, gradient_penalty, input_gradient, input_gradient_backward
 from wdail_np.nn.checks import random_params
 from wdail_np.nn.distributions import gaussian_log_prob, gaussian_log_prob_backward
