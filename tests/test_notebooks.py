@@ -78,7 +78,11 @@ def _execute(nb, kernels: Path, cwd: Path):
     km = KernelManager(kernel_name=KERNEL_NAME, kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(kernels)]))
     client = NotebookClient(nb, km=km, timeout=CELL_TIMEOUT, startup_timeout=120,
                             kernel_name=KERNEL_NAME, resources={"metadata": {"path": str(cwd)}})
-    client.execute()  # raises CellExecutionError, with the cell's traceback, on any error
+    try:
+        client.execute()  # raises CellExecutionError, with the cell's traceback, on any error
+    finally:  # a kernel manager handed to the client is the caller's to shut down
+        if km.has_kernel:
+            km.shutdown_kernel(now=True)
 
 
 def test_there_is_a_notebook():

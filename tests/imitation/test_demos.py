@@ -7,7 +7,8 @@ import numpy as np
 from wdail_np.imitation.experts import RECORD_SEED_OFFSET
 import pytest
 
-from wdail_np.imitation.demos import DATA_DIR, DemoError, load_demos, read_demo_file, save_demos
+from wdail_np.imitation.demo_file import save_demos
+from wdail_np.imitation.demos import DATA_DIR, DemoError, load_demos, read_demo_file
 from wdail_np.rl.envs import SHIPPED_ENVS, make_env
 from wdail_np.rl.evaluation import run_episodes
 from wdail_np.rl.policy import GaussianPolicy, load_policy, policy_from_arrays
@@ -103,7 +104,7 @@ def test_demo_loader_wrong_dims_for_env(tmp_path):
 
 def test_demo_loader_closes_the_env_it_opens(tmp_path, monkeypatch):
     """With env_id the loader makes an env only for its dimensions, and closes it."""
-    import wdail_np.imitation.demos as demos_module
+    import wdail_np.imitation.demo_file as demos_module  # where the env is opened
     made, closed = [], []
 
     def spy(env_id, **kw):

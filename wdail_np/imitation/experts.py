@@ -35,7 +35,7 @@ from ..rl.files import portable_path, write_csv
 from ..rl.limits import check_int, check_seed, MAX_EPISODES
 from ..rl.policy import policy_from_arrays, read_npz
 from ..rl.ppo import PPOConfig
-from .demos import save_demos
+from .demo_file import save_demos
 
 # rl-baselines3-zoo's tuned PPO settings for the MuJoCo tasks (256-256 ReLU, fan-in init,
 # log-std −2, 512-step rollouts, observation and reward normalisation, constant lr).

@@ -55,7 +55,11 @@ def time_chapter(path: Path, kernels: Path, timeout: int = 7200) -> dict:
     client = NotebookClient(nb, km=km, timeout=timeout, startup_timeout=120, kernel_name="wdail-np-times",
                             resources={"metadata": {"path": str(path.parent)}})
     t0 = time.time()
-    client.execute()
+    try:
+        client.execute()
+    finally:
+        if km.has_kernel:
+            km.shutdown_kernel(now=True)
     wall = time.time() - t0
     out = "".join(o.get("text", "") for o in nb.cells[-1].outputs if o.get("output_type") == "stream")
     return {"wall_seconds": round(wall, 1), "cpu_seconds": round(float(out.strip().splitlines()[-1]), 1)}
