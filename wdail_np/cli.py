@@ -109,7 +109,7 @@ def _report(args) -> int:
 
 
 def _benchmark(args) -> int:
-    return benchmark_main()
+    return benchmark_main(readme=args.readme)
 
 
 def _grids(args) -> int:
@@ -269,6 +269,8 @@ def _add_results(sub) -> None:
 
     bm = sub.add_parser("benchmark", help="the default's benchmark (5 seeds x 3 tasks x 1 and 4 trajectories): "
                                           "per-seed scores, IQM with 95 %% bootstrap CI; reads runs, trains nothing")
+    bm.add_argument("--readme", default=None, metavar="README.md",
+                    help="also fill this file's marked blocks (<!-- benchmark:start --> ...) from the tables")
     bm.set_defaults(func=_benchmark)
 
     hz = sub.add_parser("horizons", help="Experiment 3's policies scored with and without termination")

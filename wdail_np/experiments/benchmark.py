@@ -17,6 +17,7 @@ import numpy as np
 
 from ..rl.files import write_json
 from .grids import RESULTS_DIR, sweep_command, TASKS
+from .report import fill_readme
 from .results import load_run, on_shipped_data
 from .stats import share_at_least, summarize
 from .sweep import grid, is_done
@@ -79,13 +80,9 @@ def _fmt(x) -> str:
     return "–" if x is None or not np.isfinite(x) else f"{x:.2f}"
 
 
-def benchmark_markdown(table: dict, demos: list[dict]) -> str:
-    lines = ["# The default's benchmark", "",
-             f"WDAIL, default settings (`exp` shape of the standardized critic output, critic loss `wd`), 1M env "
-             f"steps, every 20th expert pair; final normalised score of the deterministic policy (10 episodes). "
-             f"IQM = interquartile mean, CI = 95 % stratified bootstrap (5000 resamples); a seed works at ≥ {TAU}.",
-             "", f"Made by `{table['command']}`; read by `python -m wdail_np benchmark`.", "",
-             "| task | trajectories | seeds | final score per seed | mean | IQM [95 % CI] | seeds ≥ 0.8 | best per seed |",
+def cell_table(table: dict) -> list[str]:
+    """The benchmark's table: a row per cell, then the pooled rows."""
+    lines = ["| task | trajectories | seeds | final score per seed | mean | IQM [95 % CI] | seeds ≥ 0.8 | best per seed |",
              "|---|---|---|---|---|---|---|---|"]
     for c in table["cells"]:
         if not c["n"]:
@@ -100,12 +97,33 @@ def benchmark_markdown(table: dict, demos: list[dict]) -> str:
         lines.append(f"| all ({', '.join(p['tasks'])}) | {p['num_trajs']} | {p['n']} runs | min {_fmt(p['min'])} | "
                      f"{_fmt(p['mean'])} | **{_fmt(p['iqm'])}** [{_fmt(lo)}, {_fmt(hi)}] | "
                      f"{round(p['share_at_least_0.8'] * p['n'])} of {p['n']} | |")
+    return lines
+
+
+def demo_table(demos: list[dict]) -> list[str]:
+    """The ``demo --seed S`` runs: a row per seed."""
+    return ["| seed | final | best | minutes | env steps/s |", "|---|---|---|---|---|"] + [
+        f"| {d['seed']} | {_fmt(d['final'])} | {_fmt(d['best'])} | {d['wall_seconds'] / 60:.1f} | "
+        f"{d['steps_per_second']:.0f} |" for d in demos]
+
+
+def benchmark_markdown(table: dict, demos: list[dict]) -> str:
+    lines = ["# The default's benchmark", "",
+             f"WDAIL, default settings (`exp` shape of the standardized critic output, critic loss `wd`), 1M env "
+             f"steps, every 20th expert pair; final normalised score of the deterministic policy (10 episodes). "
+             f"IQM = interquartile mean, CI = 95 % stratified bootstrap (5000 resamples); a seed works at ≥ {TAU}.",
+             "", f"Made by `{table['command']}`; read by `python -m wdail_np benchmark`.", "", *cell_table(table)]
     if demos:
-        lines += ["", "`python -m wdail_np demo --seed S` (600k steps, Hopper-v5, 4 trajectories):", "",
-                  "| seed | final | best | minutes | env steps/s |", "|---|---|---|---|---|"]
-        lines += [f"| {d['seed']} | {_fmt(d['final'])} | {_fmt(d['best'])} | {d['wall_seconds'] / 60:.1f} | "
-                  f"{d['steps_per_second']:.0f} |" for d in demos]
+        lines += ["", "`python -m wdail_np demo --seed S` (600k steps, Hopper-v5, 4 trajectories):", "", *demo_table(demos)]
     return "\n".join(lines) + "\n"
+
+
+def readme_blocks(table: dict) -> dict:
+    """The README's blocks this command fills (``report.fill_readme``): the table, the runs done, the demo seeds."""
+    done = sum(c["n"] for c in table["cells"])
+    return {"benchmark": lambda md: "\n".join(cell_table(table)),
+            "benchmark_done": lambda md: f"**{done} of {len(table['cells']) * len(BENCHMARK['seeds'])} runs are done.**",
+            "demo_seeds": lambda md: "\n".join(demo_table(table["demo_seeds"]))}
 
 
 def plot_benchmark(cells: dict, table: dict, out: str) -> str:
@@ -135,8 +153,9 @@ def plot_benchmark(cells: dict, table: dict, out: str) -> str:
     return out
 
 
-def benchmark_main(root: str = RESULTS_DIR) -> int:
-    """``python -m wdail_np benchmark``: the tables and the figure from the runs that exist."""
+def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print) -> int:
+    """``python -m wdail_np benchmark``: the tables and the figure from the runs that exist; with
+    ``readme``, the README's marked blocks (``readme_blocks``) filled from them."""
     cells = benchmark_runs(root)
     table = benchmark_table(cells)
     table["demo_seeds"] = demo_seeds(os.path.join(root, "demo_seeds"))
@@ -148,7 +167,9 @@ def benchmark_main(root: str = RESULTS_DIR) -> int:
         f.write(md)
     if any(c["n"] for c in table["cells"]):
         plot_benchmark(cells, table, os.path.join(out, "benchmark.png"))
-    print(md)
+    log(md)
     done = sum(c["n"] for c in table["cells"])
-    print(f"{done} of {len(cells) * len(BENCHMARK['seeds'])} runs finished; missing ones: {BENCHMARK['command']}")
+    log(f"{done} of {len(cells) * len(BENCHMARK['seeds'])} runs finished; missing ones: {BENCHMARK['command']}")
+    if readme:
+        log(f"filled {readme}: blocks {', '.join(fill_readme(readme, md, readme_blocks(table)))}")
     return 0

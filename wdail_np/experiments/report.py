@@ -241,14 +241,16 @@ README_BLOCKS = {
 }
 
 
-def fill_readme(readme: str, md: str) -> list[str]:
+def fill_readme(readme: str, md: str, blocks: dict | None = None) -> list[str]:
     """Replace the text between ``<!-- name:start -->`` and ``<!-- name:end -->`` in ``readme`` with
-    ``README_BLOCKS[name](md)`` for every block the file has; returns the names filled. A file with
-    none of the blocks, or a block opened and not closed, is an error and the file is left as it was."""
+    ``blocks[name](md)`` (default ``README_BLOCKS``) for every block the file has; returns the names
+    filled. A file with none of the blocks, or a block opened and not closed, is an error and the
+    file is left as it was."""
+    blocks = README_BLOCKS if blocks is None else blocks
     with open(readme, encoding="utf-8") as f:
         text = f.read()
     filled = []
-    for name, make in README_BLOCKS.items():
+    for name, make in blocks.items():
         start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
         if (start in text) != (end in text) or text.find(start) > text.find(end):
             raise ValueError(f"{readme}: the block '{name}' needs both {start} and {end}, in that order")
@@ -258,7 +260,7 @@ def fill_readme(readme: str, md: str) -> list[str]:
                           flags=re.S)
             filled.append(name)
     if not filled:
-        raise ValueError(f"{readme} has none of the blocks {', '.join(README_BLOCKS)} "
+        raise ValueError(f"{readme} has none of the blocks {', '.join(blocks)} "
                          "(<!-- name:start --> ... <!-- name:end -->)")
     write_text_atomic(readme, text)
     return filled

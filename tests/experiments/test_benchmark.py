@@ -1,0 +1,67 @@
+"""The default's benchmark (``experiments.benchmark``): it reads only finished runs made from the
+shipped data, pools the tasks, writes its files and fills the README's marked blocks."""
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from wdail_np.experiments import benchmark as B
+from wdail_np.rl.files import write_json
+
+from test_results_io import fake_run  # the fake run folders of the results tests (same folder, on sys.path)
+
+
+@pytest.fixture
+def root(tmp_path):
+    r = str(tmp_path / "results")
+    out = os.path.join(r, B.FOLDER)
+    for seed, score in enumerate([0.99, 0.97, 0.95]):
+        fake_run(out, "Hopper-v5", "wdail", "exp", 4, seed, [0.5, score])
+    fake_run(out, "Hopper-v5", "wdail", "exp", 4, 3, [0.2], finished=False)                      # unfinished
+    fake_run(out, "Hopper-v5", "wdail", "exp", 4, 4, [0.5, 0.1], demos_sha256="0" * 64)          # another demo file
+    fake_run(out, "Walker2d-v5", "wdail", "exp", 1, 0, [0.3, 0.7])
+    demo = os.path.join(r, "demo_seeds", "seed-0")
+    os.makedirs(demo)
+    write_json(os.path.join(demo, "summary.json"), {"seed": 0, "final_normalized_score": 0.96, "best_normalized_score": 1.0,
+                                                    "env_steps": 598016, "wall_seconds": 600.0, "steps_per_second": 996.0})
+    return r
+
+
+def test_only_finished_runs_on_the_shipped_data_count(root):
+    cells = B.benchmark_runs(root)
+    assert sorted(r.seed for r in cells[("Hopper-v5", 4)]) == [0, 1, 2]
+    assert [r.final_score for r in cells[("Walker2d-v5", 1)]] == [0.7]
+    assert cells[("HalfCheetah-v5", 4)] == []
+    table = B.benchmark_table(cells, reps=200)
+    hop = next(c for c in table["cells"] if (c["env"], c["num_trajs"]) == ("Hopper-v5", 4))
+    assert hop["scores"] == [0.99, 0.97, 0.95] and np.isclose(hop["mean"], 0.97) and hop["share_at_least_0.8"] == 1.0
+    pooled = {p["num_trajs"]: p for p in table["pooled"]}
+    assert pooled[4]["tasks"] == ["Hopper-v5"] and pooled[1]["share_at_least_0.8"] == 0.0
+
+
+def test_benchmark_main_writes_its_files_and_fills_the_readme(root, tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- benchmark_done:start -->\nold\n<!-- benchmark_done:end -->\n"
+                      "<!-- benchmark:start -->\nold table\n<!-- benchmark:end -->\n"
+                      "<!-- demo_seeds:start -->\n<!-- demo_seeds:end -->\nend\n", encoding="utf-8")
+    lines = []
+    assert B.benchmark_main(root, readme=str(readme), log=lines.append) == 0
+    out = os.path.join(root, B.FOLDER)
+    saved = json.load(open(os.path.join(out, "benchmark.json")))
+    assert saved["demo_seeds"][0]["final"] == 0.96 and os.path.getsize(os.path.join(out, "benchmark.png")) > 0
+    text = readme.read_text(encoding="utf-8")
+    assert "**4 of 30 runs are done.**" in text and "old table" not in text
+    assert "| Hopper-v5 | 4 | 3 | 0.99, 0.97, 0.95 | 0.97 |" in text
+    assert "| 0 | 0.96 | 1.00 | 10.0 | 996 |" in text and text.startswith("intro\n") and text.endswith("end\n")
+    assert any(line.startswith("filled") for line in lines)
+
+
+def test_a_readme_without_the_blocks_is_refused_and_left_alone(root, tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text("no blocks here\n", encoding="utf-8")
+    with pytest.raises(ValueError, match="has none of the blocks benchmark"):
+        B.benchmark_main(root, readme=str(readme), log=lambda *a: None)
+    assert readme.read_text(encoding="utf-8") == "no blocks here\n"
