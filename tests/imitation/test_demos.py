@@ -155,9 +155,20 @@ def test_baselines_layout_keeps_every_trajectory(tmp_path):
     assert d.random_return is None
 
 
+REPLAY_STEPS = 20
+"""Steps of the first episode a replay must repeat. MuJoCo's dynamics amplify last-bit differences
+of the arithmetic (another CPU's BLAS kernels give them), so a whole episode is not reproducible
+across machines: on the machine that checked this, Walker2d's replay left the recording by more
+than 1e-3 after 397 steps and HalfCheetah's after 65, while the recorded actions were the
+policy's to 1.3e-6. The first steps are the same everywhere."""
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id", SHIPPED_ENVS)
 def test_shipped_demos_reproduce_their_expert(env_id):
+    """The stored expert made the shipped pairs: its clipped mean action at every recorded state of
+    the first two episodes is the recorded action (float32 storage), and a replay from the
+    recording seed starts where the recording starts and repeats its first steps."""
     path = os.path.join(DATA_DIR, f"{env_id}.npz")
     if not os.path.exists(path):
         pytest.fail(f"{path} is not shipped")
@@ -168,9 +179,13 @@ def test_shipped_demos_reproduce_their_expert(env_id):
     assert d.expert_return > d.random_return
     pol, meta = policy_from_arrays(a, prefix="expert/")
     assert meta["env_id"] == env_id
+    lo, hi = env.action_space.low, env.action_space.high
+    s0, s2 = a["episode_starts"][0], a["episode_starts"][2]
+    obs, act = a["obs"][s0:s2].astype(np.float64), a["actions"][s0:s2].astype(np.float64)
+    np.testing.assert_allclose(np.clip(pol.mean(pol.obs_norm(obs)), lo, hi), act, rtol=0, atol=1e-5)
     # the recording env was seeded once; episodes follow one another
     meta = json.loads(str(a["meta"]))
     rec_seed = meta.get("record_seed", meta["seed"] + RECORD_SEED_OFFSET)
-    rets, lens = run_episodes(make_env(env_id, seed=rec_seed), pol, 2, deterministic=True)
-    np.testing.assert_allclose(rets, a["ep_returns"][:2], rtol=1e-6)
-    np.testing.assert_array_equal(lens, a["ep_lengths"][:2])
+    _, _, (ep,) = run_episodes(make_env(env_id, seed=rec_seed), pol, 1, deterministic=True, record=True)
+    n = min(REPLAY_STEPS, len(ep["obs"]), a["ep_lengths"][0])
+    np.testing.assert_allclose(ep["obs"][:n], obs[:n], rtol=1e-4, atol=1e-4)
