@@ -59,25 +59,27 @@ def grade_exercise(number: str, answer, log: Callable | None = print, **given) -
         raise KeyError(f"no exercise {number!r}; exercises with a check: {', '.join(EXERCISES)}")
     if set(given) != set(ex.given):
         raise TypeError(f"{ex.label} is graded on {', '.join(ex.given)}; got {', '.join(sorted(given)) or 'nothing'}")
+    r, truth = _grade(ex, answer, given)
+    if log:
+        log(r.line())
+    if r.status == "fail":
+        raise ExerciseError(f"{r.line()}\nyour answer:\n{np.asarray(answer)}\nexpected:\n{np.asarray(truth)}")
+    return r
+
+
+def _grade(ex: Exercise, answer, given: dict) -> tuple[Result, object]:
+    """The grade of ``answer`` and the truth it was compared with (None for an open stub)."""
     chapter = f"ch{int(ex.number.split('.')[0]):02d}"
     if answer is None:
-        r = Result(chapter, ex.label, "skipped", diagnosis="not attempted yet (replace the None in the stub with your answer)")
-        if log:
-            log(r.line())
-        return r
+        return Result(chapter, ex.label, "skipped",
+                      diagnosis="not attempted yet (replace the None in the stub with your answer)"), None
     truth = ex.truth(**given)
     right, err, detail = _difference(ex, answer, truth)
     if right:
-        r = Result(chapter, ex.label, "pass", rel_error=err)
-        if log:
-            log(r.line())
-        return r
+        return Result(chapter, ex.label, "pass", rel_error=err), truth
     named = tuple(m.name for m in ex.mistakes if _is_mistake(ex, answer, m, given, truth))
     diagnosis = "; ".join(m.message for m in ex.mistakes if m.name in named) or detail or "differs from the truth"
-    r = Result(chapter, ex.label, "fail", rel_error=err, diagnosis=diagnosis, detail=detail, mistakes=named)
-    if log:
-        log(r.line())
-    raise ExerciseError(f"{r.line()}\nyour answer:\n{np.asarray(answer)}\nexpected:\n{np.asarray(truth)}")
+    return Result(chapter, ex.label, "fail", rel_error=err, diagnosis=diagnosis, detail=detail, mistakes=named), truth
 
 
 def _is_mistake(ex: Exercise, answer, mistake: Mistake, given: dict, truth) -> bool:
