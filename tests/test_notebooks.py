@@ -15,7 +15,6 @@ Deselect with ``python -m pytest -m "not notebook"``.
 """
 from __future__ import annotations
 
-import json
 import shutil
 import subprocess
 import sys
@@ -23,30 +22,15 @@ from pathlib import Path
 
 import nbformat
 import pytest
-from jupyter_client.kernelspec import KernelSpecManager
-from jupyter_client.manager import KernelManager
-from nbclient import NotebookClient
+
+from wdail_np.teaching.chapter_times import execute_notebook, write_kernelspec
 
 ROOT = Path(__file__).resolve().parents[1]
 NB_DIR = ROOT / "notebooks"
 NOTEBOOKS = sorted(NB_DIR.glob("*.ipynb"))
-KERNEL_NAME = "wdail-np-pytest"
 CELL_TIMEOUT = 900  # seconds per cell
 
 pytestmark = pytest.mark.notebook
-
-
-def _write_kernelspec(kernels: Path, env: dict) -> Path:
-    spec_dir = kernels / KERNEL_NAME
-    spec_dir.mkdir(parents=True)
-    spec = {
-        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
-        "display_name": f"Python ({sys.executable})",
-        "language": "python",
-        "env": env,
-    }
-    (spec_dir / "kernel.json").write_text(json.dumps(spec), encoding="utf-8")
-    return kernels
 
 
 def _package_installed(cwd: Path) -> bool:
@@ -55,7 +39,7 @@ def _package_installed(cwd: Path) -> bool:
 
 @pytest.fixture(scope="module")
 def kernel_dir(tmp_path_factory) -> Path:
-    return _write_kernelspec(tmp_path_factory.mktemp("kernels"), {"WDAIL_FAST": "1"})
+    return write_kernelspec(tmp_path_factory.mktemp("kernels"), {"WDAIL_FAST": "1"})
 
 
 @pytest.fixture(scope="module")
@@ -71,18 +55,11 @@ def course_copy(tmp_path_factory):
     shutil.copytree(NB_DIR, copy, ignore=shutil.ignore_patterns("homework", ".ipynb_checkpoints", "*.TXT"))
     assert not any((p / "pyproject.toml").exists() for p in copy.parents), "a pyproject.toml above the copy"
     env = {"WDAIL_FAST": "1"} if _package_installed(base) else {"WDAIL_FAST": "1", "PYTHONPATH": str(ROOT)}
-    return copy, _write_kernelspec(base / "kernels", env)
+    return copy, write_kernelspec(base / "kernels", env)
 
 
 def _execute(nb, kernels: Path, cwd: Path):
-    km = KernelManager(kernel_name=KERNEL_NAME, kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(kernels)]))
-    client = NotebookClient(nb, km=km, timeout=CELL_TIMEOUT, startup_timeout=120,
-                            kernel_name=KERNEL_NAME, resources={"metadata": {"path": str(cwd)}})
-    try:
-        client.execute()  # raises CellExecutionError, with the cell's traceback, on any error
-    finally:  # a kernel manager handed to the client is the caller's to shut down
-        if km.has_kernel:
-            km.shutdown_kernel(now=True)
+    execute_notebook(nb, kernels, cwd, CELL_TIMEOUT)  # raises CellExecutionError, with the cell's traceback
 
 
 def test_there_is_a_notebook():

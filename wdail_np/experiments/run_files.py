@@ -17,6 +17,8 @@ from ..rl.policy import read_npz
 CHECKPOINT = "checkpoint.npz"
 BEST_POLICY = "policy_best.npz"
 RUN_FILES = ("config.json", "progress.csv", "policy.npz", BEST_POLICY, "summary.json", CHECKPOINT)
+
+
 def resume_command(out: str) -> str:
     return f"python -m wdail_np train --resume {shlex.quote(out)}"
 

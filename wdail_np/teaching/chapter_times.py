@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -32,34 +31,46 @@ _USAGE = ("import resource\n"
           "print(s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime)")
 
 
-def _kernel_dir(base: Path) -> Path:
-    spec = base / "wdail-np-times"
+KERNEL_NAME = "wdail-np"
+
+
+def write_kernelspec(kernels: Path, env: dict) -> Path:
+    """A kernelspec in ``kernels`` whose kernel is this interpreter (``sys.executable``), not whatever
+    ``python`` a global ``python3`` kernelspec finds on PATH, with ``env`` added to its environment."""
+    spec = kernels / KERNEL_NAME
     spec.mkdir(parents=True)
-    env = {k: v for k, v in os.environ.items() if k == "MUJOCO_GL"}
     (spec / "kernel.json").write_text(json.dumps({
         "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
-        "display_name": "wdail_np chapter times", "language": "python", "env": env}), encoding="utf-8")
-    return base
+        "display_name": f"Python ({sys.executable})", "language": "python", "env": env}), encoding="utf-8")
+    return kernels
 
 
-def time_chapter(path: Path, kernels: Path, timeout: int = 7200) -> dict:
-    """Run one chapter in full mode; returns {"wall_seconds", "cpu_seconds"}."""
-    import nbformat
+def execute_notebook(nb, kernels: Path, cwd: Path, timeout: int) -> None:
+    """Run every cell of ``nb`` (in place) in a fresh kernel of ``write_kernelspec``'s spec, working
+    directory ``cwd``; raises nbclient's CellExecutionError, with the cell's traceback, on any error.
+    The kernel is shut down afterwards (nbclient leaves one it was handed alive)."""
     from jupyter_client.kernelspec import KernelSpecManager
     from jupyter_client.manager import KernelManager
     from nbclient import NotebookClient
 
-    nb = nbformat.read(path, as_version=4)
-    nb.cells.append(nbformat.v4.new_code_cell(_USAGE))
-    km = KernelManager(kernel_name="wdail-np-times", kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(kernels)]))
-    client = NotebookClient(nb, km=km, timeout=timeout, startup_timeout=120, kernel_name="wdail-np-times",
-                            resources={"metadata": {"path": str(path.parent)}})
-    t0 = time.time()
+    km = KernelManager(kernel_name=KERNEL_NAME, kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(kernels)]))
+    client = NotebookClient(nb, km=km, timeout=timeout, startup_timeout=120, kernel_name=KERNEL_NAME,
+                            resources={"metadata": {"path": str(cwd)}})
     try:
         client.execute()
     finally:
         if km.has_kernel:
             km.shutdown_kernel(now=True)
+
+
+def time_chapter(path: Path, kernels: Path, timeout: int = 7200) -> dict:
+    """Run one chapter in full mode; returns {"wall_seconds", "cpu_seconds"}."""
+    import nbformat
+
+    nb = nbformat.read(path, as_version=4)
+    nb.cells.append(nbformat.v4.new_code_cell(_USAGE))
+    t0 = time.time()
+    execute_notebook(nb, kernels, path.parent, timeout)
     wall = time.time() - t0
     out = "".join(o.get("text", "") for o in nb.cells[-1].outputs if o.get("output_type") == "stream")
     return {"wall_seconds": round(wall, 1), "cpu_seconds": round(float(out.strip().splitlines()[-1]), 1)}
@@ -79,7 +90,7 @@ def main(argv=None) -> int:
     record.update(command="python -m wdail_np.teaching.chapter_times" + (f" --chapters {' '.join(a.chapters)}" if a.chapters else ""),
                   nproc=os.cpu_count())
     with tempfile.TemporaryDirectory() as tmp:
-        kernels = _kernel_dir(Path(tmp))
+        kernels = write_kernelspec(Path(tmp), {k: v for k, v in os.environ.items() if k == "MUJOCO_GL"})
         for p in paths:
             if p.name in record["chapters"]:
                 print(f"{p.name}: measured already ({record['chapters'][p.name]}), skipped")
