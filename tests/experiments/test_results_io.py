@@ -246,8 +246,9 @@ def test_experiment_status_counts_runs(tmp_path):
     fake_run(out, "Hopper-v5", "wdail", "neg_exp", 4, 1, [0.5], fh=True, finished=False)
     fake_run(out, "Hopper-v5", "wdail", "exp", 1, 0, [0.5])  # not part of the grid
     fake_run(out, "Hopper-v5", "wdail", "linear", 4, 0, [0.5])
-    assert G.experiment_status("exp3_survival_bias", root) == {"expected": 21, "finished": 1, "running": 1,
-                                                               "missing": 19}
+    fake_run(out, "Hopper-v5", "wdail", "linear", 4, 1, [0.5], demos_sha256="0" * 64)  # from an older demo file
+    assert G.experiment_status("exp3_survival_bias", root) == {"expected": 21, "finished": 1, "stale": 1,
+                                                               "running": 1, "missing": 18}
 
 
 def test_format_table():

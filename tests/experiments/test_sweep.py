@@ -5,7 +5,8 @@ import os
 
 import pytest
 
-from wdail_np.experiments.sweep import grid, summarize, sweep_main
+from wdail_np.experiments.provenance import shipped_sha256
+from wdail_np.experiments.sweep import grid, is_finished, stale, summarize, sweep_main
 
 
 def test_grid_names_and_arguments(tmp_path):
@@ -35,3 +36,34 @@ def test_sweep_runs_skips_finished_and_summarizes(tmp_path, capsys):
     assert len(history) == 2 and history[0]["command"].startswith("python -m wdail_np sweep --envs InvertedPendulum-v5")
     assert " --out sw" in history[0]["command"] and str(tmp_path) not in json.dumps(history)  # no machine path
     assert "code_commit" in history[0]
+    # a run made from a demo file no longer shipped is run again, from scratch, by the same command
+    cfg_path = os.path.join(out, "InvertedPendulum-v5", "bc-n2-s0", "config.json")
+    cfg = json.load(open(cfg_path))
+    assert cfg["demos_sha256"] == shipped_sha256("InvertedPendulum-v5")
+    json.dump({**cfg, "demos_sha256": "0" * 64}, open(cfg_path, "w"))
+    assert sweep_main(*args, print_commands=True) == 0
+    pending = capsys.readouterr().out.splitlines()
+    assert len(pending) == 1 and "bc-n2-s0" in pending[0] and pending[0].endswith("--overwrite")
+    lines = []
+    assert sweep_main(*args, log=lines.append) == 0
+    assert "1 finished, 1 to go" in lines[0] and "another demo file" in lines[1] and "000000000000" in lines[1]
+    assert json.load(open(cfg_path))["demos_sha256"] == shipped_sha256("InvertedPendulum-v5")
+
+
+def _finished(folder, **cfg):
+    os.makedirs(folder)
+    json.dump(cfg, open(os.path.join(folder, "config.json"), "w"))
+    json.dump({}, open(os.path.join(folder, "summary.json"), "w"))
+    return str(folder)
+
+
+def test_stale_names_a_finished_run_made_from_another_demo_file(tmp_path):
+    now = shipped_sha256("Hopper-v5")
+    assert stale(_finished(tmp_path / "a", env_id="Hopper-v5", demos_sha256=now)) is None
+    assert is_finished(str(tmp_path / "a"))
+    old = _finished(tmp_path / "b", env_id="Hopper-v5", demos_sha256="ab" * 32)
+    assert stale(old) == f"made from demo file sha256 {'ab' * 6}..., the file shipped now is {now[:12]}..."
+    assert not is_finished(old)
+    assert "no demo file sha256" in stale(_finished(tmp_path / "c", env_id="Hopper-v5"))
+    os.makedirs(tmp_path / "d")  # not finished: not stale, just pending
+    assert stale(str(tmp_path / "d")) is None and not is_finished(str(tmp_path / "d"))

@@ -41,7 +41,7 @@ from __future__ import annotations
 import os
 
 from ..imitation.rewards import PAPER_SHAPES
-from .sweep import command_line, grid, is_done
+from .sweep import command_line, grid, is_done, is_finished, stale
 
 RESULTS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "results")
 TASKS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
@@ -114,15 +114,18 @@ def experiment_dir(name: str, root: str = RESULTS_DIR) -> str:
 
 
 def experiment_status(name: str, root: str = RESULTS_DIR) -> dict:
-    """How far an experiment's own grids have got: {"expected", "finished", "running", "missing"}
-    (counts of run folders; borrowed runs are counted by the experiment that owns them)."""
+    """How far an experiment's own grids have got: {"expected", "finished", "stale", "running", "missing"}
+    (counts of run folders; "stale": finished from a demo file no longer shipped, which the grid's
+    command runs again; borrowed runs are counted by the experiment that owns them)."""
     out = experiment_dir(name, root)
     folders = [f for g in EXPERIMENTS[name]["grids"] for f, _ in
                grid(g["envs"], g["algos"], g["shapes"], g["num_trajs"], g["seeds"], 1, out,
                     fixed_horizon=g.get("fixed_horizon", False))]
-    done = sum(is_done(f) for f in folders)
+    done = sum(is_finished(f) for f in folders)
+    old = sum(stale(f) is not None for f in folders)
     started = sum(os.path.isdir(f) and not is_done(f) for f in folders)
-    return {"expected": len(folders), "finished": done, "running": started, "missing": len(folders) - done - started}
+    return {"expected": len(folders), "finished": done, "stale": old, "running": started,
+            "missing": len(folders) - done - old - started}
 
 
 def grids_main() -> int:
@@ -130,7 +133,8 @@ def grids_main() -> int:
     for name, e in EXPERIMENTS.items():
         st = experiment_status(name)
         print(f"# {e['title']} ({e['paper']}) -> wdail_np/results/{e['folder']}: {st['finished']} of "
-              f"{st['expected']} runs finished, {st['running']} started, {st['missing']} not started")
+              f"{st['expected']} runs finished, {st['stale']} to run again (made from a demo file no longer "
+              f"shipped), {st['running']} started, {st['missing']} not started")
         print(f"# {e['note']}")
         for c in e["commands"]:
             print(c)

@@ -143,12 +143,13 @@ def horizons_markdown(root: str | None = None) -> list[str]:
 
 
 def _status_lines(status: dict[str, dict]) -> list[str]:
-    lines = ["| experiment | folder | runs finished | commands |", "|---|---|---|---|"]
+    lines = ["| experiment | folder | runs finished | to run again (demo file remade) | commands |",
+             "|---|---|---|---|---|"]
     for name, e in G.EXPERIMENTS.items():
         st = status[name]
         borrowed = ", ".join(f"`{k}`" for k in e["borrows"])
         lines.append(f"| {e['title']} | `wdail_np/results/{e['folder']}` | {st['finished']} of {st['expected']}"
-                     + (f" (+ runs borrowed from {borrowed})" if borrowed else "") + " | "
+                     + (f" (+ runs borrowed from {borrowed})" if borrowed else "") + f" | {st.get('stale', 0)} | "
                      + "<br>".join(f"`{c}`" for c in e["commands"]) + " |")
     return lines
 

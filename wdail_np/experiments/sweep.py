@@ -13,7 +13,10 @@ A run is what it says: before anything starts (or is printed), every finished fo
 is checked against the grid's command (``mismatch``: the options the command passes, compared
 with the folder's config.json). A folder holding a run with other settings (a 4096-step run in a
 1M-step grid) is refused by name, never counted as done, never run over, and ``--summarize``
-leaves it out of summary.csv, saying so. The grid itself (envs with shipped demonstrations, algos,
+leaves it out of summary.csv, saying so. A finished run made from another demo file than the one
+shipped now for its task (``stale``: the sha256 in its config.json, or none recorded) is run
+again from scratch (``--overwrite``; the old result stays in git's history), so a grid whose demo
+file was remade is brought up to date by its own command. The grid itself (envs with shipped demonstrations, algos,
 shapes, numbers, no value twice) is checked first (``validate.check_grid``).
 """
 from __future__ import annotations
@@ -28,7 +31,7 @@ import time
 
 from .. import __version__
 from ..rl.files import portable_path, read_json, write_csv, write_json
-from .provenance import code_commit
+from .provenance import code_commit, shipped_sha256
 from .resume import saved_setting
 from .run_files import CHECKPOINT
 from .validate import check_grid, check_out_folder, check_run_record
@@ -79,9 +82,32 @@ def is_done(folder: str) -> bool:
     return os.path.exists(os.path.join(folder, "summary.json"))
 
 
+def stale(folder: str) -> str | None:
+    """For a finished run made from another demo file than the one shipped now for its task: what
+    its record says (None: made from the shipped file, or not finished, or no such task)."""
+    if not is_done(folder):
+        return None
+    try:
+        cfg = read_json(os.path.join(folder, "config.json"), "config.json")
+    except (OSError, ValueError):
+        return None  # an unreadable record is mismatch()'s to report
+    now = shipped_sha256(str(cfg.get("env_id", "")))
+    have = cfg.get("demos_sha256")
+    if now is None or have == now:
+        return None
+    return (f"made from demo file sha256 {have[:12]}..., the file shipped now is {now[:12]}..." if have
+            else "its record names no demo file sha256")
+
+
+def is_finished(folder: str) -> bool:
+    """Finished, and made from the demo file shipped now: a grid's run that needs no re-run."""
+    return is_done(folder) and stale(folder) is None
+
+
 def run_argv(folder: str, argv: list[str]) -> list[str]:
-    """The train command of a pending run: ``--resume`` if it left a checkpoint, else ``--overwrite``."""
-    if os.path.exists(os.path.join(folder, CHECKPOINT)) and os.path.exists(os.path.join(folder, "config.json")):
+    """The train command of a pending run: ``--resume`` if it left a checkpoint, else ``--overwrite``
+    (always for a stale run: a checkpoint it left belongs to the old data)."""
+    if not is_done(folder) and os.path.exists(os.path.join(folder, CHECKPOINT)) and os.path.exists(os.path.join(folder, "config.json")):
         return [*argv, "--resume", folder]
     return [*argv, "--overwrite"]
 
@@ -167,7 +193,8 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
         more = f" ({len(bad) - 1} more such folder(s))" if len(bad) > 1 else ""
         raise ValueError(f"sweep: {bad[0][0]!r} holds a finished run with other settings ({bad[0][1]}){more}; it is "
                          "neither counted nor run over: move it away, or choose another --out")
-    pending = [(f, a) for f, a in runs if not is_done(f)]
+    redo = [f for f, _ in runs if stale(f)]
+    pending = [(f, a) for f, a in runs if not is_finished(f)]
     if print_commands:
         for folder, argv in pending:
             print(shlex.join([sys.executable, "-m", "wdail_np", *run_argv(folder, argv)]))
@@ -181,6 +208,9 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
                     "started": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": [os.path.relpath(f, out) for f, _ in runs]})
     write_json(record, history)
     log(f"sweep: {len(runs)} runs, {len(runs) - len(pending)} finished, {len(pending)} to go, {jobs} at a time -> {out}")
+    if redo:
+        log(f"sweep: {len(redo)} of the {len(pending)} to go finished before from another demo file than the one "
+            f"shipped now and run again (e.g. {os.path.relpath(redo[0], out)}: {stale(redo[0])})")
     running: list[tuple[str, subprocess.Popen, float]] = []
     failed = []
     queue = list(pending)
