@@ -1,4 +1,6 @@
 """The weak-pick file: demonstrations in the baselines layout with one much weaker episode."""
+import json
+
 import numpy as np
 import pytest
 
@@ -43,3 +45,20 @@ def test_weak_frac_outside_zero_one_is_refused(tmp_path):
 def test_command_prints_the_returns(tmp_path, capsys):
     assert main(["--env", "InvertedPendulum-v5", "--out", str(tmp_path / "w.npz"), "--good", "2"]) == 0
     assert '"returns"' in capsys.readouterr().out
+
+
+def test_summarize_scores_against_the_file_and_against_its_good_episodes(tmp_path, capsys):
+    run = tmp_path / "Hopper-v5" / "wdail-exp-n4-s0"
+    run.mkdir(parents=True)
+    (run / "config.json").write_text(json.dumps({"demos": "x.npz", "code_commit": "abc"}))
+    (run / "summary.json").write_text(json.dumps({
+        "env": "Hopper-v5", "seed": 0, "picked_returns": [3000.0, 1000.0, 3000.0, 3000.0], "random_return": 0.0,
+        "final_eval_return": 2700.0, "best_eval_return": 3000.0, "final_normalized_score": 2700 / 2500,
+        "best_normalized_score": 3000 / 2500}))
+    assert main(["--summarize", str(tmp_path)]) == 0
+    assert "| Hopper-v5 | 0 | 1000, 3000, 3000, 3000 | 0 | 1.08 | 1.20 | 0.90 | 1.00 |" in capsys.readouterr().out
+    rows = json.load(open(tmp_path / "weak_pick.json"))["runs"]
+    assert rows[0]["final_vs_good"] == pytest.approx(0.9) and rows[0]["weak_return"] == 1000.0
+    assert (tmp_path / "weak_pick.md").read_text().startswith("# Demonstrations with one weak trajectory")
+    with pytest.raises(ValueError, match="no finished run"):
+        main(["--summarize", str(tmp_path / "empty")])

@@ -8,6 +8,12 @@ not all equally good. With four trajectories in the file, ``train --num-trajs 4`
 all of them, whatever its seed.
 
     python -m wdail_np.experiments.weak_pick --env Hopper-v5 --out FILE.npz [--good 3] [--weak-frac 0.5] [--seed 0]
+    python -m wdail_np.experiments.weak_pick --summarize DIR
+
+``--summarize DIR`` reads the finished runs ``DIR/<env>/<run>/`` made from such files and writes
+``DIR/weak_pick.json`` and ``DIR/weak_pick.md``: each run's final and best normalised score as
+``summary.json`` has it (the expert return of a baselines file is the mean of all its episodes,
+the weak one included) and against the good episodes alone, (R − R_random) / (R_good − R_random).
 
 The noise grows (σ = 0.1, 0.15, 0.225, ...) until one episode's return is at most ``weak_frac``
 times the good episodes' mean; the file records the noisy actions the env executed.
@@ -15,13 +21,17 @@ times the good episodes' mean; the file records the noisy actions the env execut
 from __future__ import annotations
 
 import argparse
+import glob
 import json
+import os
 
 import numpy as np
 
 from ..imitation.demo_file import read_demo_file
 from ..imitation.demos import shipped_demos_path
 from ..rl.envs import clip_action, make_env
+from ..rl.evaluation import normalized_score
+from ..rl.files import read_json, write_json, write_text_atomic
 from ..rl.policy import policy_from_arrays, save_npz_atomic
 
 WEAK_SEED_OFFSET = 30_000
@@ -91,15 +101,62 @@ def weak_pick_file(env_id: str, out: str, good: int = 3, weak_frac: float = 0.5,
             "weak_frac": weak_frac, "seed": seed}
 
 
+def weak_pick_runs(root: str) -> list[dict]:
+    """Every finished run under ``root/<env>/`` with its scores, against the whole file and against
+    its good episodes (the picked returns without the weakest)."""
+    rows = []
+    for path in sorted(glob.glob(os.path.join(root, "*", "*", "summary.json"))):
+        s = read_json(path, "summary.json")
+        cfg = read_json(os.path.join(os.path.dirname(path), "config.json"), "config.json")
+        picked = sorted(s["picked_returns"])
+        good = float(np.mean(picked[1:]))
+        rnd = s["random_return"]
+        rows.append({"env": s["env"], "seed": s["seed"], "run": os.path.relpath(os.path.dirname(path), root),
+                     "demos": cfg.get("demos"), "picked_returns": s["picked_returns"],
+                     "weak_return": picked[0], "good_return": good, "random_return": rnd,
+                     "final_normalized_score": s["final_normalized_score"],
+                     "best_normalized_score": s["best_normalized_score"],
+                     "final_vs_good": normalized_score(s["final_eval_return"], rnd, good),
+                     "best_vs_good": normalized_score(s["best_eval_return"], rnd, good),
+                     "code_commit": cfg.get("code_commit")})
+    return rows
+
+
+def summarize_dir(root: str) -> str:
+    """``root/weak_pick.json`` and ``root/weak_pick.md`` from the finished runs; returns the table."""
+    rows = weak_pick_runs(root)
+    if not rows:
+        raise ValueError(f"--summarize {root!r}: no finished run under {root}/<env>/")
+    lines = ["| task | seed | picked returns (weak one first) | random | final score | best | final vs the good "
+             "episodes | best vs the good episodes |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        rets = ", ".join(f"{x:.0f}" for x in sorted(r["picked_returns"]))
+        lines.append(f"| {r['env']} | {r['seed']} | {rets} | {r['random_return']:.0f} | "
+                     f"{r['final_normalized_score']:.2f} | {r['best_normalized_score']:.2f} | "
+                     f"{r['final_vs_good']:.2f} | {r['best_vs_good']:.2f} |")
+    text = "\n".join(lines) + "\n"
+    write_json(os.path.join(root, "weak_pick.json"), {"runs": rows})
+    write_text_atomic(os.path.join(root, "weak_pick.md"), "# Demonstrations with one weak trajectory among four\n\n"
+                      "Written by `python -m wdail_np.experiments.weak_pick --summarize` from the runs in this "
+                      "folder.\n\n" + text)
+    return text
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m wdail_np.experiments.weak_pick", description=__doc__.split("\n")[0])
-    ap.add_argument("--env", required=True, help="a task with a shipped demo file, e.g. Hopper-v5")
-    ap.add_argument("--out", required=True, help="the .npz to write")
+    ap.add_argument("--env", help="a task with a shipped demo file, e.g. Hopper-v5")
+    ap.add_argument("--out", help="the .npz to write")
     ap.add_argument("--good", type=int, default=3, help="episodes of the shipped expert (default 3)")
     ap.add_argument("--weak-frac", type=float, default=0.5, help="the weak episode's return is at most this "
                     "times the good ones' mean (default 0.5)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--summarize", metavar="DIR", help="summarise the finished runs under DIR instead")
     a = ap.parse_args(argv)
+    if a.summarize:
+        print(summarize_dir(a.summarize), end="")
+        return 0
+    if not (a.env and a.out):
+        ap.error("--env and --out are required (or --summarize DIR)")
     print(json.dumps(weak_pick_file(a.env, a.out, a.good, a.weak_frac, a.seed)))
     return 0
 
