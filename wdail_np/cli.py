@@ -169,7 +169,7 @@ def _add_train(sub) -> None:
     t.add_argument("--env", default=None, help="gymnasium id, e.g. Hopper-v5")
     t.add_argument("--reward-shape", default=None, help="WDAIL reward shape (see rewards.py; default exp)")
     t.add_argument("--num-trajs", type=int, default=None, help="expert trajectories to imitate (default 4)")
-    t.add_argument("--subsample", type=int, default=None, help="keep every k-th expert pair (default 20)")
+    t.add_argument("--subsample", type=int, default=None, help="keep every k-th expert pair (default 20; Walker2d-v5: 1, every pair)")
     t.add_argument("--steps", type=int, default=None,
                    help="env steps (wdail, gail; default 1000000) or gradient steps (bc; default 10000)")
     t.add_argument("--seed", type=int, default=None, help="default 0")
@@ -244,7 +244,8 @@ def _add_sweep(sub) -> None:
     sw.add_argument("--num-trajs", nargs="+", type=int, default=[4])
     sw.add_argument("--seeds", nargs="+", type=int, default=[0])
     sw.add_argument("--steps", type=int, default=1_000_000)
-    sw.add_argument("--subsample", type=int, default=20)
+    sw.add_argument("--subsample", type=int, default=None,
+                    help="passed to train (default: each task's, 20; Walker2d-v5: 1)")
     sw.add_argument("--fixed-horizon", action="store_true")
     sw.add_argument("--critic-loss", choices=CRITIC_LOSSES, default=None, help="passed to train (wdail runs)")
     sw.add_argument("--reward-input", choices=REWARD_INPUTS, default=None, help="passed to train (wdail runs)")

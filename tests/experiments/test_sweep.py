@@ -67,3 +67,16 @@ def test_stale_names_a_finished_run_made_from_another_demo_file(tmp_path):
     assert "no demo file sha256" in stale(_finished(tmp_path / "c", env_id="Hopper-v5"))
     os.makedirs(tmp_path / "d")  # not finished: not stale, just pending
     assert stale(str(tmp_path / "d")) is None and not is_finished(str(tmp_path / "d"))
+
+
+def test_a_grid_writes_each_tasks_default_subsample_into_its_commands_unless_one_is_given(tmp_path):
+    from wdail_np.experiments.benchmark import BENCHMARK
+    from wdail_np.experiments.grids import EXPERIMENTS
+    def sub(runs):
+        return {os.path.dirname(os.path.relpath(f, tmp_path)): a[a.index("--subsample") + 1] for f, a in runs}
+    envs = ["Hopper-v5", "Walker2d-v5"]
+    assert sub(grid(envs, ["wdail"], ["exp"], [1], [0], 1000, str(tmp_path))) == {"Hopper-v5": "20", "Walker2d-v5": "1"}
+    assert sub(grid(envs, ["bc"], ["exp"], [1], [0], 1000, str(tmp_path), 20)) == {"Hopper-v5": "20", "Walker2d-v5": "20"}
+    assert "--subsample" not in BENCHMARK["command"]  # the benchmark measures the defaults
+    for name in ("exp1_reward_shapes", "exp2_algorithms"):  # the paper's grids keep every 20th pair everywhere
+        assert all("--subsample 20 " in c for c in EXPERIMENTS[name]["commands"])

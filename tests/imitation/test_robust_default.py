@@ -149,3 +149,13 @@ def test_expert_from_policy_rerecords_consistent_episodes(tmp_path):
     assert meta["steps"] == 100000  # the training record of the source file is kept
     with pytest.raises(ValueError, match="needs --steps"):
         expert_main("InvertedPendulum-v5", None, 0, str(tmp_path / "x.npz"), **quiet)
+
+
+def test_walker2d_keeps_every_expert_pair_by_default_the_other_tasks_every_20th():
+    from wdail_np.imitation.config import default_subsample, ImitationConfig
+    assert default_subsample("Walker2d-v5") == 1
+    assert default_subsample("Hopper-v5") == default_subsample("HalfCheetah-v5") == 20
+    assert ImitationConfig(env_id="Walker2d-v5").subsample == 1
+    assert ImitationConfig(env_id="Hopper-v5").subsample == 20
+    assert ImitationConfig(env_id="Walker2d-v5", subsample=20).subsample == 20  # an explicit choice is kept
+    assert ImitationConfig.from_record({"env_id": "Walker2d-v5", "subsample": 20}).subsample == 20  # a saved run too

@@ -52,10 +52,10 @@ TASKS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
 # ---------------------------------------------------------------------------------------------
 def sweep_command(out: str, envs, algos, shapes, num_trajs, seeds, steps: int = 1_000_000,
                   fixed_horizon: bool = False, jobs: int = 2, critic_loss: str | None = None,
-                  reward_input: str | None = None) -> str:
+                  reward_input: str | None = None, subsample: int | None = None) -> str:
     """The ``python -m wdail_np sweep`` command line of one grid."""
-    return command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, fixed_horizon=fixed_horizon,
-                        critic_loss=critic_loss, reward_input=reward_input)
+    return command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=subsample,
+                        fixed_horizon=fixed_horizon, critic_loss=critic_loss, reward_input=reward_input)
 
 
 def _experiment(title, paper, folder, grids, note, borrows=None):
@@ -68,6 +68,7 @@ def _experiment(title, paper, folder, grids, note, borrows=None):
 LOSS = "tanh_wd"  # the WDAIL runs of Exp. 1-3 (see the module docstring for why)
 RAW = "raw"  # and they shape the raw D, as the paper (they were made before standardized D became the default)
 EXP3_SHAPES = ("linear", "log_sigmoid", "neg_exp", "exp")
+EXP_SUBSAMPLE = 20  # every 20th pair on all three tasks, as these grids were run (Walker2d's default is now every pair)
 
 
 EXPERIMENTS: dict[str, dict] = {
@@ -75,14 +76,15 @@ EXPERIMENTS: dict[str, dict] = {
         "Experiment 1: the six reward shapes", "Fig. 2 (score vs trajectories), Fig. 3 (learning curves)",
         "exp1_reward_shapes",
         [dict(envs=TASKS, algos=("wdail",), shapes=PAPER_SHAPES, num_trajs=(1, 10), seeds=(0, 1), critic_loss=LOSS,
-              reward_input=RAW)],
+              reward_input=RAW, subsample=EXP_SUBSAMPLE)],
         "6 shapes x 3 tasks x 2 sizes x 2 seeds = 72 WDAIL runs of 1M steps (the paper: 4 sizes, 4 seeds)."),
     "exp2_algorithms": _experiment(
         "Experiment 2: WDAIL vs GAIL vs BC", "Fig. 4 (score vs trajectories), Fig. 5 (learning curves)",
         "exp2_algorithms",
-        [dict(envs=TASKS, algos=("gail", "bc"), shapes=("exp",), num_trajs=(1, 5, 10, 50), seeds=(0, 1)),
+        [dict(envs=TASKS, algos=("gail", "bc"), shapes=("exp",), num_trajs=(1, 5, 10, 50), seeds=(0, 1),
+              subsample=EXP_SUBSAMPLE),
          dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(5, 50), seeds=(0, 1), critic_loss=LOSS,
-              reward_input=RAW)],
+              reward_input=RAW, subsample=EXP_SUBSAMPLE)],
         "GAIL and BC x 4 sizes x 3 tasks x 2 seeds (48 runs, the 24 BC ones about a minute each) and WDAIL exp at "
         "5 and 50 trajectories (12 runs); WDAIL exp at 1 and 10 trajectories is borrowed from Experiment 1 (the "
         "same command and seed give the same run, so running it twice would only cost 12 x 1M steps). exp is "

@@ -30,6 +30,7 @@ import sys
 import time
 
 from .. import __version__
+from ..imitation.config import default_subsample
 from ..rl.files import portable_path, read_json, write_csv, write_json
 from .provenance import code_commit, shipped_sha256
 from .resume import saved_setting
@@ -42,14 +43,16 @@ def run_name(env: str, algo: str, shape: str | None, num_trajs: int, seed: int, 
     return os.path.join(env, f"{tag}-n{num_trajs}-s{seed}" + ("-fh" if fixed_horizon else ""))
 
 
-def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=20, fixed_horizon=False, extra=(),
+def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=None, fixed_horizon=False, extra=(),
          critic_loss=None, reward_input=None):
-    """[(folder, argv), ...] for every run of the grid (shapes apply to wdail only)."""
+    """[(folder, argv), ...] for every run of the grid (shapes apply to wdail only). ``subsample``
+    None: each task's default (``config.default_subsample``), written into every run's command."""
     runs = []
     for env, algo, n, seed in itertools.product(envs, algos, num_trajs, seeds):
         for shape in (shapes if algo == "wdail" else [None]):
             folder = os.path.join(out, run_name(env, algo, shape, n, seed, fixed_horizon))
-            argv = ["train", "--algo", algo, "--env", env, "--num-trajs", str(n), "--subsample", str(subsample),
+            k = default_subsample(env) if subsample is None else subsample
+            argv = ["train", "--algo", algo, "--env", env, "--num-trajs", str(n), "--subsample", str(k),
                     "--seed", str(seed), "--out", folder]
             if algo != "bc":
                 argv += ["--steps", str(steps)]
@@ -182,7 +185,7 @@ def summarize(out: str, runs=None) -> str:
     return dest
 
 
-def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=20, fixed_horizon=False,
+def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
                print_commands=False, log=print, critic_loss=None, reward_input=None) -> int:
     check_out_folder("--out", out)
     check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs)  # before any run starts

@@ -42,7 +42,7 @@ import numpy as np
 from ..imitation.bc import BCConfig, train_bc
 from ..imitation.demos import load_demos, shipped_demos_path, with_random_return
 from ..imitation.rewards import SHAPES
-from ..imitation.config import ALGOS, authors_ppo, ImitationConfig
+from ..imitation.config import ALGOS, authors_ppo, default_subsample, ImitationConfig
 from ..imitation.wdail import AdversarialImitation, demos_from_state
 from ..rl.envs import check_env_id, env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
@@ -91,7 +91,7 @@ def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overr
                     "num_expert_pairs": len(trainer.demos), **origin, "checkpoint_every": checkpoint_every})
         rows, wall0 = [], 0.0
         log(f"{cfg.algo} on {cfg.env_id}: shape {cfg.reward_shape} of the {cfg.reward_input} D, {cfg.num_trajs} "
-            f"trajectories ({len(trainer.demos)} pairs, every {cfg.subsample}th), {cfg.steps} steps -> {out}")
+            f"trajectories ({len(trainer.demos)} pairs, {_every(cfg.subsample)}), {cfg.steps} steps -> {out}")
         log_demo_notes(trainer.demos, log)
         if rounded_steps_note(cfg.steps, cfg.ppo.rollout_steps, cfg.iterations):
             log(rounded_steps_note(cfg.steps, cfg.ppo.rollout_steps, cfg.iterations))
@@ -213,8 +213,16 @@ def _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cf
 # ---------------------------------------------------------------------------------------------
 # entry points
 # ---------------------------------------------------------------------------------------------
+def _every(k: int) -> str:
+    """'every pair', 'every 2nd pair', 'every 20th pair'."""
+    if k == 1:
+        return "every pair"
+    suffix = "th" if 11 <= k % 100 <= 13 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"every {k}{suffix} pair"
+
+
 def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_trajs: int = 4,
-               subsample: int = 20, steps: int | None = None, seed: int = 0, demos: str | None = None,
+               subsample: int | None = None, steps: int | None = None, seed: int = 0, demos: str | None = None,
                overwrite: bool = False, log=print, checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY,
                lr: float | None = None, overrides: dict | None = None, command: str = "train", **kw) -> dict:
     """What ``python -m wdail_np train`` runs; checks the arguments first (``experiments.validate``,
@@ -229,6 +237,7 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
     if steps is not None:
         check_int("--steps", steps, 1, MAX_BC_UPDATES if algo == "bc" else MAX_ENV_STEPS)
     check_int("--num-trajs", num_trajs, 1, MAX_COUNT)
+    subsample = default_subsample(env_id) if subsample is None else subsample
     check_int("--subsample", subsample, 1, MAX_COUNT)
     check_seed("--seed", seed)
     if demos is not None and str(demos).strip() == "":

@@ -17,6 +17,18 @@ ALGOS = ("wdail", "gail", "bc")
 """Every algorithm a run can be (the one list: the command line, the run records and the tables read it)."""
 ADVERSARIAL_ALGOS = ALGOS[:2]
 """The algorithms of the adversarial loop (``ImitationConfig``); BC has its own (``imitation.bc``)."""
+DEFAULT_SUBSAMPLE = 20
+"""Keep every 20th expert pair of each trajectory, from a random offset (the authors' data for
+Hopper and HalfCheetah)."""
+TASK_SUBSAMPLE = {"Walker2d-v5": 1}
+"""Tasks whose default keeps another share of the pairs. Walker2d: every pair, as the authors'
+data for it. With every 20th pair, 1 Walker2d trajectory is 50 pairs, and one seed of five ended
+at 0.31 (README "The default")."""
+
+
+def default_subsample(env_id: str) -> int:
+    """The ``--subsample`` a run on ``env_id`` gets when none is given."""
+    return TASK_SUBSAMPLE.get(env_id, DEFAULT_SUBSAMPLE)
 
 
 def authors_ppo() -> PPOConfig:
@@ -50,8 +62,9 @@ class ImitationConfig:
     x = D as the paper writes it. GAIL always uses 'raw'."""
     num_trajs: int = 4
     """Expert trajectories used (picked at random from the demo file)."""
-    subsample: int = 20
-    """Keep every k-th expert pair of each trajectory, from a random offset."""
+    subsample: int | None = None
+    """Keep every k-th expert pair of each trajectory, from a random offset; None: the task's
+    default (``default_subsample``: every 20th, every pair on Walker2d)."""
     steps: int = 1_000_000
     """Environment steps of the whole run."""
     seed: int = 0
@@ -94,6 +107,8 @@ class ImitationConfig:
         if isinstance(self.ppo, dict):
             self.ppo = PPOConfig(**self.ppo)
         self.critic_hidden = tuple(int(h) for h in self.critic_hidden)
+        if self.subsample is None:
+            self.subsample = default_subsample(self.env_id)
         check_choice("algo for the adversarial loop", self.algo, ADVERSARIAL_ALGOS)
         if self.algo == "gail":
             self.reward_shape = "gail"
