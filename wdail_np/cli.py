@@ -38,7 +38,8 @@ def _expert(args) -> int:
 
 # train options that a resumed run must not contradict (argparse dest names)
 _RUN_OPTIONS = ("algo", "env", "reward_shape", "num_trajs", "subsample", "steps", "seed", "demos", "eval_every",
-                "eval_episodes", "fixed_horizon", "critic_lr", "lr", "critic_loss", "reward_input", "gp_lambda")
+                "eval_episodes", "fixed_horizon", "critic_lr", "lr", "critic_loss", "reward_input", "gp_lambda",
+                "critic_epochs")
 
 
 def _train(args) -> int:
@@ -101,7 +102,7 @@ def _sweep(args) -> int:
         return 0
     return sweep_main(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.jobs, args.out,
                       subsample=args.subsample, fixed_horizon=args.fixed_horizon, print_commands=args.print_commands,
-                      critic_loss=args.critic_loss, reward_input=args.reward_input)
+                      critic_loss=args.critic_loss, reward_input=args.reward_input, critic_epochs=args.critic_epochs)
 
 
 def _report(args) -> int:
@@ -189,6 +190,9 @@ def _add_train(sub) -> None:
     t.add_argument("--gp-lambda", type=float, default=None,
                    help="gradient-penalty weight of the WDAIL critic and the GAIL discriminator (Eq. 13; default 10; "
                         "0 for classic GAIL without a penalty)")
+    t.add_argument("--critic-epochs", type=int, default=None,
+                   help="critic passes over each rollout after the warm-up (default 5: 5 x 2048 / 128 = 80 Adam "
+                        "steps per iteration; 0 freezes the critic after the warm-up)")
     t.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
     t.add_argument("--resume", default=None, metavar="DIR",
                    help="continue the run in DIR from DIR/checkpoint.npz with DIR/config.json's settings")
@@ -249,6 +253,7 @@ def _add_sweep(sub) -> None:
     sw.add_argument("--fixed-horizon", action="store_true")
     sw.add_argument("--critic-loss", choices=CRITIC_LOSSES, default=None, help="passed to train (wdail runs)")
     sw.add_argument("--reward-input", choices=REWARD_INPUTS, default=None, help="passed to train (wdail runs)")
+    sw.add_argument("--critic-epochs", type=int, default=None, help="passed to train (wdail and gail runs)")
     sw.add_argument("--jobs", type=int, default=2)
     sw.add_argument("--out", required=True)
     sw.add_argument("--print-commands", action="store_true", help="print pending train commands and exit")

@@ -58,7 +58,7 @@ def saved_setting(saved: dict, option: str):
             "demos": saved.get("demos_sha256", saved.get("demos_file")), "eval_every": get("eval_every"), "eval_episodes": get("eval_episodes"),
             "fixed_horizon": get("fixed_horizon"), "critic_lr": get("critic_lr"), "critic_loss": get("critic_loss"),
             "reward_input": None if bc else saved.get("reward_input", LEGACY["reward_input"]),
-            "gp_lambda": get("gp_lambda"),
+            "gp_lambda": get("gp_lambda"), "critic_epochs": get("critic_epochs"),
             "lr": bcc.get("lr") if bc else ppo.get("lr")}.get(option)
 
 

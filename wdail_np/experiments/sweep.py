@@ -44,7 +44,7 @@ def run_name(env: str, algo: str, shape: str | None, num_trajs: int, seed: int, 
 
 
 def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=None, fixed_horizon=False, extra=(),
-         critic_loss=None, reward_input=None):
+         critic_loss=None, reward_input=None, critic_epochs=None):
     """[(folder, argv), ...] for every run of the grid (shapes apply to wdail only). ``subsample``
     None: each task's default (``config.default_subsample``), written into every run's command."""
     runs = []
@@ -64,12 +64,14 @@ def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=None, fixe
                 argv += ["--critic-loss", critic_loss]
             if reward_input and algo == "wdail":
                 argv += ["--reward-input", reward_input]
+            if critic_epochs is not None and algo != "bc":
+                argv += ["--critic-epochs", str(critic_epochs)]
             runs.append((folder, argv + list(extra)))
     return runs
 
 
 def command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
-                 critic_loss=None, reward_input=None) -> str:
+                 critic_loss=None, reward_input=None, critic_epochs=None) -> str:
     """The ``python -m wdail_np sweep`` command line of a grid (``subsample`` None: left at its default)."""
     argv = ["python", "-m", "wdail_np", "sweep", "--envs", *envs, "--algos", *algos, "--shapes", *shapes,
             "--num-trajs", *map(str, num_trajs), "--seeds", *map(str, seeds), "--steps", str(steps)]
@@ -78,6 +80,7 @@ def command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsam
     argv += ["--fixed-horizon"] if fixed_horizon else []
     argv += ["--critic-loss", critic_loss] if critic_loss else []
     argv += ["--reward-input", reward_input] if reward_input else []
+    argv += ["--critic-epochs", str(critic_epochs)] if critic_epochs is not None else []
     return shlex.join(argv)
 
 
@@ -115,7 +118,7 @@ def run_argv(folder: str, argv: list[str]) -> list[str]:
     return [*argv, "--overwrite"]
 
 
-_INTS = ("num_trajs", "subsample", "seed", "steps")
+_INTS = ("num_trajs", "subsample", "seed", "steps", "critic_epochs")
 
 
 def grid_settings(argv: list[str]) -> dict:
@@ -161,7 +164,8 @@ def mismatched(runs) -> list[tuple[str, str]]:
 def grid_runs(args) -> list:
     """The grid of a parsed ``sweep`` command line (argparse's namespace)."""
     return grid(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.out, args.subsample,
-                args.fixed_horizon, critic_loss=args.critic_loss, reward_input=getattr(args, "reward_input", None))
+                args.fixed_horizon, critic_loss=args.critic_loss, reward_input=getattr(args, "reward_input", None),
+                critic_epochs=getattr(args, "critic_epochs", None))
 
 
 def summarize(out: str, runs=None) -> str:
@@ -186,11 +190,11 @@ def summarize(out: str, runs=None) -> str:
 
 
 def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
-               print_commands=False, log=print, critic_loss=None, reward_input=None) -> int:
+               print_commands=False, log=print, critic_loss=None, reward_input=None, critic_epochs=None) -> int:
     check_out_folder("--out", out)
     check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs)  # before any run starts
     runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon, critic_loss=critic_loss,
-                reward_input=reward_input)
+                reward_input=reward_input, critic_epochs=critic_epochs)
     bad = mismatched(runs)
     if bad:
         more = f" ({len(bad) - 1} more such folder(s))" if len(bad) > 1 else ""
@@ -206,7 +210,7 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
     history = read_json(record, "sweep_commands.json", kind=list) if os.path.lexists(record) else []
     # --out as the repository sees it (by its name alone when outside): no machine path in the record
     cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, portable_path(out), subsample,
-                       fixed_horizon, critic_loss, reward_input)
+                       fixed_horizon, critic_loss, reward_input, critic_epochs)
     history.append({"command": cmd, "version": __version__, "code_commit": code_commit(),
                     "started": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": [os.path.relpath(f, out) for f, _ in runs]})
     write_json(record, history)

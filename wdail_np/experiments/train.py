@@ -252,6 +252,8 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
         check_float("--critic-lr", kw["critic_lr"])
     if kw.get("gp_lambda") is not None:
         check_float("--gp-lambda", kw["gp_lambda"], 0.0, MAX_GP_LAMBDA, lo_open=False)
+    if kw.get("critic_epochs") is not None:
+        check_int("--critic-epochs", kw["critic_epochs"], 0, MAX_COUNT)
     if algo == "bc":
         eval_episodes = kw.pop("eval_episodes", None)
         eval_episodes = ImitationConfig.eval_episodes if eval_episodes is None else eval_episodes

@@ -108,6 +108,8 @@ def _train(a) -> None:
             check_float(flag, v)
     if a.gp_lambda is not None:
         check_float("--gp-lambda", a.gp_lambda, 0.0, MAX_GP_LAMBDA, lo_open=False)
+    if getattr(a, "critic_epochs", None) is not None:
+        check_int("--critic-epochs", a.critic_epochs, 0, MAX_COUNT)
 
 
 def _evaluate(a) -> None:
@@ -149,6 +151,8 @@ def _sweep(a) -> None:
     if a.summarize and not os.path.isdir(a.out):
         raise ValueError(f"sweep --out {a.out!r}: no such folder (nothing to summarise)")
     check_grid(a.envs, a.algos, a.shapes, a.num_trajs, a.seeds, a.steps, a.subsample, a.jobs)
+    if getattr(a, "critic_epochs", None) is not None:
+        check_int("--critic-epochs", a.critic_epochs, 0, MAX_COUNT)
 
 
 def check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs) -> None:
