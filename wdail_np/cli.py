@@ -110,7 +110,7 @@ def _report(args) -> int:
 
 
 def _benchmark(args) -> int:
-    return benchmark_main(readme=args.readme)
+    return benchmark_main(readme=args.readme, candidate=args.candidate)
 
 
 def _grids(args) -> int:
@@ -277,6 +277,8 @@ def _add_results(sub) -> None:
                                           "per-seed scores, IQM with 95 %% bootstrap CI; reads runs, trains nothing")
     bm.add_argument("--readme", default=None, metavar="README.md",
                     help="also fill this file's marked blocks (<!-- benchmark:start --> ...) from the tables")
+    bm.add_argument("--candidate", default=None, metavar="FOLDER",
+                    help="read a candidate's benchmark (wdail_np/results/FOLDER, e.g. robust_candidate_ce1) instead")
     bm.set_defaults(func=_benchmark)
 
     hz = sub.add_parser("horizons", help="Experiment 3's policies scored with and without termination")

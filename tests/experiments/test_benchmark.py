@@ -65,3 +65,21 @@ def test_a_readme_without_the_blocks_is_refused_and_left_alone(root, tmp_path):
     with pytest.raises(ValueError, match="has none of the blocks benchmark"):
         B.benchmark_main(root, readme=str(readme), log=lambda *a: None)
     assert readme.read_text(encoding="utf-8") == "no blocks here\n"
+
+
+def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
+    name = "robust_candidate_ce1"
+    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 0, [0.4, 0.88])
+    lines = []
+    assert B.benchmark_main(root, log=lines.append, candidate=name) == 0
+    saved = json.load(open(os.path.join(root, name, "benchmark.json")))
+    assert saved["command"].endswith("--out wdail_np/results/robust_candidate_ce1 --critic-epochs 1")
+    hc = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("HalfCheetah-v5", 4))
+    assert hc["scores"] == [0.88] and saved["demo_seeds"] == []  # the demo seeds belong to the default
+    md = open(os.path.join(root, name, "benchmark.md")).read()
+    assert md.startswith("# The candidate's benchmark") and "--critic-epochs 1 (a candidate)" in md
+    assert B.benchmark_command() == B.BENCHMARK["command"] and "--critic-epochs" not in B.BENCHMARK["command"]
+    with pytest.raises(ValueError, match="not a candidate"):
+        B.benchmark_main(root, log=lambda *a: None, candidate="robust_default_typo")
+    with pytest.raises(ValueError, match="does not fill the README"):
+        B.benchmark_main(root, readme="README.md", log=lambda *a: None, candidate=name)

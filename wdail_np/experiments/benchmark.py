@@ -27,12 +27,21 @@ BENCHMARK = dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(4, 1)
                  steps=1_000_000)
 FOLDER = "robust_default"
 BENCHMARK["command"] = sweep_command(f"wdail_np/results/{FOLDER}", **BENCHMARK)
+CANDIDATES = {"robust_candidate_ce1": {"critic_epochs": 1}}
+"""Settings measured for a next default, each with the same grid in its own folder ({folder: the
+options its sweep adds}); ``benchmark --candidate FOLDER`` reads one."""
+
+
+def benchmark_command(folder: str = FOLDER) -> str:
+    """The sweep command of the benchmark in ``folder`` (the default's, or a candidate's)."""
+    grid_of = {k: v for k, v in BENCHMARK.items() if k != "command"}
+    return sweep_command(f"wdail_np/results/{folder}", **grid_of, **CANDIDATES.get(folder, {}))
 DEMO_DIR = os.path.join(RESULTS_DIR, "demo_seeds")  # python -m wdail_np demo --seed S --out .../seed-S
 
 
-def benchmark_runs(root: str = RESULTS_DIR) -> dict[tuple[str, int], list]:
+def benchmark_runs(root: str = RESULTS_DIR, folder: str = FOLDER) -> dict[tuple[str, int], list]:
     """{(env, num_trajs): [Run of each finished seed made from today's shipped data]}."""
-    out = os.path.join(root, FOLDER)
+    out = os.path.join(root, folder)
     b = {k: v for k, v in BENCHMARK.items() if k != "command"}
     cells: dict[tuple[str, int], list] = {}
     for folder, _ in grid(b["envs"], b["algos"], b["shapes"], b["num_trajs"], b["seeds"], b["steps"], out):
@@ -44,10 +53,10 @@ def benchmark_runs(root: str = RESULTS_DIR) -> dict[tuple[str, int], list]:
     return cells
 
 
-def benchmark_table(cells: dict, reps: int = 5000) -> dict:
+def benchmark_table(cells: dict, reps: int = 5000, folder: str = FOLDER) -> dict:
     """Per cell and pooled per number of trajectories: ``stats.summarize`` of the final scores
     (and of the best), with the seeds."""
-    table = {"tau": TAU, "command": BENCHMARK["command"], "cells": [], "pooled": []}
+    table = {"tau": TAU, "command": benchmark_command(folder), "cells": [], "pooled": []}
     for (env, n), runs in cells.items():
         if not runs:
             table["cells"].append({"env": env, "num_trajs": n, "seeds": [], "n": 0})
@@ -107,10 +116,13 @@ def demo_table(demos: list[dict]) -> list[str]:
         f"{d['steps_per_second']:.0f} |" for d in demos]
 
 
-def benchmark_markdown(table: dict, demos: list[dict]) -> str:
-    lines = ["# The default's benchmark", "",
-             f"WDAIL, default settings (`exp` shape of the standardized critic output, critic loss `wd`), 1M env "
-             f"steps, every 20th expert pair; final normalised score of the deterministic policy (10 episodes). "
+def benchmark_markdown(table: dict, demos: list[dict], folder: str = FOLDER) -> str:
+    what = "default settings" if folder == FOLDER else "default settings but " + ", ".join(
+        f"--{k.replace('_', '-')} {v}" for k, v in CANDIDATES[folder].items()) + " (a candidate)"
+    lines = [f"# The {'default' if folder == FOLDER else 'candidate'}'s benchmark", "",
+             f"WDAIL, {what} (`exp` shape of the standardized critic output, critic loss `wd`), 1M env "
+             f"steps, every 20th expert pair (Walker2d every pair); final normalised score of the deterministic "
+             f"policy (10 episodes). "
              f"IQM = interquartile mean, CI = 95 % stratified bootstrap (5000 resamples); a seed works at ≥ {TAU}.",
              "", f"Made by `{table['command']}`; read by `python -m wdail_np benchmark`.", "", *cell_table(table)]
     if demos:
@@ -126,7 +138,7 @@ def readme_blocks(table: dict) -> dict:
             "demo_seeds": lambda md: "\n".join(demo_table(table["demo_seeds"]))}
 
 
-def plot_benchmark(cells: dict, table: dict, out: str) -> str:
+def plot_benchmark(cells: dict, table: dict, out: str, title: str = "WDAIL default") -> str:
     """Final score of every seed (dots) and the cell's IQM with its 95 % interval (bar)."""
     import matplotlib
     matplotlib.use("Agg")
@@ -145,7 +157,7 @@ def plot_benchmark(cells: dict, table: dict, out: str) -> str:
     ax.axhline(1.0, color="0.5", lw=0.8, ls=":", label="expert")
     ax.set_xticks(range(len(labels)), labels)
     ax.set_ylabel("final normalised score")
-    ax.set_title("WDAIL default: IQM with 95 % CI (bars), every seed (dots)")
+    ax.set_title(f"{title}: IQM with 95 % CI (bars), every seed (dots)")
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
@@ -153,23 +165,30 @@ def plot_benchmark(cells: dict, table: dict, out: str) -> str:
     return out
 
 
-def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print) -> int:
+def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print, candidate: str | None = None) -> int:
     """``python -m wdail_np benchmark``: the tables and the figure from the runs that exist; with
-    ``readme``, the README's marked blocks (``readme_blocks``) filled from them."""
-    cells = benchmark_runs(root)
-    table = benchmark_table(cells)
-    table["demo_seeds"] = demo_seeds(os.path.join(root, "demo_seeds"))
-    out = os.path.join(root, FOLDER)
+    ``readme``, the README's marked blocks (``readme_blocks``) filled from them. ``candidate``: a
+    folder of ``CANDIDATES`` instead of the default's (the README is not filled from it)."""
+    if candidate is not None and candidate not in CANDIDATES:
+        raise ValueError(f"benchmark --candidate {candidate!r}: not a candidate; the candidates are {sorted(CANDIDATES)}")
+    if candidate is not None and readme:
+        raise ValueError("benchmark --candidate does not fill the README (it describes the default): leave --readme out")
+    folder = candidate or FOLDER
+    cells = benchmark_runs(root, folder)
+    table = benchmark_table(cells, folder=folder)
+    table["demo_seeds"] = demo_seeds(os.path.join(root, "demo_seeds")) if candidate is None else []
+    out = os.path.join(root, folder)
     os.makedirs(out, exist_ok=True)
     write_json(os.path.join(out, "benchmark.json"), table)
-    md = benchmark_markdown(table, table["demo_seeds"])
+    md = benchmark_markdown(table, table["demo_seeds"], folder)
     with open(os.path.join(out, "benchmark.md"), "w") as f:
         f.write(md)
     if any(c["n"] for c in table["cells"]):
-        plot_benchmark(cells, table, os.path.join(out, "benchmark.png"))
+        plot_benchmark(cells, table, os.path.join(out, "benchmark.png"),
+                       "WDAIL default" if candidate is None else f"WDAIL candidate {candidate}")
     log(md)
     done = sum(c["n"] for c in table["cells"])
-    log(f"{done} of {len(cells) * len(BENCHMARK['seeds'])} runs finished; missing ones: {BENCHMARK['command']}")
+    log(f"{done} of {len(cells) * len(BENCHMARK['seeds'])} runs finished; missing ones: {table['command']}")
     if readme:
         log(f"filled {readme}: blocks {', '.join(fill_readme(readme, md, readme_blocks(table)))}")
     return 0

@@ -52,10 +52,12 @@ TASKS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
 # ---------------------------------------------------------------------------------------------
 def sweep_command(out: str, envs, algos, shapes, num_trajs, seeds, steps: int = 1_000_000,
                   fixed_horizon: bool = False, jobs: int = 2, critic_loss: str | None = None,
-                  reward_input: str | None = None, subsample: int | None = None) -> str:
+                  reward_input: str | None = None, subsample: int | None = None,
+                  critic_epochs: int | None = None) -> str:
     """The ``python -m wdail_np sweep`` command line of one grid."""
     return command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=subsample,
-                        fixed_horizon=fixed_horizon, critic_loss=critic_loss, reward_input=reward_input)
+                        fixed_horizon=fixed_horizon, critic_loss=critic_loss, reward_input=reward_input,
+                        critic_epochs=critic_epochs)
 
 
 def _experiment(title, paper, folder, grids, note, borrows=None):
