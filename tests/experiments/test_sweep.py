@@ -6,7 +6,7 @@ import os
 import pytest
 
 from wdail_np.experiments.provenance import shipped_sha256
-from wdail_np.experiments.sweep import grid, is_finished, stale, summarize, sweep_main
+from wdail_np.experiments.sweep import grid, is_done, stale, summarize, sweep_main
 
 
 def test_grid_names_and_arguments(tmp_path):
@@ -60,13 +60,13 @@ def _finished(folder, **cfg):
 def test_stale_names_a_finished_run_made_from_another_demo_file(tmp_path):
     now = shipped_sha256("Hopper-v5")
     assert stale(_finished(tmp_path / "a", env_id="Hopper-v5", demos_sha256=now)) is None
-    assert is_finished(str(tmp_path / "a"))
+    assert is_done(str(tmp_path / "a"))
     old = _finished(tmp_path / "b", env_id="Hopper-v5", demos_sha256="ab" * 32)
     assert stale(old) == f"made from demo file sha256 {'ab' * 6}..., the file shipped now is {now[:12]}..."
-    assert not is_finished(old)
+    assert is_done(old)  # finished, but from another file: pending for a sweep
     assert "no demo file sha256" in stale(_finished(tmp_path / "c", env_id="Hopper-v5"))
     os.makedirs(tmp_path / "d")  # not finished: not stale, just pending
-    assert stale(str(tmp_path / "d")) is None and not is_finished(str(tmp_path / "d"))
+    assert stale(str(tmp_path / "d")) is None and not is_done(str(tmp_path / "d"))
 
 
 def test_a_grid_writes_each_tasks_default_subsample_into_its_commands_unless_one_is_given(tmp_path):

@@ -7,6 +7,7 @@ import pytest
 
 from wdail_np.experiments.run_files import is_new_best
 from wdail_np.experiments.train import train_main
+from wdail_np.experiments.weak_pick import baselines_arrays, shipped_episodes
 from wdail_np.imitation.demos import load_demos, shipped_demos_path, spread_warning
 from wdail_np.imitation.experts import QUALITY_FRAC, consistent_episodes, expert_main, expert_quality
 from wdail_np.imitation.rewards import compute_reward, REWARD_INPUTS, reward_input
@@ -102,18 +103,7 @@ def test_is_new_best_reads_the_rows():
 
 def _baselines_file(path, env_id="InvertedPendulum-v5", n=4):
     """The shipped expert's first n episodes in the OpenAI-baselines layout (no random return)."""
-    a = read_npz(shipped_demos_path(env_id))
-    s = a["episode_starts"]
-    T = int(max(s[i + 1] - s[i] for i in range(n)))
-    obs = np.zeros((n, T, a["obs"].shape[1]), np.float32)
-    acs = np.zeros((n, T, a["actions"].shape[1]), np.float32)
-    rews = np.zeros((n, T))
-    lens = np.zeros(n, np.int64)
-    for i in range(n):
-        L = s[i + 1] - s[i]
-        obs[i, :L], acs[i, :L], rews[i, :L], lens[i] = a["obs"][s[i]:s[i + 1]], a["actions"][s[i]:s[i + 1]], \
-            a["rewards"][s[i]:s[i + 1]], L
-    np.savez(path, obs=obs, acs=acs, rews=rews, ep_rets=rews.sum(1), ep_lens=lens)
+    np.savez(path, **baselines_arrays(shipped_episodes(env_id, n)[0]))
     return str(path)
 
 

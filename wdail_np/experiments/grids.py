@@ -41,7 +41,7 @@ from __future__ import annotations
 import os
 
 from ..imitation.rewards import PAPER_SHAPES
-from .sweep import command_line, grid, is_done, is_finished, stale
+from .sweep import command_line, grid, is_done, stale
 
 RESULTS_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "results")
 TASKS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
@@ -125,8 +125,8 @@ def experiment_status(name: str, root: str = RESULTS_DIR) -> dict:
     folders = [f for g in EXPERIMENTS[name]["grids"] for f, _ in
                grid(g["envs"], g["algos"], g["shapes"], g["num_trajs"], g["seeds"], 1, out,
                     fixed_horizon=g.get("fixed_horizon", False))]
-    done = sum(is_finished(f) for f in folders)
     old = sum(stale(f) is not None for f in folders)
+    done = sum(is_done(f) for f in folders) - old
     started = sum(os.path.isdir(f) and not is_done(f) for f in folders)
     return {"expected": len(folders), "finished": done, "stale": old, "running": started,
             "missing": len(folders) - done - old - started}

@@ -105,11 +105,6 @@ def stale(folder: str) -> str | None:
             else "its record names no demo file sha256")
 
 
-def is_finished(folder: str) -> bool:
-    """Finished, and made from the demo file shipped now: a grid's run that needs no re-run."""
-    return is_done(folder) and stale(folder) is None
-
-
 def run_argv(folder: str, argv: list[str]) -> list[str]:
     """The train command of a pending run: ``--resume`` if it left a checkpoint, else ``--overwrite``
     (always for a stale run: a checkpoint it left belongs to the old data)."""
@@ -200,8 +195,8 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
         more = f" ({len(bad) - 1} more such folder(s))" if len(bad) > 1 else ""
         raise ValueError(f"sweep: {bad[0][0]!r} holds a finished run with other settings ({bad[0][1]}){more}; it is "
                          "neither counted nor run over: move it away, or choose another --out")
-    redo = [f for f, _ in runs if stale(f)]
-    pending = [(f, a) for f, a in runs if not is_finished(f)]
+    old_data = {f: why for f, _ in runs for why in [stale(f)] if why}  # finished from a demo file no longer shipped
+    pending = [(f, a) for f, a in runs if not is_done(f) or f in old_data]
     if print_commands:
         for folder, argv in pending:
             print(shlex.join([sys.executable, "-m", "wdail_np", *run_argv(folder, argv)]))
@@ -215,9 +210,10 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
                     "started": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": [os.path.relpath(f, out) for f, _ in runs]})
     write_json(record, history)
     log(f"sweep: {len(runs)} runs, {len(runs) - len(pending)} finished, {len(pending)} to go, {jobs} at a time -> {out}")
-    if redo:
-        log(f"sweep: {len(redo)} of the {len(pending)} to go finished before from another demo file than the one "
-            f"shipped now and run again (e.g. {os.path.relpath(redo[0], out)}: {stale(redo[0])})")
+    if old_data:
+        first = next(iter(old_data))
+        log(f"sweep: {len(old_data)} of the {len(pending)} to go finished before from another demo file than the one "
+            f"shipped now and run again (e.g. {os.path.relpath(first, out)}: {old_data[first]})")
     running: list[tuple[str, subprocess.Popen, float]] = []
     failed = []
     queue = list(pending)
