@@ -121,9 +121,24 @@ train_main("wdail", "InvertedPendulum-v5", out, seed=0, log=log, checkpoint_ever
 """
 
 
+def _sigint_default():
+    """In a child: SIGINT back to its default, as in a terminal. A suite started in the background of a
+    script inherits SIGINT ignored, and the training loop rightly keeps ignoring an ignored signal."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.fixture
+def sigint_as_in_a_terminal():
+    """The in-process Ctrl-C tests raise SIGINT: give it Python's handler for the test, whatever the suite inherited."""
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, old)
+
+
 def start(argv):
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT)
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT,
+                         preexec_fn=_sigint_default)
     lines = queue.Queue()
     threading.Thread(target=lambda: [lines.put(ln) for ln in p.stdout] + [lines.put(None)], daemon=True).start()
     return p, lines
@@ -168,7 +183,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_run(tmp_path, reference):
 
 
 @pytest.mark.slow
-def test_sigint_saves_a_checkpoint_and_resume_is_exact(tmp_path, reference):
+def test_sigint_saves_a_checkpoint_and_resume_is_exact(tmp_path, reference, sigint_as_in_a_terminal):
     """Ctrl-C after iteration 3 (not a checkpoint iteration): the loop saves a checkpoint at 3 and
     raises TrainingInterrupted with the resume command; resuming gives the uninterrupted run."""
     out = tmp_path / "interrupted"
@@ -193,7 +208,7 @@ def test_sigint_saves_a_checkpoint_and_resume_is_exact(tmp_path, reference):
     assert_same_final_state(reference, out)
 
 
-def test_second_ctrl_c_stops_at_once_and_keeps_the_last_checkpoint(tmp_path):
+def test_second_ctrl_c_stops_at_once_and_keeps_the_last_checkpoint(tmp_path, sigint_as_in_a_terminal):
     out = tmp_path / "twice"
 
     def log(line):
