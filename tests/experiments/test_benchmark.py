@@ -11,7 +11,13 @@ import pytest
 from wdail_np.experiments import benchmark as B
 from wdail_np.rl.files import write_json
 
-from test_results_io import fake_run  # the fake run folders of the results tests (same folder, on sys.path)
+from test_results_io import fake_run as _fake_run  # the results tests' fake run folders (same folder, on sys.path)
+
+
+def fake_run(*args, settings=None, **kw):
+    """A fake run made with today's defaults (the fake record names only a few settings, and a record
+    without ``reward_input`` is a run from before it existed), plus ``settings``."""
+    return _fake_run(*args, settings={"reward_input": "standardized", **(settings or {})}, **kw)
 
 
 @pytest.fixture
@@ -23,6 +29,7 @@ def root(tmp_path):
     fake_run(out, "Hopper-v5", "wdail", "exp", 4, 3, [0.2], finished=False)                      # unfinished
     fake_run(out, "Hopper-v5", "wdail", "exp", 4, 4, [0.5, 0.1], demos_sha256="0" * 64)          # another demo file
     fake_run(out, "Walker2d-v5", "wdail", "exp", 1, 0, [0.3, 0.7])
+    fake_run(out, "Walker2d-v5", "wdail", "exp", 1, 1, [0.9, 0.9], settings={"critic_epochs": 7})  # not the default
     demo = os.path.join(r, "demo_seeds", "seed-0")
     os.makedirs(demo)
     write_json(os.path.join(demo, "summary.json"), {"seed": 0, "final_normalized_score": 0.96, "best_normalized_score": 1.0,
@@ -30,8 +37,11 @@ def root(tmp_path):
     return r
 
 
-def test_only_finished_runs_on_the_shipped_data_count(root):
-    cells = B.benchmark_runs(root)
+def test_only_finished_runs_on_the_shipped_data_with_the_defaults_count(root):
+    left_out = []
+    cells = B.benchmark_runs(root, left_out=left_out)
+    assert sorted((os.path.basename(f), why) for f, why in left_out) == [
+        ("wdail-exp-n1-s1", "critic_epochs 7 (want 5)"), ("wdail-exp-n4-s4", "made from another demo file")]
     assert sorted(r.seed for r in cells[("Hopper-v5", 4)]) == [0, 1, 2]
     assert [r.final_score for r in cells[("Walker2d-v5", 1)]] == [0.7]
     assert cells[("HalfCheetah-v5", 4)] == []
@@ -57,6 +67,9 @@ def test_benchmark_main_writes_its_files_and_fills_the_readme(root, tmp_path):
     assert "| Hopper-v5 | 4 | 3 | 0.99, 0.97, 0.95 | 0.97 |" in text
     assert "| 0 | 0.96 | 1.00 | 10.0 | 996 |" in text and text.startswith("intro\n") and text.endswith("end\n")
     assert any(line.startswith("filled") for line in lines)
+    assert any(line.startswith("left out") and "critic_epochs 7 (want 5)" in line for line in lines)
+    md = open(os.path.join(out, "benchmark.md")).read()
+    assert "Finished runs left out (2)" in md and "wdail-exp-n1-s1` (critic_epochs 7 (want 5))" in md
 
 
 def test_a_readme_without_the_blocks_is_refused_and_left_alone(root, tmp_path):
@@ -69,7 +82,8 @@ def test_a_readme_without_the_blocks_is_refused_and_left_alone(root, tmp_path):
 
 def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
     name = "robust_candidate_ce1"
-    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 0, [0.4, 0.88])
+    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 0, [0.4, 0.88], settings={"critic_epochs": 1})
+    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 1, [0.4, 0.5])  # the default's 5: left out
     lines = []
     assert B.benchmark_main(root, log=lines.append, candidate=name) == 0
     saved = json.load(open(os.path.join(root, name, "benchmark.json")))

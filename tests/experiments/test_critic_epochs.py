@@ -7,7 +7,7 @@ import pytest
 
 from wdail_np.cli import main as cli_main
 from wdail_np.experiments.resume import saved_setting
-from wdail_np.experiments.sweep import command_line, grid, grid_settings
+from wdail_np.experiments.sweep import command_line, grid, grid_settings, sweep_main
 
 
 def test_a_grid_passes_critic_epochs_to_the_adversarial_runs_only(tmp_path):
@@ -29,6 +29,16 @@ def test_bad_critic_epochs_are_refused_before_anything_is_written(tmp_path, caps
     out = tmp_path / "run"
     code = cli_main(["train", "--env", "InvertedPendulum-v5", "--steps", "2048", "--out", str(out), *argv])
     assert code != 0 and message in capsys.readouterr().err and not out.exists()
+
+
+def test_a_sweep_refuses_bad_critic_epochs_before_any_run_starts(tmp_path, capsys):
+    out = tmp_path / "grid"
+    assert cli_main(["sweep", "--envs", "InvertedPendulum-v5", "--algos", "wdail", "--steps", "2048",
+                     "--critic-epochs", "-1", "--out", str(out)]) != 0
+    assert "--critic-epochs" in capsys.readouterr().err and not out.exists()
+    with pytest.raises(ValueError, match="--critic-epochs"):  # the same check from Python
+        sweep_main(["InvertedPendulum-v5"], ["wdail"], ["exp"], [1], [0], 2048, 1, str(out), critic_epochs=-1)
+    assert not out.exists()
 
 
 @pytest.mark.slow

@@ -23,9 +23,10 @@ from wdail_np.experiments.sweep import grid, run_name  # noqa: E402
 
 
 def fake_run(root, env, algo, shape, n, seed, scores, steps=None, finished=True, fh=False, critic_loss=None,
-             config=True, lengths=None, demos_sha256="shipped"):
+             config=True, lengths=None, demos_sha256="shipped", settings=None):
     """A run folder as train writes it: evaluations ``scores`` at ``steps`` (BC: env_steps 0), made from
-    the shipped demo file unless ``demos_sha256`` names another (None: not recorded)."""
+    the shipped demo file unless ``demos_sha256`` names another (None: not recorded); ``settings``
+    are further fields of its config.json."""
     folder = os.path.join(root, run_name(env, algo, shape, n, seed, fh))
     os.makedirs(folder, exist_ok=True)
     steps = steps if steps is not None else [50_000 * (i + 1) for i in range(len(scores))]
@@ -36,6 +37,7 @@ def fake_run(root, env, algo, shape, n, seed, scores, steps=None, finished=True,
             cfg["critic_loss"] = critic_loss
         if demos_sha256 is not None:
             cfg["demos_sha256"] = shipped_sha256(env) if demos_sha256 == "shipped" else demos_sha256
+        cfg.update(settings or {})
         write_json(os.path.join(folder, "config.json"), cfg)
     rows = []
     for i, (s, x) in enumerate(zip(scores, steps)):

@@ -15,7 +15,8 @@ import os
 
 import numpy as np
 
-from ..rl.files import write_json
+from ..imitation.config import ImitationConfig
+from ..rl.files import portable_path, read_json, write_json
 from .grids import RESULTS_DIR, sweep_command, TASKS
 from .report import fill_readme
 from .results import load_run, on_shipped_data
@@ -39,16 +40,39 @@ def benchmark_command(folder: str = FOLDER) -> str:
 DEMO_DIR = os.path.join(RESULTS_DIR, "demo_seeds")  # python -m wdail_np demo --seed S --out .../seed-S
 
 
-def benchmark_runs(root: str = RESULTS_DIR, folder: str = FOLDER) -> dict[tuple[str, int], list]:
-    """{(env, num_trajs): [Run of each finished seed made from today's shipped data]}."""
+_GRID_FIELDS = ("algo", "env_id", "num_trajs", "seed", "steps", "demos", "reward_shape")
+"""The settings a benchmark's grid sets itself; every other one must be the default's."""
+
+
+def off_default(run_folder: str, folder: str = FOLDER) -> list[str]:
+    """The settings of the run in ``run_folder`` that are not today's defaults (for a candidate's
+    ``folder``: the defaults with the candidate's options), e.g. ``["critic_epochs 5 (want 1)"]``.
+    A benchmark made before a default changed is not a benchmark of the new default."""
+    saved = ImitationConfig.from_record(read_json(os.path.join(run_folder, "config.json"), "config.json")).to_dict()
+    want = ImitationConfig(**{k: saved[k] for k in _GRID_FIELDS}, **CANDIDATES.get(folder, {})).to_dict()
+    flat = lambda d: {**{k: v for k, v in d.items() if k != "ppo"}, **{f"ppo.{k}": v for k, v in d["ppo"].items()}}
+    have, want = flat(saved), flat(want)
+    return [f"{k} {have[k]} (want {want[k]})" for k in want if k not in _GRID_FIELDS and have.get(k) != want[k]]
+
+
+def benchmark_runs(root: str = RESULTS_DIR, folder: str = FOLDER, left_out: list | None = None
+                   ) -> dict[tuple[str, int], list]:
+    """{(env, num_trajs): [Run of each finished seed made from today's shipped data with today's
+    defaults (``off_default``)]}. ``left_out`` collects (run folder, why) of the finished runs that
+    do not count."""
     out = os.path.join(root, folder)
     b = {k: v for k, v in BENCHMARK.items() if k != "command"}
     cells: dict[tuple[str, int], list] = {}
-    for folder, _ in grid(b["envs"], b["algos"], b["shapes"], b["num_trajs"], b["seeds"], b["steps"], out):
-        run = load_run(folder) if is_done(folder) else None
-        key = (os.path.basename(os.path.dirname(folder)), int(folder.rsplit("-n", 1)[1].split("-")[0]))
+    for run_folder, _ in grid(b["envs"], b["algos"], b["shapes"], b["num_trajs"], b["seeds"], b["steps"], out):
+        run = load_run(run_folder) if is_done(run_folder) else None
+        key = (os.path.basename(os.path.dirname(run_folder)), int(run_folder.rsplit("-n", 1)[1].split("-")[0]))
         cells.setdefault(key, [])
-        if run is not None and on_shipped_data(run):
+        if run is None:
+            continue
+        why = ([] if on_shipped_data(run) else ["made from another demo file"]) + off_default(run_folder, folder)
+        if why:
+            (left_out if left_out is not None else []).append((run_folder, "; ".join(why)))
+        else:
             cells[key].append(run)
     return cells
 
@@ -125,6 +149,9 @@ def benchmark_markdown(table: dict, demos: list[dict], folder: str = FOLDER) -> 
              f"policy (10 episodes). "
              f"IQM = interquartile mean, CI = 95 % stratified bootstrap (5000 resamples); a seed works at ≥ {TAU}.",
              "", f"Made by `{table['command']}`; read by `python -m wdail_np benchmark`.", "", *cell_table(table)]
+    if table.get("left_out"):
+        lines += ["", f"Finished runs left out ({len(table['left_out'])}): "
+                  + "; ".join(f"`{x['run']}` ({x['why']})" for x in table["left_out"]) + "."]
     if demos:
         lines += ["", "`python -m wdail_np demo --seed S` (600k steps, Hopper-v5, 4 trajectories):", "", *demo_table(demos)]
     return "\n".join(lines) + "\n"
@@ -174,8 +201,10 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     if candidate is not None and readme:
         raise ValueError("benchmark --candidate does not fill the README (it describes the default): leave --readme out")
     folder = candidate or FOLDER
-    cells = benchmark_runs(root, folder)
+    left_out: list = []
+    cells = benchmark_runs(root, folder, left_out)
     table = benchmark_table(cells, folder=folder)
+    table["left_out"] = [{"run": portable_path(f), "why": why} for f, why in left_out]
     table["demo_seeds"] = demo_seeds(os.path.join(root, "demo_seeds")) if candidate is None else []
     out = os.path.join(root, folder)
     os.makedirs(out, exist_ok=True)
@@ -187,6 +216,8 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
         plot_benchmark(cells, table, os.path.join(out, "benchmark.png"),
                        "WDAIL default" if candidate is None else f"WDAIL candidate {candidate}")
     log(md)
+    for f, why in left_out:
+        log(f"left out {portable_path(f)}: {why}")
     done = sum(c["n"] for c in table["cells"])
     log(f"{done} of {len(cells) * len(BENCHMARK['seeds'])} runs finished; missing ones: {table['command']}")
     if readme:

@@ -187,7 +187,7 @@ def summarize(out: str, runs=None) -> str:
 def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
                print_commands=False, log=print, critic_loss=None, reward_input=None, critic_epochs=None) -> int:
     check_out_folder("--out", out)
-    check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs)  # before any run starts
+    check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs, critic_epochs)  # before any run starts
     runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon, critic_loss=critic_loss,
                 reward_input=reward_input, critic_epochs=critic_epochs)
     bad = mismatched(runs)

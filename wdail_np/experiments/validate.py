@@ -150,12 +150,11 @@ def _sweep(a) -> None:
     check_out_folder("--out", a.out)
     if a.summarize and not os.path.isdir(a.out):
         raise ValueError(f"sweep --out {a.out!r}: no such folder (nothing to summarise)")
-    check_grid(a.envs, a.algos, a.shapes, a.num_trajs, a.seeds, a.steps, a.subsample, a.jobs)
-    if getattr(a, "critic_epochs", None) is not None:
-        check_int("--critic-epochs", a.critic_epochs, 0, MAX_COUNT)
+    check_grid(a.envs, a.algos, a.shapes, a.num_trajs, a.seeds, a.steps, a.subsample, a.jobs,
+               getattr(a, "critic_epochs", None))
 
 
-def check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs) -> None:
+def check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs, critic_epochs=None) -> None:
     """A sweep's grid, before any run starts: every env known and with shipped demonstrations
     (sweep passes no --demos), every algo and shape known, numbers in range, no value twice."""
     bad = [a for a in algos if a not in ALGOS]
@@ -179,6 +178,8 @@ def check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs) ->
     check_int("--steps", steps, 1, MAX_ENV_STEPS)
     if subsample is not None:
         check_int("--subsample", subsample, 1, MAX_COUNT)
+    if critic_epochs is not None:
+        check_int("--critic-epochs", critic_epochs, 0, MAX_COUNT)
     check_int("--jobs", jobs, 1, MAX_JOBS)
 
 
