@@ -365,3 +365,16 @@ def test_runs_are_pooled_only_when_made_from_the_shipped_demo_file(tmp_path):
     assert R.left_out_summary([]).startswith("Every run was made from the demo files shipped now")
     left = []
     assert [x.seed for x in R.load_experiment("exp1_reward_shapes", str(tmp_path / "none"), left_out=left)] == []
+
+
+def test_plot_of_a_folder_that_is_no_run_names_the_folder(tmp_path, capsys):
+    """Found by the fuzz test: the refusal said what was missing but not of which folder."""
+    from wdail_np.cli import main as cli_main
+    folder = tmp_path / "folder"
+    (folder / "sub").mkdir(parents=True)  # a folder, with something in it, but no run's files
+    with pytest.raises(ValueError, match="folder.*not a run folder"):
+        R.load_run(str(folder))
+    assert cli_main(["plot", str(folder), "--out", str(tmp_path / "fig.png")]) != 0
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert str(folder) in line and "not a run folder" in line, line
+    assert not (tmp_path / "fig.png").exists()

@@ -24,3 +24,23 @@ def test_bc_resume_with_a_retyped_demos_field_is_refused(tmp_path, value):
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert r.stderr.strip().splitlines()[-1].startswith("error: --resume")
     assert {f: open(os.path.join(out, f), "rb").read() for f in os.listdir(out)} == before
+
+
+@pytest.mark.parametrize("algo", ["bc", "wdail"])
+def test_resume_with_a_negative_seed_in_the_record_names_the_file_and_the_field(tmp_path, capsys, algo):
+    """Found by the fuzz test: seed -1 is an int, so the type check passed it, and the Generator's
+    'expected non-negative integer' named neither the file nor the field."""
+    from wdail_np.cli import main as cli_main
+    out = tmp_path / algo
+    steps = ["--steps", "20"] if algo == "bc" else ["--steps", "2048", "--eval-every", "2048"]
+    assert cli_main(["train", "--algo", algo, "--env", "InvertedPendulum-v5", *steps, "--eval-episodes", "1",
+                     "--out", str(out)]) == 0
+    (out / "summary.json").unlink()  # an unfinished run
+    cfg = json.loads((out / "config.json").read_text())
+    (out / "config.json").write_text(json.dumps({**cfg, "seed": -1}))
+    before = {f: (out / f).read_bytes() for f in os.listdir(out)}
+    capsys.readouterr()
+    assert cli_main(["train", "--resume", str(out)]) == 2
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "config.json" in line and "seed must be a whole number from 0" in line and "got -1" in line, line
+    assert {f: (out / f).read_bytes() for f in os.listdir(out)} == before

@@ -103,7 +103,8 @@ def load_run(folder: str) -> Run:
                              "file): the file was edited or is not a progress file")
     m = _NAME.match(os.path.basename(os.path.normpath(folder)))
     if not cfg and not summ and m is None:
-        raise ValueError("no config.json or summary.json, and the folder name is not <algo>[-<shape>]-n<N>-s<seed>")
+        raise ValueError(f"{folder!r}: no config.json or summary.json, and the folder name is not "
+                         "<algo>[-<shape>]-n<N>-s<seed>: not a run folder")
     src = {**cfg, **(summ or {})}
     algo = src.get("algo") or m["algo"]
     env = src.get("env") or src.get("env_id") or os.path.basename(os.path.dirname(os.path.normpath(folder)))

@@ -276,6 +276,12 @@ def check_run_record(saved: dict, path: str) -> None:
     if isinstance(every, bool) or not isinstance(every, int) or every < 0:
         raise ValueError(f"{path!r}: checkpoint_every must be a whole number >= 0; got {json_repr(every)} (the file "
                          "was edited): restore it, or pass --checkpoint-every N")
+    if "seed" in saved:  # of the right type but out of range (-1) would reach the Generator unnamed
+        try:
+            check_seed("seed", saved["seed"])
+        except ValueError as e:
+            raise ValueError(f"{path!r}: {e} (the file was edited): restore it, or start the run again with "
+                             "--overwrite") from None
     if algo == "bc":
         for k in ("num_trajs", "subsample", "seed", "bc"):
             if k not in saved:
