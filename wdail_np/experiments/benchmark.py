@@ -52,7 +52,7 @@ def off_default(run_folder: str, folder: str = FOLDER) -> list[str]:
     want = ImitationConfig(**{k: saved[k] for k in _GRID_FIELDS}, **CANDIDATES.get(folder, {})).to_dict()
     flat = lambda d: {**{k: v for k, v in d.items() if k != "ppo"}, **{f"ppo.{k}": v for k, v in d["ppo"].items()}}
     have, want = flat(saved), flat(want)
-    return [f"{k} {have[k]} (want {want[k]})" for k in want if k not in _GRID_FIELDS and have.get(k) != want[k]]
+    return [f"{k} {have[k]} (want {want[k]})" for k in want if k not in _GRID_FIELDS and have[k] != want[k]]
 
 
 def benchmark_runs(root: str = RESULTS_DIR, folder: str = FOLDER, left_out: list | None = None
@@ -62,6 +62,7 @@ def benchmark_runs(root: str = RESULTS_DIR, folder: str = FOLDER, left_out: list
     do not count."""
     out = os.path.join(root, folder)
     b = {k: v for k, v in BENCHMARK.items() if k != "command"}
+    left_out = [] if left_out is None else left_out
     cells: dict[tuple[str, int], list] = {}
     for run_folder, _ in grid(b["envs"], b["algos"], b["shapes"], b["num_trajs"], b["seeds"], b["steps"], out):
         run = load_run(run_folder) if is_done(run_folder) else None
@@ -71,7 +72,7 @@ def benchmark_runs(root: str = RESULTS_DIR, folder: str = FOLDER, left_out: list
             continue
         why = ([] if on_shipped_data(run) else ["made from another demo file"]) + off_default(run_folder, folder)
         if why:
-            (left_out if left_out is not None else []).append((run_folder, "; ".join(why)))
+            left_out.append((run_folder, "; ".join(why)))
         else:
             cells[key].append(run)
     return cells
