@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 
 import numpy as np
 
@@ -28,6 +29,37 @@ import numpy as np
 SHIPPED_ENVS = ("InvertedPendulum-v5", "Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
 # Tasks whose constructor takes terminate_when_unhealthy.
 _HAS_HEALTH = ("Hopper", "Walker2d", "Ant", "Humanoid", "HumanoidStandup")
+
+
+QUIET_MUJOCO_WARNINGS = ("compiler attribute 'settotalmass' is deprecated",)
+"""MuJoCo warnings that ``make_env`` drops. HalfCheetah-v5's model, as gymnasium 1.4 ships it, sets
+``settotalmass``, which MuJoCo 4 compiles with a deprecation warning each time the env is made (at
+every evaluation of a run). Nothing a user can act on; every other MuJoCo warning still prints."""
+
+
+def mujoco_warning_filter(previous=None):
+    """A MuJoCo warning handler that drops ``QUIET_MUJOCO_WARNINGS`` and hands every other message
+    to ``previous`` (a handler in place before), or prints it as MuJoCo does, on stderr."""
+    def warn(message: str) -> None:
+        if any(q in message for q in QUIET_MUJOCO_WARNINGS):
+            return
+        if previous is not None:
+            previous(message)
+        else:
+            print(f"WARNING: {message}", file=sys.stderr, flush=True)
+    return warn
+
+
+def _make_quietly(gym, env_id: str, **kwargs):
+    """``gym.make`` with ``mujoco_warning_filter`` installed while the model compiles, then the
+    handler in place before (MuJoCo's own when it was None) restored."""
+    import mujoco
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(mujoco_warning_filter(previous))
+    try:
+        return gym.make(env_id, **kwargs)
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 def _gym():
@@ -53,7 +85,7 @@ def make_env(env_id: str, seed: int | None = None, fixed_horizon: bool = False, 
             raise ValueError(f"{env_id} has no terminate_when_unhealthy option "
                              f"(fixed-horizon works for {', '.join(_HAS_HEALTH)})")
         kwargs["terminate_when_unhealthy"] = False
-    env = gym.make(env_id, render_mode=render_mode, **kwargs)
+    env = _make_quietly(gym, env_id, render_mode=render_mode, **kwargs)
     if not isinstance(env.action_space, gym.spaces.Box):
         env.close()
         raise ValueError(f"{env_id} has a {type(env.action_space).__name__} action space; "
