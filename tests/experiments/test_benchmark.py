@@ -92,6 +92,10 @@ def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
     assert hc["scores"] == [0.88] and saved["demo_seeds"] == []  # the demo seeds belong to the default
     md = open(os.path.join(root, name, "benchmark.md")).read()
     assert md.startswith("# The candidate's benchmark") and "--critic-epochs 1 (a candidate)" in md
+    assert "every 20th expert pair (Walker2d every pair)" in md
+    assert B.benchmark_main(root, log=lines.append, candidate="robust_candidate_sub1") == 0
+    md = open(os.path.join(root, "robust_candidate_sub1", "benchmark.md")).read()
+    assert "--subsample 1 (a candidate)" in md and "every expert pair;" in md
     assert B.benchmark_command() == B.BENCHMARK["command"] and "--critic-epochs" not in B.BENCHMARK["command"]
     with pytest.raises(ValueError, match="not a candidate"):
         B.benchmark_main(root, log=lambda *a: None, candidate="robust_default_typo")

@@ -28,7 +28,7 @@ BENCHMARK = dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(4, 1)
                  steps=1_000_000)
 FOLDER = "robust_default"
 BENCHMARK["command"] = sweep_command(f"wdail_np/results/{FOLDER}", **BENCHMARK)
-CANDIDATES = {"robust_candidate_ce1": {"critic_epochs": 1}}
+CANDIDATES = {"robust_candidate_ce1": {"critic_epochs": 1}, "robust_candidate_sub1": {"subsample": 1}}
 """Settings measured for a next default, each with the same grid in its own folder ({folder: the
 options its sweep adds}); ``benchmark --candidate FOLDER`` reads one."""
 
@@ -144,9 +144,12 @@ def demo_table(demos: list[dict]) -> list[str]:
 def benchmark_markdown(table: dict, demos: list[dict], folder: str = FOLDER) -> str:
     what = "default settings" if folder == FOLDER else "default settings but " + ", ".join(
         f"--{k.replace('_', '-')} {v}" for k, v in CANDIDATES[folder].items()) + " (a candidate)"
+    k = CANDIDATES.get(folder, {}).get("subsample")
+    pairs = ("every 20th expert pair (Walker2d every pair)" if k is None
+             else "every expert pair" if k == 1 else f"every {k}th expert pair")
     lines = [f"# The {'default' if folder == FOLDER else 'candidate'}'s benchmark", "",
              f"WDAIL, {what} (`exp` shape of the standardized critic output, critic loss `wd`), 1M env "
-             f"steps, every 20th expert pair (Walker2d every pair); final normalised score of the deterministic "
+             f"steps, {pairs}; final normalised score of the deterministic "
              f"policy (10 episodes). "
              f"IQM = interquartile mean, CI = 95 % stratified bootstrap (5000 resamples); a seed works at ≥ {TAU}.",
              "", f"Made by `{table['command']}`; read by `python -m wdail_np benchmark`.", "", *cell_table(table)]
