@@ -44,3 +44,32 @@ def test_resume_with_a_negative_seed_in_the_record_names_the_file_and_the_field(
     line = capsys.readouterr().err.strip().splitlines()[-1]
     assert "config.json" in line and "seed must be a whole number from 0" in line and "got -1" in line, line
     assert {f: (out / f).read_bytes() for f in os.listdir(out)} == before
+
+
+@pytest.mark.parametrize("edit, words", [
+    (("subsample", 0), "subsample must be a positive integer; got 0"),
+    (("num_trajs", -3), "num_trajs must be a positive integer; got -3"),
+    (("bc", "lr", 0), "BCConfig.lr must be a positive finite number; got 0"),
+    (("bc", "val_fraction", 1e300), "BCConfig.val_fraction must be in [0, 1)"),
+    (("bc", "activation", "x"), "BCConfig.activation must be one of"),
+])
+def test_bc_resume_with_an_out_of_range_setting_names_the_file(tmp_path, capsys, edit, words):
+    """Found by the fuzz test: values of the right type but out of range reached the demos or
+    BCConfig, whose refusal named neither the file nor the folder."""
+    from wdail_np.cli import main as cli_main
+    out = tmp_path / "bc"
+    assert cli_main(["train", "--algo", "bc", "--env", "InvertedPendulum-v5", "--steps", "20", "--eval-episodes", "1",
+                     "--out", str(out)]) == 0
+    (out / "summary.json").unlink()  # an unfinished run
+    cfg = json.loads((out / "config.json").read_text())
+    if edit[0] == "bc":
+        cfg["bc"][edit[1]] = edit[2]
+    else:
+        cfg[edit[0]] = edit[1]
+    (out / "config.json").write_text(json.dumps(cfg))
+    before = {f: (out / f).read_bytes() for f in os.listdir(out)}
+    capsys.readouterr()
+    assert cli_main(["train", "--resume", str(out)]) == 2
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "config.json" in line and words in line, line
+    assert {f: (out / f).read_bytes() for f in os.listdir(out)} == before

@@ -290,5 +290,15 @@ def check_run_record(saved: dict, path: str) -> None:
         check_settings(ImitationConfig, {k: saved[k] for k in ("num_trajs", "subsample", "seed", "eval_episodes")
                                          if k in saved}, "", path)
         check_settings(BCConfig, saved["bc"], "bc.", path)
+        # of the right type but out of range (subsample 0, lr 0, val_fraction 1e300) would reach
+        # the demos or BCConfig unnamed
+        try:
+            for k in ("num_trajs", "subsample", "eval_episodes"):
+                if k in saved and saved[k] <= 0:
+                    raise ValueError(f"{k} must be a positive integer; got {json_repr(saved[k])}")
+            BCConfig(**{**saved["bc"], "hidden": tuple(saved["bc"].get("hidden", BCConfig().hidden))})
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{path!r}: {e} (the file was edited): restore it, or start the run again with "
+                             "--overwrite") from None
     else:
         check_settings(ImitationConfig, saved, "", path)

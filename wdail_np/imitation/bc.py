@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from ..nn.distributions import gaussian_log_prob, gaussian_log_prob_backward
+from ..nn.layers import ACTIVATIONS
 from ..nn.optim import Adam
 from ..rl.policy import GaussianPolicy
 from .demos import Demos
@@ -48,6 +49,8 @@ class BCConfig:
             raise ValueError(f"BCConfig.lr must be a positive finite number; got {self.lr}")
         if not 0.0 <= self.val_fraction < 1.0:
             raise ValueError(f"BCConfig.val_fraction must be in [0, 1); got {self.val_fraction}")
+        if self.activation not in ACTIVATIONS:
+            raise ValueError(f"BCConfig.activation must be one of {sorted(ACTIVATIONS)}; got {self.activation!r}")
 
     def to_dict(self) -> dict:
         d = asdict(self)
