@@ -52,6 +52,7 @@ def test_resume_with_a_negative_seed_in_the_record_names_the_file_and_the_field(
     (("bc", "lr", 0), "BCConfig.lr must be a positive finite number; got 0"),
     (("bc", "val_fraction", 1e300), "BCConfig.val_fraction must be in [0, 1)"),
     (("bc", "activation", "x"), "BCConfig.activation must be one of"),
+    (("bc", None, {}), "a bc run's record needs bc.hidden, bc.activation, bc.lr"),
 ])
 def test_bc_resume_with_an_out_of_range_setting_names_the_file(tmp_path, capsys, edit, words):
     """Found by the fuzz test: values of the right type but out of range reached the demos or
@@ -62,7 +63,9 @@ def test_bc_resume_with_an_out_of_range_setting_names_the_file(tmp_path, capsys,
                      "--out", str(out)]) == 0
     (out / "summary.json").unlink()  # an unfinished run
     cfg = json.loads((out / "config.json").read_text())
-    if edit[0] == "bc":
+    if edit[1] is None:
+        cfg["bc"] = edit[2]
+    elif edit[0] == "bc":
         cfg["bc"][edit[1]] = edit[2]
     else:
         cfg[edit[0]] = edit[1]

@@ -290,13 +290,17 @@ def check_run_record(saved: dict, path: str) -> None:
         check_settings(ImitationConfig, {k: saved[k] for k in ("num_trajs", "subsample", "seed", "eval_episodes")
                                          if k in saved}, "", path)
         check_settings(BCConfig, saved["bc"], "bc.", path)
+        missing = [f.name for f in fields(BCConfig) if f.name not in saved["bc"]]
+        if missing:  # every bc record names all of them; resuming with defaults would be another run
+            raise ValueError(f"{path!r}: a bc run's record needs {', '.join('bc.' + m for m in missing)} (the file "
+                             "was edited): restore it, or start the run again with --overwrite")
         # of the right type but out of range (subsample 0, lr 0, val_fraction 1e300) would reach
         # the demos or BCConfig unnamed
         try:
             for k in ("num_trajs", "subsample", "eval_episodes"):
                 if k in saved and saved[k] <= 0:
                     raise ValueError(f"{k} must be a positive integer; got {json_repr(saved[k])}")
-            BCConfig(**{**saved["bc"], "hidden": tuple(saved["bc"].get("hidden", BCConfig().hidden))})
+            BCConfig(**saved["bc"])
         except (TypeError, ValueError) as e:
             raise ValueError(f"{path!r}: {e} (the file was edited): restore it, or start the run again with "
                              "--overwrite") from None
