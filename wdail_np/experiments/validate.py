@@ -298,8 +298,8 @@ def check_run_record(saved: dict, path: str) -> None:
         # the demos or BCConfig unnamed
         try:
             for k in ("num_trajs", "subsample", "eval_episodes"):
-                if k in saved and saved[k] <= 0:
-                    raise ValueError(f"{k} must be a positive integer; got {json_repr(saved[k])}")
+                if k in saved:
+                    check_int(k, saved[k])
             BCConfig(**saved["bc"])
         except (TypeError, ValueError) as e:
             raise ValueError(f"{path!r}: {e} (the file was edited): restore it, or start the run again with "
