@@ -378,3 +378,15 @@ def test_plot_of_a_folder_that_is_no_run_names_the_folder(tmp_path, capsys):
     line = capsys.readouterr().err.strip().splitlines()[-1]
     assert str(folder) in line and "not a run folder" in line, line
     assert not (tmp_path / "fig.png").exists()
+
+
+def test_an_experiment_is_complete_only_with_the_experiments_it_borrows_from(monkeypatch):
+    """Exp. 2's own grid finished while Exp. 1, whose WDAIL runs it borrows, was not: its claims (C6,
+    C8 read WDAIL at 1 and 10 trajectories) lost their 'so far' too early."""
+    done = {"exp1_reward_shapes": False, "exp2_algorithms": True, "exp3_survival_bias": True}
+    monkeypatch.setattr(G, "experiment_status", lambda name, root=None: {"expected": 2, "finished": 2 if done[name] else 1})
+    assert "exp1_reward_shapes" in G.EXPERIMENTS["exp2_algorithms"]["borrows"]
+    assert not G.experiment_complete("exp2_algorithms")
+    assert G.experiment_complete("exp3_survival_bias")  # borrows from wdail_exp_tanh, which has no grid
+    done["exp1_reward_shapes"] = True
+    assert G.experiment_complete("exp2_algorithms") and G.experiment_complete("exp1_reward_shapes")
