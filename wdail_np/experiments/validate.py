@@ -250,8 +250,12 @@ def check_settings(cls, record, where: str, path: str) -> None:
             continue
         want = _kind_ok(default, str(f.type), v)
         if want:
-            raise ValueError(f"{path!r}: {where}{f.name} must be {want}; got {json_repr(v)} (the file was edited): "
-                             "restore it, or start the run again with --overwrite")
+            raise edited(path, f"{where}{f.name} must be {want}; got {json_repr(v)}")
+
+
+def edited(path: str, what: str) -> ValueError:
+    """The refusal of a run record that was edited by hand: the file, what is wrong, what to do."""
+    return ValueError(f"{path!r}: {what} (the file was edited): restore it, or start the run again with --overwrite")
 
 
 def json_repr(v) -> str:
@@ -264,8 +268,7 @@ def check_run_record(saved: dict, path: str) -> None:
     type it takes (``check_settings``), and BC's own block."""
     algo = saved.get("algo")
     if algo not in ALGOS:
-        raise ValueError(f"{path!r}: algo must be one of {list(ALGOS)}; got {json_repr(algo)} (the file was edited): "
-                         "restore it, or start the run again with --overwrite")
+        raise edited(path, f"algo must be one of {list(ALGOS)}; got {json_repr(algo)}")
     if not isinstance(saved.get("env_id"), str):
         raise ValueError(f"{path!r}: env_id must be a gymnasium id; got {json_repr(saved.get('env_id'))}")
     try:
@@ -280,20 +283,17 @@ def check_run_record(saved: dict, path: str) -> None:
         try:
             check_seed("seed", saved["seed"])
         except ValueError as e:
-            raise ValueError(f"{path!r}: {e} (the file was edited): restore it, or start the run again with "
-                             "--overwrite") from None
+            raise edited(path, str(e)) from None
     if algo == "bc":
         for k in ("num_trajs", "subsample", "seed", "bc"):
             if k not in saved:
-                raise ValueError(f"{path!r}: a bc run's record needs {k!r} (the file was edited): restore it, or "
-                                 "start the run again with --overwrite")
+                raise edited(path, f"a bc run's record needs {k!r}")
         check_settings(ImitationConfig, {k: saved[k] for k in ("num_trajs", "subsample", "seed", "eval_episodes")
                                          if k in saved}, "", path)
         check_settings(BCConfig, saved["bc"], "bc.", path)
         missing = [f.name for f in fields(BCConfig) if f.name not in saved["bc"]]
         if missing:  # every bc record names all of them; resuming with defaults would be another run
-            raise ValueError(f"{path!r}: a bc run's record needs {', '.join('bc.' + m for m in missing)} (the file "
-                             "was edited): restore it, or start the run again with --overwrite")
+            raise edited(path, f"a bc run's record needs {', '.join('bc.' + m for m in missing)}")
         # of the right type but out of range (subsample 0, lr 0, val_fraction 1e300) would reach
         # the demos or BCConfig unnamed
         try:
@@ -302,7 +302,6 @@ def check_run_record(saved: dict, path: str) -> None:
                     check_int(k, saved[k])
             BCConfig(**saved["bc"])
         except (TypeError, ValueError) as e:
-            raise ValueError(f"{path!r}: {e} (the file was edited): restore it, or start the run again with "
-                             "--overwrite") from None
+            raise edited(path, str(e)) from None
     else:
         check_settings(ImitationConfig, saved, "", path)
