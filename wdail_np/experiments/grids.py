@@ -133,15 +133,16 @@ def experiment_status(name: str, root: str = RESULTS_DIR) -> dict:
             "missing": len(folders) - done - old - started}
 
 
-def experiment_complete(name: str, root: str = RESULTS_DIR) -> bool:
+def experiment_complete(name: str, root: str = RESULTS_DIR, status: dict | None = None) -> bool:
     """Every run of the experiment's own grids finished from the shipped data, and so has every
     experiment it borrows runs from: Exp. 2's WDAIL cells at 1 and 10 trajectories are Exp. 1's runs,
     so Exp. 2 is not complete before Exp. 1 is. (A borrowed folder that is no experiment, such as
-    Exp. 3's ``wdail_exp_tanh``, has no grid to count.)"""
-    st = experiment_status(name, root)
+    Exp. 3's ``wdail_exp_tanh``, has no grid to count.) ``status``: {name: ``experiment_status``}
+    already read, so that the run folders are not read again."""
+    st = status[name] if status is not None else experiment_status(name, root)
     by_folder = {e["folder"]: n for n, e in EXPERIMENTS.items()}
     return st["finished"] == st["expected"] and all(
-        experiment_complete(by_folder[b], root) for b in EXPERIMENTS[name]["borrows"] if b in by_folder)
+        experiment_complete(by_folder[b], root, status) for b in EXPERIMENTS[name]["borrows"] if b in by_folder)
 
 
 def grids_main() -> int:

@@ -178,7 +178,7 @@ def claims_markdown(root: str | None = None) -> str:
     every_pair_runs = R.load_runs(every_pair, left_out=left) if os.path.isdir(every_pair) else None
     hz = H.table(root)
     status = {n: G.experiment_status(n, root) for n in G.EXPERIMENTS}
-    done = [n for n in G.EXPERIMENTS if G.experiment_complete(n, root)]
+    done = [n for n in G.EXPERIMENTS if G.experiment_complete(n, root, status)]
     ca = C.check_claims(authors, [r for r in hz if r["critic_loss"] == G.LOSS], complete_experiments=done)
     cp = C.check_claims(paper, [r for r in hz if r["critic_loss"] == "wd"])  # no grid of its own: "so far"
     lines = ["# The paper's claims against our runs", "",
