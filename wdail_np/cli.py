@@ -39,7 +39,7 @@ def _expert(args) -> int:
 # train options that a resumed run must not contradict (argparse dest names)
 _RUN_OPTIONS = ("algo", "env", "reward_shape", "num_trajs", "subsample", "steps", "seed", "demos", "eval_every",
                 "eval_episodes", "fixed_horizon", "critic_lr", "lr", "critic_loss", "reward_input", "gp_lambda",
-                "critic_epochs")
+                "critic_epochs", "leave_out_weak")
 
 
 def _train(args) -> int:
@@ -193,6 +193,9 @@ def _add_train(sub) -> None:
     t.add_argument("--critic-epochs", type=int, default=None,
                    help="critic passes over each rollout after the warm-up (default 5: 5 x 2048 / 128 = 80 Adam "
                         "steps per iteration; 0 freezes the critic after the warm-up)")
+    t.add_argument("--leave-out-weak", type=float, default=None, metavar="R",
+                   help="leave out a picked expert trajectory whose return above the random policy's is below R x "
+                        "the picks' median, while such picks are fewer than half (default 0.5; 0 keeps every pick)")
     t.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
     t.add_argument("--resume", default=None, metavar="DIR",
                    help="continue the run in DIR from DIR/checkpoint.npz with DIR/config.json's settings")

@@ -59,6 +59,7 @@ def saved_setting(saved: dict, option: str):
             "fixed_horizon": get("fixed_horizon"), "critic_lr": get("critic_lr"), "critic_loss": get("critic_loss"),
             "reward_input": None if bc else saved.get("reward_input", LEGACY["reward_input"]),
             "gp_lambda": get("gp_lambda"), "critic_epochs": get("critic_epochs"),
+            "leave_out_weak": saved.get("leave_out_weak", LEGACY["leave_out_weak"]),
             "lr": bcc.get("lr") if bc else ppo.get("lr")}.get(option)
 
 
@@ -98,7 +99,8 @@ def _resume_run(out: str, log, checkpoint_every, overrides, given: dict) -> dict
         demos = _saved_demo_file(out, saved, given.get("demos"))
         return train_behavioral_cloning(saved["env_id"], saved["num_trajs"], saved["subsample"], saved["seed"], out,
                                         demos, BCConfig(**bc), eval_episodes=saved.get("eval_episodes", _CONFIG_DEFAULTS["eval_episodes"]),
-                                        overwrite=True, log=log, overrides=overrides)
+                                        overwrite=True, log=log, overrides=overrides,
+                                        leave_out=saved.get("leave_out_weak", LEGACY["leave_out_weak"]))
     ckpt_path = os.path.join(out, CHECKPOINT)
     if not os.path.exists(ckpt_path):
         raise FileNotFoundError(f"--resume {out!r}: there is no {CHECKPOINT} to resume from (the run was made "

@@ -55,12 +55,13 @@ def is_new_best(rows: list[dict]) -> bool:
 
 
 def demo_summary(d) -> dict:
-    """What summary.json says of the expert data: the references of the normalised score and
-    the picked trajectories' returns."""
+    """What summary.json says of the expert data: the references of the normalised score, the
+    returns of every picked trajectory and of those ``demos.leave_out_weak`` left out."""
     return {"expert_return": d.expert_return, "random_return": d.random_return,
             "random_return_measured": bool(d.random_return_measured),
             "picked_returns": [float(r) for r in d.picked_returns],
-            "picked_return_mean": float(np.mean(d.picked_returns)) if len(d.picked_returns) else None}
+            "picked_return_mean": float(np.mean(d.picked_returns)) if len(d.picked_returns) else None,
+            "left_out_returns": d.left_out_returns}
 
 
 def log_demo_notes(d, log) -> None:

@@ -40,9 +40,9 @@ from contextlib import ExitStack
 import numpy as np
 
 from ..imitation.bc import BCConfig, train_bc
-from ..imitation.demos import load_demos, shipped_demos_path, with_random_return
+from ..imitation.demos import LEAVE_OUT_WEAK, leave_out_weak, load_demos, shipped_demos_path, with_random_return
 from ..imitation.rewards import SHAPES
-from ..imitation.config import ALGOS, authors_ppo, default_subsample, ImitationConfig
+from ..imitation.config import ALGOS, authors_ppo, check_leave_out_weak, default_subsample, ImitationConfig
 from ..imitation.wdail import AdversarialImitation, demos_from_state
 from ..rl.envs import check_env_id, env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
@@ -153,26 +153,30 @@ def _restored_demos(state: dict, cfg: ImitationConfig, path: str):
 # ---------------------------------------------------------------------------------------------
 def train_behavioral_cloning(env_id: str, num_trajs: int, subsample: int, seed: int, out: str, demos: str | None = None,
                              cfg: BCConfig | None = None, eval_episodes: int = ImitationConfig.eval_episodes,
-                             eval_every: int | None = None,
-                             overwrite: bool = False, log=print, overrides: dict | None = None) -> dict:
+                             eval_every: int | None = None, overwrite: bool = False, log=print,
+                             overrides: dict | None = None, leave_out: float = LEAVE_OUT_WEAK) -> dict:
     """BC into ``out`` (``env_steps`` counts evaluation steps only: BC never trains on the env).
-    ``overrides``: see ``overrides.HOMEWORK_FUNCTIONS``. The folder is held (``runfolder``) until the run ends."""
+    ``overrides``: see ``overrides.HOMEWORK_FUNCTIONS``; ``leave_out``: ``ImitationConfig.leave_out_weak``.
+    The folder is held (``runfolder``) until the run ends."""
     with ExitStack() as hold:
         return _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, eval_episodes,
-                                         eval_every, overwrite, log, overrides, hold)
+                                         eval_every, overwrite, log, overrides, leave_out, hold)
 
 
 def _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, eval_episodes, eval_every,
-                              overwrite, log, overrides, hold) -> dict:
+                              overwrite, log, overrides, leave_out, hold) -> dict:
     homework = homework_used(overrides, "bc")
     cfg = cfg or BCConfig()
+    check_leave_out_weak(leave_out)
     rng = np.random.default_rng(seed)
     path = demos or shipped_demos_path(env_id)
-    d = with_random_return(load_demos(path, num_trajs, subsample, rng, env_id=env_id), env_id)  # before DIR is touched
+    d = leave_out_weak(with_random_return(load_demos(path, num_trajs, subsample, rng, env_id=env_id), env_id),
+                       leave_out)  # before DIR is touched
     origin = run_origin(path, env_id)
     setup = hold.enter_context(new_run(out, RUN_FILES, describe_existing, overwrite, "train", log))
     write_json(setup.path("config.json"), {"command": "train", "homework": homework, "algo": "bc", "env_id": env_id,
                                                   "num_trajs": num_trajs, "subsample": subsample, "seed": seed,
+                                                  "leave_out_weak": leave_out,
                                                   **origin, "bc": cfg.to_dict(), "num_expert_pairs": len(d),
                                                   "eval_episodes": eval_episodes})
     setup.commit()
@@ -252,18 +256,22 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
         check_float("--critic-lr", kw["critic_lr"])
     if kw.get("gp_lambda") is not None:
         check_float("--gp-lambda", kw["gp_lambda"], 0.0, MAX_GP_LAMBDA, lo_open=False)
+    if kw.get("leave_out_weak") is not None:
+        check_leave_out_weak(kw["leave_out_weak"], "--leave-out-weak")
     if kw.get("critic_epochs") is not None:
         check_int("--critic-epochs", kw["critic_epochs"], 0, MAX_COUNT)
     if algo == "bc":
         eval_episodes = kw.pop("eval_episodes", None)
         eval_episodes = ImitationConfig.eval_episodes if eval_episodes is None else eval_episodes
+        leave_out = kw.pop("leave_out_weak", None)
+        leave_out = LEAVE_OUT_WEAK if leave_out is None else leave_out
         other = sorted(k for k, v in kw.items() if v is not None and v is not False)
         if other:  # refused rather than silently ignored
             raise ValueError(f"bc has no {', '.join('--' + k.replace('_', '-') for k in other)}: "
                              "those settings belong to wdail and gail")
         cfg = BCConfig(**({"updates": steps} if steps is not None else {}), **({"lr": lr} if lr is not None else {}))
         return train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, eval_episodes,
-                                        overwrite=overwrite, log=log, overrides=overrides)
+                                        overwrite=overwrite, log=log, overrides=overrides, leave_out=leave_out)
     if lr is not None:
         ppo = kw.pop("ppo", None) or authors_ppo()
         ppo = PPOConfig(**ppo) if isinstance(ppo, dict) else ppo

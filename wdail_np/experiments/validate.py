@@ -22,7 +22,7 @@ from dataclasses import fields, is_dataclass, MISSING
 from ..imitation.bc import BCConfig
 from ..imitation.demos import shipped_demos_path
 from ..imitation.rewards import SHAPES
-from ..imitation.config import ALGOS, ImitationConfig
+from ..imitation.config import ALGOS, check_leave_out_weak, ImitationConfig
 from ..rl.envs import check_env_id
 from ..rl.limits import (check_choice, check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
                          MAX_GP_LAMBDA, MAX_ITERATIONS, MAX_JOBS)
@@ -110,6 +110,8 @@ def _train(a) -> None:
         check_float("--gp-lambda", a.gp_lambda, 0.0, MAX_GP_LAMBDA, lo_open=False)
     if getattr(a, "critic_epochs", None) is not None:
         check_int("--critic-epochs", a.critic_epochs, 0, MAX_COUNT)
+    if getattr(a, "leave_out_weak", None) is not None:
+        check_leave_out_weak(a.leave_out_weak, "--leave-out-weak")
 
 
 def _evaluate(a) -> None:
@@ -288,8 +290,8 @@ def check_run_record(saved: dict, path: str) -> None:
         for k in ("num_trajs", "subsample", "seed", "bc"):
             if k not in saved:
                 raise edited(path, f"a bc run's record needs {k!r}")
-        check_settings(ImitationConfig, {k: saved[k] for k in ("num_trajs", "subsample", "seed", "eval_episodes")
-                                         if k in saved}, "", path)
+        check_settings(ImitationConfig, {k: saved[k] for k in ("num_trajs", "subsample", "seed", "eval_episodes",
+                                                               "leave_out_weak") if k in saved}, "", path)
         check_settings(BCConfig, saved["bc"], "bc.", path)
         missing = [f.name for f in fields(BCConfig) if f.name not in saved["bc"]]
         if missing:  # every bc record names all of them; resuming with defaults would be another run
@@ -300,6 +302,8 @@ def check_run_record(saved: dict, path: str) -> None:
             for k in ("num_trajs", "subsample", "eval_episodes"):
                 if k in saved:
                     check_int(k, saved[k])
+            if "leave_out_weak" in saved:
+                check_leave_out_weak(saved["leave_out_weak"])
             BCConfig(**saved["bc"])
         except (TypeError, ValueError) as e:
             raise edited(path, str(e)) from None

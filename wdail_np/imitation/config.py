@@ -8,9 +8,10 @@ from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 
-from ..rl.limits import check_choice
+from ..rl.limits import check_choice, check_float
 from ..rl.ppo import PPOConfig
 from .adversary_losses import CRITIC_LOSSES
+from .demos import LEAVE_OUT_WEAK
 from .rewards import REWARD_INPUTS, SHAPES
 
 ALGOS = ("wdail", "gail", "bc")
@@ -71,6 +72,10 @@ class ImitationConfig:
     """Seeds the Generator, the training env and (offset) the evaluation env."""
     demos: str | None = None
     """Demo file; None: the file shipped for env_id."""
+    leave_out_weak: float = LEAVE_OUT_WEAK
+    """Leave out a picked trajectory whose return above the random policy's is below this share
+    of the picks' median, while such picks are a minority (``demos.leave_out_weak``); 0 keeps
+    every pick. The shipped files never trigger it (every episode is ≥ 0.9 × their mean)."""
     critic_hidden: tuple = (100, 100)
     """Hidden widths of the critic / discriminator (tanh)."""
     critic_lr: float = 1e-3
@@ -121,6 +126,7 @@ class ImitationConfig:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)}")
         if self.critic_epochs < 0 or self.warmup_epochs < 0 or self.warmup_iters < 0:
             raise ValueError("critic_epochs, warmup_epochs and warmup_iters must be >= 0")
+        check_leave_out_weak(self.leave_out_weak)
         if not (np.isfinite(self.gp_lambda) and self.gp_lambda >= 0):
             raise ValueError(f"gp_lambda must be a finite number >= 0; got {self.gp_lambda}")
         for name, lr in (("critic_lr", self.critic_lr), ("ppo.lr", self.ppo.lr)):
@@ -146,5 +152,10 @@ class ImitationConfig:
         return d
 
 
+def check_leave_out_weak(ratio, flag: str = "leave_out_weak") -> None:
+    """``leave_out_weak`` is a share from 0 (keep every pick) to 1."""
+    check_float(flag, ratio, 0.0, 1.0, lo_open=False)
+
+
 # settings added after runs were recorded -> the value those runs used
-LEGACY = {"reward_input": "raw"}
+LEGACY = {"reward_input": "raw", "leave_out_weak": 0.0}

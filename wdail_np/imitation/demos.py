@@ -1,6 +1,7 @@
 """Expert demonstrations for imitation: the shipped files (``DATA_DIR``), ``load_demos`` (validated by
 ``demo_file``, then ``num_trajs`` trajectories picked and subsampled), the random-policy return a
-normalised score needs, and the one-line note when the picked trajectories differ a lot in return.
+normalised score needs, the rule that leaves out a picked trajectory far weaker than the others
+(``leave_out_weak``), and the one-line note when the picked trajectories differ a lot in return.
 """
 from __future__ import annotations
 
@@ -12,8 +13,8 @@ import numpy as np
 from ..rl.evaluation import random_policy_return
 from .demo_file import DemoError, read_demo_file, read_episodes
 
-__all__ = ["DATA_DIR", "DemoError", "Demos", "load_demos", "read_demo_file", "shipped_demos_path", "spread_warning",
-           "with_random_return"]
+__all__ = ["DATA_DIR", "DemoError", "Demos", "LEAVE_OUT_WEAK", "leave_out_weak", "load_demos", "read_demo_file",
+           "shipped_demos_path", "spread_warning", "with_random_return"]
 
 DATA_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
 
@@ -42,6 +43,11 @@ class Demos:
     picked: np.ndarray         # indices of the picked trajectories in the file
     picked_returns: np.ndarray
     random_return_measured: bool = False  # the file had none: measured (``with_random_return``)
+    left_out: tuple = ()       # positions in ``picked`` whose pairs were left out (``leave_out_weak``)
+
+    @property
+    def left_out_returns(self) -> list[float]:
+        return [float(self.picked_returns[j]) for j in self.left_out]
 
     def __len__(self) -> int:
         return self.obs.shape[0]
@@ -102,9 +108,57 @@ def with_random_return(demos: Demos, env_id: str) -> Demos:
     return replace(demos, random_return=random_policy_return(env_id), random_return_measured=True)
 
 
+LEAVE_OUT_WEAK = 0.5
+"""The default share of ``leave_out_weak``: a pick is weak below half the picks' median (above
+the random policy's return)."""
+
+
+def weak_picks(returns, random_return: float | None, ratio: float) -> list[int]:
+    """Positions of the weak picks ``leave_out_weak`` leaves out (see there); [] if none is."""
+    r = np.asarray(returns, dtype=np.float64)
+    if ratio <= 0 or r.size < 3 or random_return is None or not np.isfinite(r).all():
+        return []
+    above = r - float(random_return)
+    median = float(np.median(above))
+    weak = [int(j) for j in np.flatnonzero(above < ratio * median)] if median > 0 else []
+    return weak if 2 * len(weak) < r.size else []
+
+
+def leave_out_weak(demos: Demos, ratio: float = LEAVE_OUT_WEAK) -> Demos:
+    """Imitate the majority: ``demos`` without the pairs of the picked trajectories whose return
+    is far below the others'.
+
+    A pick is weak when its return above the random policy's, R − R_random, is below ``ratio``
+    times the median of the picks' R − R_random. The weak picks are left out only while they are
+    fewer than half of the picks, so with 1 or 2 picks nothing is, and neither is anything when
+    the picks are no better than random (median ≤ 0) or ``ratio`` is 0. The rule reads the
+    returns the demo file records for its episodes, not the learner. Needs the random-policy
+    return (``with_random_return`` first). ``picked`` and ``picked_returns`` keep every pick;
+    ``left_out`` names the positions left out, and ``num_trajs`` counts the picks kept.
+
+    A learner shown a weak episode among good ones can settle on it: a Hopper that stands still
+    for 1000 steps, the return of one noisy expert episode, earns the critic's reward for those
+    pairs without the risk of falling (README, "Demonstrations of mixed quality")."""
+    weak = weak_picks(demos.picked_returns, demos.random_return, ratio)
+    if not weak:
+        return demos
+    keep = ~np.isin(demos.traj_ids, weak)
+    kept = [j for j in range(len(demos.picked)) if j not in weak]
+    renumber = np.full(len(demos.picked), -1)
+    renumber[kept] = np.arange(len(kept))
+    return replace(demos, obs=demos.obs[keep], actions=demos.actions[keep], traj_ids=renumber[demos.traj_ids[keep]],
+                   num_trajs=len(kept), left_out=tuple(weak))
+
+
 def spread_warning(demos: Demos, ratio: float = 0.8) -> str | None:
     """One line when the picked trajectories differ a lot in return (the weakest below ``ratio``
-    of the best); None otherwise."""
+    of the best) and ``leave_out_weak`` left none out, else one line naming those it left out;
+    None otherwise."""
+    if demos.left_out:
+        rest = [float(r) for j, r in enumerate(demos.picked_returns) if j not in demos.left_out]
+        return (f"note: {len(demos.left_out)} of the {len(demos.picked_returns)} picked expert trajectories left out "
+                f"as far weaker than the others (return {', '.join(f'{x:.0f}' for x in demos.left_out_returns)}; "
+                f"the learner is shown {', '.join(f'{x:.0f}' for x in rest)}); --leave-out-weak 0 keeps every pick")
     r = np.asarray(demos.picked_returns, dtype=np.float64)
     if r.size < 2 or not np.isfinite(r).all():
         return None

@@ -29,7 +29,7 @@ from ..rl.ppo import PPO
 from ..rl.rollout import Runner
 from .config import ImitationConfig
 from .critic import Critic, Discriminator
-from .demos import Demos, load_demos, shipped_demos_path, with_random_return
+from .demos import Demos, leave_out_weak, load_demos, shipped_demos_path, with_random_return
 from .rewards import compute_reward, reward_input
 
 
@@ -94,8 +94,9 @@ class AdversarialImitation:
         od, ad = env_dims(self.env)
         self.low, self.high = self.env.action_space.low, self.env.action_space.high
         path = cfg.demos or shipped_demos_path(cfg.env_id)
-        self.demos = demos or with_random_return(load_demos(path, cfg.num_trajs, cfg.subsample, self.rng,
-                                                            env=self.env), cfg.env_id)
+        self.demos = demos or leave_out_weak(with_random_return(load_demos(path, cfg.num_trajs, cfg.subsample,
+                                                                           self.rng, env=self.env), cfg.env_id),
+                                             cfg.leave_out_weak)
         self.agent = PPO(od, ad, cfg.ppo, self.rng, cfg.iterations, overrides)
         common = dict(hidden=cfg.critic_hidden, lr=cfg.critic_lr, batch_size=cfg.critic_batch, dtype=cfg.critic_dtype)
         if cfg.algo == "wdail":
@@ -176,7 +177,8 @@ class AdversarialImitation:
                     "demos/meta": np.array(json.dumps({"num_trajs": d.num_trajs, "env_id": d.env_id,
                                                        "expert_return": d.expert_return,
                                                        "random_return": d.random_return,
-                                                       "random_return_measured": d.random_return_measured}))})
+                                                       "random_return_measured": d.random_return_measured,
+                                                       "left_out": list(d.left_out)}))})
         return out
 
     def load_state_dict(self, state: dict) -> None:
@@ -209,4 +211,5 @@ def demos_from_state(state: dict) -> Demos:
                  traj_ids=np.array(state["demos/traj_ids"]), num_trajs=int(meta["num_trajs"]),
                  env_id=meta["env_id"], expert_return=meta["expert_return"], random_return=meta["random_return"],
                  picked=np.array(state["demos/picked"]), picked_returns=np.array(state["demos/picked_returns"]),
-                 random_return_measured=bool(meta.get("random_return_measured", False)))
+                 random_return_measured=bool(meta.get("random_return_measured", False)),
+                 left_out=tuple(int(j) for j in meta.get("left_out", ())))
