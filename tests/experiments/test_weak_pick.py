@@ -56,7 +56,11 @@ def test_summarize_scores_against_the_file_and_against_its_good_episodes(tmp_pat
         "final_eval_return": 2700.0, "best_eval_return": 3000.0, "final_normalized_score": 2700 / 2500,
         "best_normalized_score": 3000 / 2500}))
     assert main(["--summarize", str(tmp_path)]) == 0
-    assert "| Hopper-v5 | 0 | 1000, 3000, 3000, 3000 | 0 | 1.08 | 1.20 | 0.90 | 1.00 |" in capsys.readouterr().out
+    assert "| Hopper-v5 | 0 | 1000, 3000, 3000, 3000 | none | 0 | 1.08 | 1.20 | 0.90 | 1.00 |" in capsys.readouterr().out
+    summary = json.loads((run / "summary.json").read_text())
+    (run / "summary.json").write_text(json.dumps({**summary, "left_out_returns": [1000.0]}))  # made with the rule
+    assert main(["--summarize", str(tmp_path)]) == 0
+    assert "| Hopper-v5 | 0 | 1000, 3000, 3000, 3000 | 1000 | 0 | 1.08 |" in capsys.readouterr().out
     rows = json.load(open(tmp_path / "weak_pick.json"))["runs"]
     assert rows[0]["final_vs_good"] == pytest.approx(0.9) and rows[0]["weak_return"] == 1000.0
     assert (tmp_path / "weak_pick.md").read_text().startswith("# Demonstrations with one weak trajectory")

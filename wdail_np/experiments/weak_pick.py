@@ -4,8 +4,9 @@ return, so a run measures it) holding ``good`` episodes of the shipped expert an
 the same expert acting with Gaussian action noise, much weaker than the others.
 
 It stands in for the case a robust learner must survive: demonstrations made by someone else,
-not all equally good. With four trajectories in the file, ``train --num-trajs 4`` learns from
-all of them, whatever its seed.
+not all equally good. With four trajectories in the file, ``train --num-trajs 4`` picks all of
+them, whatever its seed; by default it then leaves the weak one out (``demos.leave_out_weak``), and
+``--leave-out-weak 0`` shows the learner all four.
 
     python -m wdail_np.experiments.weak_pick --env Hopper-v5 --out FILE.npz [--good 3] [--weak-frac 0.5] [--seed 0]
     python -m wdail_np.experiments.weak_pick --summarize DIR
@@ -103,7 +104,8 @@ def weak_pick_file(env_id: str, out: str, good: int = 3, weak_frac: float = 0.5,
 
 def weak_pick_runs(root: str) -> list[dict]:
     """Every finished run under ``root/<env>/`` with its scores, against the whole file and against
-    its good episodes (the picked returns without the weakest)."""
+    its good episodes (the picked returns without the weakest), and the picks it left out
+    (``demos.leave_out_weak``; none in a run made before the rule)."""
     rows = []
     for path in sorted(glob.glob(os.path.join(root, "*", "*", "summary.json"))):
         s = read_json(path, "summary.json")
@@ -113,6 +115,7 @@ def weak_pick_runs(root: str) -> list[dict]:
         rnd = s["random_return"]
         rows.append({"env": s["env"], "seed": s["seed"], "run": os.path.relpath(os.path.dirname(path), root),
                      "demos": cfg.get("demos"), "picked_returns": s["picked_returns"],
+                     "left_out_returns": s.get("left_out_returns", []),
                      "weak_return": picked[0], "good_return": good, "random_return": rnd,
                      "final_normalized_score": s["final_normalized_score"],
                      "best_normalized_score": s["best_normalized_score"],
@@ -127,11 +130,12 @@ def summarize_dir(root: str) -> str:
     rows = weak_pick_runs(root)
     if not rows:
         raise ValueError(f"--summarize {root!r}: no finished run under {root}/<env>/")
-    lines = ["| task | seed | picked returns (weak one first) | random | final score | best | final vs the good "
-             "episodes | best vs the good episodes |", "|---|---|---|---|---|---|---|---|"]
+    lines = ["| task | seed | picked returns (weak one first) | left out | random | final score | best | final vs "
+             "the good episodes | best vs the good episodes |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         rets = ", ".join(f"{x:.0f}" for x in sorted(r["picked_returns"]))
-        lines.append(f"| {r['env']} | {r['seed']} | {rets} | {r['random_return']:.0f} | "
+        out = ", ".join(f"{x:.0f}" for x in r["left_out_returns"]) or "none"
+        lines.append(f"| {r['env']} | {r['seed']} | {rets} | {out} | {r['random_return']:.0f} | "
                      f"{r['final_normalized_score']:.2f} | {r['best_normalized_score']:.2f} | "
                      f"{r['final_vs_good']:.2f} | {r['best_vs_good']:.2f} |")
     text = "\n".join(lines) + "\n"

@@ -14,7 +14,7 @@ from ..rl.evaluation import random_policy_return
 from .demo_file import DemoError, read_demo_file, read_episodes
 
 __all__ = ["DATA_DIR", "DemoError", "Demos", "LEAVE_OUT_WEAK", "leave_out_weak", "load_demos", "read_demo_file",
-           "shipped_demos_path", "spread_warning", "with_random_return"]
+           "shipped_demos_path", "spread_warning", "weak_picks", "with_random_return"]
 
 DATA_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data")
 
