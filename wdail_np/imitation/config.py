@@ -85,6 +85,9 @@ class ImitationConfig:
     GAIL of ikostrikov's code, which the authors' code grew from, penalises its discriminator the
     same way. Without it the discriminator saturates during the warm-up (logits ±35 on Hopper)
     and GAIL's reward carries no signal. 0 turns it off."""
+    anneal_critic_lr: bool = False
+    """Decay the critic's learning rate linearly to 0 over the run, as PPO's is (a candidate
+    against the late swings of HalfCheetah, under measurement; off by default)."""
     critic_batch: int = 128
     """Policy pairs (and as many expert pairs) per critic step."""
     critic_epochs: int = 5

@@ -22,6 +22,7 @@ from contextlib import contextmanager, nullcontext
 
 import numpy as np
 
+from ..nn.optim import linear_schedule
 from ..rl.envs import env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import rng_state, set_rng_state
@@ -131,6 +132,8 @@ class AdversarialImitation:
         evaluation; returns the row (without wall time)."""
         cfg, agent = self.cfg, self.agent
         epochs = cfg.warmup_epochs if agent.iteration < cfg.warmup_iters else cfg.critic_epochs
+        if cfg.anneal_critic_lr:  # from the iteration count, so a resumed run agrees
+            self.adversary.adam.lr = linear_schedule(cfg.critic_lr, agent.iteration / cfg.iterations)
         ro, rewards, cm, pm = algorithm_1(agent, self.adversary, self.runner, self.demos, cfg.reward_shape, epochs,
                                           self.rng, self.low, self.high, self.clock, cfg.reward_input)
         row = progress_row(agent.iteration, self.env_steps, ro, rewards, epochs, cm, pm)
