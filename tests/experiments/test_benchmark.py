@@ -16,8 +16,8 @@ from test_results_io import fake_run as _fake_run  # the results tests' fake run
 
 def fake_run(*args, settings=None, **kw):
     """A fake run made with today's defaults (the fake record names only a few settings, and a record
-    without ``reward_input`` is a run from before it existed), plus ``settings``."""
-    return _fake_run(*args, settings={"reward_input": "standardized", **(settings or {})}, **kw)
+    without ``reward_input`` or ``leave_out_weak`` is a run from before it existed), plus ``settings``."""
+    return _fake_run(*args, settings={"reward_input": "standardized", "leave_out_weak": 0.5, **(settings or {})}, **kw)
 
 
 @pytest.fixture
@@ -101,3 +101,18 @@ def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
         B.benchmark_main(root, log=lambda *a: None, candidate="robust_default_typo")
     with pytest.raises(ValueError, match="does not fill the README"):
         B.benchmark_main(root, readme="README.md", log=lambda *a: None, candidate=name)
+
+
+@pytest.mark.parametrize("picked, counts", [
+    ([3700.0, 3710.0, 3690.0, 3720.0], True),    # no pick is weak: the rule could not have touched the run
+    ([1000.0, 3710.0, 3690.0, 3720.0], False),   # today's default would have left the 1000 out
+    (None, False),                               # a summary that names no picks: not known, so not counted
+])
+def test_a_run_from_before_leave_out_weak_counts_where_the_rule_keeps_the_same_picks(tmp_path, picked, counts):
+    out = os.path.join(str(tmp_path / "results"), B.FOLDER)
+    folder = _fake_run(out, "Hopper-v5", "wdail", "exp", 4, 0, [0.5, 0.9], settings={"reward_input": "standardized"})
+    if picked is not None:
+        with open(os.path.join(folder, "summary.json")) as f:
+            s = json.load(f)
+        write_json(os.path.join(folder, "summary.json"), {**s, "picked_returns": picked, "random_return": 19.0})
+    assert B.off_default(folder) == ([] if counts else ["leave_out_weak 0.0 (want 0.5)"])

@@ -16,6 +16,7 @@ import os
 import numpy as np
 
 from ..imitation.config import ImitationConfig
+from ..imitation.demos import weak_picks
 from ..rl.files import portable_path, read_json, write_json
 from .grids import RESULTS_DIR, sweep_command, TASKS
 from .report import fill_readme
@@ -47,12 +48,28 @@ _GRID_FIELDS = ("algo", "env_id", "num_trajs", "seed", "steps", "demos", "reward
 def off_default(run_folder: str, folder: str = FOLDER) -> list[str]:
     """The settings of the run in ``run_folder`` that are not today's defaults (for a candidate's
     ``folder``: the defaults with the candidate's options), e.g. ``["critic_epochs 5 (want 1)"]``.
-    A benchmark made before a default changed is not a benchmark of the new default."""
+    A benchmark made before a default changed is not a benchmark of the new default, except where
+    the change cannot touch the run: ``leave_out_weak`` counts only if the two shares leave out
+    different picks of the run (``same_picks_kept``; on the shipped files neither leaves out any)."""
     saved = ImitationConfig.from_record(read_json(os.path.join(run_folder, "config.json"), "config.json")).to_dict()
     want = ImitationConfig(**{k: saved[k] for k in _GRID_FIELDS}, **CANDIDATES.get(folder, {})).to_dict()
     flat = lambda d: {**{k: v for k, v in d.items() if k != "ppo"}, **{f"ppo.{k}": v for k, v in d["ppo"].items()}}
     have, want = flat(saved), flat(want)
-    return [f"{k} {have[k]} (want {want[k]})" for k in want if k not in _GRID_FIELDS and have[k] != want[k]]
+    return [f"{k} {have[k]} (want {want[k]})" for k in want if k not in _GRID_FIELDS and have[k] != want[k]
+            and not (k == "leave_out_weak" and same_picks_kept(run_folder, have[k], want[k]))]
+
+
+def same_picks_kept(run_folder: str, ratio: float, other: float) -> bool:
+    """Whether ``leave_out_weak`` at ``ratio`` and at ``other`` keep the same picks of the finished
+    run in ``run_folder`` (its ``summary.json`` names every pick's return and the random return)."""
+    path = os.path.join(run_folder, "summary.json")
+    if not os.path.exists(path):
+        return False
+    s = read_json(path, "summary.json")
+    returns, random_return = s.get("picked_returns"), s.get("random_return")
+    if not isinstance(returns, list) or not returns:
+        return False
+    return weak_picks(returns, random_return, ratio) == weak_picks(returns, random_return, other)
 
 
 def benchmark_runs(root: str = RESULTS_DIR, folder: str = FOLDER, left_out: list | None = None
