@@ -10,8 +10,8 @@ from wdail_np import cli
 from wdail_np.experiments.train import train_main
 from wdail_np.experiments.weak_pick import baselines_arrays, shipped_episodes
 from wdail_np.imitation.config import ImitationConfig, LEGACY
-from wdail_np.imitation.demos import (Demos, LEAVE_OUT_WEAK, leave_out_weak, load_demos, spread_warning, weak_picks,
-                                      with_random_return)
+from wdail_np.imitation.demos import (Demos, LEAVE_OUT_WEAK, leave_out_weak, load_demos, read_demo_file,
+                                      shipped_demos_path, spread_warning, weak_picks, with_random_return)
 from wdail_np.imitation.wdail import AdversarialImitation, demos_from_state
 
 
@@ -122,7 +122,6 @@ def test_a_run_says_and_records_what_it_left_out(tmp_path, algo):
 def test_no_pick_from_a_shipped_file_is_ever_left_out(env_id):
     """Every shipped run is the run it was before the rule: in no subset of a shipped file is a pick
     below half the median, since even the file's worst episode is above half its best (above random)."""
-    from wdail_np.imitation.demos import read_demo_file, shipped_demos_path
     a = read_demo_file(shipped_demos_path(env_id))
     r, rnd = a["ep_returns"], float(a["random_return_mean"])
     assert r.min() - rnd >= LEAVE_OUT_WEAK * (r.max() - rnd)

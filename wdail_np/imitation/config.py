@@ -86,8 +86,8 @@ class ImitationConfig:
     same way. Without it the discriminator saturates during the warm-up (logits ±35 on Hopper)
     and GAIL's reward carries no signal. 0 turns it off."""
     anneal_critic_lr: bool = False
-    """Decay the critic's learning rate linearly to 0 over the run, as PPO's is (a candidate
-    against the late swings of HalfCheetah, under measurement; off by default)."""
+    """Decay the critic's learning rate linearly to 0 over the run, as PPO's is. Off: screened
+    against HalfCheetah's late swings and not taken (``robust_default_investigation/NOTES.md``)."""
     critic_batch: int = 128
     """Policy pairs (and as many expert pairs) per critic step."""
     critic_epochs: int = 5
