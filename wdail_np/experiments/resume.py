@@ -100,7 +100,7 @@ def _resume_run(out: str, log, checkpoint_every, overrides, given: dict) -> dict
         return train_behavioral_cloning(saved["env_id"], saved["num_trajs"], saved["subsample"], saved["seed"], out,
                                         demos, BCConfig(**bc), eval_episodes=saved.get("eval_episodes", _CONFIG_DEFAULTS["eval_episodes"]),
                                         overwrite=True, log=log, overrides=overrides,
-                                        leave_out=saved.get("leave_out_weak", LEGACY["leave_out_weak"]))
+                                        leave_out=saved_setting(saved, "leave_out_weak"))
     ckpt_path = os.path.join(out, CHECKPOINT)
     if not os.path.exists(ckpt_path):
         raise FileNotFoundError(f"--resume {out!r}: there is no {CHECKPOINT} to resume from (the run was made "
