@@ -146,21 +146,21 @@ COMMANDS = {
     # a new BC run: a clean run is cheap
     "train_bc": (["train", "--algo", "bc", "--env", ENV, "--steps", "20", "--eval-episodes", "1", "--out", "NEW"],
                  ["--steps", "--num-trajs", "--subsample", "--seed", "--demos", "--eval-episodes", "--lr", "--out",
-                  "--env", "--critic-lr", "--eval-every", "--leave-out-weak"]),
+                  "--env", "--critic-lr", "--eval-every", "--leave-out-weak", "--obs-norm"]),
     # WDAIL into a folder holding a finished run (no --overwrite): every outcome is a refusal
     "train_wdail": (["train", "--algo", "wdail", "--env", ENV, "--steps", "2048", "--out", "wdail"],
                     ["--steps", "--num-trajs", "--subsample", "--seed", "--demos", "--eval-every", "--eval-episodes",
                      "--lr", "--critic-lr", "--gp-lambda", "--reward-shape", "--critic-loss", "--checkpoint-every",
-                     "--env", "--algo", "--leave-out-weak"]),
+                     "--env", "--algo", "--leave-out-weak", "--obs-norm"]),
     # options next to --resume must agree with the saved run
     "resume": (["train", "--resume", "wdail_unfinished"],
                ["--steps", "--seed", "--checkpoint-every", "--demos", "--gp-lambda", "--lr", "--out", "--resume",
-                "--leave-out-weak"]),
+                "--leave-out-weak", "--obs-norm"]),
     "evaluate": (["evaluate", "--policy", "wdail/policy.npz", "--episodes", "1"],
                  ["--policy", "--episodes", "--seed", "--env"]),
     "sweep": (["sweep", "--envs", ENV, "--algos", "bc", "--out", "NEW", "--print-commands"],
               ["--envs", "--algos", "--shapes", "--num-trajs", "--seeds", "--steps", "--jobs", "--subsample", "--out",
-               "--critic-loss"]),
+               "--critic-loss", "--obs-norm"]),
     "plot": (["plot", "wdail", "--out", "NEW.png"], ["--out", "DIR"]),
 }
 

@@ -524,6 +524,8 @@ def test_expert_does_not_resume_a_checkpoint_made_with_other_settings(tmp_path):
      "--gp-lambda"),
     (["train", "--algo", "wdail", "--env", ENV, "--steps", "2048", "--leave-out-weak", "nan", "--out", "NEW"],
      "--leave-out-weak"),
+    (["train", "--algo", "wdail", "--env", ENV, "--steps", "2048", "--obs-norm", "sideways", "--out", "NEW"],
+     "--obs-norm"),
     (["bench", "--iterations", "0"], "--iterations"),
     (["bench", "--iterations", "-1", "--json", "NEW.json"], "--iterations"),
     (["plot", "RUN", "--out", "NEW.txt"], "--out"),
@@ -535,7 +537,7 @@ def test_expert_does_not_resume_a_checkpoint_made_with_other_settings(tmp_path):
     (["train", "--algo", "gail", "--env", ENV, "--steps", "2048", "--critic-loss", "tanh_wd", "--out", "NEW"],
      "--critic-loss"),
 ], ids=["evaluate_seed", "train_seed", "expert_seed", "gradcheck_seed", "sweep_seeds", "subsample_2e70",
-        "gp_lambda_1e300", "leave_out_weak_nan", "bench_zero", "bench_negative", "plot_txt", "sweep_num_trajs", "sweep_subsample",
+        "gp_lambda_1e300", "leave_out_weak_nan", "obs_norm_sideways", "bench_zero", "bench_negative", "plot_txt", "sweep_num_trajs", "sweep_subsample",
         "sweep_duplicate_seeds", "gail_reward_shape", "gail_critic_loss"])
 @slow
 def test_flag_values_are_refused_in_the_flags_words(tmp_path, runs, capsys, argv, flag):

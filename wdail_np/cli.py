@@ -18,7 +18,7 @@ from .experiments.sweep import grid_runs, summarize, sweep_main
 from .experiments.validate import validate_args
 from .experiments.resume import resume_run
 from .experiments.train import DEFAULT_CHECKPOINT_EVERY, train_main, TrainingInterrupted
-from .imitation.config import ALGOS
+from .imitation.config import ALGOS, DEFAULT_OBS_NORM, OBS_NORMS
 from .imitation.adversary_losses import CRITIC_LOSSES
 from .imitation.rewards import REWARD_INPUTS
 from .imitation.experts import expert_main
@@ -39,7 +39,7 @@ def _expert(args) -> int:
 # train options that a resumed run must not contradict (argparse dest names)
 _RUN_OPTIONS = ("algo", "env", "reward_shape", "num_trajs", "subsample", "steps", "seed", "demos", "eval_every",
                 "eval_episodes", "fixed_horizon", "critic_lr", "lr", "critic_loss", "reward_input", "gp_lambda",
-                "critic_epochs", "leave_out_weak")
+                "critic_epochs", "leave_out_weak", "obs_norm")
 
 
 def _train(args) -> int:
@@ -102,7 +102,8 @@ def _sweep(args) -> int:
         return 0
     return sweep_main(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.jobs, args.out,
                       subsample=args.subsample, fixed_horizon=args.fixed_horizon, print_commands=args.print_commands,
-                      critic_loss=args.critic_loss, reward_input=args.reward_input, critic_epochs=args.critic_epochs)
+                      critic_loss=args.critic_loss, reward_input=args.reward_input, critic_epochs=args.critic_epochs,
+                      obs_norm=args.obs_norm)
 
 
 def _report(args) -> int:
@@ -196,6 +197,10 @@ def _add_train(sub) -> None:
     t.add_argument("--leave-out-weak", type=float, default=None, metavar="R",
                    help="leave out a picked expert trajectory whose return above the random policy's is below R x "
                         "the picks' median, while such picks are fewer than half (default 0.5; 0 keeps every pick)")
+    t.add_argument("--obs-norm", choices=tuple(OBS_NORMS), default=None,
+                   help="observation statistics of the policy, value net and critic (wdail, gail): 'running' = "
+                        "updated every iteration, 'frozen' = only over the first 10 iterations, as the authors' code "
+                        f"(default {DEFAULT_OBS_NORM})")
     t.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
     t.add_argument("--resume", default=None, metavar="DIR",
                    help="continue the run in DIR from DIR/checkpoint.npz with DIR/config.json's settings")
@@ -257,6 +262,7 @@ def _add_sweep(sub) -> None:
     sw.add_argument("--critic-loss", choices=CRITIC_LOSSES, default=None, help="passed to train (wdail runs)")
     sw.add_argument("--reward-input", choices=REWARD_INPUTS, default=None, help="passed to train (wdail runs)")
     sw.add_argument("--critic-epochs", type=int, default=None, help="passed to train (wdail and gail runs)")
+    sw.add_argument("--obs-norm", choices=tuple(OBS_NORMS), default=None, help="passed to train (wdail and gail runs)")
     sw.add_argument("--jobs", type=int, default=2)
     sw.add_argument("--out", required=True)
     sw.add_argument("--print-commands", action="store_true", help="print pending train commands and exit")

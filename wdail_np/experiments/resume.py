@@ -12,7 +12,7 @@ import dataclasses
 import os
 
 from ..imitation.bc import BCConfig
-from ..imitation.config import ImitationConfig, LEGACY
+from ..imitation.config import ImitationConfig, LEGACY, obs_norm_name
 from ..rl.files import read_json
 from ..rl.training import load_checkpoint
 from .provenance import file_sha256, recorded_demo_file
@@ -60,6 +60,7 @@ def saved_setting(saved: dict, option: str):
             "reward_input": None if bc else saved.get("reward_input", LEGACY["reward_input"]),
             "gp_lambda": get("gp_lambda"), "critic_epochs": get("critic_epochs"),
             "leave_out_weak": saved.get("leave_out_weak", LEGACY["leave_out_weak"]),
+            "obs_norm": None if bc else obs_norm_name(ppo.get("freeze_obs_norm_after")),
             "lr": bcc.get("lr") if bc else ppo.get("lr")}.get(option)
 
 

@@ -44,7 +44,7 @@ def run_name(env: str, algo: str, shape: str | None, num_trajs: int, seed: int, 
 
 
 def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=None, fixed_horizon=False, extra=(),
-         critic_loss=None, reward_input=None, critic_epochs=None):
+         critic_loss=None, reward_input=None, critic_epochs=None, obs_norm=None):
     """[(folder, argv), ...] for every run of the grid (shapes apply to wdail only). ``subsample``
     None: each task's default (``config.default_subsample``), written into every run's command."""
     runs = []
@@ -66,12 +66,14 @@ def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=None, fixe
                 argv += ["--reward-input", reward_input]
             if critic_epochs is not None and algo != "bc":
                 argv += ["--critic-epochs", str(critic_epochs)]
+            if obs_norm is not None and algo != "bc":
+                argv += ["--obs-norm", obs_norm]
             runs.append((folder, argv + list(extra)))
     return runs
 
 
 def command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
-                 critic_loss=None, reward_input=None, critic_epochs=None) -> str:
+                 critic_loss=None, reward_input=None, critic_epochs=None, obs_norm=None) -> str:
     """The ``python -m wdail_np sweep`` command line of a grid (``subsample`` None: left at its default)."""
     argv = ["python", "-m", "wdail_np", "sweep", "--envs", *envs, "--algos", *algos, "--shapes", *shapes,
             "--num-trajs", *map(str, num_trajs), "--seeds", *map(str, seeds), "--steps", str(steps)]
@@ -81,6 +83,7 @@ def command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsam
     argv += ["--critic-loss", critic_loss] if critic_loss else []
     argv += ["--reward-input", reward_input] if reward_input else []
     argv += ["--critic-epochs", str(critic_epochs)] if critic_epochs is not None else []
+    argv += ["--obs-norm", obs_norm] if obs_norm is not None else []
     return shlex.join(argv)
 
 
@@ -160,7 +163,7 @@ def grid_runs(args) -> list:
     """The grid of a parsed ``sweep`` command line (argparse's namespace)."""
     return grid(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.out, args.subsample,
                 args.fixed_horizon, critic_loss=args.critic_loss, reward_input=getattr(args, "reward_input", None),
-                critic_epochs=getattr(args, "critic_epochs", None))
+                critic_epochs=getattr(args, "critic_epochs", None), obs_norm=getattr(args, "obs_norm", None))
 
 
 def summarize(out: str, runs=None) -> str:
@@ -185,11 +188,12 @@ def summarize(out: str, runs=None) -> str:
 
 
 def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
-               print_commands=False, log=print, critic_loss=None, reward_input=None, critic_epochs=None) -> int:
+               print_commands=False, log=print, critic_loss=None, reward_input=None, critic_epochs=None,
+               obs_norm=None) -> int:
     check_out_folder("--out", out)
     check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs, critic_epochs)  # before any run starts
     runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon, critic_loss=critic_loss,
-                reward_input=reward_input, critic_epochs=critic_epochs)
+                reward_input=reward_input, critic_epochs=critic_epochs, obs_norm=obs_norm)
     bad = mismatched(runs)
     if bad:
         more = f" ({len(bad) - 1} more such folder(s))" if len(bad) > 1 else ""
@@ -205,7 +209,7 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
     history = read_json(record, "sweep_commands.json", kind=list) if os.path.lexists(record) else []
     # --out as the repository sees it (by its name alone when outside): no machine path in the record
     cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, portable_path(out), subsample,
-                       fixed_horizon, critic_loss, reward_input, critic_epochs)
+                       fixed_horizon, critic_loss, reward_input, critic_epochs, obs_norm)
     history.append({"command": cmd, "version": __version__, "code_commit": code_commit(),
                     "started": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": [os.path.relpath(f, out) for f, _ in runs]})
     write_json(record, history)

@@ -42,7 +42,7 @@ import numpy as np
 from ..imitation.bc import BCConfig, train_bc
 from ..imitation.demos import LEAVE_OUT_WEAK, leave_out_weak, load_demos, shipped_demos_path, with_random_return
 from ..imitation.rewards import SHAPES
-from ..imitation.config import ALGOS, authors_ppo, check_leave_out_weak, default_subsample, ImitationConfig
+from ..imitation.config import ALGOS, check_leave_out_weak, default_subsample, imitation_ppo, ImitationConfig, OBS_NORMS
 from ..imitation.wdail import AdversarialImitation, demos_from_state
 from ..rl.envs import check_env_id, env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
@@ -233,7 +233,8 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
     with the flags' names). ``overrides`` ({name: function}, e.g. a student's homework) replace the
     package's functions (``overrides.HOMEWORK_FUNCTIONS``); ``command`` is recorded (``demo`` passes 'demo').
 
-    ``lr``: the policy's learning rate (PPO's Adam, or BC's); other keywords go to
+    ``lr``: the policy's learning rate (PPO's Adam, or BC's); ``obs_norm``: ``config.OBS_NORMS``
+    (wdail, gail); other keywords go to
     ``ImitationConfig`` (e.g. ``critic_lr``, ``eval_episodes``, ``ppo=PPOConfig(...)``)."""
     check_choice("algo", algo, ALGOS)
     check_env_id(env_id)
@@ -272,10 +273,16 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
         cfg = BCConfig(**({"updates": steps} if steps is not None else {}), **({"lr": lr} if lr is not None else {}))
         return train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, eval_episodes,
                                         overwrite=overwrite, log=log, overrides=overrides, leave_out=leave_out)
-    if lr is not None:
-        ppo = kw.pop("ppo", None) or authors_ppo()
+    obs_norm = kw.pop("obs_norm", None)
+    if lr is not None or obs_norm is not None:
+        ppo = kw.pop("ppo", None) or imitation_ppo()
         ppo = PPOConfig(**ppo) if isinstance(ppo, dict) else ppo
-        kw["ppo"] = dataclasses.replace(ppo, lr=lr)
+        if lr is not None:
+            ppo = dataclasses.replace(ppo, lr=lr)
+        if obs_norm is not None:
+            check_choice("--obs-norm", obs_norm, tuple(OBS_NORMS))
+            ppo = dataclasses.replace(ppo, freeze_obs_norm_after=OBS_NORMS[obs_norm])
+        kw["ppo"] = ppo
     cfg = ImitationConfig(algo=algo, env_id=env_id, reward_shape=reward_shape, num_trajs=num_trajs,
                           subsample=subsample, steps=steps if steps is not None else 1_000_000, seed=seed, demos=demos,
                           **kw)

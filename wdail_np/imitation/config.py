@@ -1,5 +1,5 @@
 """The settings of a WDAIL or GAIL run: ``ImitationConfig``, field by field, with the authors'
-values as defaults (notes §2.1) and ``authors_ppo``, their PPO settings; ``LEGACY`` holds the
+values as defaults (notes §2.1) and ``imitation_ppo``, their PPO settings; ``LEGACY`` holds the
 values that reproduce runs recorded before a setting existed.
 """
 from __future__ import annotations
@@ -32,10 +32,18 @@ def default_subsample(env_id: str) -> int:
     return TASK_SUBSAMPLE.get(env_id, DEFAULT_SUBSAMPLE)
 
 
-def authors_ppo() -> PPOConfig:
-    """The authors' PPO settings, with observation statistics frozen after 10 iterations and the
-    learned reward divided by a running std of its discounted return (their code, built on
-    ikostrikov's GAIL, does this in ``predict_reward``).
+OBS_NORMS = {"running": None, "frozen": 10}
+"""``--obs-norm``: how long the observation statistics (``rl.normalizers.ObsNormalizer``, which
+the policy, the value net and the critic read) follow the learner's states: 'running', every
+iteration of the run; 'frozen', the first 10 iterations only, as the authors' code
+(``PPOConfig.freeze_obs_norm_after``, the record's name for it)."""
+DEFAULT_OBS_NORM = "frozen"
+
+
+def imitation_ppo(obs_norm: str = DEFAULT_OBS_NORM) -> PPOConfig:
+    """The PPO settings of a WDAIL or GAIL run: the authors', with the learned reward divided by a
+    running std of its discounted return (their code, built on ikostrikov's GAIL, does this in
+    ``predict_reward``), and the observation statistics as ``obs_norm`` says (``OBS_NORMS``).
 
     The normalisation matters for the ``exp`` shape: a WGAN critic is defined only up to an
     additive constant c, and e^{D + c} = e^c e^D, so without it the reward's scale is arbitrary
@@ -44,7 +52,14 @@ def authors_ppo() -> PPOConfig:
     (they average over the whole run, so while D drifts they lag, and early on the running
     variance's prior of 1 at weight 1e-4 dominates rewards as small as e^{-15}).
     """
-    return PPOConfig(freeze_obs_norm_after=10, norm_reward=True)
+    check_choice("--obs-norm", obs_norm, tuple(OBS_NORMS))
+    return PPOConfig(freeze_obs_norm_after=OBS_NORMS[obs_norm], norm_reward=True)
+
+
+def obs_norm_name(freeze_obs_norm_after) -> str:
+    """The ``--obs-norm`` of a recorded ``ppo.freeze_obs_norm_after`` (another count is named as such)."""
+    names = {v: k for k, v in OBS_NORMS.items()}
+    return names.get(freeze_obs_norm_after, f"frozen after {freeze_obs_norm_after} iterations")
 
 
 @dataclass
@@ -108,7 +123,7 @@ class ImitationConfig:
     """Episodes per evaluation."""
     fixed_horizon: bool = False
     """Train without termination (terminate_when_unhealthy=False); evaluation keeps it."""
-    ppo: PPOConfig = field(default_factory=authors_ppo)
+    ppo: PPOConfig = field(default_factory=imitation_ppo)
     """The policy step's settings."""
 
     def __post_init__(self):
