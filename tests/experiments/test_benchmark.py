@@ -103,6 +103,21 @@ def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
         B.benchmark_main(root, readme="README.md", log=lambda *a: None, candidate=name)
 
 
+def test_the_observation_statistics_candidate_counts_only_runs_with_running_statistics(root):
+    name = "robust_candidate_obsnorm"
+    running = {"ppo": {"freeze_obs_norm_after": None, "norm_reward": True}}
+    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 0, [0.4, 0.93], settings=running)
+    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 1, [0.4, 0.5])  # frozen: the default's
+    left_out = []
+    cells = B.benchmark_runs(root, folder=name, left_out=left_out)
+    assert [r.final_score for r in cells[("HalfCheetah-v5", 4)]] == [0.93]
+    assert [why for _, why in left_out] == ["ppo.freeze_obs_norm_after 10 (want None)"]
+    assert B.candidate_config(name)["ppo"].freeze_obs_norm_after is None and B.candidate_config("robust_candidate_ce1") == {
+        "critic_epochs": 1}
+    assert B.benchmark_command(name).endswith("--out wdail_np/results/robust_candidate_obsnorm --obs-norm running")
+    assert B.off_default(os.path.join(root, B.FOLDER, "Hopper-v5", "wdail-exp-n4-s0")) == []  # the default: frozen
+
+
 @pytest.mark.parametrize("picked, counts", [
     ([3700.0, 3710.0, 3690.0, 3720.0], True),    # no pick is weak: the rule could not have touched the run
     ([1000.0, 3710.0, 3690.0, 3720.0], False),   # today's default would have left the 1000 out

@@ -15,7 +15,7 @@ import os
 
 import numpy as np
 
-from ..imitation.config import ImitationConfig
+from ..imitation.config import imitation_ppo, ImitationConfig
 from ..imitation.demos import weak_picks
 from ..rl.files import portable_path, read_json, write_json
 from .grids import RESULTS_DIR, sweep_command, TASKS
@@ -29,9 +29,18 @@ BENCHMARK = dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(4, 1)
                  steps=1_000_000)
 FOLDER = "robust_default"
 BENCHMARK["command"] = sweep_command(f"wdail_np/results/{FOLDER}", **BENCHMARK)
-CANDIDATES = {"robust_candidate_ce1": {"critic_epochs": 1}, "robust_candidate_sub1": {"subsample": 1}}
+CANDIDATES = {"robust_candidate_ce1": {"critic_epochs": 1}, "robust_candidate_sub1": {"subsample": 1},
+              "robust_candidate_obsnorm": {"obs_norm": "running"}}
 """Settings measured for a next default, each with the same grid in its own folder ({folder: the
 options its sweep adds}); ``benchmark --candidate FOLDER`` reads one."""
+
+
+def candidate_config(folder: str) -> dict:
+    """The ``ImitationConfig`` fields a candidate's options set (``obs_norm`` sets the PPO's)."""
+    options = dict(CANDIDATES.get(folder, {}))
+    if "obs_norm" in options:
+        options["ppo"] = imitation_ppo(options.pop("obs_norm"))
+    return options
 
 
 def benchmark_command(folder: str = FOLDER) -> str:
@@ -52,7 +61,7 @@ def off_default(run_folder: str, folder: str = FOLDER) -> list[str]:
     the change cannot touch the run: ``leave_out_weak`` counts only if the two shares leave out
     different picks of the run (``same_picks_kept``; on the shipped files neither leaves out any)."""
     saved = ImitationConfig.from_record(read_json(os.path.join(run_folder, "config.json"), "config.json")).to_dict()
-    want = ImitationConfig(**{k: saved[k] for k in _GRID_FIELDS}, **CANDIDATES.get(folder, {})).to_dict()
+    want = ImitationConfig(**{k: saved[k] for k in _GRID_FIELDS}, **candidate_config(folder)).to_dict()
     flat = lambda d: {**{k: v for k, v in d.items() if k != "ppo"}, **{f"ppo.{k}": v for k, v in d["ppo"].items()}}
     have, want = flat(saved), flat(want)
     return [f"{k} {have[k]} (want {want[k]})" for k in want if k not in _GRID_FIELDS and have[k] != want[k]
