@@ -38,10 +38,12 @@ the policy, the value net and the critic read) follow the learner's states: 'run
 iteration of the run; 'frozen', the first 10 iterations only, as the authors' code
 (``PPOConfig.freeze_obs_norm_after``, the record's name for it)."""
 DEFAULT_OBS_NORM = "frozen"
-"""The authors'. 'running' is measured as the next default (README "Observation statistics"): frozen
-after 10 iterations, the statistics are those of a policy that barely moves, and HalfCheetah's
-forward velocity in the expert's states lies 6-7 of their standard deviations from their mean (up to
-11, beyond the ±10 clip), where the first layer's tanh saturates; running, it lies within about 1."""
+"""The authors'. 'running' was measured as a candidate (README "Observation statistics"). Frozen
+after 10 iterations, the statistics are those of a policy that barely moves: HalfCheetah's forward
+velocity in the expert's states lies 6-7 of their standard deviations from their mean (up to 11,
+beyond the ±10 clip), where the first layer's tanh saturates; running, it lies within about 1, and
+HalfCheetah's benchmark IQM rises from 0.90 to 0.94. But Walker2d (4 trajectories, seed 1: 0.77)
+and the demo's seed 2 (0.79) end below where they end frozen, so the default stays frozen."""
 
 
 def imitation_ppo(obs_norm: str = DEFAULT_OBS_NORM) -> PPOConfig:
