@@ -63,7 +63,7 @@ def test_a_sweep_refuses_a_finished_run_made_with_the_other_statistics(tmp_path)
     with pytest.raises(ValueError, match="--obs-norm"):  # a name that is none, before any run starts
         sweep_main(["InvertedPendulum-v5"], ["wdail"], ["exp"], [1], [0], 2048, 1, str(out), obs_norm="sideways")
     assert not out.exists()
-    folder, argv = grid(["InvertedPendulum-v5"], ["wdail"], ["exp"], [1], [0], 2048, str(out), obs_norm="running")[0]
+    _, argv = grid(["InvertedPendulum-v5"], ["wdail"], ["exp"], [1], [0], 2048, str(out), obs_norm="running")[0]
     (out / "InvertedPendulum-v5" / "wdail-exp-n1-s0").mkdir(parents=True)
     cfg = ImitationConfig(env_id="InvertedPendulum-v5", num_trajs=1, steps=2048, ppo=imitation_ppo("frozen")).to_dict()
     cfg["subsample"] = int(grid_settings(argv)["subsample"])

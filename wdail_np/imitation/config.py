@@ -46,6 +46,13 @@ HalfCheetah's benchmark IQM rises from 0.90 to 0.94. But Walker2d (4 trajectorie
 and the demo's seed 2 (0.79) end below where they end frozen, so the default stays frozen."""
 
 
+def obs_norm_freeze(obs_norm: str) -> int | None:
+    """``PPOConfig.freeze_obs_norm_after`` of an ``--obs-norm`` name (``OBS_NORMS``); a ValueError
+    names the flag for any other value."""
+    check_choice("--obs-norm", obs_norm, tuple(OBS_NORMS))
+    return OBS_NORMS[obs_norm]
+
+
 def imitation_ppo(obs_norm: str = DEFAULT_OBS_NORM) -> PPOConfig:
     """The PPO settings of a WDAIL or GAIL run: the authors', with the learned reward divided by a
     running std of its discounted return (their code, built on ikostrikov's GAIL, does this in
@@ -58,8 +65,7 @@ def imitation_ppo(obs_norm: str = DEFAULT_OBS_NORM) -> PPOConfig:
     (they average over the whole run, so while D drifts they lag, and early on the running
     variance's prior of 1 at weight 1e-4 dominates rewards as small as e^{-15}).
     """
-    check_choice("--obs-norm", obs_norm, tuple(OBS_NORMS))
-    return PPOConfig(freeze_obs_norm_after=OBS_NORMS[obs_norm], norm_reward=True)
+    return PPOConfig(freeze_obs_norm_after=obs_norm_freeze(obs_norm), norm_reward=True)
 
 
 def obs_norm_name(freeze_obs_norm_after) -> str:
