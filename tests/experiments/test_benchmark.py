@@ -68,8 +68,20 @@ def test_benchmark_main_writes_its_files_and_fills_the_readme(root, tmp_path):
     assert "| 0 | 0.96 | 1.00 | 10.0 | 996 |" in text and text.startswith("intro\n") and text.endswith("end\n")
     assert any(line.startswith("filled") for line in lines)
     assert any(line.startswith("left out") and "critic_epochs 7 (want 5)" in line for line in lines)
+    assert f"4 of 30 runs finished; missing ones: {B.BENCHMARK['command']}" in lines
     md = open(os.path.join(out, "benchmark.md")).read()
     assert "Finished runs left out (2)" in md and "wdail-exp-n1-s1` (critic_epochs 7 (want 5))" in md
+
+
+def test_a_finished_benchmark_names_no_missing_runs(tmp_path, monkeypatch):
+    monkeypatch.setitem(B.BENCHMARK, "seeds", (0,))
+    r = str(tmp_path / "results")
+    for env in B.BENCHMARK["envs"]:
+        for n in B.BENCHMARK["num_trajs"]:
+            fake_run(os.path.join(r, B.FOLDER), env, "wdail", "exp", n, 0, [0.5, 0.9])
+    lines = []
+    assert B.benchmark_main(r, log=lines.append) == 0
+    assert "6 of 6 runs finished" in lines and not any("missing" in line for line in lines)
 
 
 def test_a_readme_without_the_blocks_is_refused_and_left_alone(root, tmp_path):

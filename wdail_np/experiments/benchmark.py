@@ -249,7 +249,8 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     for f, why in left_out:
         log(f"left out {portable_path(f)}: {why}")
     done = sum(c["n"] for c in table["cells"])
-    log(f"{done} of {len(cells) * len(BENCHMARK['seeds'])} runs finished; missing ones: {table['command']}")
+    total = len(cells) * len(BENCHMARK["seeds"])
+    log(f"{done} of {total} runs finished" + ("" if done == total else f"; missing ones: {table['command']}"))
     if readme:
         log(f"filled {readme}: blocks {', '.join(fill_readme(readme, md, readme_blocks(table)))}")
     return 0
