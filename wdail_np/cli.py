@@ -199,7 +199,8 @@ def _add_train(sub) -> None:
                         "the picks' median, while such picks are fewer than half (default 0.5; 0 keeps every pick)")
     t.add_argument("--obs-norm", choices=tuple(OBS_NORMS), default=None,
                    help="observation statistics of the policy, value net and critic (wdail, gail): 'running' = "
-                        "updated every iteration, 'frozen' = only over the first 10 iterations, as the authors' code "
+                        "updated every iteration, 'frozen' = only over the first 10 iterations, as the authors' code, "
+                        "'frozen_expert' = those 10 iterations and the expert's states at an equal share "
                         f"(default {DEFAULT_OBS_NORM})")
     t.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
     t.add_argument("--resume", default=None, metavar="DIR",

@@ -130,6 +130,18 @@ def test_the_observation_statistics_candidate_counts_only_runs_with_running_stat
     assert B.off_default(os.path.join(root, B.FOLDER, "Hopper-v5", "wdail-exp-n4-s0")) == []  # the default: frozen
 
 
+def test_the_expert_statistics_candidate_counts_only_runs_that_took_in_the_expert(root):
+    name = "robust_candidate_obsexpert"
+    fake_run(os.path.join(root, name), "Hopper-v5", "wdail", "exp", 4, 0, [0.4, 0.99], settings={"obs_norm_expert": True})
+    fake_run(os.path.join(root, name), "Hopper-v5", "wdail", "exp", 4, 1, [0.4, 0.5])  # no field: a run from before it
+    left_out = []
+    cells = B.benchmark_runs(root, folder=name, left_out=left_out)
+    assert [r.final_score for r in cells[("Hopper-v5", 4)]] == [0.99]
+    assert [why for _, why in left_out] == ["obs_norm_expert False (want True)"]
+    assert B.candidate_config(name)["obs_norm_expert"] is True and B.candidate_config(name)["ppo"].freeze_obs_norm_after == 10
+    assert B.benchmark_command(name).endswith("--out wdail_np/results/robust_candidate_obsexpert --obs-norm frozen_expert")
+
+
 @pytest.mark.parametrize("picked, counts", [
     ([3700.0, 3710.0, 3690.0, 3720.0], True),    # no pick is weak: the rule could not have touched the run
     ([1000.0, 3710.0, 3690.0, 3720.0], False),   # today's default would have left the 1000 out

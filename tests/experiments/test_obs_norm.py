@@ -1,5 +1,6 @@
-"""--obs-norm: whether the observation statistics follow the learner for the whole run ('running')
-or only its first 10 iterations ('frozen', the authors' code), from the command line to the record."""
+"""--obs-norm: whether the observation statistics follow the learner for the whole run ('running'),
+only its first 10 iterations ('frozen', the authors' code), or those and the expert's states at an
+equal share ('frozen_expert'), from the command line to the record."""
 import json
 
 import numpy as np
@@ -10,20 +11,63 @@ from wdail_np.experiments.grids import EXPERIMENTS
 from wdail_np.experiments.resume import saved_setting
 from wdail_np.experiments.sweep import command_line, grid, grid_settings, sweep_main
 from wdail_np.experiments.train import train_main
-from wdail_np.imitation.config import DEFAULT_OBS_NORM, imitation_ppo, ImitationConfig, obs_norm_name, OBS_NORMS
+from wdail_np.imitation.config import (DEFAULT_OBS_NORM, imitation_ppo, ImitationConfig, LEGACY, obs_norm_fields,
+                                      obs_norm_name, OBS_NORMS)
+from wdail_np.imitation.wdail import AdversarialImitation
+from wdail_np.rl.ppo import PPOConfig
 from wdail_np.rl.training import load_checkpoint
 
 
-def test_each_name_is_a_freeze_count_and_reads_back_from_a_record():
-    assert OBS_NORMS == {"running": None, "frozen": 10}
-    for name, after in OBS_NORMS.items():
-        assert imitation_ppo(name).freeze_obs_norm_after == after and obs_norm_name(after) == name
-        assert saved_setting({"algo": "wdail", "ppo": {"freeze_obs_norm_after": after}}, "obs_norm") == name
+def test_each_name_is_a_freeze_count_and_an_expert_flag_and_reads_back_from_a_record():
+    assert OBS_NORMS == {"running": (None, False), "frozen": (10, False), "frozen_expert": (10, True)}
+    for name, (after, expert) in OBS_NORMS.items():
+        fields = obs_norm_fields(name)
+        assert fields["ppo"].freeze_obs_norm_after == after and fields["obs_norm_expert"] == expert
+        assert imitation_ppo(name).freeze_obs_norm_after == after and obs_norm_name(after, expert) == name
+        record = ImitationConfig(**fields).to_dict()
+        assert saved_setting(record, "obs_norm") == name
+    assert obs_norm_fields("running", PPOConfig(lr=1e-4))["ppo"].lr == 1e-4  # the PPO settings given are kept
+    # a record from before obs_norm_expert existed took in no expert states
+    assert saved_setting({"algo": "wdail", "ppo": {"freeze_obs_norm_after": 10}}, "obs_norm") == "frozen"
+    assert LEGACY["obs_norm_expert"] is False
     assert obs_norm_name(3) == "frozen after 3 iterations"  # a count no name stands for is not passed off as one
+    assert obs_norm_name(3, True) == "frozen after 3 iterations with the expert's states"
     assert saved_setting({"algo": "bc", "ppo": {"freeze_obs_norm_after": 10}}, "obs_norm") is None
-    assert ImitationConfig().ppo.freeze_obs_norm_after == OBS_NORMS[DEFAULT_OBS_NORM]
+    d = ImitationConfig()
+    assert (d.ppo.freeze_obs_norm_after, d.obs_norm_expert) == OBS_NORMS[DEFAULT_OBS_NORM]
     with pytest.raises(ValueError, match="--obs-norm"):
         imitation_ppo("sideways")
+    with pytest.raises(ValueError, match="needs statistics that freeze"):
+        ImitationConfig(obs_norm_expert=True, ppo=imitation_ppo("running"))
+
+
+@pytest.mark.parametrize("expert", [False, True])
+def test_frozen_expert_statistics_hold_the_expert_and_the_learner_at_equal_shares(expert):
+    ppo = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, freeze_obs_norm_after=2, norm_reward=True)
+    run = AdversarialImitation(ImitationConfig(env_id="InvertedPendulum-v5", num_trajs=2, steps=4 * 64, warmup_iters=0,
+                                               critic_epochs=1, eval_every=10 ** 6, obs_norm_expert=expert, ppo=ppo))
+    norm, expert_obs = run.agent.policy.obs_norm, run.demos.obs
+    if expert:  # before any rollout: the expert's states alone, counted as the 2 rollouts to come
+        c, mu = 1e-4 + 128, expert_obs.mean(axis=0)  # merged with the prior: count 1e-4 at mean 0, variance 1
+        assert np.isclose(norm.rms.count, c) and np.allclose(norm.rms.mean, 128 * mu / c, rtol=1e-12)
+        assert np.allclose(norm.rms.var, (1e-4 + 128 * expert_obs.var(axis=0) + 1e-4 * 128 / c * mu ** 2) / c, rtol=1e-12)
+    else:
+        assert norm.rms.count < 1e-3 and np.all(norm.rms.mean == 0)
+    taken, update = [], norm.update
+    norm.update = lambda obs, count=None: (taken.append(np.array(obs)) if not norm.frozen else None, update(obs, count))
+    for _ in range(4):
+        run.iteration()
+    learner = np.concatenate(taken)
+    assert norm.frozen and len(learner) == 2 * 64  # 2 rollouts taken in, then frozen
+    # the moments of every state taken in, the expert's counted 128 times their mean and variance
+    # (and the prior: count 1e-4 at mean 0, variance 1)
+    w = 2 * 64 * expert
+    count = 1e-4 + w + len(learner)
+    mean = (w * expert_obs.mean(axis=0) + learner.sum(axis=0)) / count
+    second = (1e-4 + w * (expert_obs.var(axis=0) + expert_obs.mean(axis=0) ** 2) + (learner ** 2).sum(axis=0)) / count
+    assert np.isclose(norm.rms.count, count)
+    assert np.allclose(norm.rms.mean, mean, rtol=1e-9, atol=1e-12)
+    assert np.allclose(norm.rms.var, second - mean ** 2, rtol=1e-9, atol=1e-12)
 
 
 def test_a_grid_passes_obs_norm_to_the_adversarial_runs_only(tmp_path):
@@ -74,17 +118,19 @@ def test_a_sweep_refuses_a_finished_run_made_with_the_other_statistics(tmp_path)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("obs_norm, frozen, updates", [("running", False, 12), ("frozen", True, 10)])
+@pytest.mark.parametrize("obs_norm, frozen, updates", [("running", False, 12), ("frozen", True, 10),
+                                                       ("frozen_expert", True, 20)])
 def test_obs_norm_reaches_the_statistics_and_the_record(tmp_path, capsys, obs_norm, frozen, updates):
     out = tmp_path / "run"
     assert cli_main(["train", "--algo", "wdail", "--env", "InvertedPendulum-v5", "--steps", str(12 * 2048),
                      "--eval-every", str(12 * 2048), "--eval-episodes", "1", "--obs-norm", obs_norm,
                      "--out", str(out)]) == 0
-    assert json.load(open(out / "config.json"))["ppo"]["freeze_obs_norm_after"] == OBS_NORMS[obs_norm]
+    record = json.load(open(out / "config.json"))
+    assert (record["ppo"]["freeze_obs_norm_after"], record["obs_norm_expert"]) == OBS_NORMS[obs_norm]
     state, _, _ = load_checkpoint(str(out / "checkpoint.npz"))
     norm = {k.rsplit("/", 1)[1]: v for k, v in state.items() if "obs_norm/" in k}
     assert bool(norm["frozen"]) == frozen
-    assert np.isclose(float(norm["count"]), updates * 2048, atol=1e-3)  # the rollouts the statistics took in
+    assert np.isclose(float(norm["count"]), updates * 2048, atol=1e-3)  # the rollouts the statistics took in (and the expert's share)
     capsys.readouterr()
     other = "frozen" if obs_norm == "running" else "running"
     assert cli_main(["train", "--resume", str(out), "--obs-norm", other]) != 0  # a resume cannot change it

@@ -556,6 +556,24 @@ def test_running_mean_std_batches_equal_numpy_moments():
     np.testing.assert_allclose(default.var, data.var(axis=0), rtol=1e-5)
 
 
+def test_a_batch_weighed_as_count_samples_equals_it_repeated():
+    """``update(x, count=k·len(x))`` merges x as if every row came k times (the expert's share of
+    ``--obs-norm frozen_expert``), before and after other batches."""
+    rng = rng_for(28)
+    first, x, last = rng.normal(1.0, 2.0, (30, 3)), rng.normal(-2.0, 0.5, (8, 3)), rng.normal(0.0, 1.0, (5, 3))
+    weighed, repeated = RunningMeanStd((3,), epsilon=0.0), RunningMeanStd((3,), epsilon=0.0)
+    weighed.update(first), repeated.update(first)
+    weighed.update(x, count=3 * len(x)), repeated.update(np.repeat(x, 3, axis=0))
+    weighed.update(last), repeated.update(last)
+    assert weighed.count == repeated.count == 30 + 24 + 5
+    np.testing.assert_allclose(weighed.mean, repeated.mean, rtol=1e-12)
+    np.testing.assert_allclose(weighed.var, repeated.var, rtol=1e-12)
+    frozen = ObsNormalizer(3)
+    frozen.frozen = True
+    frozen.update(x, count=100)  # a frozen normaliser takes nothing in, weighed or not
+    assert frozen.rms.count == 1e-4 and np.all(frozen.rms.mean == 0)
+
+
 def test_step_normalizer_is_the_normaliser_one_observation_at_a_time():
     """The rollout's per-step normalisation: __call__'s values to the last bit or so, the same
     clipping, and the statistics of the moment it was made (later updates do not leak in)."""

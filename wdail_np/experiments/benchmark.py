@@ -15,7 +15,7 @@ import os
 
 import numpy as np
 
-from ..imitation.config import imitation_ppo, ImitationConfig
+from ..imitation.config import ImitationConfig, obs_norm_fields
 from ..imitation.demos import weak_picks
 from ..rl.files import portable_path, read_json, write_json
 from .grids import RESULTS_DIR, sweep_command, TASKS
@@ -30,16 +30,16 @@ BENCHMARK = dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(4, 1)
 FOLDER = "robust_default"
 BENCHMARK["command"] = sweep_command(f"wdail_np/results/{FOLDER}", **BENCHMARK)
 CANDIDATES = {"robust_candidate_ce1": {"critic_epochs": 1}, "robust_candidate_sub1": {"subsample": 1},
-              "robust_candidate_obsnorm": {"obs_norm": "running"}}
+              "robust_candidate_obsnorm": {"obs_norm": "running"}, "robust_candidate_obsexpert": {"obs_norm": "frozen_expert"}}
 """Settings measured for a next default, each with the same grid in its own folder ({folder: the
 options its sweep adds}); ``benchmark --candidate FOLDER`` reads one."""
 
 
 def candidate_config(folder: str) -> dict:
-    """The ``ImitationConfig`` fields a candidate's options set (``obs_norm`` sets the PPO's)."""
+    """The ``ImitationConfig`` fields a candidate's options set (``obs_norm``: ``config.obs_norm_fields``)."""
     options = dict(CANDIDATES.get(folder, {}))
     if "obs_norm" in options:
-        options["ppo"] = imitation_ppo(options.pop("obs_norm"))
+        options.update(obs_norm_fields(options.pop("obs_norm")))
     return options
 
 

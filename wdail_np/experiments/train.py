@@ -42,7 +42,7 @@ import numpy as np
 from ..imitation.bc import BCConfig, train_bc
 from ..imitation.demos import LEAVE_OUT_WEAK, leave_out_weak, load_demos, shipped_demos_path, with_random_return
 from ..imitation.rewards import SHAPES
-from ..imitation.config import ALGOS, check_leave_out_weak, default_subsample, imitation_ppo, ImitationConfig, obs_norm_freeze
+from ..imitation.config import ALGOS, check_leave_out_weak, default_subsample, imitation_ppo, ImitationConfig, obs_norm_fields
 from ..imitation.wdail import AdversarialImitation, demos_from_state
 from ..rl.envs import check_env_id, env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
@@ -279,9 +279,9 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
         ppo = PPOConfig(**ppo) if isinstance(ppo, dict) else ppo
         if lr is not None:
             ppo = dataclasses.replace(ppo, lr=lr)
-        if obs_norm is not None:
-            ppo = dataclasses.replace(ppo, freeze_obs_norm_after=obs_norm_freeze(obs_norm))
         kw["ppo"] = ppo
+        if obs_norm is not None:
+            kw.update(obs_norm_fields(obs_norm, ppo))
     cfg = ImitationConfig(algo=algo, env_id=env_id, reward_shape=reward_shape, num_trajs=num_trajs,
                           subsample=subsample, steps=steps if steps is not None else 1_000_000, seed=seed, demos=demos,
                           **kw)

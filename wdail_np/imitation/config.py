@@ -4,6 +4,7 @@ values that reproduce runs recorded before a setting existed.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
@@ -32,25 +33,37 @@ def default_subsample(env_id: str) -> int:
     return TASK_SUBSAMPLE.get(env_id, DEFAULT_SUBSAMPLE)
 
 
-OBS_NORMS = {"running": None, "frozen": 10}
-"""``--obs-norm``: how long the observation statistics (``rl.normalizers.ObsNormalizer``, which
-the policy, the value net and the critic read) follow the learner's states: 'running', every
-iteration of the run; 'frozen', the first 10 iterations only, as the authors' code
-(``PPOConfig.freeze_obs_norm_after``, the record's name for it)."""
+OBS_NORMS = {"running": (None, False), "frozen": (10, False), "frozen_expert": (10, True)}
+"""``--obs-norm``: the observation statistics (``rl.normalizers.ObsNormalizer``, which the policy,
+the value net and the critic read), as (iterations they follow the learner's states, None: all of
+the run; whether they take in the expert's states too). 'running': every iteration; 'frozen': the
+first 10 iterations only, as the authors' code; 'frozen_expert': the same 10 iterations, and
+before the first the expert's states, weighed as many as the learner's states those iterations
+bring (equal shares; ``ImitationConfig.obs_norm_expert``). The record names the count
+``ppo.freeze_obs_norm_after``."""
 DEFAULT_OBS_NORM = "frozen"
 """The authors'. 'running' was measured as a candidate (README "Observation statistics"). Frozen
 after 10 iterations, the statistics are those of a policy that barely moves: HalfCheetah's forward
 velocity in the expert's states lies 6-7 of their standard deviations from their mean (up to 11,
 beyond the ±10 clip), where the first layer's tanh saturates; running, it lies within about 1, and
 HalfCheetah's benchmark IQM rises from 0.90 to 0.94. But Walker2d (4 trajectories, seed 1: 0.77)
-and the demo's seed 2 (0.79) end below where they end frozen, so the default stays frozen."""
+and the demo's seed 2 (0.79) end below where they end frozen, so the default stays frozen.
+'frozen_expert' keeps the frozen scale and puts the expert's states inside it (screened, not yet
+benchmarked)."""
 
 
-def obs_norm_freeze(obs_norm: str) -> int | None:
-    """``PPOConfig.freeze_obs_norm_after`` of an ``--obs-norm`` name (``OBS_NORMS``); a ValueError
-    names the flag for any other value."""
+def obs_norm_setting(obs_norm: str) -> tuple[int | None, bool]:
+    """(``PPOConfig.freeze_obs_norm_after``, ``ImitationConfig.obs_norm_expert``) of an
+    ``--obs-norm`` name (``OBS_NORMS``); a ValueError names the flag for any other value."""
     check_choice("--obs-norm", obs_norm, tuple(OBS_NORMS))
     return OBS_NORMS[obs_norm]
+
+
+def obs_norm_fields(obs_norm: str, ppo: PPOConfig | None = None) -> dict:
+    """The ``ImitationConfig`` fields an ``--obs-norm`` name sets: ``ppo`` (the given one, or
+    ``imitation_ppo``'s, with the name's freeze count) and ``obs_norm_expert``."""
+    freeze, expert = obs_norm_setting(obs_norm)
+    return {"ppo": dataclasses.replace(ppo or imitation_ppo(), freeze_obs_norm_after=freeze), "obs_norm_expert": expert}
 
 
 def imitation_ppo(obs_norm: str = DEFAULT_OBS_NORM) -> PPOConfig:
@@ -65,13 +78,15 @@ def imitation_ppo(obs_norm: str = DEFAULT_OBS_NORM) -> PPOConfig:
     (they average over the whole run, so while D drifts they lag, and early on the running
     variance's prior of 1 at weight 1e-4 dominates rewards as small as e^{-15}).
     """
-    return PPOConfig(freeze_obs_norm_after=obs_norm_freeze(obs_norm), norm_reward=True)
+    return PPOConfig(freeze_obs_norm_after=obs_norm_setting(obs_norm)[0], norm_reward=True)
 
 
-def obs_norm_name(freeze_obs_norm_after) -> str:
-    """The ``--obs-norm`` of a recorded ``ppo.freeze_obs_norm_after`` (another count is named as such)."""
+def obs_norm_name(freeze_obs_norm_after, expert: bool = False) -> str:
+    """The ``--obs-norm`` of a recorded ``ppo.freeze_obs_norm_after`` and ``obs_norm_expert``
+    (a setting no name stands for is described as such)."""
     names = {v: k for k, v in OBS_NORMS.items()}
-    return names.get(freeze_obs_norm_after, f"frozen after {freeze_obs_norm_after} iterations")
+    return names.get((freeze_obs_norm_after, bool(expert)),
+                     f"frozen after {freeze_obs_norm_after} iterations" + (" with the expert's states" if expert else ""))
 
 
 @dataclass
@@ -137,6 +152,10 @@ class ImitationConfig:
     """Train without termination (terminate_when_unhealthy=False); evaluation keeps it."""
     ppo: PPOConfig = field(default_factory=imitation_ppo)
     """The policy step's settings."""
+    obs_norm_expert: bool = OBS_NORMS[DEFAULT_OBS_NORM][1]
+    """Before the first rollout the observation statistics take in the expert's states, weighed as
+    ``ppo.freeze_obs_norm_after`` rollouts of learner states, so at the freeze the two count
+    equally (``--obs-norm frozen_expert``); needs statistics that freeze."""
 
     def __post_init__(self):
         if isinstance(self.ppo, dict):
@@ -157,6 +176,9 @@ class ImitationConfig:
         if self.critic_epochs < 0 or self.warmup_epochs < 0 or self.warmup_iters < 0:
             raise ValueError("critic_epochs, warmup_epochs and warmup_iters must be >= 0")
         check_leave_out_weak(self.leave_out_weak)
+        if self.obs_norm_expert and self.ppo.freeze_obs_norm_after is None:
+            raise ValueError("obs_norm_expert weighs the expert's states against the learner's up to the freeze, "
+                             "so it needs statistics that freeze (ppo.freeze_obs_norm_after; not --obs-norm running)")
         if not (np.isfinite(self.gp_lambda) and self.gp_lambda >= 0):
             raise ValueError(f"gp_lambda must be a finite number >= 0; got {self.gp_lambda}")
         for name, lr in (("critic_lr", self.critic_lr), ("ppo.lr", self.ppo.lr)):
@@ -188,4 +210,4 @@ def check_leave_out_weak(ratio, flag: str = "leave_out_weak") -> None:
 
 
 # settings added after runs were recorded -> the value those runs used
-LEGACY = {"reward_input": "raw", "leave_out_weak": 0.0}
+LEGACY = {"reward_input": "raw", "leave_out_weak": 0.0, "obs_norm_expert": False}

@@ -9,7 +9,8 @@ One iteration::
     GAE, then K PPO epochs (``ppo.PPO.update``)                 (lines 19–24, Eq. 10)
 
 The critic sees x = (norm(s), a): the learner's observation normaliser is applied to the
-expert's states too (notes §3.4), recomputed every iteration while the statistics move; the
+expert's states too (notes §3.4), recomputed every iteration while the statistics move (with
+``--obs-norm frozen_expert`` the statistics take in the expert's states as well); the
 actions are those the env executed (clipped to the bounds; the expert's are too). The env's
 reward is never used for learning, only reported. GAIL swaps the critic for a BCE
 discriminator and the shape for −log(1 − D).
@@ -99,6 +100,8 @@ class AdversarialImitation:
                                                                            self.rng, env=self.env), cfg.env_id),
                                              cfg.leave_out_weak)
         self.agent = PPO(od, ad, cfg.ppo, self.rng, cfg.iterations, overrides)
+        if cfg.obs_norm_expert:  # the expert's states, as many as the learner's before the freeze (--obs-norm frozen_expert)
+            self.agent.policy.obs_norm.update(self.demos.obs, count=cfg.ppo.freeze_obs_norm_after * cfg.ppo.rollout_steps)
         common = dict(hidden=cfg.critic_hidden, lr=cfg.critic_lr, batch_size=cfg.critic_batch, dtype=cfg.critic_dtype)
         if cfg.algo == "wdail":
             self.adversary = Critic(od + ad, self.rng, gp_lambda=cfg.gp_lambda, wd_loss=cfg.critic_loss,
