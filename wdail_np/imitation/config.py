@@ -137,6 +137,9 @@ class ImitationConfig:
     """Train without termination (terminate_when_unhealthy=False); evaluation keeps it."""
     ppo: PPOConfig = field(default_factory=imitation_ppo)
     """The policy step's settings."""
+    obs_norm_expert: bool = False
+    """Screen: before the first rollout, the observation statistics take in the expert's states,
+    weighted as many as the learner's states they see before they freeze (equal shares)."""
 
     def __post_init__(self):
         if isinstance(self.ppo, dict):

@@ -99,6 +99,8 @@ class AdversarialImitation:
                                                                            self.rng, env=self.env), cfg.env_id),
                                              cfg.leave_out_weak)
         self.agent = PPO(od, ad, cfg.ppo, self.rng, cfg.iterations, overrides)
+        if cfg.obs_norm_expert and cfg.ppo.freeze_obs_norm_after:
+            self.agent.policy.obs_norm.update(self.demos.obs, count=cfg.ppo.freeze_obs_norm_after * cfg.ppo.rollout_steps)
         common = dict(hidden=cfg.critic_hidden, lr=cfg.critic_lr, batch_size=cfg.critic_batch, dtype=cfg.critic_dtype)
         if cfg.algo == "wdail":
             self.adversary = Critic(od + ad, self.rng, gp_lambda=cfg.gp_lambda, wd_loss=cfg.critic_loss,

@@ -40,9 +40,11 @@ class RunningMeanStd:
         self.var = np.ones(shape, dtype=np.float64)
         self.count = float(epsilon)
 
-    def update(self, x: np.ndarray) -> None:
+    def update(self, x: np.ndarray, count: float | None = None) -> None:
+        """Merge the batch ``x``; ``count``, if given, weighs it as that many samples."""
         x = np.asarray(x, dtype=np.float64).reshape((-1,) + self.mean.shape)
-        b_mean, b_var, b_count = x.mean(axis=0), x.var(axis=0), x.shape[0]
+        b_mean, b_var = x.mean(axis=0), x.var(axis=0)
+        b_count = x.shape[0] if count is None else float(count)
         delta = b_mean - self.mean
         total = self.count + b_count
         self.mean = self.mean + delta * b_count / total
@@ -64,9 +66,9 @@ class ObsNormalizer:
         self.eps = float(eps)
         self.frozen = False
 
-    def update(self, obs: np.ndarray) -> None:
+    def update(self, obs: np.ndarray, count: float | None = None) -> None:
         if not self.frozen:
-            self.rms.update(obs)
+            self.rms.update(obs, count)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         z = (np.asarray(obs, dtype=np.float64) - self.rms.mean) / np.sqrt(self.rms.var + self.eps)
