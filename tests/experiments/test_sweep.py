@@ -6,6 +6,7 @@ import os
 import pytest
 
 from wdail_np.experiments.provenance import shipped_sha256
+from wdail_np.experiments import sweep as S
 from wdail_np.experiments.sweep import grid, is_done, stale, summarize, sweep_main
 
 
@@ -48,6 +49,35 @@ def test_sweep_runs_skips_finished_and_summarizes(tmp_path, capsys):
     assert sweep_main(*args, log=lines.append) == 0
     assert "1 finished, 1 to go" in lines[0] and "another demo file" in lines[1] and "000000000000" in lines[1]
     assert json.load(open(cfg_path))["demos_sha256"] == shipped_sha256("InvertedPendulum-v5")
+
+
+def test_a_run_finished_meanwhile_by_another_sweep_is_not_run_again(tmp_path, monkeypatch):
+    """A run queued at the start but finished by the time its turn comes (two sweeps sharing one
+    --out) is skipped: starting it would pass --overwrite and replace a finished run."""
+    out = str(tmp_path / "sw")
+    started = []
+
+    class FinishesBoth:  # the first run, which finishes both: its own and (the other sweep's) the second
+        returncode = 0
+
+        def __init__(self, argv, **kw):
+            started.append(argv)
+            for name in ("bc-n1-s0", "bc-n2-s0"):
+                folder = os.path.join(out, "InvertedPendulum-v5", name)
+                os.makedirs(folder, exist_ok=True)
+                json.dump({"env": "InvertedPendulum-v5"}, open(os.path.join(folder, "summary.json"), "w"))
+
+        def poll(self):
+            return 0
+
+    monkeypatch.setattr(S, "code_commit", lambda: None)  # (it asks git, through subprocess)
+    monkeypatch.setattr(S.subprocess, "Popen", FinishesBoth)
+    monkeypatch.setattr(S.time, "sleep", lambda s: None)
+    lines = []
+    assert sweep_main(["InvertedPendulum-v5"], ["bc"], ["exp"], [1, 2], [0], 1000, 1, out, log=lines.append) == 0
+    assert len(started) == 1 and "--overwrite" in started[0] and any("bc-n1-s0" in a for a in started[0])
+    assert "0 finished, 2 to go" in lines[0]
+    assert any(line.startswith("  skipped") and "bc-n2-s0" in line and "finished meanwhile" in line for line in lines)
 
 
 def _finished(folder, **cfg):

@@ -226,6 +226,9 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
     while queue or running:
         while queue and len(running) < jobs:
             folder, argv = queue.pop(0)
+            if is_done(folder) and folder not in old_data:  # e.g. another sweep on the same --out ran it meanwhile
+                log(f"  skipped {folder}: finished meanwhile")
+                continue
             os.makedirs(folder, exist_ok=True)
             cmd = run_argv(folder, argv)
             logf = open(os.path.join(folder, "train.log"), "a" if "--resume" in cmd else "w")
