@@ -200,8 +200,9 @@ def _add_train(sub) -> None:
     t.add_argument("--obs-norm", choices=tuple(OBS_NORMS), default=None,
                    help="observation statistics of the policy, value net and critic (wdail, gail): 'running' = "
                         "updated every iteration, 'frozen' = only over the first 10 iterations, as the authors' code, "
-                        "'frozen_expert' = those 10 iterations and the expert's states at an equal share "
-                        f"(default {DEFAULT_OBS_NORM})")
+                        "'frozen_expert' = those 10 iterations and the expert's states at an equal share, "
+                        "'frozen_critic_expert' = 'frozen' for the policy and the value net, the expert's states "
+                        f"added at that share for the critic only (default {DEFAULT_OBS_NORM})")
     t.add_argument("--overwrite", action="store_true", help="replace a run already in --out")
     t.add_argument("--resume", default=None, metavar="DIR",
                    help="continue the run in DIR from DIR/checkpoint.npz with DIR/config.json's settings")

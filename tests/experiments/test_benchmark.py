@@ -140,6 +140,9 @@ def test_the_expert_statistics_candidate_counts_only_runs_that_took_in_the_exper
     assert [why for _, why in left_out] == ["obs_norm_expert False (want True)"]
     assert B.candidate_config(name)["obs_norm_expert"] is True and B.candidate_config(name)["ppo"].freeze_obs_norm_after == 10
     assert B.benchmark_command(name).endswith("--out wdail_np/results/robust_candidate_obsexpert --obs-norm frozen_expert")
+    critic = B.candidate_config("robust_candidate_criticexpert")
+    assert critic["critic_norm_expert"] is True and critic["obs_norm_expert"] is False
+    assert B.benchmark_command("robust_candidate_criticexpert").endswith("--obs-norm frozen_critic_expert")
 
 
 @pytest.mark.parametrize("picked, counts", [

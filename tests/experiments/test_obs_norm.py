@@ -18,27 +18,33 @@ from wdail_np.rl.ppo import PPOConfig
 from wdail_np.rl.training import load_checkpoint
 
 
-def test_each_name_is_a_freeze_count_and_an_expert_flag_and_reads_back_from_a_record():
-    assert OBS_NORMS == {"running": (None, False), "frozen": (10, False), "frozen_expert": (10, True)}
-    for name, (after, expert) in OBS_NORMS.items():
+def test_each_name_is_a_freeze_count_and_two_expert_flags_and_reads_back_from_a_record():
+    assert OBS_NORMS == {"running": (None, False, False), "frozen": (10, False, False), "frozen_expert": (10, True, False),
+                         "frozen_critic_expert": (10, False, True)}
+    for name, (after, expert, critic_expert) in OBS_NORMS.items():
         fields = obs_norm_fields(name)
         assert fields["ppo"].freeze_obs_norm_after == after and fields["obs_norm_expert"] == expert
-        assert imitation_ppo(name).freeze_obs_norm_after == after and obs_norm_name(after, expert) == name
+        assert fields["critic_norm_expert"] == critic_expert
+        assert imitation_ppo(name).freeze_obs_norm_after == after and obs_norm_name(after, expert, critic_expert) == name
         record = ImitationConfig(**fields).to_dict()
         assert saved_setting(record, "obs_norm") == name
     assert obs_norm_fields("running", PPOConfig(lr=1e-4))["ppo"].lr == 1e-4  # the PPO settings given are kept
     # a record from before obs_norm_expert existed took in no expert states
     assert saved_setting({"algo": "wdail", "ppo": {"freeze_obs_norm_after": 10}}, "obs_norm") == "frozen"
-    assert LEGACY["obs_norm_expert"] is False
+    assert LEGACY["obs_norm_expert"] is False and LEGACY["critic_norm_expert"] is False
     assert obs_norm_name(3) == "frozen after 3 iterations"  # a count no name stands for is not passed off as one
     assert obs_norm_name(3, True) == "frozen after 3 iterations with the expert's states"
+    assert obs_norm_name(3, False, True) == "frozen after 3 iterations with the expert's states in the critic's"
     assert saved_setting({"algo": "bc", "ppo": {"freeze_obs_norm_after": 10}}, "obs_norm") is None
     d = ImitationConfig()
-    assert (d.ppo.freeze_obs_norm_after, d.obs_norm_expert) == OBS_NORMS[DEFAULT_OBS_NORM]
+    assert (d.ppo.freeze_obs_norm_after, d.obs_norm_expert, d.critic_norm_expert) == OBS_NORMS[DEFAULT_OBS_NORM]
     with pytest.raises(ValueError, match="--obs-norm"):
         imitation_ppo("sideways")
-    with pytest.raises(ValueError, match="needs statistics that freeze"):
-        ImitationConfig(obs_norm_expert=True, ppo=imitation_ppo("running"))
+    for flag in ("obs_norm_expert", "critic_norm_expert"):
+        with pytest.raises(ValueError, match=f"{flag} .*needs statistics that freeze"):
+            ImitationConfig(**{flag: True}, ppo=imitation_ppo("running"))
+    with pytest.raises(ValueError, match="count them twice"):
+        ImitationConfig(obs_norm_expert=True, critic_norm_expert=True)
 
 
 @pytest.mark.parametrize("expert", [False, True])
@@ -68,6 +74,54 @@ def test_frozen_expert_statistics_hold_the_expert_and_the_learner_at_equal_share
     assert np.isclose(norm.rms.count, count)
     assert np.allclose(norm.rms.mean, mean, rtol=1e-9, atol=1e-12)
     assert np.allclose(norm.rms.var, second - mean ** 2, rtol=1e-9, atol=1e-12)
+
+
+def test_frozen_critic_expert_gives_the_critic_the_expert_share_and_leaves_the_policy_frozen():
+    ppo = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, freeze_obs_norm_after=2, norm_reward=True)
+    common = dict(env_id="InvertedPendulum-v5", num_trajs=2, steps=4 * 64, warmup_iters=0, critic_epochs=1,
+                  eval_every=10 ** 6, ppo=ppo)
+    plain, run = (AdversarialImitation(ImitationConfig(**common, **kw)) for kw in ({}, {"critic_norm_expert": True}))
+    seen = []  # the critic's inputs, each iteration
+    fit = run.adversary.fit
+    run.adversary.fit = lambda x_E, x_pi, *a, **k: (seen.append((x_E, x_pi)), fit(x_E, x_pi, *a, **k))[1]
+    mu_E, var_E, w = run.demos.obs.mean(axis=0), run.demos.obs.var(axis=0), 2 * 64
+    for i in range(4):
+        plain.iteration(), run.iteration()
+        p, c = run.agent.policy.obs_norm.rms, run.critic_norm().rms
+        if i == 0:  # the same first rollout: the policy's statistics are the plain run's, no expert in them
+            assert np.array_equal(p.mean, plain.agent.policy.obs_norm.rms.mean) and np.array_equal(p.var, plain.agent.policy.obs_norm.rms.var)
+        assert np.isclose(p.count, 1e-4 + 64 * min(i + 1, 2))  # the learner's states only, frozen after 2
+        # the critic's: the policy's moments and the expert's, counted w times
+        count = p.count + w
+        mean = (p.count * p.mean + w * mu_E) / count
+        var = (p.count * (p.var + p.mean ** 2) + w * (var_E + mu_E ** 2)) / count - mean ** 2
+        assert np.isclose(c.count, count) and np.allclose(c.mean, mean, rtol=1e-9, atol=1e-12)
+        assert np.allclose(c.var, var, rtol=1e-9, atol=1e-12) and not np.allclose(c.var, p.var, rtol=1e-3)
+        x_E, x_pi = seen[-1]
+        assert np.array_equal(x_E[:, :4], run.critic_norm()(run.demos.obs)) and x_pi.shape[1] == x_E.shape[1]
+        assert np.array_equal(run.expert_inputs(), x_E)
+    assert run.critic_norm().frozen and run.agent.policy.obs_norm.frozen
+    assert run.critic_expert_count == w and plain.critic_expert_count == 0
+    assert plain.critic_norm() is plain.agent.policy.obs_norm
+
+
+def test_with_states_is_the_update_on_a_copy():
+    from wdail_np.rl.normalizers import ObsNormalizer
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(2.0, 3.0, (50, 3)), rng.normal(-1.0, 0.5, (7, 3))
+    norm = ObsNormalizer(3, clip=4.0)
+    norm.update(a)
+    before = norm.state_dict()
+    merged = norm.with_states(b, count=40)
+    for k, v in norm.state_dict().items():  # the original is unchanged
+        assert np.array_equal(v, before[k]), k
+    ref = ObsNormalizer(3, clip=4.0)
+    ref.update(b, count=40)
+    ref.update(a)
+    assert merged.frozen and merged.clip == 4.0 and np.isclose(merged.rms.count, ref.rms.count)
+    assert np.allclose(merged.rms.mean, ref.rms.mean, rtol=1e-12) and np.allclose(merged.rms.var, ref.rms.var, rtol=1e-12)
+    merged.update(a)  # frozen: a later update changes nothing
+    assert np.allclose(merged.rms.mean, ref.rms.mean, rtol=1e-12)
 
 
 def test_a_grid_passes_obs_norm_to_the_adversarial_runs_only(tmp_path):
@@ -119,14 +173,15 @@ def test_a_sweep_refuses_a_finished_run_made_with_the_other_statistics(tmp_path)
 
 @pytest.mark.slow
 @pytest.mark.parametrize("obs_norm, frozen, updates", [("running", False, 12), ("frozen", True, 10),
-                                                       ("frozen_expert", True, 20)])
+                                                       ("frozen_expert", True, 20), ("frozen_critic_expert", True, 10)])
 def test_obs_norm_reaches_the_statistics_and_the_record(tmp_path, capsys, obs_norm, frozen, updates):
     out = tmp_path / "run"
     assert cli_main(["train", "--algo", "wdail", "--env", "InvertedPendulum-v5", "--steps", str(12 * 2048),
                      "--eval-every", str(12 * 2048), "--eval-episodes", "1", "--obs-norm", obs_norm,
                      "--out", str(out)]) == 0
     record = json.load(open(out / "config.json"))
-    assert (record["ppo"]["freeze_obs_norm_after"], record["obs_norm_expert"]) == OBS_NORMS[obs_norm]
+    assert (record["ppo"]["freeze_obs_norm_after"], record["obs_norm_expert"],
+            record["critic_norm_expert"]) == OBS_NORMS[obs_norm]
     state, _, _ = load_checkpoint(str(out / "checkpoint.npz"))
     norm = {k.rsplit("/", 1)[1]: v for k, v in state.items() if "obs_norm/" in k}
     assert bool(norm["frozen"]) == frozen

@@ -30,7 +30,8 @@ BENCHMARK = dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(4, 1)
 FOLDER = "robust_default"
 BENCHMARK["command"] = sweep_command(f"wdail_np/results/{FOLDER}", **BENCHMARK)
 CANDIDATES = {"robust_candidate_ce1": {"critic_epochs": 1}, "robust_candidate_sub1": {"subsample": 1},
-              "robust_candidate_obsnorm": {"obs_norm": "running"}, "robust_candidate_obsexpert": {"obs_norm": "frozen_expert"}}
+              "robust_candidate_obsnorm": {"obs_norm": "running"}, "robust_candidate_obsexpert": {"obs_norm": "frozen_expert"},
+              "robust_candidate_criticexpert": {"obs_norm": "frozen_critic_expert"}}
 """Settings measured for a next default, each with the same grid in its own folder ({folder: the
 options its sweep adds}); ``benchmark --candidate FOLDER`` reads one."""
 

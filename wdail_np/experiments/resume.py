@@ -61,7 +61,8 @@ def saved_setting(saved: dict, option: str):
             "gp_lambda": get("gp_lambda"), "critic_epochs": get("critic_epochs"),
             "leave_out_weak": saved.get("leave_out_weak", LEGACY["leave_out_weak"]),
             "obs_norm": None if bc else obs_norm_name(ppo.get("freeze_obs_norm_after"),
-                                                      saved.get("obs_norm_expert", LEGACY["obs_norm_expert"])),
+                                                      saved.get("obs_norm_expert", LEGACY["obs_norm_expert"]),
+                                                      saved.get("critic_norm_expert", LEGACY["critic_norm_expert"])),
             "lr": bcc.get("lr") if bc else ppo.get("lr")}.get(option)
 
 

@@ -33,14 +33,17 @@ def default_subsample(env_id: str) -> int:
     return TASK_SUBSAMPLE.get(env_id, DEFAULT_SUBSAMPLE)
 
 
-OBS_NORMS = {"running": (None, False), "frozen": (10, False), "frozen_expert": (10, True)}
+OBS_NORMS = {"running": (None, False, False), "frozen": (10, False, False), "frozen_expert": (10, True, False),
+             "frozen_critic_expert": (10, False, True)}
 """``--obs-norm``: the observation statistics (``rl.normalizers.ObsNormalizer``, which the policy,
 the value net and the critic read), as (iterations they follow the learner's states, None: all of
-the run; whether they take in the expert's states too). 'running': every iteration; 'frozen': the
-first 10 iterations only, as the authors' code; 'frozen_expert': the same 10 iterations, and
-before the first the expert's states, weighed as many as the learner's states those iterations
-bring (equal shares; ``ImitationConfig.obs_norm_expert``). The record names the count
-``ppo.freeze_obs_norm_after``."""
+the run; whether they take in the expert's states too; whether only the critic's copy does).
+'running': every iteration; 'frozen': the first 10 iterations only, as the authors' code;
+'frozen_expert': the same 10 iterations, and before the first the expert's states, weighed as
+many as the learner's states those iterations bring (equal shares; ``ImitationConfig.obs_norm_expert``);
+'frozen_critic_expert': the policy and the value net read the 'frozen' statistics, the critic
+those statistics with the expert's states merged in at that same share
+(``ImitationConfig.critic_norm_expert``). The record names the count ``ppo.freeze_obs_norm_after``."""
 DEFAULT_OBS_NORM = "frozen"
 """The authors'. 'running' was measured as a candidate (README "Observation statistics"). Frozen
 after 10 iterations, the statistics are those of a policy that barely moves: HalfCheetah's forward
@@ -52,18 +55,19 @@ and the demo's seed 2 (0.79) end below where they end frozen, so the default sta
 benchmark runs lift HalfCheetah's IQM to 0.96, but Walker2d (4 trajectories, seed 3) ends at 0.74."""
 
 
-def obs_norm_setting(obs_norm: str) -> tuple[int | None, bool]:
-    """(``PPOConfig.freeze_obs_norm_after``, ``ImitationConfig.obs_norm_expert``) of an
-    ``--obs-norm`` name (``OBS_NORMS``); a ValueError names the flag for any other value."""
+def obs_norm_setting(obs_norm: str) -> tuple[int | None, bool, bool]:
+    """(``PPOConfig.freeze_obs_norm_after``, ``ImitationConfig.obs_norm_expert``,
+    ``ImitationConfig.critic_norm_expert``) of an ``--obs-norm`` name (``OBS_NORMS``); a ValueError names the flag for any other value."""
     check_choice("--obs-norm", obs_norm, tuple(OBS_NORMS))
     return OBS_NORMS[obs_norm]
 
 
 def obs_norm_fields(obs_norm: str, ppo: PPOConfig | None = None) -> dict:
     """The ``ImitationConfig`` fields an ``--obs-norm`` name sets: ``ppo`` (the given one, or
-    ``imitation_ppo``'s, with the name's freeze count) and ``obs_norm_expert``."""
-    freeze, expert = obs_norm_setting(obs_norm)
-    return {"ppo": dataclasses.replace(ppo or imitation_ppo(), freeze_obs_norm_after=freeze), "obs_norm_expert": expert}
+    ``imitation_ppo``'s, with the name's freeze count), ``obs_norm_expert`` and ``critic_norm_expert``."""
+    freeze, expert, critic_expert = obs_norm_setting(obs_norm)
+    return {"ppo": dataclasses.replace(ppo or imitation_ppo(), freeze_obs_norm_after=freeze), "obs_norm_expert": expert,
+            "critic_norm_expert": critic_expert}
 
 
 def imitation_ppo(obs_norm: str = DEFAULT_OBS_NORM) -> PPOConfig:
@@ -81,12 +85,13 @@ def imitation_ppo(obs_norm: str = DEFAULT_OBS_NORM) -> PPOConfig:
     return PPOConfig(freeze_obs_norm_after=obs_norm_setting(obs_norm)[0], norm_reward=True)
 
 
-def obs_norm_name(freeze_obs_norm_after, expert: bool = False) -> str:
-    """The ``--obs-norm`` of a recorded ``ppo.freeze_obs_norm_after`` and ``obs_norm_expert``
-    (a setting no name stands for is described as such)."""
+def obs_norm_name(freeze_obs_norm_after, expert: bool = False, critic_expert: bool = False) -> str:
+    """The ``--obs-norm`` of a recorded ``ppo.freeze_obs_norm_after``, ``obs_norm_expert`` and
+    ``critic_norm_expert`` (a setting no name stands for is described as such)."""
     names = {v: k for k, v in OBS_NORMS.items()}
-    return names.get((freeze_obs_norm_after, bool(expert)),
-                     f"frozen after {freeze_obs_norm_after} iterations" + (" with the expert's states" if expert else ""))
+    return names.get((freeze_obs_norm_after, bool(expert), bool(critic_expert)),
+                     f"frozen after {freeze_obs_norm_after} iterations" + (" with the expert's states" if expert else "")
+                     + (" with the expert's states in the critic's" if critic_expert else ""))
 
 
 @dataclass
@@ -156,6 +161,10 @@ class ImitationConfig:
     """Before the first rollout the observation statistics take in the expert's states, weighed as
     ``ppo.freeze_obs_norm_after`` rollouts of learner states, so at the freeze the two count
     equally (``--obs-norm frozen_expert``); needs statistics that freeze."""
+    critic_norm_expert: bool = OBS_NORMS[DEFAULT_OBS_NORM][2]
+    """The critic reads the policy's statistics with the expert's states merged in, weighed as in
+    ``obs_norm_expert`` (``rl.normalizers.ObsNormalizer.with_states``); the policy and the value
+    net read the policy's own (``--obs-norm frozen_critic_expert``); needs statistics that freeze."""
 
     def __post_init__(self):
         if isinstance(self.ppo, dict):
@@ -176,9 +185,13 @@ class ImitationConfig:
         if self.critic_epochs < 0 or self.warmup_epochs < 0 or self.warmup_iters < 0:
             raise ValueError("critic_epochs, warmup_epochs and warmup_iters must be >= 0")
         check_leave_out_weak(self.leave_out_weak)
-        if self.obs_norm_expert and self.ppo.freeze_obs_norm_after is None:
-            raise ValueError("obs_norm_expert weighs the expert's states against the learner's up to the freeze, "
-                             "so it needs statistics that freeze (ppo.freeze_obs_norm_after; not --obs-norm running)")
+        if self.obs_norm_expert and self.critic_norm_expert:
+            raise ValueError("obs_norm_expert already puts the expert's states in the statistics the critic reads; "
+                             "critic_norm_expert would count them twice (choose one)")
+        for name in ("obs_norm_expert", "critic_norm_expert"):
+            if getattr(self, name) and self.ppo.freeze_obs_norm_after is None:
+                raise ValueError(f"{name} weighs the expert's states against the learner's up to the freeze, "
+                                 "so it needs statistics that freeze (ppo.freeze_obs_norm_after; not --obs-norm running)")
         if not (np.isfinite(self.gp_lambda) and self.gp_lambda >= 0):
             raise ValueError(f"gp_lambda must be a finite number >= 0; got {self.gp_lambda}")
         for name, lr in (("critic_lr", self.critic_lr), ("ppo.lr", self.ppo.lr)):
@@ -210,4 +223,4 @@ def check_leave_out_weak(ratio, flag: str = "leave_out_weak") -> None:
 
 
 # settings added after runs were recorded -> the value those runs used
-LEGACY = {"reward_input": "raw", "leave_out_weak": 0.0, "obs_norm_expert": False}
+LEGACY = {"reward_input": "raw", "leave_out_weak": 0.0, "obs_norm_expert": False, "critic_norm_expert": False}

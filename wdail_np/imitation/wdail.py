@@ -10,7 +10,8 @@ One iteration::
 
 The critic sees x = (norm(s), a): the learner's observation normaliser is applied to the
 expert's states too (notes §3.4), recomputed every iteration while the statistics move (with
-``--obs-norm frozen_expert`` the statistics take in the expert's states as well); the
+``--obs-norm frozen_expert`` the statistics take in the expert's states as well; with
+``frozen_critic_expert`` only the critic's copy of them does, ``critic_normalizer``); the
 actions are those the env executed (clipped to the bounds; the expert's are too). The env's
 reward is never used for learning, only reported. GAIL swaps the critic for a BCE
 discriminator and the shape for −log(1 − D).
@@ -35,26 +36,40 @@ from .demos import Demos, leave_out_weak, load_demos, shipped_demos_path, with_r
 from .rewards import compute_reward, reward_input
 
 
-def critic_inputs(policy, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """x = (norm(s), a) through the learner's current normaliser. (N, obs_dim + act_dim)."""
-    return np.concatenate([policy.obs_norm(obs), actions], axis=1)
+def critic_inputs(policy, obs: np.ndarray, actions: np.ndarray, norm=None) -> np.ndarray:
+    """x = (norm(s), a) through the learner's current normaliser, or ``norm`` if given (the
+    critic's own, ``critic_normalizer``). (N, obs_dim + act_dim)."""
+    return np.concatenate([(norm or policy.obs_norm)(obs), actions], axis=1)
+
+
+def critic_normalizer(policy, demos: Demos, expert_count: float = 0):
+    """The normaliser the critic reads: the policy's, or, when ``expert_count`` > 0, a frozen copy
+    of its current statistics with the expert's states merged in, weighed as ``expert_count``
+    states (``--obs-norm frozen_critic_expert``). Rebuilt from the policy's statistics each time,
+    so it follows them until they freeze and nothing more needs saving."""
+    if expert_count <= 0:
+        return policy.obs_norm
+    return policy.obs_norm.with_states(demos.obs, count=expert_count)
 
 
 def algorithm_1(agent: PPO, adversary, runner: Runner, demos: Demos, shape: str, critic_epochs: int,
-                rng: np.random.Generator, low: np.ndarray, high: np.ndarray, clock=None, x_input: str = "raw"):
+                rng: np.random.Generator, low: np.ndarray, high: np.ndarray, clock=None, x_input: str = "raw",
+                critic_expert_count: float = 0):
     """One pass of the paper's Algorithm 1: WDAIL with ``adversary`` a ``Critic``, GAIL with a
     ``Discriminator`` and ``shape`` 'gail'. Returns (rollout, rewards, critic metrics, PPO metrics).
 
     ``x_input`` says what the shape reads: D itself ('raw', the paper) or D standardised over
-    the rollout ('standardized', ``rewards.reward_input``). ``clock(part)``, if given, is a
+    the rollout ('standardized', ``rewards.reward_input``). ``critic_expert_count`` > 0 gives the
+    critic statistics with the expert's states in them (``critic_normalizer``). ``clock(part)``, if given, is a
     context manager timing the 'rollout', 'critic' and 'ppo' parts.
     """
     clock = clock or (lambda part: nullcontext())
     with clock("rollout"):                                      # lines 2-6: T steps with π_θold
         ro = agent.collect(runner, rng)
     with clock("critic"):
-        x_pi = critic_inputs(agent.policy, ro.obs, np.clip(ro.actions, low, high))  # x = (norm(s), a)
-        x_E = critic_inputs(agent.policy, demos.obs, demos.actions)
+        norm = critic_normalizer(agent.policy, demos, critic_expert_count)  # the statistics after this rollout
+        x_pi = critic_inputs(agent.policy, ro.obs, np.clip(ro.actions, low, high), norm)  # x = (norm(s), a)
+        x_E = critic_inputs(agent.policy, demos.obs, demos.actions, norm)
         # lines 7-13: J = critic_epochs · T / batch updates of L = −L_wd (Eq. 11) + λ L_gp (Eq. 12),
         # i.e. the inner max of Eq. 13, each on a minibatch of policy and expert pairs with fresh interpolates
         cm = adversary.fit(x_E, x_pi, rng, epochs=critic_epochs) if critic_epochs > 0 else {}
@@ -116,8 +131,19 @@ class AdversarialImitation:
     def env_steps(self) -> int:
         return self.agent.iteration * self.cfg.ppo.rollout_steps
 
+    @property
+    def critic_expert_count(self) -> float:
+        """The weight of the expert's states in the critic's statistics: the learner states up to the
+        freeze with ``critic_norm_expert``, else 0 (the critic reads the policy's)."""
+        p = self.cfg.ppo
+        return p.freeze_obs_norm_after * p.rollout_steps if self.cfg.critic_norm_expert else 0
+
+    def critic_norm(self):
+        """The normaliser the critic reads now (``critic_normalizer``)."""
+        return critic_normalizer(self.agent.policy, self.demos, self.critic_expert_count)
+
     def expert_inputs(self) -> np.ndarray:
-        return critic_inputs(self.agent.policy, self.demos.obs, self.demos.actions)
+        return critic_inputs(self.agent.policy, self.demos.obs, self.demos.actions, self.critic_norm())
 
     @property
     def iterations_done(self) -> int:
@@ -138,7 +164,8 @@ class AdversarialImitation:
         if cfg.anneal_critic_lr:  # from the iteration count, so a resumed run agrees
             self.adversary.adam.lr = linear_schedule(cfg.critic_lr, agent.iteration / cfg.iterations)
         ro, rewards, cm, pm = algorithm_1(agent, self.adversary, self.runner, self.demos, cfg.reward_shape, epochs,
-                                          self.rng, self.low, self.high, self.clock, cfg.reward_input)
+                                          self.rng, self.low, self.high, self.clock, cfg.reward_input,
+                                          self.critic_expert_count)
         row = progress_row(agent.iteration, self.env_steps, ro, rewards, epochs, cm, pm)
         self.check_finite(row, rewards)
         if self.env_steps >= self.next_eval or agent.iteration >= cfg.iterations:

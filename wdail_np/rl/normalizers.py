@@ -75,6 +75,16 @@ class ObsNormalizer:
         z = (np.asarray(obs, dtype=np.float64) - self.rms.mean) / np.sqrt(self.rms.var + self.eps)
         return np.clip(z, -self.clip, self.clip)
 
+    def with_states(self, obs: np.ndarray, count: float | None = None) -> "ObsNormalizer":
+        """A frozen copy whose statistics also take in ``obs`` (weighed as ``count`` samples, as
+        ``RunningMeanStd.update``); this one is left as it is. Merging is order-free, so the copy
+        holds what this normaliser would hold had it taken ``obs`` in first."""
+        out = ObsNormalizer(self.rms.mean.shape[0], clip=self.clip, eps=self.eps)
+        out.rms.mean, out.rms.var, out.rms.count = self.rms.mean.copy(), self.rms.var.copy(), self.rms.count
+        out.rms.update(obs, count)
+        out.frozen = True
+        return out
+
     def step_normalizer(self):
         """A function o ↦ normalised o for one observation at a time, with the statistics as they
         are now (a rollout acts on fixed statistics; it updates them only once it is done).

@@ -211,12 +211,13 @@ class LoopProbe:
         trainer.adversary.fit = _fit
 
     def inputs(self) -> tuple[np.ndarray, np.ndarray]:
-        """(x_E, x_π) through the learner's current normaliser (unchanged since the rollout:
+        """(x_E, x_π) through the critic's current normaliser (unchanged since the rollout:
         ``collect`` updates the statistics, ``update`` does not)."""
         if self.rollout is None:
             raise RuntimeError("no iteration has run yet")
         tr = self.trainer
-        x_pi = critic_inputs(tr.agent.policy, self.rollout.obs, np.clip(self.rollout.actions, tr.low, tr.high))
+        x_pi = critic_inputs(tr.agent.policy, self.rollout.obs, np.clip(self.rollout.actions, tr.low, tr.high),
+                             tr.critic_norm())
         return tr.expert_inputs(), x_pi
 
     def signals(self) -> dict:
