@@ -51,8 +51,9 @@ velocity in the expert's states lies 6-7 of their standard deviations from their
 beyond the ±10 clip), where the first layer's tanh saturates; running, it lies within about 1, and
 HalfCheetah's benchmark IQM rises from 0.90 to 0.94. But Walker2d (4 trajectories, seed 1: 0.77)
 and the demo's seed 2 (0.79) end below where they end frozen, so the default stays frozen.
-'frozen_expert' keeps the frozen scale and puts the expert's states inside it: 20 of its 30
-benchmark runs lift HalfCheetah's IQM to 0.96, but Walker2d (4 trajectories, seed 3) ends at 0.74."""
+'frozen_expert' keeps the frozen scale and puts the expert's states inside it: 21 of its 30
+benchmark runs lift HalfCheetah's IQM to 0.96, but Walker2d with 4 trajectories ends four seeds of
+five below the default (seed 3 at 0.74; IQM 0.86 against 0.96)."""
 
 
 def obs_norm_setting(obs_norm: str) -> tuple[int | None, bool, bool]:
