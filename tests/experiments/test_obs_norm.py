@@ -38,6 +38,7 @@ def test_each_name_is_a_freeze_count_and_two_expert_flags_and_reads_back_from_a_
     assert saved_setting({"algo": "bc", "ppo": {"freeze_obs_norm_after": 10}}, "obs_norm") is None
     d = ImitationConfig()
     assert (d.ppo.freeze_obs_norm_after, d.obs_norm_expert, d.critic_norm_expert) == OBS_NORMS[DEFAULT_OBS_NORM]
+    assert d.expert_obs_count == 10 * 2048  # the expert's states count as the learner's before the freeze
     with pytest.raises(ValueError, match="--obs-norm"):
         imitation_ppo("sideways")
     for flag in ("obs_norm_expert", "critic_norm_expert"):

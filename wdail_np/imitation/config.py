@@ -200,6 +200,12 @@ class ImitationConfig:
                 raise ValueError(f"{name} must be a positive finite number; got {lr}")
 
     @property
+    def expert_obs_count(self) -> int:
+        """How many learner states the expert's states count as in statistics that take them in
+        (``obs_norm_expert``, ``critic_norm_expert``): those of the rollouts before the freeze."""
+        return (self.ppo.freeze_obs_norm_after or 0) * self.ppo.rollout_steps
+
+    @property
     def iterations(self) -> int:
         return max(self.steps // self.ppo.rollout_steps, 1)
 

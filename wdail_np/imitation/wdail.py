@@ -116,7 +116,7 @@ class AdversarialImitation:
                                              cfg.leave_out_weak)
         self.agent = PPO(od, ad, cfg.ppo, self.rng, cfg.iterations, overrides)
         if cfg.obs_norm_expert:  # the expert's states, as many as the learner's before the freeze (--obs-norm frozen_expert)
-            self.agent.policy.obs_norm.update(self.demos.obs, count=cfg.ppo.freeze_obs_norm_after * cfg.ppo.rollout_steps)
+            self.agent.policy.obs_norm.update(self.demos.obs, count=cfg.expert_obs_count)
         common = dict(hidden=cfg.critic_hidden, lr=cfg.critic_lr, batch_size=cfg.critic_batch, dtype=cfg.critic_dtype)
         if cfg.algo == "wdail":
             self.adversary = Critic(od + ad, self.rng, gp_lambda=cfg.gp_lambda, wd_loss=cfg.critic_loss,
@@ -135,8 +135,7 @@ class AdversarialImitation:
     def critic_expert_count(self) -> float:
         """The weight of the expert's states in the critic's statistics: the learner states up to the
         freeze with ``critic_norm_expert``, else 0 (the critic reads the policy's)."""
-        p = self.cfg.ppo
-        return p.freeze_obs_norm_after * p.rollout_steps if self.cfg.critic_norm_expert else 0
+        return self.cfg.expert_obs_count if self.cfg.critic_norm_expert else 0
 
     def critic_norm(self):
         """The normaliser the critic reads now (``critic_normalizer``)."""
