@@ -54,8 +54,9 @@ and the demo's seed 2 (0.79) end below where they end frozen, so the default sta
 'frozen_expert' keeps the frozen scale and puts the expert's states inside it: 21 of its 30
 benchmark runs lift HalfCheetah's IQM to 0.96, but Walker2d with 4 trajectories ends four seeds of
 five below the default (seed 3 at 0.74; IQM 0.86 against 0.96). 'frozen_critic_expert' puts them
-in the critic's copy only: 9 of its 30 runs so far, Walker2d with 4 trajectories at 0.86-0.96
-(IQM 0.92) and HalfCheetah's first two seeds at 0.98 and 0.97; the rest is being measured."""
+in the critic's copy only: 19 of its 30 runs so far, Walker2d with 4 trajectories at 0.86-0.96
+(IQM 0.92), HalfCheetah's first two seeds at 0.98 and 0.97, Hopper's ten at 0.97-1.00; the rest is
+being measured."""
 
 
 def obs_norm_setting(obs_norm: str) -> tuple[int | None, bool, bool]:
