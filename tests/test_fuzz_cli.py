@@ -29,6 +29,9 @@ from hypothesis import strategies as st
 
 from wdail_np import cli
 
+# one pytest-xdist worker runs this whole file, so its module-scoped runs are made once
+pytestmark = pytest.mark.xdist_group("test_fuzz_cli")
+
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "InvertedPendulum-v5"
 TRACEBACK_WORDS = ("Traceback", "[Errno", "ufunc", "broadcast", "object has no attribute", "is not iterable")

@@ -30,6 +30,9 @@ import pytest
 
 from wdail_np import cli
 
+# one pytest-xdist worker runs this whole file, so its module-scoped runs are made once
+pytestmark = pytest.mark.xdist_group("test_hostile")
+
 ROOT = Path(__file__).resolve().parents[1]
 ENV = "InvertedPendulum-v5"
 TINY_WDAIL = ["--eval-every", "2048", "--eval-episodes", "1", "--checkpoint-every", "1"]

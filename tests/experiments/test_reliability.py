@@ -35,6 +35,9 @@ from wdail_np.rl.training import WALL_CLOCK_COLUMNS, TrainingInterrupted, load_c
 from wdail_np.imitation.config import ImitationConfig
 from wdail_np.imitation.wdail import AdversarialImitation
 
+# one pytest-xdist worker runs this whole file, so its module-scoped runs are made once
+pytestmark = pytest.mark.xdist_group("test_reliability")
+
 ENV = "InvertedPendulum-v5"
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SHIPPED = os.path.join(DATA_DIR, f"{ENV}.npz")
