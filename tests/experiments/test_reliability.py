@@ -466,6 +466,8 @@ def test_resume_refusals(tmp_path, capsys, existing_run, case):
     ("truncated", r"error: checkpoint '.*checkpoint\.npz' is not a valid npz file .*"),
     ("missing_array", r"error: checkpoint '.*checkpoint\.npz' does not fit this run \('critic/params/W0' is missing\)"),
     ("no_meta", r"error: checkpoint '.*checkpoint\.npz' is not a wdail_np training checkpoint \('checkpoint/meta'\)"),
+    ("beyond_float32", r"error: checkpoint '.*checkpoint\.npz' does not fit this run \('critic/adam/v/W0' holds "
+                       r"values beyond the range of float32, e\.g\. 1e\+300\); the file is damaged, start the run again"),
 ])
 def test_damaged_checkpoint_is_refused(capsys, existing_run, damage, message):
     out, _ = existing_run
@@ -476,7 +478,12 @@ def test_damaged_checkpoint_is_refused(capsys, existing_run, damage, message):
     else:
         with np.load(ckpt, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-        del arrays["critic/params/W0" if damage == "missing_array" else "checkpoint/meta"]
+        if damage == "beyond_float32":  # a float32 Adam moment saved as float64 beyond float32's range
+            v = arrays["critic/adam/v/W0"].astype(np.float64)
+            v.flat[0] = 1e300
+            arrays["critic/adam/v/W0"] = v
+        else:
+            del arrays["critic/params/W0" if damage == "missing_array" else "checkpoint/meta"]
         np.savez(ckpt, **arrays)
     before = snapshot(out)
     code, err = run_cli(["train", "--resume", out], capsys)

@@ -137,7 +137,8 @@ VARIABLE_SHAPE = ("trainer/recent", "demos/")
 def restore(trainer, loaded: tuple, path: str) -> None:
     """Load ``loaded`` (``load_checkpoint(path)``) into ``trainer``, a fresh trainer built from the
     run's settings: every array the trainer has must be in the checkpoint with its dtype kind and
-    shape (``best/…`` those of the policy), and the restored trainer must be at the checkpoint's
+    shape (``best/…`` those of the policy) and values that its dtype holds (no float64 beyond
+    float32's range, which would load as inf), and the restored trainer must be at the checkpoint's
     iteration. Any mismatch is a ValueError naming the file and the array."""
     state, meta, _ = loaded
     ref = trainer.state_dict()
@@ -154,6 +155,11 @@ def restore(trainer, loaded: tuple, path: str) -> None:
         if got.shape != want.shape and not k.startswith(VARIABLE_SHAPE):
             raise ValueError(f"checkpoint {path!r} does not fit this run ({k!r} has shape {got.shape}, "
                              f"expected {want.shape})")
+        if (want.dtype.kind == "f" and got.dtype.kind == "f" and got.size
+                and float(np.max(np.abs(got))) > float(np.finfo(want.dtype).max)):
+            raise ValueError(f"checkpoint {path!r} does not fit this run ({k!r} holds values beyond the range of "
+                             f"{want.dtype}, e.g. {float(got.flat[np.argmax(np.abs(got))]):.3g}); the file is "
+                             "damaged, start the run again")
     try:
         trainer.load_state_dict(state)
     except (KeyError, ValueError, TypeError, IndexError, AttributeError) as e:
