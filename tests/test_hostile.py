@@ -122,10 +122,17 @@ def snapshot(path):
     return out
 
 
+def _sigint_default():
+    """In a child: SIGINT back to its default, as in a terminal. A suite started in the background of a
+    script inherits SIGINT ignored, and the training loop rightly keeps ignoring an ignored signal."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(argv, cwd=None):
     """A long-running command; its stdout lines arrive on a queue."""
     p = subprocess.Popen([sys.executable, "-m", "wdail_np", *map(str, argv)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=child_env(), cwd=cwd or ROOT)
+                         stderr=subprocess.PIPE, text=True, env=child_env(), cwd=cwd or ROOT,
+                         preexec_fn=_sigint_default)
     lines = queue.Queue()
     threading.Thread(target=lambda: [lines.put(ln) for ln in p.stdout] + [lines.put(None)], daemon=True).start()
     return p, lines
