@@ -128,13 +128,23 @@ def _sigint_default():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+def _pump(stream, lines: queue.Queue) -> None:
+    """Each line of ``stream`` onto ``lines``, then None; a pipe the test has closed ends it too."""
+    try:
+        for ln in stream:
+            lines.put(ln)
+    except ValueError:  # I/O operation on closed file: the test read the rest with communicate()
+        pass
+    lines.put(None)
+
+
 def start(argv, cwd=None):
     """A long-running command; its stdout lines arrive on a queue."""
     p = subprocess.Popen([sys.executable, "-m", "wdail_np", *map(str, argv)], stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, env=child_env(), cwd=cwd or ROOT,
                          preexec_fn=_sigint_default)
     lines = queue.Queue()
-    threading.Thread(target=lambda: [lines.put(ln) for ln in p.stdout] + [lines.put(None)], daemon=True).start()
+    threading.Thread(target=_pump, args=(p.stdout, lines), daemon=True).start()
     return p, lines
 
 

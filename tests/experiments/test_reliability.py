@@ -138,12 +138,22 @@ def sigint_as_in_a_terminal():
     signal.signal(signal.SIGINT, old)
 
 
+def _pump(stream, lines: queue.Queue) -> None:
+    """Each line of ``stream`` onto ``lines``, then None; a pipe the test has closed ends it too."""
+    try:
+        for ln in stream:
+            lines.put(ln)
+    except ValueError:  # I/O operation on closed file: the test read the rest with communicate()
+        pass
+    lines.put(None)
+
+
 def start(argv):
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
     p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT,
                          preexec_fn=_sigint_default)
     lines = queue.Queue()
-    threading.Thread(target=lambda: [lines.put(ln) for ln in p.stdout] + [lines.put(None)], daemon=True).start()
+    threading.Thread(target=_pump, args=(p.stdout, lines), daemon=True).start()
     return p, lines
 
 
