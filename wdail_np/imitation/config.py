@@ -54,9 +54,10 @@ and the demo's seed 2 (0.79) end below where they end frozen, so the default sta
 'frozen_expert' keeps the frozen scale and puts the expert's states inside it: 21 of its 30
 benchmark runs lift HalfCheetah's IQM to 0.96, but Walker2d with 4 trajectories ends four seeds of
 five below the default (seed 3 at 0.74; IQM 0.86 against 0.96). 'frozen_critic_expert' puts them
-in the critic's copy only: 19 of its 30 runs so far, Walker2d with 4 trajectories at 0.86-0.96
-(IQM 0.92), HalfCheetah's first two seeds at 0.98 and 0.97, Hopper's ten at 0.97-1.00; the rest is
-being measured."""
+in the critic's copy only: all 30 benchmark runs end at 0.85 or more (HalfCheetah with 4
+trajectories at IQM 0.97, Walker2d at 0.92 and 0.91 against the default's 0.96 and 0.93) and its
+demo seeds 0-4 at 0.975-0.99; the Stable-Baselines3 Hopper runs are not made yet, so it is not the
+default yet."""
 
 
 def obs_norm_setting(obs_norm: str) -> tuple[int | None, bool, bool]:
