@@ -9,15 +9,21 @@ import numpy as np
 import pytest
 
 from wdail_np.experiments import benchmark as B
+from wdail_np.imitation.config import DEFAULT_OBS_NORM, OBS_NORMS
 from wdail_np.rl.files import write_json
 
 from test_results_io import fake_run as _fake_run  # the results tests' fake run folders (same folder, on sys.path)
 
 
+TODAY = {"reward_input": "standardized", "leave_out_weak": 0.5, "critic_norm_expert": OBS_NORMS[DEFAULT_OBS_NORM][2]}
+FROZEN = {"critic_norm_expert": False}  # --obs-norm frozen, the default until 2026-12-21 (the candidates pin it)
+
+
 def fake_run(*args, settings=None, **kw):
     """A fake run made with today's defaults (the fake record names only a few settings, and a record
-    without ``reward_input`` or ``leave_out_weak`` is a run from before it existed), plus ``settings``."""
-    return _fake_run(*args, settings={"reward_input": "standardized", "leave_out_weak": 0.5, **(settings or {})}, **kw)
+    without ``reward_input``, ``leave_out_weak`` or ``critic_norm_expert`` is a run from before it
+    existed), plus ``settings``."""
+    return _fake_run(*args, settings={**TODAY, **(settings or {})}, **kw)
 
 
 @pytest.fixture
@@ -94,20 +100,25 @@ def test_a_readme_without_the_blocks_is_refused_and_left_alone(root, tmp_path):
 
 def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
     name = "robust_candidate_ce1"
-    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 0, [0.4, 0.88], settings={"critic_epochs": 1})
-    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 1, [0.4, 0.5])  # the default's 5: left out
+    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 0, [0.4, 0.88],
+             settings={"critic_epochs": 1, **FROZEN})
+    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 1, [0.4, 0.5], settings=FROZEN)  # 5: left out
+    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 2, [0.4, 0.6],
+             settings={"critic_epochs": 1})  # today's statistics, not the frozen ones it was measured with: left out
     lines = []
     assert B.benchmark_main(root, log=lines.append, candidate=name) == 0
     saved = json.load(open(os.path.join(root, name, "benchmark.json")))
-    assert saved["command"].endswith("--out wdail_np/results/robust_candidate_ce1 --critic-epochs 1")
+    assert saved["command"].endswith("--out wdail_np/results/robust_candidate_ce1 --critic-epochs 1 --obs-norm frozen")
+    assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 5 (want 1)", "critic_norm_expert True (want False)"]
     hc = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("HalfCheetah-v5", 4))
     assert hc["scores"] == [0.88] and saved["demo_seeds"] == []  # the demo seeds belong to the default
     md = open(os.path.join(root, name, "benchmark.md")).read()
-    assert md.startswith("# The candidate's benchmark") and "--critic-epochs 1 (a candidate)" in md
+    assert md.startswith("# The candidate's benchmark") and "--critic-epochs 1, --obs-norm frozen (a candidate)" in md
+    assert "read by `python -m wdail_np benchmark --candidate robust_candidate_ce1`" in md
     assert "every 20th expert pair (Walker2d every pair)" in md
     assert B.benchmark_main(root, log=lines.append, candidate="robust_candidate_sub1") == 0
     md = open(os.path.join(root, "robust_candidate_sub1", "benchmark.md")).read()
-    assert "--subsample 1 (a candidate)" in md and "every expert pair;" in md
+    assert "--subsample 1, --obs-norm frozen (a candidate)" in md and "every expert pair;" in md
     assert B.benchmark_command() == B.BENCHMARK["command"] and "--critic-epochs" not in B.BENCHMARK["command"]
     with pytest.raises(ValueError, match="not a candidate"):
         B.benchmark_main(root, log=lambda *a: None, candidate="robust_default_typo")
@@ -117,32 +128,51 @@ def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
 
 def test_the_observation_statistics_candidate_counts_only_runs_with_running_statistics(root):
     name = "robust_candidate_obsnorm"
-    running = {"ppo": {"freeze_obs_norm_after": None, "norm_reward": True}}
+    running = {"ppo": {"freeze_obs_norm_after": None, "norm_reward": True}, **FROZEN}
     fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 0, [0.4, 0.93], settings=running)
-    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 1, [0.4, 0.5])  # frozen: the default's
+    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 1, [0.4, 0.5], settings=FROZEN)  # frozen
     left_out = []
     cells = B.benchmark_runs(root, folder=name, left_out=left_out)
     assert [r.final_score for r in cells[("HalfCheetah-v5", 4)]] == [0.93]
     assert [why for _, why in left_out] == ["ppo.freeze_obs_norm_after 10 (want None)"]
-    assert B.candidate_config(name)["ppo"].freeze_obs_norm_after is None and B.candidate_config("robust_candidate_ce1") == {
-        "critic_epochs": 1}
+    ce1 = B.candidate_config("robust_candidate_ce1")
+    assert B.candidate_config(name)["ppo"].freeze_obs_norm_after is None and ce1["critic_epochs"] == 1
+    assert ce1["ppo"].freeze_obs_norm_after == 10 and not ce1["critic_norm_expert"] and not ce1["obs_norm_expert"]
     assert B.benchmark_command(name).endswith("--out wdail_np/results/robust_candidate_obsnorm --obs-norm running")
-    assert B.off_default(os.path.join(root, B.FOLDER, "Hopper-v5", "wdail-exp-n4-s0")) == []  # the default: frozen
+    assert B.off_default(os.path.join(root, B.FOLDER, "Hopper-v5", "wdail-exp-n4-s0")) == []  # today's default
 
 
 def test_the_expert_statistics_candidate_counts_only_runs_that_took_in_the_expert(root):
     name = "robust_candidate_obsexpert"
-    fake_run(os.path.join(root, name), "Hopper-v5", "wdail", "exp", 4, 0, [0.4, 0.99], settings={"obs_norm_expert": True})
-    fake_run(os.path.join(root, name), "Hopper-v5", "wdail", "exp", 4, 1, [0.4, 0.5])  # no field: a run from before it
+    fake_run(os.path.join(root, name), "Hopper-v5", "wdail", "exp", 4, 0, [0.4, 0.99], settings={"obs_norm_expert": True, **FROZEN})
+    fake_run(os.path.join(root, name), "Hopper-v5", "wdail", "exp", 4, 1, [0.4, 0.5], settings=FROZEN)  # no field: from before
     left_out = []
     cells = B.benchmark_runs(root, folder=name, left_out=left_out)
     assert [r.final_score for r in cells[("Hopper-v5", 4)]] == [0.99]
     assert [why for _, why in left_out] == ["obs_norm_expert False (want True)"]
     assert B.candidate_config(name)["obs_norm_expert"] is True and B.candidate_config(name)["ppo"].freeze_obs_norm_after == 10
     assert B.benchmark_command(name).endswith("--out wdail_np/results/robust_candidate_obsexpert --obs-norm frozen_expert")
-    critic = B.candidate_config("robust_candidate_criticexpert")
-    assert critic["critic_norm_expert"] is True and critic["obs_norm_expert"] is False
-    assert B.benchmark_command("robust_candidate_criticexpert").endswith("--obs-norm frozen_critic_expert")
+    assert B.benchmark_command(name).endswith("--obs-norm frozen_expert")
+
+
+def test_the_former_default_is_read_from_its_own_folder_and_leaves_the_default(root):
+    """Today's default is ``frozen_critic_expert``: a run made with the frozen statistics (the default
+    until 2026-12-21) is not a run of it, and counts in ``robust_frozen`` only."""
+    assert DEFAULT_OBS_NORM == "frozen_critic_expert" and B.candidate_config(B.FOLDER) == {}
+    old = fake_run(os.path.join(root, B.FOLDER), "HalfCheetah-v5", "wdail", "exp", 1, 0, [0.4, 0.9], settings=FROZEN)
+    assert B.off_default(old) == ["critic_norm_expert False (want True)"]
+    fake_run(os.path.join(root, "robust_frozen"), "HalfCheetah-v5", "wdail", "exp", 1, 0, [0.4, 0.9], settings=FROZEN)
+    fake_run(os.path.join(root, "robust_frozen"), "HalfCheetah-v5", "wdail", "exp", 1, 1, [0.4, 0.7])  # today's: out
+    os.makedirs(os.path.join(root, "robust_frozen", "demo_seeds"))
+    os.rename(os.path.join(root, "demo_seeds", "seed-0"), os.path.join(root, "robust_frozen", "demo_seeds", "seed-0"))
+    assert B.benchmark_main(root, log=lambda *a: None, candidate="robust_frozen") == 0
+    saved = json.load(open(os.path.join(root, "robust_frozen", "benchmark.json")))
+    hc = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("HalfCheetah-v5", 1))
+    assert hc["scores"] == [0.9] and [x["why"] for x in saved["left_out"]] == ["critic_norm_expert True (want False)"]
+    assert saved["command"].endswith("--out wdail_np/results/robust_frozen --obs-norm frozen")
+    assert saved["demo_seeds"][0]["final"] == 0.96  # its own demo seeds
+    md = open(os.path.join(root, "robust_frozen", "benchmark.md")).read()
+    assert md.startswith("# The benchmark of the default until 2026-12-21")
 
 
 @pytest.mark.parametrize("picked, counts", [
@@ -152,7 +182,8 @@ def test_the_expert_statistics_candidate_counts_only_runs_that_took_in_the_exper
 ])
 def test_a_run_from_before_leave_out_weak_counts_where_the_rule_keeps_the_same_picks(tmp_path, picked, counts):
     out = os.path.join(str(tmp_path / "results"), B.FOLDER)
-    folder = _fake_run(out, "Hopper-v5", "wdail", "exp", 4, 0, [0.5, 0.9], settings={"reward_input": "standardized"})
+    folder = _fake_run(out, "Hopper-v5", "wdail", "exp", 4, 0, [0.5, 0.9],
+                       settings={"reward_input": "standardized", "critic_norm_expert": TODAY["critic_norm_expert"]})
     if picked is not None:
         with open(os.path.join(folder, "summary.json")) as f:
             s = json.load(f)

@@ -9,6 +9,7 @@ import pytest
 from wdail_np.cli import main as cli_main
 from wdail_np.experiments.grids import EXPERIMENTS
 from wdail_np.experiments.resume import saved_setting
+from wdail_np.experiments.results import observation_views
 from wdail_np.experiments.sweep import command_line, grid, grid_settings, sweep_main
 from wdail_np.experiments.train import train_main
 from wdail_np.imitation.config import (DEFAULT_OBS_NORM, imitation_ppo, ImitationConfig, LEGACY, obs_norm_fields,
@@ -43,16 +44,23 @@ def test_each_name_is_a_freeze_count_and_two_expert_flags_and_reads_back_from_a_
         imitation_ppo("sideways")
     for flag in ("obs_norm_expert", "critic_norm_expert"):
         with pytest.raises(ValueError, match=f"{flag} .*needs statistics that freeze"):
-            ImitationConfig(**{flag: True}, ppo=imitation_ppo("running"))
+            ImitationConfig(**{"obs_norm_expert": False, "critic_norm_expert": False, flag: True}, ppo=imitation_ppo("running"))
     with pytest.raises(ValueError, match="count them twice"):
         ImitationConfig(obs_norm_expert=True, critic_norm_expert=True)
+    # left unset, critic_norm_expert is on wherever it can be: frozen statistics without the expert's states
+    unset = lambda **kw: saved_setting(ImitationConfig(**kw).to_dict(), "obs_norm")
+    assert unset() == DEFAULT_OBS_NORM == "frozen_critic_expert" and unset(ppo=imitation_ppo("frozen")) == DEFAULT_OBS_NORM
+    assert unset(obs_norm_expert=True) == "frozen_expert" and unset(ppo=imitation_ppo("running")) == "running"
+    assert unset(ppo=PPOConfig()) == "running" and ImitationConfig(ppo=PPOConfig()).to_dict()["critic_norm_expert"] is False
+    assert unset(critic_norm_expert=False) == "frozen"  # the default until 2026-12-21, by name
 
 
 @pytest.mark.parametrize("expert", [False, True])
 def test_frozen_expert_statistics_hold_the_expert_and_the_learner_at_equal_shares(expert):
     ppo = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, freeze_obs_norm_after=2, norm_reward=True)
     run = AdversarialImitation(ImitationConfig(env_id="InvertedPendulum-v5", num_trajs=2, steps=4 * 64, warmup_iters=0,
-                                               critic_epochs=1, eval_every=10 ** 6, obs_norm_expert=expert, ppo=ppo))
+                                               critic_epochs=1, eval_every=10 ** 6, obs_norm_expert=expert,
+                                               critic_norm_expert=False, ppo=ppo))
     norm, expert_obs = run.agent.policy.obs_norm, run.demos.obs
     if expert:  # before any rollout: the expert's states alone, counted as the 2 rollouts to come
         c, mu = 1e-4 + 128, expert_obs.mean(axis=0)  # merged with the prior: count 1e-4 at mean 0, variance 1
@@ -81,7 +89,7 @@ def test_frozen_critic_expert_gives_the_critic_the_expert_share_and_leaves_the_p
     ppo = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, freeze_obs_norm_after=2, norm_reward=True)
     common = dict(env_id="InvertedPendulum-v5", num_trajs=2, steps=4 * 64, warmup_iters=0, critic_epochs=1,
                   eval_every=10 ** 6, ppo=ppo)
-    plain, run = (AdversarialImitation(ImitationConfig(**common, **kw)) for kw in ({}, {"critic_norm_expert": True}))
+    plain, run = (AdversarialImitation(ImitationConfig(**common, critic_norm_expert=on)) for on in (False, True))
     seen = []  # the critic's inputs, each iteration
     fit = run.adversary.fit
     run.adversary.fit = lambda x_E, x_pi, *a, **k: (seen.append((x_E, x_pi)), fit(x_E, x_pi, *a, **k))[1]
@@ -164,7 +172,7 @@ def test_a_sweep_refuses_a_finished_run_made_with_the_other_statistics(tmp_path)
     assert not out.exists()
     _, argv = grid(["InvertedPendulum-v5"], ["wdail"], ["exp"], [1], [0], 2048, str(out), obs_norm="running")[0]
     (out / "InvertedPendulum-v5" / "wdail-exp-n1-s0").mkdir(parents=True)
-    cfg = ImitationConfig(env_id="InvertedPendulum-v5", num_trajs=1, steps=2048, ppo=imitation_ppo("frozen")).to_dict()
+    cfg = ImitationConfig(env_id="InvertedPendulum-v5", num_trajs=1, steps=2048, **obs_norm_fields("frozen")).to_dict()
     cfg["subsample"] = int(grid_settings(argv)["subsample"])
     (out / "InvertedPendulum-v5" / "wdail-exp-n1-s0" / "config.json").write_text(json.dumps(cfg))
     (out / "InvertedPendulum-v5" / "wdail-exp-n1-s0" / "summary.json").write_text("{}")
@@ -187,6 +195,10 @@ def test_obs_norm_reaches_the_statistics_and_the_record(tmp_path, capsys, obs_no
     norm = {k.rsplit("/", 1)[1]: v for k, v in state.items() if "obs_norm/" in k}
     assert bool(norm["frozen"]) == frozen
     assert np.isclose(float(norm["count"]), updates * 2048, atol=1e-3)  # the rollouts the statistics took in (and the expert's share)
+    policy_view, critic_view = observation_views(str(out))  # what a reader of the run folder rebuilds
+    assert np.array_equal(policy_view.rms.mean, norm["mean"]) and (critic_view is policy_view) == (obs_norm != "frozen_critic_expert")
+    if obs_norm == "frozen_critic_expert":  # the policy's statistics with the run's expert picks at 10 rollouts' weight
+        assert np.isclose(critic_view.rms.count, float(norm["count"]) + 10 * 2048) and critic_view.frozen
     capsys.readouterr()
     other = "frozen" if obs_norm == "running" else "running"
     assert cli_main(["train", "--resume", str(out), "--obs-norm", other]) != 0  # a resume cannot change it

@@ -106,10 +106,14 @@ def test_gail_discriminator_gets_the_penalty_it_is_given(tmp_path, gp_lambda):
         ImitationConfig(algo="gail", env_id=ENV, gp_lambda=-1.0)
 
 
-def test_expert_states_go_through_the_learners_normaliser():
-    """The critic must see norm(s_E) with the *learner's* statistics, not raw expert states."""
-    cfg = ImitationConfig(env_id=ENV, steps=4096, warmup_iters=0, critic_epochs=1, eval_every=10**9)
+@pytest.mark.parametrize("critic_expert", [False, True])
+def test_expert_states_go_through_the_learners_normaliser(critic_expert):
+    """The critic must see norm(s_E) with the *learner's* statistics (with ``critic_norm_expert``, the
+    default: those statistics with the expert's states merged in), never raw expert states."""
+    cfg = ImitationConfig(env_id=ENV, steps=4096, warmup_iters=0, critic_epochs=1, eval_every=10**9,
+                          critic_norm_expert=critic_expert)
     tr = AdversarialImitation(cfg)
+    assert ImitationConfig(env_id=ENV).critic_norm_expert is True  # the default
     seen = {}
     fit = tr.adversary.fit
 
@@ -122,11 +126,17 @@ def test_expert_states_go_through_the_learners_normaliser():
     od = tr.demos.obs.shape[1]
     norm = tr.agent.policy.obs_norm
     assert norm.rms.count > 1000  # the statistics were updated from the learner's rollout
-    np.testing.assert_allclose(seen["x_expert"][:, :od], norm(tr.demos.obs))
+    critic_norm = tr.critic_norm()
+    assert (critic_norm is norm) != critic_expert  # the policy's own, or a merged copy
+    if critic_expert:
+        assert np.isclose(critic_norm.rms.count, norm.rms.count + cfg.expert_obs_count)
+    np.testing.assert_allclose(seen["x_expert"][:, :od], critic_norm(tr.demos.obs))
     np.testing.assert_allclose(seen["x_expert"][:, od:], tr.demos.actions)
     assert not np.allclose(seen["x_expert"][:, :od], tr.demos.obs)  # raw states would fail here
-    # the policy side uses the same statistics
-    assert np.abs(seen["x_policy"][:, :od].mean(axis=0)).max() < 1.0
+    # the policy side goes through the same normaliser: its states, whose mean the statistics hold,
+    # come out centred on the policy's statistics (0) or where the merged ones put that mean
+    np.testing.assert_allclose(seen["x_policy"][:, :od].mean(axis=0), critic_norm(norm.rms.mean[None])[0], atol=1e-3)
+    assert np.abs(seen["x_policy"][:, :od].mean(axis=0)).max() < 1.0 or critic_expert
 
 
 @pytest.mark.slow

@@ -6,7 +6,8 @@ for a claim about every seed.
 ``BENCHMARK["command"]``, resumable) and writes ``wdail_np/results/robust_default/benchmark.json``,
 ``benchmark.md`` and ``benchmark.png``: per cell the final score of every seed, the mean, the
 interquartile mean with its 95 % stratified-bootstrap interval (``stats``), the share of seeds
-≥ 0.8, and the same pooled over the three tasks. Also the ``demo`` seeds (``DEMO_DIR``).
+≥ 0.8, and the same pooled over the three tasks. Also the ``demo`` seeds (``DEMO_DIR``; for another
+setting's folder, its own ``demo_seeds/`` if it has one).
 """
 from __future__ import annotations
 
@@ -29,11 +30,17 @@ BENCHMARK = dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(4, 1)
                  steps=1_000_000)
 FOLDER = "robust_default"
 BENCHMARK["command"] = sweep_command(f"wdail_np/results/{FOLDER}", **BENCHMARK)
-CANDIDATES = {"robust_candidate_ce1": {"critic_epochs": 1}, "robust_candidate_sub1": {"subsample": 1},
-              "robust_candidate_obsnorm": {"obs_norm": "running"}, "robust_candidate_obsexpert": {"obs_norm": "frozen_expert"},
-              "robust_candidate_criticexpert": {"obs_norm": "frozen_critic_expert"}}
-"""Settings measured for a next default, each with the same grid in its own folder ({folder: the
-options its sweep adds}); ``benchmark --candidate FOLDER`` reads one."""
+CANDIDATES = {"robust_frozen": {"obs_norm": "frozen"},
+              "robust_candidate_ce1": {"critic_epochs": 1, "obs_norm": "frozen"},
+              "robust_candidate_sub1": {"subsample": 1, "obs_norm": "frozen"},
+              "robust_candidate_obsnorm": {"obs_norm": "running"}, "robust_candidate_obsexpert": {"obs_norm": "frozen_expert"}}
+"""Other settings measured with the same grid, each in its own folder ({folder: the options its
+sweep adds to today's defaults}); ``benchmark --candidate FOLDER`` reads one. ``robust_frozen`` is
+the default until 2026-12-21 (``--obs-norm frozen``, the authors' statistics); the candidates were
+measured against it, so their options pin it. Today's default, ``frozen_critic_expert``, was
+measured as a candidate in ``robust_candidate_criticexpert`` and its runs became ``robust_default``."""
+ROLES = {"robust_frozen": "the default until 2026-12-21"}
+"""What a folder of ``CANDIDATES`` is when it is not a candidate for the default."""
 
 
 def candidate_config(folder: str) -> dict:
@@ -169,17 +176,20 @@ def demo_table(demos: list[dict]) -> list[str]:
 
 
 def benchmark_markdown(table: dict, demos: list[dict], folder: str = FOLDER) -> str:
+    role = "default" if folder == FOLDER else ROLES.get(folder, "candidate")
     what = "default settings" if folder == FOLDER else "default settings but " + ", ".join(
-        f"--{k.replace('_', '-')} {v}" for k, v in CANDIDATES[folder].items()) + " (a candidate)"
+        f"--{k.replace('_', '-')} {v}" for k, v in CANDIDATES[folder].items()) + f" ({ROLES.get(folder, 'a candidate')})"
     k = CANDIDATES.get(folder, {}).get("subsample")
     pairs = ("every 20th expert pair (Walker2d every pair)" if k is None
              else "every expert pair" if k == 1 else f"every {k}th expert pair")
-    lines = [f"# The {'default' if folder == FOLDER else 'candidate'}'s benchmark", "",
+    title = f"The {role}'s benchmark" if role in ("default", "candidate") else f"The benchmark of {role}"
+    lines = [f"# {title}", "",
              f"WDAIL, {what} (`exp` shape of the standardized critic output, critic loss `wd`), 1M env "
              f"steps, {pairs}; final normalised score of the deterministic "
              f"policy (10 episodes). "
              f"IQM = interquartile mean, CI = 95 % stratified bootstrap (5000 resamples); a seed works at ≥ {TAU}.",
-             "", f"Made by `{table['command']}`; read by `python -m wdail_np benchmark`.", "", *cell_table(table)]
+             "", f"Made by `{table['command']}`; read by `python -m wdail_np benchmark"
+             f"{'' if folder == FOLDER else ' --candidate ' + folder}`.", "", *cell_table(table)]
     if table.get("left_out"):
         lines += ["", f"Finished runs left out ({len(table['left_out'])}): "
                   + "; ".join(f"`{x['run']}` ({x['why']})" for x in table["left_out"]) + "."]
@@ -236,7 +246,8 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     cells = benchmark_runs(root, folder, left_out)
     table = benchmark_table(cells, folder=folder)
     table["left_out"] = [{"run": portable_path(f), "why": why} for f, why in left_out]
-    table["demo_seeds"] = demo_seeds(os.path.join(root, "demo_seeds")) if candidate is None else []
+    table["demo_seeds"] = demo_seeds(os.path.join(root, "demo_seeds") if candidate is None
+                                     else os.path.join(root, folder, "demo_seeds"))
     out = os.path.join(root, folder)
     os.makedirs(out, exist_ok=True)
     write_json(os.path.join(out, "benchmark.json"), table)
@@ -244,8 +255,8 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     with open(os.path.join(out, "benchmark.md"), "w") as f:
         f.write(md)
     if any(c["n"] for c in table["cells"]):
-        plot_benchmark(cells, table, os.path.join(out, "benchmark.png"),
-                       "WDAIL default" if candidate is None else f"WDAIL candidate {candidate}")
+        plot_benchmark(cells, table, os.path.join(out, "benchmark.png"), "WDAIL default" if candidate is None
+                       else f"WDAIL {candidate} ({ROLES[candidate]})" if candidate in ROLES else f"WDAIL candidate {candidate}")
     log(md)
     for f, why in left_out:
         log(f"left out {portable_path(f)}: {why}")

@@ -219,7 +219,7 @@ def _kind_ok(default, annotation: str, v) -> str | None:
     what it should be."""
     if v is None and "None" in annotation:
         return None
-    if isinstance(default, bool) or annotation == "bool":
+    if isinstance(default, bool) or annotation.startswith("bool"):
         return None if isinstance(v, bool) else "true or false"
     if isinstance(default, int) or annotation.startswith("int"):
         return None if isinstance(v, int) and not isinstance(v, bool) else "a whole number"

@@ -43,21 +43,19 @@ the run; whether they take in the expert's states too; whether only the critic's
 many as the learner's states those iterations bring (equal shares; ``ImitationConfig.obs_norm_expert``);
 'frozen_critic_expert': the policy and the value net read the 'frozen' statistics, the critic
 those statistics with the expert's states merged in at that same share
-(``ImitationConfig.critic_norm_expert``). The record names the count ``ppo.freeze_obs_norm_after``."""
-DEFAULT_OBS_NORM = "frozen"
-"""The authors'. 'running' was measured as a candidate (README "Observation statistics"). Frozen
-after 10 iterations, the statistics are those of a policy that barely moves: HalfCheetah's forward
-velocity in the expert's states lies 6-7 of their standard deviations from their mean (up to 11,
-beyond the ±10 clip), where the first layer's tanh saturates; running, it lies within about 1, and
-HalfCheetah's benchmark IQM rises from 0.90 to 0.94. But Walker2d (4 trajectories, seed 1: 0.77)
-and the demo's seed 2 (0.79) end below where they end frozen, so the default stays frozen.
-'frozen_expert' keeps the frozen scale and puts the expert's states inside it: 21 of its 30
-benchmark runs lift HalfCheetah's IQM to 0.96, but Walker2d with 4 trajectories ends four seeds of
-five below the default (seed 3 at 0.74; IQM 0.86 against 0.96). 'frozen_critic_expert' puts them
-in the critic's copy only: all 30 benchmark runs end at 0.85 or more (HalfCheetah with 4
-trajectories at IQM 0.97, Walker2d at 0.92 and 0.91 against the default's 0.96 and 0.93) and its
-demo seeds 0-4 at 0.975-0.99; the Stable-Baselines3 Hopper runs are not made yet, so it is not the
-default yet."""
+(``ImitationConfig.critic_norm_expert``; the default). The record names the count ``ppo.freeze_obs_norm_after``."""
+DEFAULT_OBS_NORM = "frozen_critic_expert"
+"""The policy and the value net read the authors' statistics, frozen after 10 iterations; the
+critic (GAIL's discriminator too) reads them with the expert's states merged in at an equal share.
+Frozen after 10 iterations, the statistics are those of a policy that barely moves: HalfCheetah's
+forward velocity in the expert's states lies 6-7 of their standard deviations from their mean (up
+to 11, beyond the ±10 clip), where the critic's first-layer tanh is flat on the one feature the
+task is about; with the expert's states merged in it lies about 1 out. Over the 30-run benchmark
+(README "The default") every seed ends at 0.85 or more and HalfCheetah with 4 trajectories rises
+from IQM 0.898 ('frozen', the default until 2026-12-21) to 0.97; the cost is Walker2d, IQM 0.92
+and 0.91 against 0.96 and 0.93. Putting the expert's states in what the policy reads as well
+('frozen_expert') or updating the statistics all run long ('running') also lifts HalfCheetah but
+drops a Walker2d seed below 0.8 (0.74, 0.77), so the policy keeps the frozen view."""
 
 
 def obs_norm_setting(obs_norm: str) -> tuple[int | None, bool, bool]:
@@ -166,14 +164,21 @@ class ImitationConfig:
     """Before the first rollout the observation statistics take in the expert's states, weighed as
     ``ppo.freeze_obs_norm_after`` rollouts of learner states, so at the freeze the two count
     equally (``--obs-norm frozen_expert``); needs statistics that freeze."""
-    critic_norm_expert: bool = OBS_NORMS[DEFAULT_OBS_NORM][2]
+    critic_norm_expert: bool | None = None
     """The critic reads the policy's statistics with the expert's states merged in, weighed as in
     ``obs_norm_expert`` (``rl.normalizers.ObsNormalizer.with_states``); the policy and the value
-    net read the policy's own (``--obs-norm frozen_critic_expert``); needs statistics that freeze."""
+    net read the policy's own (``--obs-norm frozen_critic_expert``); needs statistics that freeze.
+    None (the default): on wherever it can be, i.e. when ``ppo``'s statistics freeze and
+    ``obs_norm_expert`` is off, so ``ImitationConfig()`` is ``DEFAULT_OBS_NORM`` and a ``ppo``
+    with running statistics (``PPOConfig()``'s) keeps the critic on the policy's; the record
+    holds what it resolved to."""
 
     def __post_init__(self):
         if isinstance(self.ppo, dict):
             self.ppo = PPOConfig(**self.ppo)
+        if self.critic_norm_expert is None:
+            self.critic_norm_expert = bool(OBS_NORMS[DEFAULT_OBS_NORM][2] and self.ppo.freeze_obs_norm_after is not None
+                                           and not self.obs_norm_expert)
         self.critic_hidden = tuple(int(h) for h in self.critic_hidden)
         if self.subsample is None:
             self.subsample = default_subsample(self.env_id)
