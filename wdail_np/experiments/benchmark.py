@@ -43,6 +43,11 @@ ROLES = {"robust_frozen": "the default until 2026-12-21"}
 """What a folder of ``CANDIDATES`` is when it is not a candidate for the default."""
 
 
+def role(folder: str) -> str:
+    """What the benchmark in ``folder`` is: 'default', 'candidate', or its ``ROLES`` entry."""
+    return "default" if folder == FOLDER else ROLES.get(folder, "candidate")
+
+
 def candidate_config(folder: str) -> dict:
     """The ``ImitationConfig`` fields a candidate's options set (``obs_norm``: ``config.obs_norm_fields``)."""
     options = dict(CANDIDATES.get(folder, {}))
@@ -176,13 +181,13 @@ def demo_table(demos: list[dict]) -> list[str]:
 
 
 def benchmark_markdown(table: dict, demos: list[dict], folder: str = FOLDER) -> str:
-    role = "default" if folder == FOLDER else ROLES.get(folder, "candidate")
-    what = "default settings" if folder == FOLDER else "default settings but " + ", ".join(
-        f"--{k.replace('_', '-')} {v}" for k, v in CANDIDATES[folder].items()) + f" ({ROLES.get(folder, 'a candidate')})"
+    r = role(folder)
+    what = "default settings" if r == "default" else "default settings but " + ", ".join(
+        f"--{k.replace('_', '-')} {v}" for k, v in CANDIDATES[folder].items()) + f" ({'a candidate' if r == 'candidate' else r})"
     k = CANDIDATES.get(folder, {}).get("subsample")
     pairs = ("every 20th expert pair (Walker2d every pair)" if k is None
              else "every expert pair" if k == 1 else f"every {k}th expert pair")
-    title = f"The {role}'s benchmark" if role in ("default", "candidate") else f"The benchmark of {role}"
+    title = f"The {r}'s benchmark" if r in ("default", "candidate") else f"The benchmark of {r}"
     lines = [f"# {title}", "",
              f"WDAIL, {what} (`exp` shape of the standardized critic output, critic loss `wd`), 1M env "
              f"steps, {pairs}; final normalised score of the deterministic "
@@ -255,8 +260,9 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     with open(os.path.join(out, "benchmark.md"), "w") as f:
         f.write(md)
     if any(c["n"] for c in table["cells"]):
-        plot_benchmark(cells, table, os.path.join(out, "benchmark.png"), "WDAIL default" if candidate is None
-                       else f"WDAIL {candidate} ({ROLES[candidate]})" if candidate in ROLES else f"WDAIL candidate {candidate}")
+        r = role(folder)
+        plot_benchmark(cells, table, os.path.join(out, "benchmark.png"), "WDAIL default" if r == "default"
+                       else f"WDAIL candidate {candidate}" if r == "candidate" else f"WDAIL {candidate} ({r})")
     log(md)
     for f, why in left_out:
         log(f"left out {portable_path(f)}: {why}")
