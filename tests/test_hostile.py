@@ -20,7 +20,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import threading
 import queue
 import time
 from pathlib import Path
@@ -28,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from child_process import start_reading
 from wdail_np import cli
 
 # one pytest-xdist worker runs this whole file, so its module-scoped runs are made once
@@ -122,30 +122,9 @@ def snapshot(path):
     return out
 
 
-def _sigint_default():
-    """In a child: SIGINT back to its default, as in a terminal. A suite started in the background of a
-    script inherits SIGINT ignored, and the training loop rightly keeps ignoring an ignored signal."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-def _pump(stream, lines: queue.Queue) -> None:
-    """Each line of ``stream`` onto ``lines``, then None; a pipe the test has closed ends it too."""
-    try:
-        for ln in stream:
-            lines.put(ln)
-    except ValueError:  # I/O operation on closed file: the test read the rest with communicate()
-        pass
-    lines.put(None)
-
-
 def start(argv, cwd=None):
     """A long-running command; its stdout lines arrive on a queue."""
-    p = subprocess.Popen([sys.executable, "-m", "wdail_np", *map(str, argv)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, env=child_env(), cwd=cwd or ROOT,
-                         preexec_fn=_sigint_default)
-    lines = queue.Queue()
-    threading.Thread(target=_pump, args=(p.stdout, lines), daemon=True).start()
-    return p, lines
+    return start_reading([sys.executable, "-m", "wdail_np", *map(str, argv)], env=child_env(), cwd=cwd or ROOT)
 
 
 def wait_for_line(p, lines, prefix, timeout=120):

@@ -7,13 +7,11 @@ critic epoch), so the whole file takes well under two minutes on two shared core
 """
 import json
 import os
-import queue
 import re
 import shutil
 import signal
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +19,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from child_process import start_reading
 from wdail_np import cli
 from wdail_np.imitation.bc import BCConfig
 from wdail_np.imitation.demos import DATA_DIR, DemoError, Demos, load_demos, read_demo_file
@@ -124,12 +123,6 @@ train_main("wdail", "InvertedPendulum-v5", out, seed=0, log=log, checkpoint_ever
 """
 
 
-def _sigint_default():
-    """In a child: SIGINT back to its default, as in a terminal. A suite started in the background of a
-    script inherits SIGINT ignored, and the training loop rightly keeps ignoring an ignored signal."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 @pytest.fixture
 def sigint_as_in_a_terminal():
     """The in-process Ctrl-C tests raise SIGINT: give it Python's handler for the test, whatever the suite inherited."""
@@ -138,23 +131,9 @@ def sigint_as_in_a_terminal():
     signal.signal(signal.SIGINT, old)
 
 
-def _pump(stream, lines: queue.Queue) -> None:
-    """Each line of ``stream`` onto ``lines``, then None; a pipe the test has closed ends it too."""
-    try:
-        for ln in stream:
-            lines.put(ln)
-    except ValueError:  # I/O operation on closed file: the test read the rest with communicate()
-        pass
-    lines.put(None)
-
-
 def start(argv):
     env = {**os.environ, "PYTHONUNBUFFERED": "1", "PYTHONPATH": ROOT + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT,
-                         preexec_fn=_sigint_default)
-    lines = queue.Queue()
-    threading.Thread(target=_pump, args=(p.stdout, lines), daemon=True).start()
-    return p, lines
+    return start_reading(argv, env=env, cwd=ROOT)
 
 
 def wait_for_line(lines, prefix, timeout=90):

@@ -1,0 +1,35 @@
+"""A command run as a child process whose stdout lines a test reads as they come.
+
+Shared by the tests that stop a training part-way (``tests/test_hostile.py``,
+``tests/experiments/test_reliability.py``); ``pyproject.toml`` puts ``tests/`` on the import path.
+"""
+import queue
+import signal
+import subprocess
+import threading
+
+
+def sigint_default():
+    """In a child: SIGINT back to its default, as in a terminal. A suite started in the background of a
+    script inherits SIGINT ignored, and the training loop rightly keeps ignoring an ignored signal."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def pump(stream, lines: queue.Queue) -> None:
+    """Each line of ``stream`` onto ``lines``, then None; a pipe the test has closed ends it too."""
+    try:
+        for ln in stream:
+            lines.put(ln)
+    except ValueError:  # I/O operation on closed file: the test read the rest with communicate()
+        pass
+    lines.put(None)
+
+
+def start_reading(argv, *, env, cwd):
+    """``argv`` as a child (SIGINT as in a terminal); returns the process and the queue its stdout
+    lines arrive on, None after the last."""
+    p = subprocess.Popen(list(argv), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=cwd,
+                         preexec_fn=sigint_default)
+    lines = queue.Queue()
+    threading.Thread(target=pump, args=(p.stdout, lines), daemon=True).start()
+    return p, lines
