@@ -7,6 +7,7 @@ import queue
 import signal
 import subprocess
 import threading
+import time
 
 
 def sigint_default():
@@ -33,3 +34,20 @@ def start_reading(argv, *, env, cwd):
     lines = queue.Queue()
     threading.Thread(target=pump, args=(p.stdout, lines), daemon=True).start()
     return p, lines
+
+
+def wait_for_line(p, lines, prefix, timeout=120):
+    """The lines ``p`` printed up to the first that starts with ``prefix``; fails, with what it saw
+    and the child's stderr, if ``p`` ends first or ``timeout`` seconds pass."""
+    seen, t_end = [], time.time() + timeout
+    while True:
+        try:
+            ln = lines.get(timeout=max(t_end - time.time(), 0.1))
+        except queue.Empty:
+            raise AssertionError(f"no line {prefix!r} within {timeout} s; saw {seen}") from None
+        if ln is None:
+            raise AssertionError(f"process ended (exit {p.wait()}) before printing {prefix!r}; it printed {seen}; "
+                                 f"stderr {p.stderr.read()!r}")
+        seen.append(ln)
+        if ln.startswith(prefix):
+            return seen

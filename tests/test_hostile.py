@@ -20,14 +20,12 @@ import shutil
 import signal
 import subprocess
 import sys
-import queue
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from child_process import start_reading
+from child_process import start_reading, wait_for_line
 from wdail_np import cli
 
 # one pytest-xdist worker runs this whole file, so its module-scoped runs are made once
@@ -125,21 +123,6 @@ def snapshot(path):
 def start(argv, cwd=None):
     """A long-running command; its stdout lines arrive on a queue."""
     return start_reading([sys.executable, "-m", "wdail_np", *map(str, argv)], env=child_env(), cwd=cwd or ROOT)
-
-
-def wait_for_line(p, lines, prefix, timeout=120):
-    seen, t_end = [], time.time() + timeout
-    while True:
-        try:
-            ln = lines.get(timeout=max(t_end - time.time(), 0.1))
-        except queue.Empty:
-            raise AssertionError(f"no line {prefix!r} within {timeout} s; saw {seen}") from None
-        if ln is None:
-            raise AssertionError(f"process ended (exit {p.wait()}) before printing {prefix!r}; it printed {seen}; "
-                                 f"stderr {p.stderr.read()!r}")
-        seen.append(ln)
-        if ln.startswith(prefix):
-            return seen
 
 
 def stop(p):

@@ -19,7 +19,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from child_process import start_reading
+from child_process import start_reading, wait_for_line
 from wdail_np import cli
 from wdail_np.imitation.bc import BCConfig
 from wdail_np.imitation.demos import DATA_DIR, DemoError, Demos, load_demos, read_demo_file
@@ -136,17 +136,6 @@ def start(argv):
     return start_reading(argv, env=env, cwd=ROOT)
 
 
-def wait_for_line(lines, prefix, timeout=90):
-    seen = []
-    while True:
-        ln = lines.get(timeout=timeout)
-        if ln is None:
-            raise AssertionError(f"process ended before printing {prefix!r}; it printed {seen}")
-        seen.append(ln)
-        if ln.startswith(prefix):
-            return seen
-
-
 @pytest.mark.slow
 def test_sigkill_then_resume_gives_the_uninterrupted_run(tmp_path, reference):
     """SIGKILL after iteration 3 (last checkpoint: iteration 2), then ``train --resume``: the
@@ -155,7 +144,7 @@ def test_sigkill_then_resume_gives_the_uninterrupted_run(tmp_path, reference):
     out = str(tmp_path / "killed")
     p, lines = start([sys.executable, "-c", DRIVER, out, json.dumps(SMALL), json.dumps(SMALL_PPO), "it 3 "])
     try:
-        wait_for_line(lines, "it 3 ")
+        wait_for_line(p, lines, "it 3 ")
         p.send_signal(signal.SIGKILL)
         p.wait(timeout=30)
     finally:
@@ -222,7 +211,7 @@ def test_ctrl_c_on_the_command_line(tmp_path):
     p, lines = start([sys.executable, "-m", "wdail_np", "train", "--algo", "wdail", "--env", ENV, "--steps", "100000",
                       "--eval-every", "1000000", "--checkpoint-every", "0", "--out", out])
     try:
-        wait_for_line(lines, "it 1 ")
+        wait_for_line(p, lines, "it 1 ")
         p.send_signal(signal.SIGINT)
         _, err = p.communicate(timeout=120)
     finally:
