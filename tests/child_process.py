@@ -1,13 +1,16 @@
-"""A command run as a child process whose stdout lines a test reads as they come.
+"""A command run as a child process whose stdout lines a test reads as they come, and a snapshot of
+files to prove the child touched nothing it should not have.
 
 Shared by the tests that stop a training part-way (``tests/test_hostile.py``,
 ``tests/experiments/test_reliability.py``); ``pyproject.toml`` puts ``tests/`` on the import path.
 """
+import os
 import queue
 import signal
 import subprocess
 import threading
 import time
+from pathlib import Path
 
 
 def sigint_default():
@@ -51,3 +54,17 @@ def wait_for_line(p, lines, prefix, timeout=120):
         seen.append(ln)
         if ln.startswith(prefix):
             return seen
+
+
+def snapshot(path):
+    """Bytes and mtime of every file under ``path`` (or of the file ``path``); a fifo by its mtime only."""
+    path = Path(path)
+    if path.is_file():
+        return {".": (path.read_bytes(), path.stat().st_mtime_ns)}
+    out = {}
+    for root, _, files in os.walk(path):
+        for f in files:
+            p = Path(root, f)
+            key = str(p.relative_to(path))
+            out[key] = ("fifo" if p.is_fifo() else p.read_bytes(), p.stat().st_mtime_ns)
+    return out

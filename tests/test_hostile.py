@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from child_process import start_reading, wait_for_line
+from child_process import snapshot, start_reading, wait_for_line
 from wdail_np import cli
 
 # one pytest-xdist worker runs this whole file, so its module-scoped runs are made once
@@ -102,22 +102,6 @@ def assert_refused(r: Result, *names):
     for n in names:
         assert str(n) in line, f"{n!r} not named in {line!r}"
     return line
-
-
-def snapshot(path):
-    """Bytes and mtime of every file under ``path`` (or of the file ``path``)."""
-    path = Path(path)
-    if path.is_file():
-        return {".": (path.read_bytes(), path.stat().st_mtime_ns)}
-    out = {}
-    for root, _, files in os.walk(path):
-        for f in files:
-            p = Path(root, f)
-            if p.is_fifo():
-                out[str(p.relative_to(path))] = ("fifo", p.stat().st_mtime_ns)
-            else:
-                out[str(p.relative_to(path))] = (p.read_bytes(), p.stat().st_mtime_ns)
-    return out
 
 
 def start(argv, cwd=None):

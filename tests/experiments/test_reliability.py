@@ -19,7 +19,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from child_process import start_reading, wait_for_line
+from child_process import snapshot, start_reading, wait_for_line
 from wdail_np import cli
 from wdail_np.imitation.bc import BCConfig
 from wdail_np.imitation.demos import DATA_DIR, DemoError, Demos, load_demos, read_demo_file
@@ -94,17 +94,6 @@ def assert_same_final_state(a, b):
     ja, jb = (json.loads(Path(f, "summary.json").read_text()) for f in (a, b))
     drop = set(WALL_CLOCK_COLUMNS) | set(TIMING_KEYS)
     assert {k: v for k, v in ja.items() if k not in drop} == {k: v for k, v in jb.items() if k not in drop}
-
-
-def snapshot(folder):
-    """Every file of a folder with its bytes and mtime, to prove nothing was touched."""
-    out = {}
-    for root, _, files in os.walk(folder):
-        for f in files:
-            p = os.path.join(root, f)
-            with open(p, "rb") as fh:
-                out[os.path.relpath(p, folder)] = (fh.read(), os.stat(p).st_mtime_ns)
-    return out
 
 
 # --------------------------------------------------------------------------------------------
