@@ -150,3 +150,24 @@ def test_report_leaves_out_runs_made_from_another_demo_file(tmp_path):
     assert "1 run left out of every table, figure and claim (Walker2d-v5: 1)" in text
     exp1_table = report._section(text, "Experiment 1: final scores")
     assert "**1.00** (1.00, 1.00)" in exp1_table and "0.10" not in exp1_table
+
+
+def test_raw_d_table_and_figures_read_only_the_shipped_file_runs(tmp_path):
+    """``wdail_exp/`` and ``wdail_exp_tanh/``: a cell of runs made from an earlier demo file is shown as
+    to be run again, never with their scores; a figure is drawn only where a shipped-file run exists."""
+    root = str(tmp_path)
+    for s, v in ((0, 0.98), (1, 0.02), (2, 0.03)):
+        fake_run(os.path.join(root, "wdail_exp"), "Hopper-v5", "wdail", "exp", 4, s, [0.5, v], critic_loss="wd")
+    for s in (0, 1):
+        fake_run(os.path.join(root, "wdail_exp_tanh"), "Walker2d-v5", "wdail", "exp", 1, s, [0.77],
+                 critic_loss="tanh_wd", demos_sha256="f" * 64)
+    lines = report.raw_d_markdown(root)
+    assert len(lines) == 2 + 2 * 2 * 3  # header + every loss, count and task
+    assert "| `wd` | 4 | Hopper-v5 | 3 | 0.98, 0.02, 0.03 | **0.34** ± 0.45 | 0.66 |" in lines
+    assert "| `tanh_wd` | 1 | Walker2d-v5 | 0 | 2 made from an earlier demo file, to run again | – | – |" in lines
+    assert "| `wd` | 1 | HalfCheetah-v5 | 0 | not run | – | – |" in lines and "0.77" not in "\n".join(lines)
+    md = report.claims_markdown(root)
+    assert report.README_BLOCKS["raw_d"](md).splitlines() == lines
+    written = report.draw_raw_d_figures(str(tmp_path / "fig"), root)
+    assert [os.path.basename(p) for p in written] == ["wdail_exp_n4_Hopper-v5.png"]
+    assert os.path.getsize(written[0]) > 10_000

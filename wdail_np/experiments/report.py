@@ -7,13 +7,15 @@ Reads every run folder under ``wdail_np/results/`` (trains nothing) and writes
   (the six shapes side by side), ``fig3_exp1_curves.png`` (Exp. 1 learning curves with seed bands),
   ``fig4_exp2.png`` and ``fig5_exp2_curves.png`` (Exp. 2), ``exp3_survival_bias.png`` and
   ``exp3_episode_length.png`` (Exp. 3: final scores, and the training episode length that shows the
-  survival term at work), and ``exp3_horizons.png`` once ``python -m wdail_np horizons`` has scored
-  Exp. 3's policies with and without termination;
+  survival term at work), ``wdail_exp_n{1,4}_{task}.png`` (WDAIL on the raw D with each critic loss:
+  ``wdail_exp/`` and ``wdail_exp_tanh/``), and ``exp3_horizons.png`` once ``python -m wdail_np horizons``
+  has scored Exp. 3's policies with and without termination;
 - ``--claims`` (default ``wdail_np/results/claims.md``): how far each grid has got, and each of the
   paper's claims (``claims.CLAIMS``) with its verdict and every cell's numbers, read twice: on the runs
   with the authors' critic loss (``tanh_wd``: the three grids and ``wdail_exp_tanh``), and on the runs with
   the paper's loss as written (``wd``: ``wdail_exp`` and ``exp3_survival_bias_wd``). GAIL and BC runs
-  (no critic loss) count in both.
+  (no critic loss) count in both; then, apart from the claims, the raw-D table of ``wdail_exp/`` and
+  ``wdail_exp_tanh/``.
 
 Only runs made from the demo files shipped now are read (``results.load_runs(..., left_out=...)``: a
 run's ``config.json`` records its demo file's sha256); claims.md says how many were left out, per task.
@@ -32,6 +34,9 @@ from . import claims as C, figures as F, grids as G, horizons as H, results as R
 
 FIGURES = os.path.join(G.RESULTS_DIR, "figures")
 BC_EVERY_PAIR = "bc_every_pair"  # supplementary: Exp. 2's BC on every expert pair (--subsample 1)
+# before the default: WDAIL exp on the raw D with each critic loss, 1 and 4 trajectories, seeds 0-2, every task
+RAW_D = {"wd": "wdail_exp", "tanh_wd": "wdail_exp_tanh"}
+RAW_D_TRAJS = (4, 1)
 CLAIMS_MD = os.path.join(G.RESULTS_DIR, "claims.md")
 
 
@@ -105,12 +110,58 @@ def draw_figures(out: str = FIGURES, root: str | None = None) -> list[str]:
         fig, _ = fn(runs, title=title, out=path, **kw)
         plt.close(fig)
         written.append(path)
+    written += draw_raw_d_figures(out, root)
     rows = H.table(root)
     if rows:  # written by python -m wdail_np horizons
         path = os.path.join(out, "exp3_horizons.png")
         plt.close(H.plot_horizons(rows, out=path))
         written.append(path)
     return written
+
+
+def raw_d_runs(root: str | None = None, left_out: list | None = None) -> list:
+    """The runs of ``wdail_exp/`` (the paper's loss) and ``wdail_exp_tanh/`` (the authors' tanh) made from the
+    shipped demo files; the others go to ``left_out`` when it is a list."""
+    root = root or G.RESULTS_DIR
+    return R.load_runs(*(os.path.join(root, d) for d in RAW_D.values()), left_out=left_out)
+
+
+def draw_raw_d_figures(out: str = FIGURES, root: str | None = None) -> list[str]:
+    """``wdail_exp_n{1,4}_{task}.png``: both critic losses' learning curves, from the shipped-file runs only
+    (``plotting.plot_runs``, as ``python -m wdail_np plot`` draws them); a task and count without such a run
+    gets no figure."""
+    from .plotting import plot_runs
+    runs, written = raw_d_runs(root, []), []
+    for n in RAW_D_TRAJS:
+        for env in G.TASKS:
+            dirs = [r.path for r in runs if r.env == env and r.num_trajs == n]
+            if dirs:
+                path = os.path.join(out, f"wdail_exp_n{n}_{env}.png")
+                plot_runs(dirs, path, title=f"{env}: WDAIL exp on the raw D, {n} trajector{'ies' if n > 1 else 'y'}")
+                written.append(path)
+    return written
+
+
+def raw_d_markdown(root: str | None = None) -> list[str]:
+    """The raw-D table: per critic loss, trajectories and task, the final score of each finished seed, their
+    mean ± std and the mean best score; a cell whose runs were all made from an earlier demo file says so."""
+    left: list = []
+    rows = {(r["critic_loss"], r["num_trajs"], r["env"]): r for r in R.aggregate(raw_d_runs(root, left))}
+    lines = ["| critic loss | trajectories | task | seeds | final score per seed | final mean ± std | best (mean) |",
+             "|---|---|---|---|---|---|---|"]
+    for loss in ("tanh_wd", "wd"):
+        for n in RAW_D_TRAJS:
+            for env in G.TASKS:
+                r = rows.get((loss, n, env))
+                stale = sum(x.critic_loss == loss and x.num_trajs == n and x.env == env for x in left)
+                again = f"{stale} made from an earlier demo file, to run again" if stale else ""
+                if r is None or r["n_seeds"] == 0:
+                    lines.append(f"| `{loss}` | {n} | {env} | 0 | {again or 'not run'} | – | – |")
+                    continue
+                lines.append(f"| `{loss}` | {n} | {env} | {r['n_seeds']} | "
+                             + ", ".join(f"{v:.2f}" for v in r["final_scores"]) + (f" ({again})" if again else "")
+                             + f" | **{r['final_mean']:.2f}** ± {r['final_std']:.2f} | {r['best_mean']:.2f} |")
+    return lines
 
 
 def horizons_markdown(root: str | None = None) -> list[str]:
@@ -210,6 +261,12 @@ def claims_markdown(root: str | None = None) -> str:
                   "trajectory instead of every 20th); not part of any claim.", "",
                   *score_table_markdown(every_pair_runs)]
     lines += ["", "## Experiment 3 evaluated with and without termination", "", *horizons_markdown(root)]
+    lines += ["", "## Before the default: the raw D", "",
+              "WDAIL `exp` on the raw critic output, 1M env steps, the authors' settings, every 20th expert pair, "
+              "seeds 0–2: `wd` (the paper's Eq. 11, `wdail_np/results/wdail_exp/`) and `tanh_wd` (the authors' "
+              "tanh, `wdail_np/results/wdail_exp_tanh/`); final = at 1M steps, best = best of the evaluations "
+              "every 50k steps. Only runs made from the shipped demo files; not part of any claim.", "",
+              *raw_d_markdown(root)]
     for title, table in (("`tanh_wd` runs", ca), ("`wd` runs", cp)):
         lines += ["", f"## Every cell, {title}", ""]
         for c in table:
@@ -239,6 +296,7 @@ README_BLOCKS = {
     "exp2": lambda md: _table_lines(_section(md, "Experiment 2: final scores")),
     "bc_every_pair": lambda md: _table_lines(_section(md, "Supplementary: BC on every expert pair")),
     "horizons": lambda md: _table_lines(_section(md, "Experiment 3 evaluated with and without termination")),
+    "raw_d": lambda md: _table_lines(_section(md, "Before the default: the raw D")),
 }
 
 
