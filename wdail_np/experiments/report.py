@@ -31,6 +31,7 @@ import re
 
 from ..rl.files import write_text_atomic
 from . import claims as C, figures as F, grids as G, horizons as H, results as R
+from .plotting import plot_runs
 
 FIGURES = os.path.join(G.RESULTS_DIR, "figures")
 BC_EVERY_PAIR = "bc_every_pair"  # supplementary: Exp. 2's BC on every expert pair (--subsample 1)
@@ -130,7 +131,6 @@ def draw_raw_d_figures(out: str = FIGURES, root: str | None = None) -> list[str]
     """``wdail_exp_n{1,4}_{task}.png``: both critic losses' learning curves, from the shipped-file runs only
     (``plotting.plot_runs``, as ``python -m wdail_np plot`` draws them); a task and count without such a run
     gets no figure."""
-    from .plotting import plot_runs
     runs, written = raw_d_runs(root, []), []
     for n in RAW_D_TRAJS:
         for env in G.TASKS:
