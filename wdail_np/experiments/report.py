@@ -36,7 +36,7 @@ from .plotting import plot_runs
 FIGURES = os.path.join(G.RESULTS_DIR, "figures")
 BC_EVERY_PAIR = "bc_every_pair"  # supplementary: Exp. 2's BC on every expert pair (--subsample 1)
 # before the default: WDAIL exp on the raw D with each critic loss, 1 and 4 trajectories, seeds 0-2, every task
-RAW_D = {"wd": "wdail_exp", "tanh_wd": "wdail_exp_tanh"}
+RAW_D = {"tanh_wd": "wdail_exp_tanh", "wd": "wdail_exp"}  # critic loss -> folder, in the table's order
 RAW_D_TRAJS = (4, 1)
 CLAIMS_MD = os.path.join(G.RESULTS_DIR, "claims.md")
 
@@ -149,7 +149,7 @@ def raw_d_markdown(root: str | None = None) -> list[str]:
     rows = {(r["critic_loss"], r["num_trajs"], r["env"]): r for r in R.aggregate(raw_d_runs(root, left))}
     lines = ["| critic loss | trajectories | task | seeds | final score per seed | final mean ± std | best (mean) |",
              "|---|---|---|---|---|---|---|"]
-    for loss in ("tanh_wd", "wd"):
+    for loss in RAW_D:
         for n in RAW_D_TRAJS:
             for env in G.TASKS:
                 r = rows.get((loss, n, env))
