@@ -80,6 +80,71 @@ def test_a_run_finished_meanwhile_by_another_sweep_is_not_run_again(tmp_path, mo
     assert any(line.startswith("  skipped") and "bc-n2-s0" in line and "finished meanwhile" in line for line in lines)
 
 
+def _fake_sweep(monkeypatch, on_start):
+    """sweep_main's subprocesses replaced: each "run" calls ``on_start(argv)`` and finishes at once."""
+    started = []
+
+    class Run:
+        returncode = 0
+
+        def __init__(self, argv, **kw):
+            started.append(argv)
+            on_start(argv)
+
+        def poll(self):
+            return 0
+
+    monkeypatch.setattr(S, "code_commit", lambda: None)
+    monkeypatch.setattr(S.subprocess, "Popen", Run)
+    monkeypatch.setattr(S.time, "sleep", lambda s: None)
+    return started
+
+
+def test_a_stale_run_made_again_meanwhile_by_another_sweep_is_not_run_over(tmp_path, monkeypatch):
+    """Two sweeps share an --out whose runs were made from an old demo file: a cell the other
+    sweep has re-made from the shipped file by the time its turn comes is skipped (the stale list
+    made at the start no longer holds for it), not run again with --overwrite."""
+    out = str(tmp_path / "sw")
+    env = "InvertedPendulum-v5"
+    folders = [os.path.join(out, env, name) for name in ("bc-n1-s0", "bc-n2-s0")]
+    for f in folders:
+        _finished(f, env_id=env, demos_sha256="0" * 64)
+
+    def remakes_both(argv):  # this run, and (as the other sweep) the second, from the shipped file
+        for f in folders:
+            json.dump({"env_id": env, "demos_sha256": shipped_sha256(env)}, open(os.path.join(f, "config.json"), "w"))
+
+    monkeypatch.setattr(S, "mismatched", lambda runs: [])  # the fake records hold no settings
+    started = _fake_sweep(monkeypatch, remakes_both)
+    lines = []
+    assert sweep_main([env], ["bc"], ["exp"], [1, 2], [0], 1000, 1, out, log=lines.append) == 0
+    assert len(started) == 1 and any("bc-n1-s0" in a for a in started[0])
+    assert "2 of the 2 to go" in lines[1]
+    assert any(line.startswith("  skipped") and "bc-n2-s0" in line and "finished meanwhile" in line for line in lines)
+
+
+def test_a_run_another_process_holds_is_skipped_not_started(tmp_path, monkeypatch):
+    """A cell whose folder a live process holds (its lock: another sweep runs it) is passed over
+    with a note; the sweep goes on with the next cell. A lock left by a dead process is no hold."""
+    from wdail_np.experiments.runfolder import LOCK, _process_start
+    import socket
+    out = str(tmp_path / "sw")
+    env = "InvertedPendulum-v5"
+    held, free, dead = (os.path.join(out, env, n) for n in ("bc-n1-s0", "bc-n2-s0", "bc-n3-s0"))
+    me = {"pid": os.getpid(), "host": socket.gethostname(), "start": _process_start(os.getpid()), "started": "now"}
+    os.makedirs(held)
+    json.dump(me, open(os.path.join(held, LOCK), "w"))
+    os.makedirs(dead)
+    json.dump({**me, "start": -1}, open(os.path.join(dead, LOCK), "w"))  # a reused PID: not the holder
+    started = _fake_sweep(monkeypatch, lambda argv: None)
+    lines = []
+    sweep_main([env], ["bc"], ["exp"], [1, 2, 3], [0], 1000, 1, out, log=lines.append)
+    ran = [next(a for a in argv if a.startswith(out)) for argv in started]
+    assert ran == [free, dead]
+    assert any(line.startswith("  skipped") and "bc-n1-s0" in line and f"process {os.getpid()}" in line
+               for line in lines)
+
+
 def _finished(folder, **cfg):
     os.makedirs(folder)
     json.dump(cfg, open(os.path.join(folder, "config.json"), "w"))

@@ -81,6 +81,12 @@ def _read_lock(path: str) -> dict | None:
         return None
 
 
+def in_use(folder: str) -> dict | None:
+    """The lock record of the live process that holds ``folder`` (None: no live holder)."""
+    info = _read_lock(os.path.join(folder, LOCK))
+    return info if info is not None and _alive(info) else None
+
+
 @contextmanager
 def folder_lock(folder: str, log=print):
     """Hold ``folder``'s lock while the block runs (re-entrant within this process)."""

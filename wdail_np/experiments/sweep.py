@@ -5,7 +5,8 @@ folder holds ``summary.json`` is finished and skipped; an interrupted one contin
 ``checkpoint.npz`` with ``--resume`` (the same result as an uninterrupted run; its own settings
 are passed along, so a grid whose settings changed is refused rather than mixed), and one without
 a checkpoint is started again from scratch with ``--overwrite``. So the same command can be
-re-run in a later session until the grid is complete. ``--print-commands`` prints the pending ``train`` commands instead (one per
+re-run in a later session until the grid is complete, and run twice at once on two cores or
+machines sharing DIR: each sweep skips a cell another one finished meanwhile or holds (its lock). ``--print-commands`` prints the pending ``train`` commands instead (one per
 line, for GNU parallel or a Slurm array); ``--summarize`` collects every ``summary.json`` under
 DIR into ``DIR/summary.csv``.
 
@@ -35,6 +36,7 @@ from ..rl.files import portable_path, read_json, write_csv, write_json
 from .provenance import code_commit, shipped_sha256
 from .resume import saved_setting
 from .run_files import CHECKPOINT
+from .runfolder import in_use
 from .validate import check_grid, check_out_folder, check_run_record
 
 
@@ -226,8 +228,12 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
     while queue or running:
         while queue and len(running) < jobs:
             folder, argv = queue.pop(0)
-            if is_done(folder) and folder not in old_data:  # e.g. another sweep on the same --out ran it meanwhile
+            if is_done(folder) and not stale(folder):  # e.g. another sweep on the same --out ran it meanwhile
                 log(f"  skipped {folder}: finished meanwhile")
+                continue
+            holder = in_use(folder)
+            if holder is not None:  # another sweep (or train) on the same --out runs it now
+                log(f"  skipped {folder}: in use by process {holder.get('pid')} (another sweep runs it)")
                 continue
             os.makedirs(folder, exist_ok=True)
             cmd = run_argv(folder, argv)
