@@ -335,6 +335,7 @@ def test_bad_arguments(capsys, existing_run, extra, message):
     (["--critic-lr", "1e-3", "--gp-lambda", "0"],
      r"error: bc has no --critic-lr, --gp-lambda: those settings belong to wdail and gail"),
     (["--critic-loss", "tanh_wd"], r"error: bc has no --critic-loss: those settings belong to wdail and gail"),
+    (["--checkpoint-every", "5"], r"error: bc has no --checkpoint-every: those settings belong to wdail and gail"),
     (["--eval-episodes", "0"], r"error: --eval-episodes must be a positive integer; got 0"),
 ])
 def test_bad_arguments_bc(capsys, existing_run, extra, message):

@@ -227,13 +227,14 @@ def _every(k: int) -> str:
 
 def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_trajs: int = 4,
                subsample: int | None = None, steps: int | None = None, seed: int = 0, demos: str | None = None,
-               overwrite: bool = False, log=print, checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY,
+               overwrite: bool = False, log=print, checkpoint_every: int | None = None,
                lr: float | None = None, overrides: dict | None = None, command: str = "train", **kw) -> dict:
     """What ``python -m wdail_np train`` runs; checks the arguments first (``experiments.validate``,
     with the flags' names). ``overrides`` ({name: function}, e.g. a student's homework) replace the
     package's functions (``overrides.HOMEWORK_FUNCTIONS``); ``command`` is recorded (``demo`` passes 'demo').
 
-    ``lr``: the policy's learning rate (PPO's Adam, or BC's); ``obs_norm``: ``config.OBS_NORMS``
+    ``checkpoint_every``: None for the default (``DEFAULT_CHECKPOINT_EVERY``; BC, which writes no
+    checkpoint, refuses any other). ``lr``: the policy's learning rate (PPO's Adam, or BC's); ``obs_norm``: ``config.OBS_NORMS``
     (wdail, gail); other keywords go to
     ``ImitationConfig`` (e.g. ``critic_lr``, ``eval_episodes``, ``ppo=PPOConfig(...)``)."""
     check_choice("algo", algo, ALGOS)
@@ -266,7 +267,7 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
         eval_episodes = ImitationConfig.eval_episodes if eval_episodes is None else eval_episodes
         leave_out = kw.pop("leave_out_weak", None)
         leave_out = LEAVE_OUT_WEAK if leave_out is None else leave_out
-        other = sorted(k for k, v in kw.items() if v is not None and v is not False)
+        other = sorted(k for k, v in {**kw, "checkpoint_every": checkpoint_every}.items() if v is not None and v is not False)
         if other:  # refused rather than silently ignored
             raise ValueError(f"bc has no {', '.join('--' + k.replace('_', '-') for k in other)}: "
                              "those settings belong to wdail and gail")
@@ -285,5 +286,6 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
     cfg = ImitationConfig(algo=algo, env_id=env_id, reward_shape=reward_shape, num_trajs=num_trajs,
                           subsample=subsample, steps=steps if steps is not None else 1_000_000, seed=seed, demos=demos,
                           **kw)
-    return train_adversarial(cfg, out, overwrite=overwrite, log=log, checkpoint_every=checkpoint_every,
+    every = DEFAULT_CHECKPOINT_EVERY if checkpoint_every is None else checkpoint_every
+    return train_adversarial(cfg, out, overwrite=overwrite, log=log, checkpoint_every=every,
                              overrides=overrides, command=command)
