@@ -73,7 +73,8 @@ def test_full_critic_loss_every_parameter():
     loss, parts, grads = wgan_gp_loss(net, params, x_e, x_p, x_hat, lam=10.0)
     f = lambda: wgan_gp_loss(net, params, x_e, x_p, x_hat, 10.0)[0]
     last = f"b{net.num_layers - 1}"
-    assert_all_close(check_gradients(f, params, {k: v for k, v in grads.items() if k != last}))
+    assert_all_close(check_gradients(f, {k: x for k, x in params.items() if k != last},
+                                     {k: v for k, v in grads.items() if k != last}))
     # D + c leaves the loss unchanged, so the output bias has gradient exactly 0
     assert np.max(np.abs(grads[last])) < 1e-14
     assert np.max(np.abs(numerical_gradient(f, params[last]))) < 1e-8
@@ -297,10 +298,14 @@ def test_float32_critic_stays_float32_and_matches_float64():
     xe, xp = rng.standard_normal((64, 5)), rng.standard_normal((64, 5)) + 0.5
     c64 = Critic(5, np.random.default_rng(1), hidden=(16, 16))
     c32 = Critic(5, np.random.default_rng(1), hidden=(16, 16), dtype="float32")
-    l64, p64, _ = c64.loss_and_grads(xe, xp, np.random.default_rng(2))
+    l64, p64, g64 = c64.loss_and_grads(xe, xp, np.random.default_rng(2))
     l32, p32, g32 = c32.loss_and_grads(xe, xp, np.random.default_rng(2))
     assert all(g.dtype == np.float32 for g in g32.values())
     assert l32 == pytest.approx(l64, rel=1e-4)
+    assert g32.keys() == g64.keys() == c64.params.keys()
+    last = f"b{len(c64.params) // 2 - 1}"  # the output bias: gradient exactly 0 in both (D + c leaves the loss)
+    errs = {k: rel_error(g32[k], g64[k]) for k in g64 if k != last}
+    assert max(errs.values()) <= 1e-5, errs  # float32's round-off (measured 2e-8 ... 2e-7), not another formula
     c32.update(xe, xp, np.random.default_rng(3))
     assert all(p.dtype == np.float32 for p in c32.params.values())
     assert c32.values(xe).dtype == np.float64  # rewards are computed in float64

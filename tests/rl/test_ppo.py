@@ -6,7 +6,7 @@ import pytest
 from wdail_np.rl.rollout import Runner, gae
 from wdail_np.rl.envs import make_env
 from wdail_np.nn.gradcheck import TOLERANCE
-from wdail_np.rl.ppo import PPOConfig, ppo_loss_and_grads
+from wdail_np.rl.ppo import PPO, PPOConfig, ppo_loss_and_grads
 from wdail_np.rl.ppo_checks import _check, ppo_problem
 
 
@@ -15,10 +15,40 @@ from wdail_np.rl.ppo_checks import _check, ppo_problem
 def test_ppo_loss_gradients(seed, clip_value_loss):
     rng = np.random.default_rng(seed)
     pol, vnet, vparams, mb, cfg = ppo_problem(np.random.default_rng(seed), clip_value_loss=clip_value_loss)
-    m, _ = ppo_loss_and_grads(pol, vnet, vparams, mb, cfg)
-    assert 0.0 < m["clip_frac"] < 1.0, "the problem must mix clipped and unclipped samples"
+    clip_active, value_clip_active = branches(pol, vnet, vparams, mb, cfg)
+    assert 0 < clip_active.sum() < len(clip_active), "the problem must mix clipped and unclipped samples"
+    if clip_value_loss:
+        assert 0 < value_clip_active.sum() < len(value_clip_active), "both value-loss branches must be taken"
     errs = _check(rng, clip_value_loss)
-    assert errs and max(errs.values()) <= TOLERANCE, errs
+    every = {f"pi/{k}" for k in pol.params} | {f"vf/{k}" for k in vparams}
+    assert set(errs) == every, "every parameter is checked (a forgotten gradient counts as an error)"
+    assert max(errs.values()) <= TOLERANCE, errs
+
+
+def branches(pol, vnet, vparams, mb, cfg):
+    """Per sample: is the surrogate's clip active (min picks the clipped term: zero gradient), and
+    is the value clip active (the clipped term is the larger and V is outside V_old ± ε)?"""
+    r = np.exp(pol.log_prob(mb["obs_n"], mb["actions"]) - mb["logp_old"])
+    a = mb["adv"]
+    clip_active = r * a > np.clip(r, 1 - cfg.clip, 1 + cfg.clip) * a
+    v = vnet.predict(vparams, mb["obs_n"])[:, 0]
+    v_clip = mb["values_old"] + np.clip(v - mb["values_old"], -cfg.clip, cfg.clip)
+    value_clip_active = (v_clip - mb["returns"]) ** 2 > (v - mb["returns"]) ** 2
+    return clip_active, value_clip_active
+
+
+def test_ppo_update_moves_every_parameter():
+    """One PPO update on a short real rollout changes every array the optimiser holds: the policy
+    mean net, the log-std and the value net (a gradient left at zero would leave one as it was)."""
+    cfg = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, hidden=(8, 8))
+    rng = np.random.default_rng(0)
+    agent = PPO(4, 1, cfg, rng, total_iters=10)
+    ro = agent.collect(Runner(make_env("InvertedPendulum-v5", seed=0)), rng)
+    before = {k: v.copy() for k, v in agent.all_params().items()}
+    agent.update(ro, rng.standard_normal(cfg.rollout_steps), rng)
+    assert {"pi/log_std", "vf/W0", "pi/W0"} <= set(before)
+    unchanged = [k for k, v in agent.all_params().items() if np.array_equal(v, before[k])]
+    assert not unchanged, unchanged
 
 
 def test_clipped_samples_have_zero_surrogate_gradient():

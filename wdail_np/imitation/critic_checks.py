@@ -83,7 +83,8 @@ def check_critic_loss(rng):
     _, _, grads = wgan_gp_loss(net, params, x_e, x_p, x_hat, lam=10.0)
     f = lambda: wgan_gp_loss(net, params, x_e, x_p, x_hat, 10.0)[0]
     last = f"b{net.num_layers - 1}"
-    errs = check_gradients(f, params, {k: g for k, g in grads.items() if k != last})
+    errs = check_gradients(f, {k: x for k, x in params.items() if k != last},
+                           {k: g for k, g in grads.items() if k != last})
     # The loss is invariant to D + c (mean_E c − mean_π c = 0; the penalty never sees c), so
     # the output bias has gradient exactly 0 and a *relative* error would only compare
     # round-off with round-off: report the absolute error of that zero instead.

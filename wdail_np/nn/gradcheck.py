@@ -52,12 +52,16 @@ def rel_error(a, b, tiny: float = 1e-12) -> float:
 
 def check_gradients(loss_fn: Callable[[], float], params: dict, grads: dict, h: float = DEFAULT_H) -> dict[str, float]:
     """Relative error between ``grads[k]`` and the numerical gradient of ``loss_fn`` w.r.t.
-    ``params[k]``, for every key of ``grads``. ``loss_fn`` must read ``params`` afresh.
+    ``params[k]``, for every key of ``params``: a parameter that ``grads`` leaves out gets an
+    error of inf (a backward pass that forgets a parameter is a bug; to check only some, pass
+    only those in ``params``). ``loss_fn`` must read the arrays of ``params`` afresh.
 
     Keep the loss deterministic (fix any noise outside ``loss_fn``).
     """
+    unknown = sorted(set(grads) - set(params))
+    if unknown:
+        raise KeyError(f"gradients for parameters that params does not hold: {unknown}")
     errors = {}
-    for k, g in grads.items():
-        num = numerical_gradient(loss_fn, params[k], h)
-        errors[k] = rel_error(g, num)
+    for k, x in params.items():
+        errors[k] = rel_error(grads[k], numerical_gradient(loss_fn, x, h)) if k in grads else float("inf")
     return errors
