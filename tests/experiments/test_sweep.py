@@ -55,24 +55,14 @@ def test_a_run_finished_meanwhile_by_another_sweep_is_not_run_again(tmp_path, mo
     """A run queued at the start but finished by the time its turn comes (two sweeps sharing one
     --out) is skipped: starting it would pass --overwrite and replace a finished run."""
     out = str(tmp_path / "sw")
-    started = []
 
-    class FinishesBoth:  # the first run, which finishes both: its own and (the other sweep's) the second
-        returncode = 0
+    def finishes_both(argv):  # the first run finishes both: its own and (the other sweep's) the second
+        for name in ("bc-n1-s0", "bc-n2-s0"):
+            folder = os.path.join(out, "InvertedPendulum-v5", name)
+            os.makedirs(folder, exist_ok=True)
+            json.dump({"env": "InvertedPendulum-v5"}, open(os.path.join(folder, "summary.json"), "w"))
 
-        def __init__(self, argv, **kw):
-            started.append(argv)
-            for name in ("bc-n1-s0", "bc-n2-s0"):
-                folder = os.path.join(out, "InvertedPendulum-v5", name)
-                os.makedirs(folder, exist_ok=True)
-                json.dump({"env": "InvertedPendulum-v5"}, open(os.path.join(folder, "summary.json"), "w"))
-
-        def poll(self):
-            return 0
-
-    monkeypatch.setattr(S, "code_commit", lambda: None)  # (it asks git, through subprocess)
-    monkeypatch.setattr(S.subprocess, "Popen", FinishesBoth)
-    monkeypatch.setattr(S.time, "sleep", lambda s: None)
+    started = _fake_sweep(monkeypatch, finishes_both)
     lines = []
     assert sweep_main(["InvertedPendulum-v5"], ["bc"], ["exp"], [1, 2], [0], 1000, 1, out, log=lines.append) == 0
     assert len(started) == 1 and "--overwrite" in started[0] and any("bc-n1-s0" in a for a in started[0])
