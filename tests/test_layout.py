@@ -191,3 +191,31 @@ def test_readme_package_table_line_counts_are_current():
         if abs(actual - n) > max(10, LINE_TOLERANCE * actual):
             stale.append(f"{path}: README says {n}, the file has {actual}")
     assert not stale, "\n".join(stale)
+
+
+def _packaged(pyproject: str, package: str) -> bool:
+    """Whether pyproject.toml's setuptools section installs ``package`` as a package: listed in
+    ``packages``, or matched by an ``include`` pattern of ``packages.find`` and no ``exclude``."""
+    import fnmatch
+    import tomllib
+    tool = tomllib.loads(pyproject).get("tool", {}).get("setuptools", {})
+    packages = tool.get("packages", [])
+    if isinstance(packages, list):
+        return package in packages
+    find = packages.get("find", {})
+    return (any(fnmatch.fnmatchcase(package, p) for p in find.get("include", ["*"]))
+            and not any(fnmatch.fnmatchcase(package, p) for p in find.get("exclude", [])))
+
+
+def test_pyproject_installs_every_subpackage():
+    """A plain ``pip install .`` (not only the editable one) must install every subpackage as a
+    package; a list naming only ``wdail_np`` left the rest to setuptools' deprecated data copying."""
+    pyproject = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
+    subpackages = [".".join(p.parent.relative_to(ROOT).parts) for p in sorted(PKG.rglob("__init__.py"))
+                   if "results" not in p.parts]
+    assert "wdail_np.nn" in subpackages and "wdail_np.teaching.homework.templates" in subpackages
+    missing = [s for s in subpackages if not _packaged(pyproject, s)]
+    assert not missing, f"pyproject.toml does not install these packages: {missing}"
+    # the check fails on the old configuration
+    old = '[tool.setuptools]\npackages = ["wdail_np"]\n'
+    assert [s for s in subpackages if not _packaged(old, s)] == subpackages[1:]
