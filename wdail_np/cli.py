@@ -111,7 +111,7 @@ def _report(args) -> int:
 
 
 def _benchmark(args) -> int:
-    return benchmark_main(readme=args.readme, candidate=args.candidate)
+    return benchmark_main(readme=args.readme, candidate=args.candidate, algo=args.algo)
 
 
 def _grids(args) -> int:
@@ -290,6 +290,8 @@ def _add_results(sub) -> None:
                     help="also fill this file's marked blocks (<!-- benchmark:start --> ...) from the tables")
     bm.add_argument("--candidate", default=None, metavar="FOLDER",
                     help="read a candidate's benchmark (wdail_np/results/FOLDER, e.g. robust_candidate_ce1) instead")
+    bm.add_argument("--algo", choices=("wdail", "gail"), default="wdail",
+                    help="the method: gail reads GAIL's benchmark with today's defaults (wdail_np/results/gail_default)")
     bm.set_defaults(func=_benchmark)
 
     hz = sub.add_parser("horizons", help="Experiment 3's policies scored with and without termination")

@@ -189,3 +189,33 @@ def test_a_run_from_before_leave_out_weak_counts_where_the_rule_keeps_the_same_p
             s = json.load(f)
         write_json(os.path.join(folder, "summary.json"), {**s, "picked_returns": picked, "random_return": 19.0})
     assert B.off_default(folder) == ([] if counts else ["leave_out_weak 0.0 (want 0.5)"])
+
+
+def test_gails_benchmark_is_the_same_grid_with_gail_and_todays_defaults(root):
+    """``benchmark --algo gail`` reads ``gail_default``: the default's grid with GAIL for WDAIL, no
+    other option, so a GAIL run off today's defaults (or a WDAIL run in its folder) does not count."""
+    name = B.ALGO_FOLDERS["gail"]
+    out = os.path.join(root, name)
+    gail = {"reward_shape": "gail"}  # what train records for GAIL
+    for seed, score in enumerate([0.98, 0.91]):
+        fake_run(out, "Hopper-v5", "gail", None, 4, seed, [0.4, score], settings=gail)
+    fake_run(out, "Hopper-v5", "gail", None, 4, 2, [0.4, 0.3], settings={**gail, "critic_epochs": 7})  # off the default
+    fake_run(out, "Hopper-v5", "gail", None, 4, 3, [0.4, 0.5], settings={**gail, **FROZEN})  # the old statistics
+    fake_run(out, "Hopper-v5", "wdail", "exp", 4, 4, [0.4, 0.99])  # not a cell of GAIL's grid
+    lines = []
+    assert B.benchmark_main(root, log=lines.append, algo="gail") == 0
+    saved = json.load(open(os.path.join(out, "benchmark.json")))
+    assert saved["command"] == B.BENCHMARK["command"].replace("--algos wdail", "--algos gail").replace(B.FOLDER, name)
+    assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 7 (want 5)", "critic_norm_expert False (want True)"]
+    hop = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("Hopper-v5", 4))
+    assert hop["scores"] == [0.98, 0.91] and saved["demo_seeds"] == []
+    md = open(os.path.join(out, "benchmark.md")).read()
+    assert md.startswith("# The benchmark of GAIL with today's defaults\n") and "\nGAIL, default settings (" in md
+    assert "WDAIL" not in md and "read by `python -m wdail_np benchmark --algo gail`" in md
+    assert "2 of 30 runs finished" in lines[-1] and os.path.getsize(os.path.join(out, "benchmark.png")) > 0
+    assert B.plot_title(name) == "GAIL default" and B.plot_title(B.FOLDER) == "WDAIL default"
+    assert B.candidate_config(name) == {} and B.benchmark_runs(root)[("Hopper-v5", 4)] != []  # the default's own, untouched
+    with pytest.raises(ValueError, match="leave --candidate out"):
+        B.benchmark_main(root, log=lambda *a: None, algo="gail", candidate="robust_frozen")
+    with pytest.raises(ValueError, match="the methods benchmarked are"):
+        B.benchmark_main(root, log=lambda *a: None, algo="bc")

@@ -33,14 +33,35 @@ BENCHMARK["command"] = sweep_command(f"wdail_np/results/{FOLDER}", **BENCHMARK)
 CANDIDATES = {"robust_frozen": {"obs_norm": "frozen"},
               "robust_candidate_ce1": {"critic_epochs": 1, "obs_norm": "frozen"},
               "robust_candidate_sub1": {"subsample": 1, "obs_norm": "frozen"},
-              "robust_candidate_obsnorm": {"obs_norm": "running"}, "robust_candidate_obsexpert": {"obs_norm": "frozen_expert"}}
+              "robust_candidate_obsnorm": {"obs_norm": "running"}, "robust_candidate_obsexpert": {"obs_norm": "frozen_expert"},
+              "gail_default": {"algos": ("gail",)}}
 """Other settings measured with the same grid, each in its own folder ({folder: the options its
-sweep adds to today's defaults}); ``benchmark --candidate FOLDER`` reads one. ``robust_frozen`` is
+sweep adds to today's defaults}); ``benchmark --candidate FOLDER`` reads one. An option of
+``GRID_OPTIONS`` changes the grid instead: ``gail_default`` is the same grid with GAIL for WDAIL,
+today's defaults otherwise (``benchmark --algo gail``). ``robust_frozen`` is
 the default until 2026-12-21 (``--obs-norm frozen``, the authors' statistics); the candidates were
 measured against it, so their options pin it. Today's default, ``frozen_critic_expert``, was
 measured as a candidate in ``robust_candidate_criticexpert`` and its runs became ``robust_default``."""
-ROLES = {"robust_frozen": "the default until 2026-12-21"}
+ROLES = {"robust_frozen": "the default until 2026-12-21", "gail_default": "GAIL with today's defaults"}
 """What a folder of ``CANDIDATES`` is when it is not a candidate for the default."""
+
+
+GRID_OPTIONS = ("algos",)
+"""Options of ``CANDIDATES`` that change the grid's own fields, not the runs' settings."""
+ALGO_FOLDERS = {"wdail": FOLDER, "gail": "gail_default"}
+"""The benchmark of each method with today's defaults (``benchmark --algo``)."""
+
+
+def benchmark_grid(folder: str = FOLDER) -> dict:
+    """The grid of the benchmark in ``folder``: ``BENCHMARK``'s, with the folder's ``GRID_OPTIONS``."""
+    options = CANDIDATES.get(folder, {})
+    return {**{k: v for k, v in BENCHMARK.items() if k != "command"},
+            **{k: v for k, v in options.items() if k in GRID_OPTIONS}}
+
+
+def setting_options(folder: str) -> dict:
+    """The options of a ``CANDIDATES`` folder that change the runs' settings (not ``GRID_OPTIONS``)."""
+    return {k: v for k, v in CANDIDATES.get(folder, {}).items() if k not in GRID_OPTIONS}
 
 
 def role(folder: str) -> str:
@@ -50,7 +71,7 @@ def role(folder: str) -> str:
 
 def candidate_config(folder: str) -> dict:
     """The ``ImitationConfig`` fields a candidate's options set (``obs_norm``: ``config.obs_norm_fields``)."""
-    options = dict(CANDIDATES.get(folder, {}))
+    options = setting_options(folder)
     if "obs_norm" in options:
         options.update(obs_norm_fields(options.pop("obs_norm")))
     return options
@@ -58,8 +79,7 @@ def candidate_config(folder: str) -> dict:
 
 def benchmark_command(folder: str = FOLDER) -> str:
     """The sweep command of the benchmark in ``folder`` (the default's, or a candidate's)."""
-    grid_of = {k: v for k, v in BENCHMARK.items() if k != "command"}
-    return sweep_command(f"wdail_np/results/{folder}", **grid_of, **CANDIDATES.get(folder, {}))
+    return sweep_command(f"wdail_np/results/{folder}", **benchmark_grid(folder), **setting_options(folder))
 DEMO_DIR = os.path.join(RESULTS_DIR, "demo_seeds")  # python -m wdail_np demo --seed S --out .../seed-S
 
 
@@ -100,7 +120,7 @@ def benchmark_runs(root: str = RESULTS_DIR, folder: str = FOLDER, left_out: list
     defaults (``off_default``)]}. ``left_out`` collects (run folder, why) of the finished runs that
     do not count."""
     out = os.path.join(root, folder)
-    b = {k: v for k, v in BENCHMARK.items() if k != "command"}
+    b = benchmark_grid(folder)
     left_out = [] if left_out is None else left_out
     cells: dict[tuple[str, int], list] = {}
     for run_folder, _ in grid(b["envs"], b["algos"], b["shapes"], b["num_trajs"], b["seeds"], b["steps"], out):
@@ -181,26 +201,46 @@ def demo_table(demos: list[dict]) -> list[str]:
 
 
 def benchmark_markdown(table: dict, demos: list[dict], folder: str = FOLDER) -> str:
-    r = role(folder)
-    what = "default settings" if r == "default" else "default settings but " + ", ".join(
-        f"--{k.replace('_', '-')} {v}" for k, v in CANDIDATES[folder].items()) + f" ({'a candidate' if r == 'candidate' else r})"
-    k = CANDIDATES.get(folder, {}).get("subsample")
+    r, options = role(folder), setting_options(folder)
+    what = "default settings" if not options else "default settings but " + ", ".join(
+        f"--{k.replace('_', '-')} {v}" for k, v in options.items()) + f" ({'a candidate' if r == 'candidate' else r})"
+    method = (f"WDAIL, {what} (`exp` shape of the standardized critic output, critic loss `wd`)"
+              if algo_of(folder) == "wdail" else f"GAIL, {what} (its discriminator of the critic's size with "
+              "the critic's gradient penalty, reward −log(1 − D))")
+    k = options.get("subsample")
     pairs = ("every 20th expert pair (Walker2d every pair)" if k is None
              else "every expert pair" if k == 1 else f"every {k}th expert pair")
     title = f"The {r}'s benchmark" if r in ("default", "candidate") else f"The benchmark of {r}"
     lines = [f"# {title}", "",
-             f"WDAIL, {what} (`exp` shape of the standardized critic output, critic loss `wd`), 1M env "
-             f"steps, {pairs}; final normalised score of the deterministic "
+             f"{method}, 1M env steps, {pairs}; final normalised score of the deterministic "
              f"policy (10 episodes). "
              f"IQM = interquartile mean, CI = 95 % stratified bootstrap (5000 resamples); a seed works at ≥ {TAU}.",
-             "", f"Made by `{table['command']}`; read by `python -m wdail_np benchmark"
-             f"{'' if folder == FOLDER else ' --candidate ' + folder}`.", "", *cell_table(table)]
+             "", f"Made by `{table['command']}`; read by `python -m wdail_np benchmark{read_flag(folder)}`.",
+             "", *cell_table(table)]
     if table.get("left_out"):
         lines += ["", f"Finished runs left out ({len(table['left_out'])}): "
                   + "; ".join(f"`{x['run']}` ({x['why']})" for x in table["left_out"]) + "."]
     if demos:
         lines += ["", "`python -m wdail_np demo --seed S` (600k steps, Hopper-v5, 4 trajectories):", "", *demo_table(demos)]
     return "\n".join(lines) + "\n"
+
+
+def algo_of(folder: str) -> str:
+    """The method the benchmark in ``folder`` runs."""
+    return benchmark_grid(folder)["algos"][0]
+
+
+def read_flag(folder: str) -> str:
+    """The option of ``benchmark`` that reads ``folder``: '', ' --algo gail' or ' --candidate FOLDER'."""
+    by_folder = {f: a for a, f in ALGO_FOLDERS.items()}
+    return "" if folder == FOLDER else f" --algo {by_folder[folder]}" if folder in by_folder else f" --candidate {folder}"
+
+
+def plot_title(folder: str) -> str:
+    """The benchmark figure's name of what ``folder`` measures, e.g. 'WDAIL default', 'GAIL default'."""
+    r, name = role(folder), algo_of(folder).upper()
+    return (f"{name} default" if r == "default" or folder in ALGO_FOLDERS.values()
+            else f"{name} candidate {folder}" if r == "candidate" else f"{name} {folder} ({r})")
 
 
 def readme_blocks(table: dict) -> dict:
@@ -238,10 +278,18 @@ def plot_benchmark(cells: dict, table: dict, out: str, title: str = "WDAIL defau
     return out
 
 
-def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print, candidate: str | None = None) -> int:
+def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print, candidate: str | None = None,
+                   algo: str = "wdail") -> int:
     """``python -m wdail_np benchmark``: the tables and the figure from the runs that exist; with
     ``readme``, the README's marked blocks (``readme_blocks``) filled from them. ``candidate``: a
-    folder of ``CANDIDATES`` instead of the default's (the README is not filled from it)."""
+    folder of ``CANDIDATES`` instead of the default's (the README is not filled from it); ``algo``
+    'gail': GAIL's benchmark with today's defaults (``ALGO_FOLDERS``)."""
+    if algo not in ALGO_FOLDERS:
+        raise ValueError(f"benchmark --algo {algo!r}: no benchmark; the methods benchmarked are {sorted(ALGO_FOLDERS)}")
+    if algo != "wdail":
+        if candidate is not None:
+            raise ValueError(f"benchmark --algo {algo} reads {ALGO_FOLDERS[algo]}: leave --candidate out")
+        candidate = ALGO_FOLDERS[algo]
     if candidate is not None and candidate not in CANDIDATES:
         raise ValueError(f"benchmark --candidate {candidate!r}: not a candidate; the candidates are {sorted(CANDIDATES)}")
     if candidate is not None and readme:
@@ -260,14 +308,12 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     with open(os.path.join(out, "benchmark.md"), "w") as f:
         f.write(md)
     if any(c["n"] for c in table["cells"]):
-        r = role(folder)
-        plot_benchmark(cells, table, os.path.join(out, "benchmark.png"), "WDAIL default" if r == "default"
-                       else f"WDAIL candidate {candidate}" if r == "candidate" else f"WDAIL {candidate} ({r})")
+        plot_benchmark(cells, table, os.path.join(out, "benchmark.png"), plot_title(folder))
     log(md)
     for f, why in left_out:
         log(f"left out {portable_path(f)}: {why}")
     done = sum(c["n"] for c in table["cells"])
-    total = len(cells) * len(BENCHMARK["seeds"])
+    total = len(cells) * len(benchmark_grid(folder)["seeds"])
     log(f"{done} of {total} runs finished" + ("" if done == total else f"; missing ones: {table['command']}"))
     if readme:
         log(f"filled {readme}: blocks {', '.join(fill_readme(readme, md, readme_blocks(table)))}")
