@@ -30,11 +30,12 @@ BENCHMARK = dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(4, 1)
                  steps=1_000_000)
 FOLDER = "robust_default"
 BENCHMARK["command"] = sweep_command(f"wdail_np/results/{FOLDER}", **BENCHMARK)
+GAIL_FOLDER = "gail_default"  # GAIL on the same grid with today's defaults
 CANDIDATES = {"robust_frozen": {"obs_norm": "frozen"},
               "robust_candidate_ce1": {"critic_epochs": 1, "obs_norm": "frozen"},
               "robust_candidate_sub1": {"subsample": 1, "obs_norm": "frozen"},
               "robust_candidate_obsnorm": {"obs_norm": "running"}, "robust_candidate_obsexpert": {"obs_norm": "frozen_expert"},
-              "gail_default": {"algos": ("gail",)}}
+              GAIL_FOLDER: {"algos": ("gail",)}}
 """Other settings measured with the same grid, each in its own folder ({folder: the options its
 sweep adds to today's defaults}); ``benchmark --candidate FOLDER`` reads one. An option of
 ``GRID_OPTIONS`` changes the grid instead: ``gail_default`` is the same grid with GAIL for WDAIL,
@@ -42,13 +43,13 @@ today's defaults otherwise (``benchmark --algo gail``). ``robust_frozen`` is
 the default until 2026-12-21 (``--obs-norm frozen``, the authors' statistics); the candidates were
 measured against it, so their options pin it. Today's default, ``frozen_critic_expert``, was
 measured as a candidate in ``robust_candidate_criticexpert`` and its runs became ``robust_default``."""
-ROLES = {"robust_frozen": "the default until 2026-12-21", "gail_default": "GAIL with today's defaults"}
+ROLES = {"robust_frozen": "the default until 2026-12-21", GAIL_FOLDER: "GAIL with today's defaults"}
 """What a folder of ``CANDIDATES`` is when it is not a candidate for the default."""
 
 
 GRID_OPTIONS = ("algos",)
 """Options of ``CANDIDATES`` that change the grid's own fields, not the runs' settings."""
-ALGO_FOLDERS = {"wdail": FOLDER, "gail": "gail_default"}
+ALGO_FOLDERS = {"wdail": FOLDER, "gail": GAIL_FOLDER}
 """The benchmark of each method with today's defaults (``benchmark --algo``)."""
 
 
@@ -293,7 +294,8 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     if candidate is not None and candidate not in CANDIDATES:
         raise ValueError(f"benchmark --candidate {candidate!r}: not a candidate; the candidates are {sorted(CANDIDATES)}")
     if candidate is not None and readme:
-        raise ValueError("benchmark --candidate does not fill the README (it describes the default): leave --readme out")
+        raise ValueError(f"benchmark {read_flag(candidate).strip()} does not fill the README (it describes the default): "
+                         "leave --readme out")
     folder = candidate or FOLDER
     left_out: list = []
     cells = benchmark_runs(root, folder, left_out)
