@@ -13,7 +13,7 @@ from .experiments.gradchecks import gradcheck_main
 from .experiments.grids import grids_main
 from .experiments.horizons import horizons_main
 from .experiments.report import CLAIMS_MD, FIGURES, report_main
-from .experiments.benchmark import benchmark_main
+from .experiments.benchmark import ALGO_FOLDERS, benchmark_main
 from .experiments.sweep import grid_runs, summarize, sweep_main
 from .experiments.validate import validate_args
 from .experiments.resume import resume_run
@@ -290,7 +290,7 @@ def _add_results(sub) -> None:
                     help="also fill this file's marked blocks (<!-- benchmark:start --> ...) from the tables")
     bm.add_argument("--candidate", default=None, metavar="FOLDER",
                     help="read a candidate's benchmark (wdail_np/results/FOLDER, e.g. robust_candidate_ce1) instead")
-    bm.add_argument("--algo", choices=("wdail", "gail"), default="wdail",
+    bm.add_argument("--algo", choices=tuple(ALGO_FOLDERS), default="wdail",
                     help="the method: gail reads GAIL's benchmark with today's defaults (wdail_np/results/gail_default)")
     bm.set_defaults(func=_benchmark)
 

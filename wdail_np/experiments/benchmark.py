@@ -240,7 +240,7 @@ def read_flag(folder: str) -> str:
 def plot_title(folder: str) -> str:
     """The benchmark figure's name of what ``folder`` measures, e.g. 'WDAIL default', 'GAIL default'."""
     r, name = role(folder), algo_of(folder).upper()
-    return (f"{name} default" if r == "default" or folder in ALGO_FOLDERS.values()
+    return (f"{name} default" if folder in ALGO_FOLDERS.values()
             else f"{name} candidate {folder}" if r == "candidate" else f"{name} {folder} ({r})")
 
 
