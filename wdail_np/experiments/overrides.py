@@ -3,6 +3,10 @@ student's homework through ``train --homework DIR``) and which of them a run of 
 calls: what ``config.json`` and ``summary.json`` list under "homework"."""
 from __future__ import annotations
 
+import signal
+import threading
+from contextlib import contextmanager
+
 from ..imitation.bc import OVERRIDABLE as BC_FUNCTIONS
 from ..imitation.critic import OVERRIDABLE as CRITIC_FUNCTIONS
 from ..rl.ppo import OVERRIDABLE as PPO_FUNCTIONS
@@ -40,3 +44,80 @@ def homework_used(overrides: dict | None, algo: str, critic_loss: str = "wd", gp
 def log_homework(homework: list[str], log) -> None:
     if homework:
         log(f"homework: {', '.join(homework)} from the workspace, in place of the package's")
+
+
+class HomeworkFunctionError(RuntimeError):
+    """A function given in place of the package's raised, or overran its time limit, in a run.
+    ``name`` is the function, ``workspace`` where it came from (None: not from a workspace)."""
+
+    def __init__(self, message: str, name: str, workspace: str | None = None):
+        super().__init__(message)
+        self.name, self.workspace = name, workspace
+
+
+class TimeLimitExceeded(BaseException):
+    """Raised in the main thread when a ``time_limit`` runs out: a BaseException, so that a
+    student's ``except Exception`` does not swallow it (and it is raised again every second
+    until the limited code returns, in case a bare ``except`` does)."""
+
+
+@contextmanager
+def time_limit(seconds: float | None):
+    """Raise ``TimeLimitExceeded`` in the block after ``seconds`` (SIGALRM, so only in the main
+    thread of a POSIX process; elsewhere, inside another limit, or with ``seconds`` None, the
+    block runs unlimited). Yields a dict whose "expired" says whether the limit ran out."""
+    state = {"expired": False}
+    usable = (seconds is not None and hasattr(signal, "setitimer")
+              and threading.current_thread() is threading.main_thread()
+              and signal.getitimer(signal.ITIMER_REAL)[0] == 0)
+    if not usable:
+        yield state
+        return
+
+    def expire(signum, frame):
+        state["expired"] = True
+        raise TimeLimitExceeded()
+
+    old = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, max(float(seconds), 1e-3), 1.0)
+    try:
+        yield state
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def guarded(overrides: dict | None, seconds: float | None, files: dict | None = None,
+            workspace: str | None = None) -> dict | None:
+    """``overrides`` with each function wrapped: a call that raises, or that takes more than
+    ``seconds`` (``time_limit``), ends the run with a ``HomeworkFunctionError`` naming the
+    function (and ``files[name]``, the file it came from). A run's checkpoint is written only
+    between iterations, so the last one stays as it was."""
+    if not overrides:
+        return overrides
+    files = files or {}
+
+    def wrap(name, fn):
+        where = f" ({files[name]})" if name in files else ""
+
+        def call(*args, **kwargs):
+            try:
+                with time_limit(seconds) as limit:
+                    out = fn(*args, **kwargs)
+                if limit["expired"]:  # the student's code swallowed the exception
+                    raise TimeLimitExceeded()
+                return out
+            except TimeLimitExceeded:
+                raise HomeworkFunctionError(f"homework function {name}{where} did not return within {seconds:g} s "
+                                            "during training: does it loop forever?", name, workspace) from None
+            except (KeyboardInterrupt, HomeworkFunctionError):
+                raise
+            except BaseException as e:  # sys.exit or any exception in the student's code
+                text = str(e).splitlines()[0] if str(e).strip() else ""
+                raise HomeworkFunctionError(f"homework function {name}{where} raised {type(e).__name__}"
+                                            + (f": {text}" if text else "") + " during training", name,
+                                            workspace) from None
+        call.__wrapped__ = fn
+        call.__name__ = getattr(fn, "__name__", name)
+        return call
+    return {name: wrap(name, fn) for name, fn in overrides.items()}

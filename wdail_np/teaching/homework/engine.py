@@ -79,7 +79,9 @@ class Result:
     """The grade of one function. ``status`` is "pass", "fail" or "skipped"; ``rel_error`` the
     worst relative error over its checks (None when nothing could be compared); ``diagnosis``
     the mistake recognised (or the first failed check), ``detail`` the failed checks;
-    ``mistakes`` the names of the known-wrong variants the output agrees with."""
+    ``mistakes`` the names of the known-wrong variants the output agrees with; ``output`` what
+    the student's code printed while it was graded, ``seconds`` how long that took (both filled
+    in by ``sandbox``)."""
 
     chapter: str
     name: str
@@ -88,6 +90,8 @@ class Result:
     diagnosis: str = ""
     detail: str = ""
     mistakes: tuple = ()
+    output: str = ""
+    seconds: float | None = None
 
     def line(self) -> str:
         """One line: name, status, error, diagnosis and what failed."""

@@ -15,13 +15,13 @@ the error; a function missing from its file is skipped.
 from __future__ import annotations
 
 import os
-import sys
 import types
 from pathlib import Path
 from typing import Callable
 
 from .engine import Result, format_results, grade_function
-from .reference import TRAINING_FUNCTIONS
+from .reference import TRAINING_FUNCTIONS, TimeLimitExceeded, time_limit
+from .sandbox import DEFAULT_TIMEOUT, describe, exec_file, exit_raises, grade_file
 from .tasks import TASKS
 
 DEFAULT_WORKSPACE = os.path.join("notebooks", "homework")
@@ -89,75 +89,93 @@ def check(name: str, fn: Callable, log: Callable | None = print) -> Result:
     return r
 
 
+def chapter_file(workspace: str, chapter: str) -> Path:
+    """The workspace's file of ``chapter``."""
+    return Path(workspace) / f"{CHAPTERS[chapter_id(chapter)]}.py"
+
+
 def load_module(workspace: str, chapter: str) -> types.ModuleType:
-    """Execute ``workspace/<chapter file>.py`` as a fresh module. Raises FileNotFoundError when the
-    file is missing, and whatever the file raises when it cannot be executed."""
-    path = Path(workspace) / f"{CHAPTERS[chapter_id(chapter)]}.py"
-    source = path.read_text(encoding="utf-8")  # FileNotFoundError if missing
-    name = f"wdail_homework_{path.stem}"
-    module = types.ModuleType(name)
-    module.__file__ = str(path)
-    sys.modules[name] = module  # dataclasses and pickling look a class's module up here
-    exec(compile(source, str(path), "exec"), module.__dict__)
-    return module
+    """Execute ``workspace/<chapter file>.py`` as a fresh module, in this process. Raises
+    FileNotFoundError when the file is missing, and whatever the file raises when it cannot be
+    executed (``grade`` never calls it: it grades in child processes, ``sandbox``)."""
+    path = chapter_file(workspace, chapter)
+    return exec_file(path, f"wdail_homework_{path.stem}")
 
 
-def _grade_chapter(workspace: str, chapter: str, names=None) -> tuple[list[Result], dict[str, Callable]]:
+def _grade_chapter(workspace: str, chapter: str, names=None, timeout: float = DEFAULT_TIMEOUT) -> list[Result]:
     tasks = [t for t in TASKS.values() if t.chapter == chapter and (names is None or t.name in names)]
-    file = f"{CHAPTERS[chapter]}.py"
-    try:
-        module = load_module(workspace, chapter)
-    except FileNotFoundError:
-        return [Result(chapter, t.name, "skipped", diagnosis=f"no {file} (homework init adds it)") for t in tasks], {}
-    except Exception as e:  # a syntax error or a failing import in the student's file
-        where = f" line {e.lineno}" if isinstance(e, SyntaxError) and e.lineno else ""
-        why = f"{file} cannot be loaded: {type(e).__name__}{where}: {e.msg if isinstance(e, SyntaxError) else e}"
-        return [Result(chapter, t.name, "fail", diagnosis=why) for t in tasks], {}
-    results, found = [], {}
-    for t in tasks:
-        fn = getattr(module, t.name, None)
-        if not callable(fn):
-            results.append(Result(chapter, t.name, "skipped", diagnosis=f"{file} defines no function {t.name}"))
-            continue
-        results.append(grade_function(t, fn))
-        found[t.name] = fn
-    return results, found
+    path = chapter_file(workspace, chapter)
+    if not tasks:
+        return []
+    if not path.is_file():
+        return [Result(chapter, t.name, "skipped", diagnosis=f"no {path.name} (homework init adds it)") for t in tasks]
+    return grade_file(path, tasks, timeout)
 
 
 def grade(workspace: str = DEFAULT_WORKSPACE, chapter: str | None = None, log: Callable | None = print,
-          names=None) -> list[Result]:
+          names=None, timeout: float = DEFAULT_TIMEOUT) -> list[Result]:
     """Grade the workspace's functions (of one chapter, or all) and print the report card.
-    ``names`` restricts the grading to those functions."""
-    return _grade(workspace, chapter, log, names)[0]
-
-
-def _grade(workspace, chapter, log, names):
+    ``names`` restricts the grading to those functions; each file is imported, and each function
+    graded, in a child process with ``timeout`` seconds for each (``sandbox``)."""
     ws = Path(workspace)
     if not ws.is_dir():
         raise _missing_workspace(ws)
+    check_timeout(timeout)
     chapters = list(CHAPTERS) if chapter is None else [chapter_id(chapter)]
-    results, found = [], {}
+    results = []
     for c in chapters:
-        r, f = _grade_chapter(str(ws), c, names)
-        results += r
-        found.update(f)
+        results += _grade_chapter(str(ws), c, names, timeout)
     if log:
         log(f"homework in {ws}\n" + format_results(results))
-    return results, found
+    return results
 
 
-def load_workspace(workspace: str, names=None, log: Callable | None = None) -> dict[str, Callable]:
+def check_timeout(timeout) -> float:
+    """``timeout`` if it is a number of seconds > 0, else a HomeworkError."""
+    try:
+        ok = float(timeout) > 0 and float(timeout) < float("inf")
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise HomeworkError(f"--timeout must be a number of seconds > 0, got {timeout!r}")
+    return float(timeout)
+
+
+def load_workspace(workspace: str, names=None, log: Callable | None = None,
+                   timeout: float = DEFAULT_TIMEOUT) -> dict[str, Callable]:
     """name -> the workspace's function, for every function (of ``names``, default all) that the
     student has implemented and that passes its grade. An implemented function that fails (or a
-    file that cannot be loaded) raises HomeworkError naming it; unattempted ones are left out."""
+    file that cannot be loaded, or a time limit run out) raises HomeworkError naming it;
+    unattempted ones are left out. The grading runs in child processes (``grade``); only then are
+    the files of the passing functions imported here, within ``timeout`` seconds each."""
     unknown = sorted(set(names or ()) - set(TASKS))
     if unknown:
         raise HomeworkError(f"no homework function {', '.join(unknown)}; known: {', '.join(TASKS)}")
-    results, found = _grade(workspace, None, log, names)
+    results = grade(workspace, None, log, names, timeout)
     failed = [r for r in results if r.status == "fail"]
     if failed:
         r = failed[0]
         more = f" (and {len(failed) - 1} more)" if len(failed) > 1 else ""
         raise HomeworkError(f"homework function {r.name} ({CHAPTERS[r.chapter]}.py) fails its grade{more}: "
                             f"{r.diagnosis}; 'python -m wdail_np grade {r.chapter} --dir {workspace}' shows the checks")
-    return {r.name: found[r.name] for r in results if r.passed}
+    found = {}
+    for chapter in dict.fromkeys(r.chapter for r in results if r.passed):
+        file = f"{CHAPTERS[chapter]}.py"
+        try:
+            with time_limit(timeout) as limit, exit_raises():
+                module = load_module(workspace, chapter)
+        except TimeLimitExceeded:
+            raise HomeworkError(f"importing {file} timed out after {timeout:g} s (it did not when graded)") from None
+        except KeyboardInterrupt:
+            raise
+        except BaseException as e:  # graded a moment ago, yet the import fails: whatever it is, it is reported
+            raise HomeworkError(f"{file} cannot be loaded: {describe(e, chapter_file(workspace, chapter))}") from None
+        if limit["expired"]:
+            raise HomeworkError(f"importing {file} timed out after {timeout:g} s (it did not when graded)")
+        found.update({r.name: getattr(module, r.name) for r in results if r.passed and r.chapter == chapter})
+    return found
+
+
+def workspace_files(workspace: str, names) -> dict[str, str]:
+    """name -> 'WORKSPACE/<chapter file>.py' of each of ``names`` (what an error names)."""
+    return {n: str(chapter_file(workspace, TASKS[n].chapter)) for n in names if n in TASKS}
