@@ -23,8 +23,11 @@ from .imitation.adversary_losses import CRITIC_LOSSES
 from .imitation.rewards import REWARD_INPUTS
 from .imitation.experts import expert_main
 from .rl.files import write_json
+from .experiments.overrides import guarded
+from .teaching.homework.gradebook import grade_class
+from .teaching.homework.sandbox import DEFAULT_TIMEOUT
 from .teaching.homework.workspace import DEFAULT_WORKSPACE, grade, init as homework_init, load_workspace, \
-    TRAINING_FUNCTIONS
+    TRAINING_FUNCTIONS, workspace_files
 
 
 def _gradcheck(args) -> int:
@@ -44,8 +47,12 @@ _RUN_OPTIONS = ("algo", "env", "reward_shape", "num_trajs", "subsample", "steps"
 
 def _train(args) -> int:
     given = {k: getattr(args, k) for k in _RUN_OPTIONS if getattr(args, k) is not None and getattr(args, k) is not False}
-    # the student's functions that pass their grade (one that fails stops here, named)
-    overrides = load_workspace(args.homework, TRAINING_FUNCTIONS) if args.homework is not None else None
+    # the student's functions that pass their grade (one that fails stops here, named), each call
+    # of them in the run within --homework-timeout seconds
+    overrides = None
+    if args.homework is not None:
+        loaded = load_workspace(args.homework, TRAINING_FUNCTIONS, timeout=args.homework_timeout)
+        overrides = guarded(loaded, args.homework_timeout, workspace_files(args.homework, loaded), args.homework)
     if args.resume is not None:
         if args.overwrite:
             raise ValueError("--resume continues a run and --overwrite replaces it: pass one of them")
@@ -69,7 +76,11 @@ def _homework(args) -> int:
 
 
 def _grade(args) -> int:
-    results = grade(args.dir, args.chapter)
+    if len(args.dir) == 1 and args.csv is None and os.path.isdir(args.dir[0]):
+        results = grade(args.dir[0], args.chapter, timeout=args.timeout)  # one workspace: its report card
+    else:
+        book = grade_class(args.dir, args.chapter, args.csv, args.timeout, cards=len(args.dir) == 1)
+        results = [r for rs in book.values() for r in rs]
     return 1 if any(r.status == "fail" for r in results) else 0
 
 
@@ -213,6 +224,9 @@ def _add_train(sub) -> None:
                    help="use the functions implemented in the homework workspace DIR (double backprop, critic loss, "
                         "GAE, PPO's surrogate and log-prob backward; BC's loss) in place of the package's; refused if "
                         "one fails its grade")
+    t.add_argument("--homework-timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+                   help=f"with --homework: time limit of each function's grading and of each call of it in the run "
+                        f"(default {DEFAULT_TIMEOUT:g})")
     t.set_defaults(func=_train)
 
 
@@ -309,7 +323,14 @@ def _add_homework(sub) -> None:
 
     gd = sub.add_parser("grade", help="grade the homework: finite differences, the reference, the classic mistakes")
     gd.add_argument("chapter", nargs="?", default=None, help="ch01, ch02, ch03, ch04, ch06 or ch09 (default: all)")
-    gd.add_argument("--dir", default=DEFAULT_WORKSPACE, help=f"the workspace (default {DEFAULT_WORKSPACE})")
+    gd.add_argument("--dir", nargs="+", default=[DEFAULT_WORKSPACE], metavar="DIR",
+                    help=f"the workspace (default {DEFAULT_WORKSPACE}); several, or a glob ('class/*'), grade a "
+                         "class: a line per workspace")
+    gd.add_argument("--csv", default=None, metavar="FILE",
+                    help="write the gradebook: a row per workspace and function (status, relative error, "
+                         "seconds, diagnosis)")
+    gd.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+                    help=f"time limit of each function's grading and each file's import (default {DEFAULT_TIMEOUT:g})")
     gd.set_defaults(func=_grade)
 
 

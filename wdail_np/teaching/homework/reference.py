@@ -20,12 +20,14 @@ from wdail_np.nn.gradcheck import TOLERANCE, numerical_gradient, numerical_vjp, 
 from wdail_np.nn.layers import activation_backward, activation_forward, linear_backward, linear_forward
 from wdail_np.nn.mlp import MLP
 from wdail_np.rl.policy import GaussianPolicy
+from wdail_np.rl.files import write_csv
 from wdail_np.rl.ppo import clipped_surrogate
 from wdail_np.rl.rollout import gae
 
 __all__ = ["REFERENCE", "TRAINING_FUNCTIONS", "MLP", "GaussianPolicy", "InputGradCache", "TOLERANCE", "activation_forward",
            "clipped_surrogate", "gaussian_log_prob", "linear_forward", "numerical_gradient", "numerical_vjp",
-           "random_params", "rel_error", "rewards", "TimeLimitExceeded", "time_limit"]
+           "random_params", "rel_error", "rewards", "TimeLimitExceeded", "time_limit",
+           "write_csv"]
 
 
 REFERENCE = {

@@ -119,8 +119,10 @@ def _result_json(r: Result, seconds: float) -> dict:
     return {**dataclasses.asdict(r), "seconds": seconds}
 
 
-def _child(path: str, names: list[str], msg, out) -> None:
-    """Import ``path`` and grade ``names``, sending ready / load / loaded / start / result / done."""
+def _child(path: str, names: list[str], msg, ack, out) -> None:
+    """Import ``path`` and grade ``names``, sending ready / load / loaded / start / result / done,
+    each acknowledged by the parent before the child goes on (so that the parent, reading what
+    was printed before the acknowledgement, knows which function printed it)."""
     try:
         os.setsid()  # its own process group: killed with whatever it starts
     except OSError:
@@ -141,6 +143,7 @@ def _child(path: str, names: list[str], msg, out) -> None:
             except Exception:  # a stream the student's code replaced or closed
                 pass
         msg.send_bytes(json.dumps({"kind": kind, **kw}).encode())
+        ack.recv_bytes()
 
     with exit_raises():
         send("ready")
@@ -219,8 +222,9 @@ class _Child:
     def __init__(self, path: Path, names: list[str]):
         ctx = _context()
         self.msg, msg_w = ctx.Pipe(duplex=False)
+        ack_r, self.ack = ctx.Pipe(duplex=False)
         self.out, out_w = ctx.Pipe(duplex=False)
-        self.process = ctx.Process(target=_child, args=(str(path), list(names), msg_w, out_w),
+        self.process = ctx.Process(target=_child, args=(str(path), list(names), msg_w, ack_r, out_w),
                                    name=f"grade {path.name}")
         self.output = _Output()
         self.out_open = True
@@ -231,8 +235,8 @@ class _Child:
             self.process.start()
         finally:
             sys.modules["__main__"] = main
-            msg_w.close()
-            out_w.close()
+            for conn in (msg_w, ack_r, out_w):
+                conn.close()
         os.set_blocking(self.out.fileno(), False)
 
     def drain(self) -> None:
@@ -257,8 +261,14 @@ class _Child:
                     message = json.loads(self.msg.recv_bytes())
                 except (EOFError, OSError, ValueError):
                     message = None
-                self.drain()
-                return message if isinstance(message, dict) else "died"
+                self.drain()  # all the child printed before it sent the message: it waits for the ack
+                if not isinstance(message, dict):
+                    return "died"
+                try:
+                    self.ack.send_bytes(b"ok")
+                except OSError:
+                    pass
+                return message
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 self.drain()
@@ -287,7 +297,7 @@ class _Child:
         if p.is_alive():
             p.kill()
         p.join(10.0)
-        for conn in (self.msg, self.out):
+        for conn in (self.msg, self.ack, self.out):
             conn.close()
 
 
