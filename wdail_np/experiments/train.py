@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import shlex
 import time
 from contextlib import ExitStack
 
@@ -52,7 +53,7 @@ from ..rl.limits import (check_choice, check_float, check_int, check_seed, MAX_B
                          MAX_GP_LAMBDA)
 from ..rl.training import TrainingInterrupted, restore, rounded_steps_note, run_loop, save_checkpoint
 from ..rl.ppo import PPOConfig
-from .overrides import homework_used, log_homework
+from .overrides import HomeworkFunctionError, homework_used, log_homework
 from .provenance import run_origin
 from .run_files import (BEST_POLICY, CHECKPOINT, demo_summary, describe_existing, is_new_best, log_demo_notes,
                         progress_line, resume_command, RUN_FILES, write_summary)
@@ -126,9 +127,15 @@ def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overr
                 trainer.agent.policy.save(os.path.join(out, BEST_POLICY), env_id=cfg.env_id, algo=cfg.algo,
                                           env_steps=int(row["env_steps"]))
 
-    run_loop(trainer, cfg.iterations, rows, wall0, os.path.join(out, CHECKPOINT), config, checkpoint_every,
-             resume_command(out), on_row=on_row, line=lambda row: progress_line(row, cfg.iterations * cfg.ppo.rollout_steps),
-             log=log)
+    try:
+        run_loop(trainer, cfg.iterations, rows, wall0, os.path.join(out, CHECKPOINT), config, checkpoint_every,
+                 resume_command(out), on_row=on_row,
+                 line=lambda row: progress_line(row, cfg.iterations * cfg.ppo.rollout_steps), log=log)
+    except HomeworkFunctionError as e:  # a student's function raised or hung: the checkpoint is between iterations
+        again = f"{resume_command(out)}" + (f" --homework {shlex.quote(e.workspace)}" if e.workspace else "")
+        raise HomeworkFunctionError(f"{e}; the run stops, its last checkpoint is kept in "
+                                    f"{os.path.join(out, CHECKPOINT)}: fix the function, then resume with: {again}",
+                                    e.name, e.workspace) from None
     return write_summary(out, rows, cfg.algo, cfg.env_id, cfg.reward_shape, cfg.num_trajs, cfg.seed,
                    {"homework": homework, **{f"time_{k}": v for k, v in trainer.timing.items()}, "subsample": cfg.subsample,
                     "fixed_horizon": cfg.fixed_horizon, "critic_loss": cfg.critic_loss,

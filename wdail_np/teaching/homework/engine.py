@@ -12,7 +12,9 @@ returned into named arrays (``{"dx": ..., "dW": ...}``). A function is then grad
    argument was changed in place;
 3. on a failure, comparing the outputs with those of the task's known-wrong variants
    (``Mistake``): where the student's output differs from the reference, does it agree with a
-   variant's? Then the diagnosis names that mistake.
+   variant's? Then the diagnosis names that mistake. When none agrees, the diagnosis says
+   where the answer is wrong (``locate``): each output's relative error, the worst first, and
+   the simple factor (−1, 2, N, λ, ...) an output is off by, if it is.
 
 The error shown is the worst relative error ‖a − b‖ / max(‖a‖ + ‖b‖, 1e-8) over all checks
 (an output whose true value is 0 is so compared in absolute terms, at 1e-8).
@@ -20,6 +22,7 @@ The error shown is the worst relative error ‖a − b‖ / max(‖a‖ + ‖b�
 from __future__ import annotations
 
 import copy
+import inspect
 import textwrap
 import warnings
 from dataclasses import dataclass, field
@@ -28,10 +31,9 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .locate import FLOOR, locate
 from .reference import REFERENCE, TOLERANCE, rel_error
 
-FLOOR = 1e-8
-"""Denominator floor of the relative error: outputs smaller than this are compared absolutely."""
 
 
 class BadOutput(Exception):
@@ -159,6 +161,14 @@ class Task:
     def reference(self) -> Callable:
         return REFERENCE[self.name]
 
+    @cached_property
+    def signature(self) -> inspect.Signature | None:
+        """The reference's signature (how a case's arguments are named in a diagnosis)."""
+        try:
+            return inspect.signature(self.reference)
+        except (TypeError, ValueError):
+            return None
+
     def call(self, fn: Callable, case: Case):
         """Outcome of ``fn`` on ``case``: a dict of float64 arrays or a ``Raised``; and the names
         of the arguments it changed in place."""
@@ -269,7 +279,12 @@ def grade_function(task: Task, fn: Callable) -> Result:
     names = _recognise(outs, refs, wrong)
     by_name = {m.name: m for m in task.mistakes}
     detail = "; ".join(problems[:3]) + (f" (and {len(problems) - 3} more)" if len(problems) > 3 else "")
-    diagnosis = ("looks like " + " or ".join(by_name[n].message for n in names)) if names else problems[0]
+    if names:
+        diagnosis = "looks like " + " or ".join(by_name[n].message for n in names)
+    else:  # no known mistake: where the outputs differ from the truth, array by array
+        where = None if unmeasured else locate(task.signature, cases, outs, refs)
+        moved = [p for p in problems if p.startswith("changes ")]
+        diagnosis = "; ".join(([where] if where else [problems[0]]) + (moved[:1] if where and moved else []))
     return Result(task.chapter, task.name, "fail", worst, diagnosis, detail, tuple(names))
 
 

@@ -1,0 +1,134 @@
+"""Where a wrong answer is wrong, when no known mistake explains it.
+
+``locate(signature, cases, outs, refs)`` names each returned array that differs from the truth
+(the package's reference) with its own relative error, the worst first, and the arrays that are
+right. Where an array is the truth times a simple factor in every case, it says so, with what
+that factor usually means: −1 (a sign), 2 or ½, N or 1/N (a sum for a mean, or a mean for a
+sum; N read off each case's arguments: the rows of every array argument), a scalar argument
+such as λ, γ or ε (applied twice, or missing), or 0 (not computed). For example
+"grads['W1'] is −1 × the truth: a sign? (relative error 1.0e+00)".
+"""
+from __future__ import annotations
+
+import inspect
+import re
+
+import numpy as np
+
+from .reference import TOLERANCE, rel_error
+
+FLOOR = 1e-8
+"""Denominator floor of the relative error: outputs smaller than this are compared absolutely."""
+PROPORTIONAL = 1e-5
+"""How closely an output must equal c × the truth to be called proportional to it."""
+SYMBOLS = {"lam": "λ", "gamma": "γ", "clip": "ε", "eps": "ε", "lr": "the learning rate"}
+"""Scalar arguments by name -> how the report writes them."""
+
+
+def label(key: str) -> str:
+    """How the report names an output: a parameter's gradient as grads['W1'], the rest as is."""
+    m = re.fullmatch(r"d([Wb]\d*)", key)
+    return f"grads[{m[1]!r}]" if m else key
+
+
+def _fmt(v: float) -> str:
+    return f"{v:g}"
+
+
+def factors(signature: inspect.Signature | None, args: tuple, kwargs: dict) -> list[tuple[float, str, str]]:
+    """(value, how it is written, what it suggests) of the simple factors of one case."""
+    out = [(0.0, "0", "not computed, or a term dropped?"), (-1.0, "−1", "a sign?"),
+           (2.0, "2", "a factor 2 too many (a square's derivative, a term counted twice?)"),
+           (0.5, "½", "a factor 2 missing?"), (-2.0, "−2", "a sign and a factor 2?"),
+           (-0.5, "−½", "a sign and a factor 2 missing?")]
+    named = {}
+    if signature is not None:
+        try:
+            named = dict(signature.bind_partial(*args, **kwargs).arguments)
+        except TypeError:
+            named = {}
+    values = list(named.items()) or [(f"argument {i}", a) for i, a in enumerate(args)]
+    rows = sorted({a.shape[0] for _, a in values if isinstance(a, np.ndarray) and a.ndim >= 1 and a.shape[0] > 2})
+    for n in rows:
+        out += [(float(n), f"N = {n}", "a sum where the mean over the N rows belongs?"),
+                (1.0 / n, f"1/N (N = {n})", "a mean where a sum belongs (or 1/N twice)?")]
+    for name, v in values:
+        if isinstance(v, (float, int)) and not isinstance(v, bool) and v not in (0, 1, -1):
+            sym = SYMBOLS.get(name, name)
+            out += [(float(v), f"{sym} (= {_fmt(v)})", f"{sym} applied twice?"),
+                    (1.0 / float(v), f"1/{sym} (= {_fmt(1 / v)})", f"{sym} missing?")]
+    return out
+
+
+def _ratio(got: np.ndarray, want: np.ndarray) -> float | None:
+    """c when ``got`` ≈ c × ``want`` (within PROPORTIONAL), else None."""
+    nw = float(np.sum(want * want))
+    if not np.isfinite(nw) or nw < FLOOR ** 2:
+        return None
+    c = float(np.sum(got * want)) / nw
+    return c if rel_error(got, c * want, tiny=FLOOR) <= PROPORTIONAL or np.linalg.norm(got) <= FLOOR else None
+
+
+def _factor_of(c: float, candidates) -> tuple[str, str] | None:
+    for value, written, hint in candidates:
+        if abs(c - value) <= 1e-4 * max(abs(value), 1e-3):
+            return written, hint
+    return None
+
+
+def locate(signature, cases: list, outs: list, refs: list) -> str | None:
+    """The report (module docstring) for outcomes ``outs`` (dicts of arrays, one per case)
+    against ``refs``; None when some outcome is not a dict of arrays shaped as the reference's
+    or nothing differs."""
+    if not all(isinstance(o, dict) for o in outs):
+        return None
+    worst, ratios = {}, {}
+    for case, out, ref in zip(cases, outs, refs):
+        cands = factors(signature, case.args, case.kwargs)
+        for key, want in ref.items():
+            got = out.get(key)
+            if got is None or got.shape != want.shape or not np.all(np.isfinite(got)):
+                return None
+            errs = [rel_error(got, want, tiny=FLOOR)] + [rel_error(got, t, tiny=FLOOR) for t in [case.fd.get(key)]
+                                                           if t is not None]
+            worst[key] = max(worst.get(key, 0.0), *errs)
+            if rel_error(got, want, tiny=FLOOR) > TOLERANCE:
+                c = _ratio(got, want)
+                found = None if c is None else _factor_of(c, cands)
+                if want.size > 1 and c is not None and found is None:
+                    found = (f"{c:.3g}", "a constant factor")
+                ratios.setdefault(key, []).append(found)
+    wrong = sorted((k for k in worst if worst[k] > TOLERANCE), key=lambda k: -worst[k])
+    if not wrong:
+        return None
+    groups = {}  # (how the factor is written, its hint) or the key alone -> keys, worst first
+    for k in wrong:
+        seen = ratios.get(k, [])
+        if seen and all(f is not None for f in seen) and len({f[1] for f in seen}) == 1:
+            groups.setdefault((" or ".join(dict.fromkeys(f[0] for f in seen)), seen[0][1]), []).append(k)
+        else:
+            groups.setdefault(k, []).append(k)
+    parts = []
+    for g, keys in groups.items():
+        names = ", ".join(label(k) for k in keys)
+        err = f"relative error {worst[keys[0]]:.1e}"
+        if isinstance(g, tuple):
+            parts.append(f"{names} {'is' if len(keys) == 1 else 'are'} {g[0]} × the truth: {g[1]} ({err})")
+        else:
+            parts.append(f"{names}: {err}")
+    right = [label(k) for k in worst if k not in wrong]
+    return ("wrong, worst first: " + "; ".join(parts) + (f"; right: {', '.join(right)}" if right else "")
+            + _entry_layer(wrong, list(worst)))
+
+
+def _entry_layer(wrong: list[str], keys: list[str]) -> str:
+    """For the layers' gradients of a network (dW0, db0, dW1, ...): the top layer that is wrong,
+    when every layer above it is right (a backward sweep goes wrong there and below)."""
+    layer = lambda k: int(m[1]) if (m := re.fullmatch(r"d[Wb](\d+)", k)) else None
+    layers = {layer(k) for k in keys} - {None}
+    bad = {layer(k) for k in wrong} - {None}
+    if not bad or len(layers) < 2 or max(bad) == max(layers):
+        return ""
+    top = max(bad)
+    return (f"; the layers above {top} are right: the error enters at layer {top} (its f′, or the dh it gets "
+            f"from layer {top + 1})")
