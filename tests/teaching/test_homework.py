@@ -3,7 +3,9 @@
 implementations all pass, and every known-wrong variant fails *and* is named.
 
 (a) reads the workspace in $WDAIL_HOMEWORK (default notebooks/homework/); without one, its
-tests are skipped with the command that creates it. (b) builds its workspaces in tmp_path.
+tests are skipped with the command that creates it. It grades as ``grade`` does, each file in a
+child process with a time limit per function ($WDAIL_HOMEWORK_TIMEOUT seconds, default 20): a
+function that hangs fails its own test and the session goes on. (b) builds its workspaces in tmp_path.
 """
 from __future__ import annotations
 
@@ -31,7 +33,8 @@ def report_card():
     if not WORKSPACE.is_dir():
         pytest.skip(f"no homework workspace at {WORKSPACE}: create it with 'python -m wdail_np homework init' "
                     "(or point WDAIL_HOMEWORK at yours)")
-    return {r.name: r for r in hw.grade(str(WORKSPACE), log=None)}
+    timeout = float(os.environ.get("WDAIL_HOMEWORK_TIMEOUT") or hw.DEFAULT_TIMEOUT)
+    return {r.name: r for r in hw.grade(str(WORKSPACE), log=None, timeout=timeout)}
 
 
 @pytest.mark.parametrize("name", list(hw.TASKS), ids=[f"{t.chapter}-{t.name}" for t in hw.TASKS.values()])

@@ -63,12 +63,13 @@ def rows(workspace: str, results: list[Result]) -> list[dict]:
 
 def grade_class(dirs: list[str], chapter: str | None = None, csv: str | None = None,
                 timeout: float = DEFAULT_TIMEOUT, log: Callable | None = print,
-                cards: bool = False) -> dict[str, list[Result]]:
+                cards: bool | None = None) -> dict[str, list[Result]]:
     """Grade every workspace of ``dirs`` (folders or globs, ``workspaces``): workspace -> its
     results. ``csv``: the gradebook file (``COLUMNS``). ``log`` gets a line per workspace (and,
-    with ``cards``, each workspace's report card)."""
+    with ``cards``, each workspace's report card; default: when there is one workspace)."""
     check_timeout(timeout)
     folders = workspaces(dirs)
+    cards = len(folders) == 1 if cards is None else cards
     if csv is not None and os.path.isdir(csv):
         raise HomeworkError(f"--csv {csv!r} is a folder; name the gradebook's file, e.g. grades.csv")
     book, table = {}, []

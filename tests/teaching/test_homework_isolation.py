@@ -1,0 +1,334 @@
+"""No student code stops the grader: each workspace file is imported, and each function graded,
+in a child process with a time limit; what the code does (loops, exits, crashes, prints) is
+reported against the function or the file and line, and the rest is still graded, by
+``grade``, by the gradebook of a class and by ``train --homework``."""
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from wdail_np.cli import main
+from wdail_np.teaching.homework import workspace as hw
+
+ROOT = Path(__file__).resolve().parents[2]
+LIMIT = 1.0  # seconds per function: short, so that a loop costs the test little
+
+
+def _append(ws: Path, chapter: str, code: str) -> None:
+    path = hw.chapter_file(str(ws), chapter)
+    path.write_text(path.read_text(encoding="utf-8") + textwrap.dedent(code), encoding="utf-8")
+
+
+def _line_of(ws: Path, chapter: str, text: str) -> int:
+    lines = hw.chapter_file(str(ws), chapter).read_text(encoding="utf-8").splitlines()
+    return [i for i, line in enumerate(lines, 1) if text in line][-1]  # the appended one
+
+
+def _snapshot(ws: Path) -> dict:
+    return {str(p.relative_to(ws)): (p.stat().st_mtime_ns, p.read_bytes() if p.is_file() else None)
+            for p in sorted(ws.rglob("*"))}
+
+
+def _running(pid: int) -> bool:
+    """Whether ``pid`` is a live process (a zombie waiting for its reaper is not)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return False
+    return state not in ("Z", "X")
+
+
+def _hostile(tmp_path: Path) -> Path:
+    """A workspace whose every chapter does something that would stop an unprotected grader."""
+    ws = tmp_path / "hw"
+    hw.init(str(ws), log=None)
+    pidfile = tmp_path / "sleeper.pid"
+    _append(ws, "ch01", f"""
+        def linear_backward(dz, cache):
+            import subprocess
+            print("looking for dx")
+            sleeper = subprocess.Popen(["sleep", "300"])  # a process of its own, left behind
+            open({str(pidfile)!r}, "w").write(str(sleeper.pid))
+            while True:
+                pass
+
+        def tanh_backward(dy, cache):
+            print("tanh_backward was called")
+            return dy * (1.0 - np.tanh(cache[0]) ** 2), {{}}
+    """)
+    _append(ws, "ch02", """
+        def input_gradient(net, params, x):
+            return None
+
+        def input_gradient_backward(dg, cache):
+            x = cache.hs[0] if hasattr(cache, "hs") else None
+            return np.full((dg.shape[0], cache.params["W0"].shape[0]), np.nan), \\
+                {k: np.full_like(v, np.nan) for k, v in cache.params.items()}
+    """)
+    _append(ws, "ch03", """
+        import sys
+        print("leaving now")
+        sys.exit(0)  # the exit at import
+    """)
+    _append(ws, "ch04", """
+        import os
+        os._exit(0)  # the hard exit at import
+    """)
+    _append(ws, "ch06", """
+        def bc_loss_and_grads(policy, obs_n, actions:
+            return 0
+    """)
+    _append(ws, "ch09", """
+        import os, signal
+
+        def sigmoid(x):
+            return np.zeros(len(x) - 1)  # the wrong shape
+
+        def exp(x):
+            raise ValueError("no idea")
+
+        def softplus(x):
+            os.kill(os.getpid(), signal.SIGKILL)  # the process dies
+
+        def neg_exp(x):
+            raise KeyboardInterrupt  # as if Ctrl-C
+
+        def log_sigmoid(x):
+            return float(input("x? "))  # waits for input that never comes
+    """)
+    return ws
+
+
+def test_no_student_code_stops_the_grader(tmp_path, capsys):
+    ws = _hostile(tmp_path)
+    before = _snapshot(ws)
+    t0 = time.monotonic()
+    r = {x.name: x for x in hw.grade(str(ws), log=None, timeout=LIMIT)}
+    elapsed = time.monotonic() - t0
+    assert elapsed < 30, elapsed  # one time limit (the loop), the rest at once
+    # the endless loop: its own FAIL, what it printed kept, the process it started killed with it
+    assert r["linear_backward"].status == "fail"
+    assert r["linear_backward"].diagnosis == "timed out after 1 s: does it loop forever?"
+    assert "looking for dx" in r["linear_backward"].output
+    sleeper = int((tmp_path / "sleeper.pid").read_text())
+    deadline = time.monotonic() + 5
+    while _running(sleeper) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _running(sleeper), "the process the student's code started outlived the grading"
+    # the functions after it are graded by a fresh child
+    assert r["tanh_backward"].passed and r["tanh_backward"].output == "tanh_backward was called\n"
+    assert r["mlp_backward"].status == "skipped"
+    # None and NaN
+    assert r["input_gradient"].status == "fail" and "got NoneType" in r["input_gradient"].diagnosis
+    assert r["input_gradient_backward"].status == "fail"
+    assert "is not finite (NaN or inf)" in r["input_gradient_backward"].diagnosis
+    # sys.exit, os._exit and a syntax error at import: against the file and line
+    exit_line = _line_of(ws, "ch03", "sys.exit(0)")
+    for name in ("gradient_penalty", "wgan_gp_loss"):
+        assert r[name].status == "fail"
+        assert r[name].diagnosis.startswith(f"ch03_critic_loss.py cannot be loaded: sys.exit(0) at line {exit_line}")
+    assert r["gradient_penalty"].output == "leaving now\n"
+    hard_line = _line_of(ws, "ch04", "os._exit(0)")
+    for name in ("gae", "gaussian_log_prob_backward", "clipped_surrogate"):
+        assert r[name].diagnosis.startswith(f"ch04_ppo.py cannot be loaded: os._exit(0) at line {hard_line}"), r[name]
+    syntax_line = _line_of(ws, "ch06", "def bc_loss_and_grads(policy")
+    assert f"ch06_bc.py cannot be loaded: SyntaxError line {syntax_line}" in r["bc_loss_and_grads"].diagnosis
+    # in a call: a wrong shape, an exception, a killed process, KeyboardInterrupt, input()
+    assert "has shape (120,), expected (121,)" in r["sigmoid"].diagnosis
+    assert "raised ValueError: no idea" in r["exp"].diagnosis
+    assert "killed by SIGKILL" in r["softplus"].diagnosis
+    ki_line = _line_of(ws, "ch09", "raise KeyboardInterrupt")
+    assert r["neg_exp"].diagnosis == f"stopped the grading: KeyboardInterrupt line {ki_line}"
+    assert "raised EOFError" in r["log_sigmoid"].diagnosis
+    assert all(x.status != "pass" for n, x in r.items() if n != "tanh_backward")
+    # the grader wrote nothing into the workspace (no __pycache__ either)
+    assert _snapshot(ws) == before
+    # the command: exit code 1 and the report, not a silent 0
+    assert main(["grade", "ch03", "--dir", str(ws), "--timeout", "1"]) == 1
+    out = " ".join(capsys.readouterr().out.split())
+    assert f"FAIL - ch03_critic_loss.py cannot be loaded: sys.exit(0) at line {exit_line}" in out
+    assert "printed: | leaving now" in out and "0 correct" in out
+
+
+def test_an_import_that_never_ends_fails_its_file_only(tmp_path):
+    ws = tmp_path / "hw"
+    hw.init(str(ws), log=None)
+    _append(ws, "ch04", "\nimport time\nwhile True:\n    time.sleep(0.01)\n")
+    _append(ws, "ch09", "\ndef sigmoid(x):\n    return 1.0 / (1.0 + np.exp(-np.clip(x, -500, 500)))\n")
+    r = {x.name: x for x in hw.grade(str(ws), log=None, timeout=LIMIT)}
+    assert r["gae"].diagnosis == ("ch04_ppo.py cannot be loaded: importing it timed out after 1 s: does it loop "
+                                  "forever (or wait) at import?")
+    assert r["clipped_surrogate"].status == "fail"
+    assert r["sigmoid"].passed and r["linear_backward"].status == "skipped"
+    with pytest.raises(hw.HomeworkError, match="homework function gae .*timed out after 1 s"):
+        hw.load_workspace(str(ws), hw.TRAINING_FUNCTIONS, timeout=LIMIT)
+
+
+def test_bad_timeout_and_missing_folders_are_one_line_errors(tmp_path, capsys):
+    ws = tmp_path / "hw"
+    hw.init(str(ws), log=None)
+    assert main(["grade", "--dir", str(ws), "--timeout", "0"]) == 2
+    assert "--timeout must be a number of seconds > 0, got 0.0" in capsys.readouterr().err
+    assert main(["grade", "--dir", str(ws), str(tmp_path / "nobody"), str(tmp_path / "class*")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no homework folder" in err and "nobody" in err and "class*" in err
+
+
+# --------------------------------------------------------------------------------------------
+# the gradebook
+# --------------------------------------------------------------------------------------------
+def _reference(name: str) -> str:
+    return f"__import__('wdail_np.teaching.homework.reference', fromlist=['_']).REFERENCE[{name!r}]"
+
+
+def _class(root: Path, n: int = 30) -> dict[str, str]:
+    """``n`` workspaces under ``root``: what each is (fresh, correct, broken, exiting, hanging)."""
+    kinds = {}
+    for i in range(n):
+        ws = root / f"student{i:02d}"
+        hw.init(str(ws), log=None)
+        kind = {0: "hanging", 1: "exits", 2: "syntax", 3: "syntax", 4: "wrong"}.get(i, "correct" if i % 3 else "fresh")
+        if kind == "correct":
+            for name in ("linear_backward", "gae", "sigmoid"):
+                _append(ws, hw.TASKS[name].chapter, f"\n{name} = {_reference(name)}\n")
+        elif kind == "hanging":
+            _append(ws, "ch09", "\ndef sigmoid(x):\n    while True:\n        pass\n")
+            _append(ws, "ch01", f"\nlinear_backward = {_reference('linear_backward')}\n")
+        elif kind == "exits":
+            _append(ws, "ch01", "\nimport os\nos._exit(3)\n")
+        elif kind == "syntax":
+            _append(ws, "ch04", "\ndef gae(:\n")
+        elif kind == "wrong":
+            _append(ws, "ch01", "\ndef linear_backward(dz, cache):\n    x, W = cache\n"
+                                "    return -(dz @ W.T), {'W': x.T @ dz, 'b': dz.sum(axis=0)}\n")
+        kinds[str(ws)] = kind
+    return kinds
+
+
+@pytest.mark.slow
+def test_gradebook_of_a_class(tmp_path, capsys):
+    """30 workspaces, some broken, one hanging, graded in one command; the CSV checked row by row."""
+    kinds = _class(tmp_path / "class")
+    book = tmp_path / "grades.csv"
+    t0 = time.monotonic()
+    code = main(["grade", "--dir", str(tmp_path / "class" / "student*"), "--csv", str(book), "--timeout", "1"])
+    assert code == 1 and time.monotonic() - t0 < 120
+    out = capsys.readouterr().out
+    assert out.count("\n") == 31 and "[30/30]" in out and "30 workspaces graded, 5 with a failing function" in out
+    assert f"[1/30] {tmp_path / 'class' / 'student00'}: 2 of 16 attempted, 1 correct; FAIL: sigmoid" in out
+    with open(book, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ["workspace", "chapter", "function", "status", "rel_error", "seconds", "diagnosis"]
+    assert len(rows) == 30 * len(hw.TASKS)
+    by = {(r["workspace"], r["function"]): r for r in rows}
+    assert [r["workspace"] for r in rows[::len(hw.TASKS)]] == sorted(kinds)
+    for ws, kind in kinds.items():
+        statuses = {n: by[ws, n]["status"] for n in hw.TASKS}
+        if kind == "fresh":
+            assert set(statuses.values()) == {"skipped"}
+        elif kind == "correct":
+            assert {n for n, s in statuses.items() if s == "pass"} == {"linear_backward", "gae", "sigmoid"}
+            assert all(0 <= float(by[ws, n]["rel_error"]) <= 1e-6 for n in ("linear_backward", "gae", "sigmoid"))
+        elif kind == "hanging":
+            assert by[ws, "sigmoid"]["diagnosis"] == "timed out after 1 s: does it loop forever?"
+            assert float(by[ws, "sigmoid"]["seconds"]) >= 1.0
+            assert statuses["linear_backward"] == "pass" and statuses["exp"] == "skipped"
+        elif kind == "exits":
+            assert {statuses[n] for n in ("linear_backward", "tanh_backward", "mlp_backward")} == {"fail"}
+            assert "os._exit(3) at line" in by[ws, "tanh_backward"]["diagnosis"]
+            assert statuses["gae"] == "skipped"
+        elif kind == "syntax":
+            assert "ch04_ppo.py cannot be loaded: SyntaxError line" in by[ws, "clipped_surrogate"]["diagnosis"]
+        elif kind == "wrong":
+            assert by[ws, "linear_backward"]["status"] == "fail"
+            assert "dx is −1 × the truth: a sign?" in by[ws, "linear_backward"]["diagnosis"]
+            assert by[ws, "linear_backward"]["rel_error"] == "1.000e+00"
+
+
+def test_gradebook_of_a_few_and_one_with_its_card(tmp_path, capsys):
+    kinds = _class(tmp_path / "class", 6)
+    book = tmp_path / "grades.csv"
+    folders = sorted(kinds)
+    assert main(["grade", "ch01", "--dir", *folders[1:], "--csv", str(book)]) == 1  # 5 workspaces, no hanging one
+    out = capsys.readouterr().out
+    assert "[5/5]" in out and "homework in" not in out  # a line per workspace, no report cards
+    with open(book, newline="", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 5 * 3 and {r["chapter"] for r in rows} == {"ch01"}
+    assert main(["grade", "ch01", "--dir", folders[5], "--csv", str(book)]) == 0
+    out = capsys.readouterr().out
+    assert "homework in" in out and "[1/1]" in out  # one workspace: its card, and the gradebook
+    with open(book, newline="", encoding="utf-8") as f:
+        assert [r["status"] for r in csv.DictReader(f)] == ["pass", "skipped", "skipped"]
+
+
+@pytest.mark.slow
+def test_pytest_route_fails_only_the_hanging_function(tmp_path):
+    ws = tmp_path / "hw"
+    hw.init(str(ws), log=None)
+    _append(ws, "ch01", "\ndef linear_backward(dz, cache):\n    while True:\n        pass\n")
+    _append(ws, "ch01", "\ndef tanh_backward(dy, cache):\n    return dy * (1.0 - np.tanh(cache[0]) ** 2), {}\n")
+    env = {**os.environ, "WDAIL_HOMEWORK": str(ws), "WDAIL_HOMEWORK_TIMEOUT": "1", "PYTHONPATH": str(ROOT)}
+    run = subprocess.run([sys.executable, "-m", "pytest", "-n", "0", "-p", "no:cacheprovider", "-q",
+                          "tests/teaching/test_homework.py::test_homework"], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 1, run.stdout[-2000:]
+    assert "1 failed, 1 passed" in run.stdout and "timed out after 1 s: does it loop forever?" in run.stdout
+    assert not list(ws.rglob("__pycache__"))
+
+
+# --------------------------------------------------------------------------------------------
+# train --homework
+# --------------------------------------------------------------------------------------------
+ENV = "InvertedPendulum-v5"
+TRAIN = ["train", "--algo", "wdail", "--env", ENV, "--steps", "1024", "--eval-every", "1024", "--eval-episodes", "1"]
+
+
+def test_train_refuses_a_workspace_whose_function_hangs_before_anything_is_written(tmp_path, capsys):
+    ws = tmp_path / "hw"
+    hw.init(str(ws), log=None)
+    _append(ws, "ch04", "\ndef gae(rewards, values, next_values, terminated, truncated, gamma, lam):\n"
+                        "    while True:\n        pass\n")
+    run = tmp_path / "run"
+    t0 = time.monotonic()
+    assert main([*TRAIN, "--out", str(run), "--homework", str(ws), "--homework-timeout", "1"]) == 2
+    assert time.monotonic() - t0 < 60 and not run.exists()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "error: homework function gae (ch04_ppo.py) fails its grade" in err
+    assert "timed out after 1 s" in err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("trouble", ["hangs", "raises"])
+def test_train_ends_naming_a_function_that_hangs_or_raises_in_the_run(tmp_path, capsys, trouble):
+    """The function passes its grade (its cases are short), then hangs or raises on a rollout:
+    the run ends with a message naming it, and the checkpoint written at the start is kept."""
+    ws = tmp_path / "hw"
+    hw.init(str(ws), log=None)
+    act = "while True: pass" if trouble == "hangs" else "raise RuntimeError('too long for me')"
+    _append(ws, "ch04", f"""
+        from wdail_np.rl.rollout import gae as _package_gae
+
+        def gae(rewards, values, next_values, terminated, truncated, gamma, lam):
+            if len(rewards) > 100:  # the grading's streams are 40 steps long at most
+                {act}
+            return _package_gae(rewards, values, next_values, terminated, truncated, gamma, lam)
+    """)
+    run = tmp_path / "run"
+    t0 = time.monotonic()
+    assert main([*TRAIN, "--out", str(run), "--homework", str(ws), "--homework-timeout", "2"]) == 2
+    assert time.monotonic() - t0 < 120
+    err = capsys.readouterr().err
+    why = "did not return within 2 s during training" if trouble == "hangs" else "raised RuntimeError: too long for me"
+    assert err.startswith(f"error: homework function gae ({hw.chapter_file(str(ws), 'ch04')}) {why}"), err
+    assert f"its last checkpoint is kept in {run / 'checkpoint.npz'}" in err
+    assert f"--resume {run} --homework {ws}" in err
+    assert (run / "checkpoint.npz").is_file() and (run / "config.json").is_file()
+    assert not (run / "summary.json").exists()
