@@ -97,7 +97,7 @@ def locate(signature, cases: list, outs: list, refs: list) -> str | None:
                 found = None if c is None else _factor_of(c, cands)
                 if want.size > 1 and c is not None and found is None:
                     found = (f"{c:.3g}", "a constant factor")
-                ratios.setdefault(key, []).append(found)
+                ratios.setdefault(key, []).append(None if found is None else (*found, c))
     wrong = sorted((k for k in worst if worst[k] > TOLERANCE), key=lambda k: -worst[k])
     if not wrong:
         return None
@@ -106,6 +106,8 @@ def locate(signature, cases: list, outs: list, refs: list) -> str | None:
         seen = ratios.get(k, [])
         if seen and all(f is not None for f in seen) and len({f[1] for f in seen}) == 1:
             groups.setdefault((" or ".join(dict.fromkeys(f[0] for f in seen)), seen[0][1]), []).append(k)
+        elif seen and all(f is not None for f in seen) and np.allclose([f[2] for f in seen], seen[0][2], rtol=1e-4):
+            groups.setdefault((f"{seen[0][2]:.3g}", "a constant factor"), []).append(k)  # named differently by case
         else:
             groups.setdefault(k, []).append(k)
     parts = []
