@@ -332,3 +332,18 @@ def test_train_ends_naming_a_function_that_hangs_or_raises_in_the_run(tmp_path, 
     assert f"--resume {run} --homework {ws}" in err
     assert (run / "checkpoint.npz").is_file() and (run / "config.json").is_file()
     assert not (run / "summary.json").exists()
+
+
+def test_check_in_a_notebook_cell_has_a_time_limit_too():
+    def stuck(dy, cache):
+        while True:
+            try:
+                pass
+            except BaseException:  # not even this keeps it going
+                pass
+    t0 = time.monotonic()
+    r = hw.check("tanh_backward", stuck, log=None, timeout=LIMIT)
+    assert r.status == "fail" and r.diagnosis == "timed out after 1 s: does it loop forever?"
+    assert time.monotonic() - t0 < 15
+    assert hw.check("tanh_backward", lambda dy, cache: (dy * (1 - __import__("numpy").tanh(cache[0]) ** 2), {}),
+                    log=None, timeout=LIMIT).passed

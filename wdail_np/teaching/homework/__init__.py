@@ -3,19 +3,24 @@
 
     python -m wdail_np homework init [--dir notebooks/homework]   # the stubs, one file per chapter
     python -m wdail_np grade [CHAPTER] [--dir DIR]                 # the report card
+    python -m wdail_np grade --dir A B C --csv grades.csv          # a class: the gradebook (GRADING.md)
     python -m pytest tests/teaching/test_homework.py                        # the same, one test per function
 
 From a notebook: ``from wdail_np.teaching.homework.workspace import check, grade, init``, then
 ``init(dir)``, ``grade(dir, "ch02")``, or ``check("tanh_backward", my_fn)`` for a function
-written in a cell. Modules (about 1,150 lines, and 290 of stubs):
+written in a cell. Modules (about 1,850 lines, and 290 of stubs):
 
 - ``templates/``: the stubs (ch01 backprop, ch02 double backprop, ch03 critic loss, ch04 PPO,
   ch06 BC, ch09 reward shapes); each raises NotImplementedError with a hint and its equation;
 - ``tasks``: what each function is graded on (float64, tanh, random non-trivial parameters,
   finite differences, the package's reference, the edge cases);
 - ``mistakes``: the known-wrong variants a failing answer is compared with to name its mistake;
+- ``locate``: where a wrong answer no known mistake explains is wrong (array, layer, factor);
 - ``engine``: the grading itself and the report card;
+- ``sandbox``: the grading in child processes, with time limits (``prepared``: what their fork
+  server computes once for all of them);
 - ``workspace``: init, loading the student's files, ``grade``, ``check``, ``load_workspace``;
+- ``gradebook``: a class's workspaces at once, and the CSV;
 - ``reference``: every import of the package's own implementations, in one place.
 
 **The student's code in a real run.** ``load_workspace(dir, TRAINING_FUNCTIONS)`` grades the
@@ -29,6 +34,9 @@ and of the package only the command line imports this subpackage:
 - PPO looks up ``gae`` and passes ``clipped_surrogate`` and ``gaussian_log_prob_backward`` to
   ``ppo_loss_and_grads``;
 - BC's training loop looks up ``bc_loss_and_grads``;
+- ``train --homework`` wraps each of them (``experiments.overrides.guarded``): a call that raises
+  or takes longer than ``--homework-timeout`` seconds ends the run naming the function, the
+  last checkpoint kept;
 - config.json and summary.json list the names the run used under "homework"
   (``experiments.overrides.homework_used``), and a resumed run needs the same ones again.
 """

@@ -2,15 +2,21 @@
 
 - ``init(workspace)`` copies the templates there and never overwrites a file that exists;
 - ``grade(workspace, chapter)`` loads the files afresh (edits are seen at once) and grades
-  every function in them, printing the report card;
+  every function in them, printing the report card; each file is imported, and each function
+  graded, in a child process with a time limit per function (``sandbox``), so that nothing the
+  student's code does (loop, exit, crash) stops the grading of the rest;
+- ``check(name, fn)`` grades one function written in a notebook cell, in this process, with a
+  time limit;
 - ``load_workspace(workspace, names)`` returns the functions the student has implemented (not
   raising NotImplementedError) and that pass their grade, as a mapping name -> callable that
   the training code takes as ``overrides``; an implemented function that fails its grade
-  stops it with a one-line error naming the function.
+  stops it with a one-line error naming the function. Only then are the files imported into
+  this process (within the time limit, ``os._exit`` raising instead of exiting).
 
 A file is executed as a fresh module on every load (no bytecode is cached in the workspace).
-A file that cannot be loaded (a syntax error, a failing import) fails all its functions with
-the error; a function missing from its file is skipped.
+A file that cannot be loaded (a syntax error, an exception or an exit at import, an import that
+does not end) fails all its functions with the error and its line; a function missing from its
+file is skipped.
 """
 from __future__ import annotations
 
@@ -78,12 +84,22 @@ def _missing_workspace(ws: Path) -> HomeworkError:
                          f"'python -m wdail_np homework init --dir {ws}'")
 
 
-def check(name: str, fn: Callable, log: Callable | None = print) -> Result:
+def check(name: str, fn: Callable, log: Callable | None = print, timeout: float = DEFAULT_TIMEOUT) -> Result:
     """Grade one function written anywhere (e.g. in a notebook cell) as the homework's ``name``;
-    prints one line and returns the ``Result``."""
+    prints one line and returns the ``Result``. It runs in this process (a cell's function cannot
+    be sent to another), within ``timeout`` seconds where a time limit can be set (``time_limit``:
+    the main thread, as a notebook's cells run)."""
     if name not in TASKS:
         raise HomeworkError(f"no homework function {name!r}; known: {', '.join(TASKS)}")
-    r = grade_function(TASKS[name], fn)
+    task = TASKS[name]
+    task.prepared  # the grader's own time, outside the limit
+    try:
+        with time_limit(check_timeout(timeout)) as limit:
+            r = grade_function(task, fn)
+        if limit["expired"]:
+            raise TimeLimitExceeded()
+    except TimeLimitExceeded:
+        r = Result(task.chapter, name, "fail", diagnosis=f"timed out after {timeout:g} s: does it loop forever?")
     if log:
         log(r.line())
     return r
