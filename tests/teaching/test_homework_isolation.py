@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -347,3 +348,31 @@ def test_check_in_a_notebook_cell_has_a_time_limit_too():
     assert time.monotonic() - t0 < 15
     assert hw.check("tanh_backward", lambda dy, cache: (dy * (1 - __import__("numpy").tanh(cache[0]) ** 2), {}),
                     log=None, timeout=LIMIT).passed
+
+
+def test_guarded_functions_end_a_run_naming_themselves():
+    import signal
+    from wdail_np.experiments.overrides import HomeworkFunctionError, guarded
+
+    def loops(x):
+        while True:
+            pass
+
+    def exits(x):
+        os._exit(0)  # would end the training process
+
+    def raises(x):
+        return 1 / 0
+
+    handler = signal.getsignal(signal.SIGALRM)
+    g = guarded({"gae": loops, "sigmoid": exits, "exp": raises, "softplus": lambda x: 2 * x}, LIMIT,
+                {"gae": "hw/ch04_ppo.py"}, "hw")
+    for name, says in (("gae", "homework function gae (hw/ch04_ppo.py) did not return within 1 s during training"),
+                       ("sigmoid", "homework function sigmoid called os._exit(0) during training"),
+                       ("exp", "homework function exp raised ZeroDivisionError: division by zero during training")):
+        with pytest.raises(HomeworkFunctionError, match=re.escape(says)) as e:
+            g[name](1.0)
+        assert e.value.name == name and e.value.workspace == "hw"
+    assert g["softplus"](2.0) == 4.0 and g["softplus"].__wrapped__(1.0) == 2.0
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0) and signal.getsignal(signal.SIGALRM) is handler
+    assert guarded(None, LIMIT) is None and guarded({}, LIMIT) == {}

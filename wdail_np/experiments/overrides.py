@@ -3,6 +3,7 @@ student's homework through ``train --homework DIR``) and which of them a run of 
 calls: what ``config.json`` and ``summary.json`` list under "homework"."""
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from contextlib import contextmanager
@@ -87,6 +88,29 @@ def time_limit(seconds: float | None):
         signal.signal(signal.SIGALRM, old)
 
 
+class StudentExit(BaseException):
+    """Raised in place of ``os._exit`` by ``exit_raises``, so that the student's line is known."""
+
+    def __init__(self, code=0):
+        super().__init__(code)
+        self.code = code
+
+
+@contextmanager
+def exit_raises():
+    """``os._exit`` raises ``StudentExit`` in the block instead of ending the process."""
+    real = os._exit
+
+    def student_exit(code=0):
+        raise StudentExit(code)
+
+    os._exit = student_exit
+    try:
+        yield
+    finally:
+        os._exit = real
+
+
 def guarded(overrides: dict | None, seconds: float | None, files: dict | None = None,
             workspace: str | None = None) -> dict | None:
     """``overrides`` with each function wrapped: a call that raises, or that takes more than
@@ -102,7 +126,7 @@ def guarded(overrides: dict | None, seconds: float | None, files: dict | None = 
 
         def call(*args, **kwargs):
             try:
-                with time_limit(seconds) as limit:
+                with time_limit(seconds) as limit, exit_raises():
                     out = fn(*args, **kwargs)
                 if limit["expired"]:  # the student's code swallowed the exception
                     raise TimeLimitExceeded()
@@ -112,10 +136,13 @@ def guarded(overrides: dict | None, seconds: float | None, files: dict | None = 
                                             "during training: does it loop forever?", name, workspace) from None
             except (KeyboardInterrupt, HomeworkFunctionError):
                 raise
-            except BaseException as e:  # sys.exit or any exception in the student's code
-                text = str(e).splitlines()[0] if str(e).strip() else ""
-                raise HomeworkFunctionError(f"homework function {name}{where} raised {type(e).__name__}"
-                                            + (f": {text}" if text else "") + " during training", name,
+            except BaseException as e:  # sys.exit, os._exit or any exception in the student's code
+                if isinstance(e, (SystemExit, StudentExit)):
+                    what = f"called {'sys.exit' if isinstance(e, SystemExit) else 'os._exit'}({e.code!r})"
+                else:
+                    text = str(e).splitlines()[0] if str(e).strip() else ""
+                    what = f"raised {type(e).__name__}" + (f": {text}" if text else "")
+                raise HomeworkFunctionError(f"homework function {name}{where} {what} during training", name,
                                             workspace) from None
         call.__wrapped__ = fn
         call.__name__ = getattr(fn, "__name__", name)

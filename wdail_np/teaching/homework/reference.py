@@ -9,7 +9,8 @@ package's implementation with the same signature: a workspace function can take 
 """
 from __future__ import annotations
 
-from wdail_np.experiments.overrides import HOMEWORK_FUNCTIONS as TRAINING_FUNCTIONS, TimeLimitExceeded, time_limit
+from wdail_np.experiments.overrides import (HOMEWORK_FUNCTIONS as TRAINING_FUNCTIONS, StudentExit, TimeLimitExceeded,
+                                            exit_raises, time_limit)
 from wdail_np.imitation import rewards
 from wdail_np.imitation.bc import bc_loss_and_grads
 from wdail_np.imitation.adversary_losses import wgan_gp_loss
@@ -26,7 +27,7 @@ from wdail_np.rl.rollout import gae
 
 __all__ = ["REFERENCE", "TRAINING_FUNCTIONS", "MLP", "GaussianPolicy", "InputGradCache", "TOLERANCE", "activation_forward",
            "clipped_surrogate", "gaussian_log_prob", "linear_forward", "numerical_gradient", "numerical_vjp",
-           "random_params", "rel_error", "rewards", "TimeLimitExceeded", "time_limit",
+           "random_params", "rel_error", "rewards", "StudentExit", "TimeLimitExceeded", "exit_raises", "time_limit",
            "write_csv"]
 
 

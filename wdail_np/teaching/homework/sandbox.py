@@ -30,11 +30,11 @@ import sys
 import time
 import traceback
 import types
-from contextlib import contextmanager
 from multiprocessing.connection import wait
 from pathlib import Path
 
 from .engine import Result, grade_function
+from .reference import StudentExit, exit_raises
 from .tasks import TASKS
 
 DEFAULT_TIMEOUT = 20.0
@@ -45,29 +45,6 @@ EXIT_GRACE = 2.0
 """Seconds a child that has said it is done gets to exit before it is killed."""
 OUTPUT_LIMIT = 2000
 """Characters kept of what one function (or one import) prints."""
-
-
-class StudentExit(BaseException):
-    """Raised in place of ``os._exit`` in the child, so that the student's line is known."""
-
-    def __init__(self, code=0):
-        super().__init__(code)
-        self.code = code
-
-
-@contextmanager
-def exit_raises():
-    """``os._exit`` raises ``StudentExit`` in the block instead of ending the process."""
-    real = os._exit
-
-    def student_exit(code=0):
-        raise StudentExit(code)
-
-    os._exit = student_exit
-    try:
-        yield
-    finally:
-        os._exit = real
 
 
 def exec_file(path: str | Path, name: str) -> types.ModuleType:

@@ -26,8 +26,8 @@ from pathlib import Path
 from typing import Callable
 
 from .engine import Result, format_results, grade_function
-from .reference import TRAINING_FUNCTIONS, TimeLimitExceeded, time_limit
-from .sandbox import DEFAULT_TIMEOUT, describe, exec_file, exit_raises, grade_file
+from .reference import TRAINING_FUNCTIONS, TimeLimitExceeded, exit_raises, time_limit
+from .sandbox import DEFAULT_TIMEOUT, describe, exec_file, grade_file
 from .tasks import TASKS
 
 DEFAULT_WORKSPACE = os.path.join("notebooks", "homework")
