@@ -57,6 +57,19 @@ def test_lambda_applied_twice_in_the_critic_loss():
     assert "loss: relative error" in d and "w_estimate" in d.split("right: ")[1]
 
 
+def test_lambda_squared_in_the_loss_alone_is_found_in_its_term():
+    """The parts right, only the loss −L_wd + λ² L_gp: its gp term is λ × the truth's."""
+    def fn(net, params, x_e, x_p, x_hat, lam=10.0, wd_loss="wd"):
+        loss, parts, grads = R["wgan_gp_loss"](net, params, x_e, x_p, x_hat, lam, wd_loss)
+        return -parts["w_estimate"] + lam * lam * parts["gp"], parts, grads
+    d = _grade("wgan_gp_loss", fn)
+    assert d.startswith("wrong, worst first: loss: its gp term is λ (= 10) × the truth's: λ applied twice?")
+    def shifted(net, params, x_e, x_p, x_hat, lam=10.0, wd_loss="wd"):  # no term to blame: only the error
+        loss, parts, grads = R["wgan_gp_loss"](net, params, x_e, x_p, x_hat, lam, wd_loss)
+        return loss + 0.3, parts, grads
+    assert _grade("wgan_gp_loss", shifted).startswith("wrong, worst first: loss: relative error ")
+
+
 @pytest.mark.parametrize("name, fn, says", [
     ("gradient_penalty", lambda g, lam=1.0: (lam * R["gradient_penalty"](g, lam)[0], R["gradient_penalty"](g, lam)[1]),
      "P is λ (= 10) × the truth: λ applied twice?"),

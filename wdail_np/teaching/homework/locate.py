@@ -114,13 +114,41 @@ def locate(signature, cases: list, outs: list, refs: list) -> str | None:
     for g, keys in groups.items():
         names = ", ".join(label(k) for k in keys)
         err = f"relative error {worst[keys[0]]:.1e}"
+        term = None if isinstance(g, tuple) else _term_off(g, signature, cases, outs, refs)
         if isinstance(g, tuple):
             parts.append(f"{names} {'is' if len(keys) == 1 else 'are'} {g[0]} × the truth: {g[1]} ({err})")
+        elif term:
+            parts.append(f"{names}: {term} ({err})")
         else:
             parts.append(f"{names}: {err}")
     right = [label(k) for k in worst if k not in wrong]
     return ("wrong, worst first: " + "; ".join(parts) + (f"; right: {', '.join(right)}" if right else "")
             + _entry_layer(wrong, list(worst)))
+
+
+def _term_off(key: str, signature, cases: list, outs: list, refs: list) -> str | None:
+    """For a wrong scalar output that the truth makes a combination of the other scalar outputs
+    (the critic's loss −L_wd + λ L_gp of its parts): the one term whose coefficient in the
+    answer is a simple factor × the truth's, e.g. "the gp term is λ (= 10) × the truth's"."""
+    others = [k for k in refs[0] if k != key and refs[0][k].ndim == 0]
+    if refs[0][key].ndim != 0 or not others or len(refs) < len(others):
+        return None
+    A = np.array([[float(r[k]) for k in others] for r in refs])
+    truth_y = np.array([float(r[key]) for r in refs])
+    mine_y = np.array([float(o[key]) for o in outs])
+    if np.linalg.matrix_rank(A) < len(others):
+        return None
+    truth = np.linalg.lstsq(A, truth_y, rcond=None)[0]
+    mine = np.linalg.lstsq(A, mine_y, rcond=None)[0]
+    if (np.linalg.norm(A @ truth - truth_y) > 1e-9 * max(np.linalg.norm(truth_y), FLOOR)
+            or np.linalg.norm(A @ mine - mine_y) > PROPORTIONAL * max(np.linalg.norm(mine_y), FLOOR)):
+        return None  # not a combination of the parts
+    off = [(k, m / t) for k, t, m in zip(others, truth, mine) if abs(t) > FLOOR and abs(m / t - 1.0) > PROPORTIONAL]
+    if len(off) != 1 or any(abs(t) <= FLOOR and abs(m) > FLOOR for t, m in zip(truth, mine)):
+        return None
+    k, c = off[0]
+    found = _factor_of(c, [f for f in factors(signature, cases[0].args, cases[0].kwargs) if f[0] != 0.0])
+    return f"its {k} term is {found[0]} × the truth's: {found[1]}" if found else None
 
 
 def _entry_layer(wrong: list[str], keys: list[str]) -> str:
