@@ -54,7 +54,8 @@ def test_lambda_applied_twice_in_the_critic_loss():
         return -parts["w_estimate"] + lam * gp, {**parts, "gp": gp}, grads
     d = _grade("wgan_gp_loss", fn)
     assert "gp is λ (= 10) × the truth: λ applied twice?" in d
-    assert "loss: relative error" in d and "w_estimate" in d.split("right: ")[1]
+    assert "loss: its gp term is λ (= 10) × the truth's: λ applied twice?" in d
+    assert "w_estimate" in d.split("right: ")[1]
 
 
 def test_lambda_squared_in_the_loss_alone_is_found_in_its_term():
