@@ -79,7 +79,7 @@ def _grade(args) -> int:
     if len(args.dir) == 1 and args.csv is None and os.path.isdir(args.dir[0]):
         results = grade(args.dir[0], args.chapter, timeout=args.timeout)  # one workspace: its report card
     else:
-        book = grade_class(args.dir, args.chapter, args.csv, args.timeout)
+        book = grade_class(args.dir, args.chapter, args.csv, args.timeout, log=lambda s: print(s, flush=True))
         results = [r for rs in book.values() for r in rs]
     return 1 if any(r.status == "fail" for r in results) else 0
 
