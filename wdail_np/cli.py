@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import glob
 import json
 import os
 import sys
@@ -76,7 +77,7 @@ def _homework(args) -> int:
 
 
 def _grade(args) -> int:
-    if len(args.dir) == 1 and args.csv is None and os.path.isdir(args.dir[0]):
+    if len(args.dir) == 1 and args.csv is None and not glob.has_magic(args.dir[0]):
         results = grade(args.dir[0], args.chapter, timeout=args.timeout)  # one workspace: its report card
     else:
         book = grade_class(args.dir, args.chapter, args.csv, args.timeout, log=lambda s: print(s, flush=True))

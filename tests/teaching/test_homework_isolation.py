@@ -180,6 +180,10 @@ def test_bad_timeout_and_missing_folders_are_one_line_errors(tmp_path, capsys):
     assert main(["grade", "--dir", str(ws), str(tmp_path / "nobody"), str(tmp_path / "class*")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no homework folder" in err and "nobody" in err and "class*" in err
+    assert main(["grade", "--dir", str(ws), str(ws), "ch04"]) == 2
+    assert "a chapter (ch04) goes before --dir: grade ch04 --dir A B" in capsys.readouterr().err
+    assert main(["grade", "--dir", str(tmp_path / "nobody")]) == 2  # one folder: how to make it
+    assert "does not exist; create it with 'python -m wdail_np homework init" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------------------------

@@ -16,7 +16,7 @@ from typing import Callable
 from .engine import Result
 from .reference import write_csv
 from .sandbox import DEFAULT_TIMEOUT
-from .workspace import HomeworkError, check_timeout, grade
+from .workspace import HomeworkError, chapter_id, check_timeout, grade
 
 COLUMNS = ("workspace", "chapter", "function", "status", "rel_error", "seconds", "diagnosis")
 """The gradebook's columns: the workspace as given, the chapter (ch01 ...), the function, its
@@ -39,9 +39,19 @@ def workspaces(dirs: list[str]) -> list[str]:
             bad.append(d)
         found += [m for m in matches if m not in found]
     if bad:
+        chapters = [b for b in bad if _is_chapter(b)]
+        hint = f"; a chapter ({chapters[0]}) goes before --dir: grade {chapters[0]} --dir A B" if chapters else ""
         raise HomeworkError(f"no homework folder {', '.join(map(repr, bad))}: --dir takes workspaces "
-                            "(made by 'python -m wdail_np homework init --dir DIR') or a glob matching them")
+                            f"(made by 'python -m wdail_np homework init --dir DIR') or a glob matching them{hint}")
     return found
+
+
+def _is_chapter(name: str) -> bool:
+    try:
+        chapter_id(name)
+    except HomeworkError:
+        return False
+    return True
 
 
 def summary(results: list[Result]) -> str:
