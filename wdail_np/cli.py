@@ -28,7 +28,7 @@ from .experiments.overrides import guarded
 from .teaching.homework.gradebook import grade_class
 from .teaching.homework.sandbox import DEFAULT_TIMEOUT
 from .teaching.homework.workspace import DEFAULT_WORKSPACE, grade, init as homework_init, load_workspace, \
-    TRAINING_FUNCTIONS, workspace_files
+    TRAINING_FUNCTIONS, check_timeout, workspace_files
 
 
 def _gradcheck(args) -> int:
@@ -51,9 +51,13 @@ def _train(args) -> int:
     # the student's functions that pass their grade (one that fails stops here, named), each call
     # of them in the run within --homework-timeout seconds
     overrides = None
+    if args.homework is None and args.homework_timeout is not None:
+        raise ValueError("--homework-timeout limits the functions of --homework DIR: pass --homework too, or drop it")
     if args.homework is not None:
-        loaded = load_workspace(args.homework, TRAINING_FUNCTIONS, timeout=args.homework_timeout)
-        overrides = guarded(loaded, args.homework_timeout, workspace_files(args.homework, loaded), args.homework)
+        limit = check_timeout(DEFAULT_TIMEOUT if args.homework_timeout is None else args.homework_timeout,
+                              "--homework-timeout")
+        loaded = load_workspace(args.homework, TRAINING_FUNCTIONS, timeout=limit)
+        overrides = guarded(loaded, limit, workspace_files(args.homework, loaded), args.homework)
     if args.resume is not None:
         if args.overwrite:
             raise ValueError("--resume continues a run and --overwrite replaces it: pass one of them")
@@ -225,7 +229,7 @@ def _add_train(sub) -> None:
                    help="use the functions implemented in the homework workspace DIR (double backprop, critic loss, "
                         "GAE, PPO's surrogate and log-prob backward; BC's loss) in place of the package's; refused if "
                         "one fails its grade")
-    t.add_argument("--homework-timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+    t.add_argument("--homework-timeout", type=float, default=None, metavar="SECONDS",
                    help=f"with --homework: time limit of each function's grading and of each call of it in the run "
                         f"(default {DEFAULT_TIMEOUT:g})")
     t.set_defaults(func=_train)

@@ -184,6 +184,15 @@ def test_bad_timeout_and_missing_folders_are_one_line_errors(tmp_path, capsys):
     assert "a chapter (ch04) goes before --dir: grade ch04 --dir A B" in capsys.readouterr().err
     assert main(["grade", "--dir", str(tmp_path / "nobody")]) == 2  # one folder: how to make it
     assert "does not exist; create it with 'python -m wdail_np homework init" in capsys.readouterr().err
+    for bad, what in (("/dev/null", "not a regular file"), (str(tmp_path), "a folder"), ("", "empty")):
+        assert main(["grade", "--dir", str(ws), "--csv", bad]) == 2
+        assert f"--csv {bad!r} is {what}" in capsys.readouterr().err
+    assert main(["train", "--algo", "bc", "--env", ENV, "--out", str(tmp_path / "run"), "--homework-timeout", "5"]) == 2
+    assert "--homework-timeout limits the functions of --homework DIR" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
+    assert main(["train", "--algo", "bc", "--env", ENV, "--out", str(tmp_path / "run"), "--homework", str(ws),
+                 "--homework-timeout", "nan"]) == 2
+    assert "--homework-timeout must be a number of seconds > 0, got nan" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------------------------

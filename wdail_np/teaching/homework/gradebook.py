@@ -80,8 +80,10 @@ def grade_class(dirs: list[str], chapter: str | None = None, csv: str | None = N
     check_timeout(timeout)
     folders = workspaces(dirs)
     cards = len(folders) == 1 if cards is None else cards
-    if csv is not None and os.path.isdir(csv):
-        raise HomeworkError(f"--csv {csv!r} is a folder; name the gradebook's file, e.g. grades.csv")
+    if csv is not None and (not str(csv).strip() or os.path.isdir(csv)
+                            or (os.path.lexists(csv) and not os.path.isfile(csv))):
+        what = "a folder" if os.path.isdir(csv) else "empty" if not str(csv).strip() else "not a regular file"
+        raise HomeworkError(f"--csv {csv!r} is {what}; name the gradebook's file, e.g. grades.csv")
     book, table = {}, []
     for i, ws in enumerate(folders, 1):
         t0 = time.monotonic()

@@ -146,14 +146,14 @@ def grade(workspace: str = DEFAULT_WORKSPACE, chapter: str | None = None, log: C
     return results
 
 
-def check_timeout(timeout) -> float:
-    """``timeout`` if it is a number of seconds > 0, else a HomeworkError."""
+def check_timeout(timeout, flag: str = "--timeout") -> float:
+    """``timeout`` if it is a number of seconds > 0, else a HomeworkError naming ``flag``."""
     try:
         ok = float(timeout) > 0 and float(timeout) < float("inf")
     except (TypeError, ValueError):
         ok = False
     if not ok:
-        raise HomeworkError(f"--timeout must be a number of seconds > 0, got {timeout!r}")
+        raise HomeworkError(f"{flag} must be a number of seconds > 0, got {timeout!r}")
     return float(timeout)
 
 
