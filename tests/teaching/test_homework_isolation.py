@@ -320,13 +320,17 @@ def test_train_refuses_a_workspace_whose_function_hangs_before_anything_is_writt
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("trouble", ["hangs", "raises"])
+@pytest.mark.parametrize("trouble", ["hangs", "raises", "truncates"])
 def test_train_ends_naming_a_function_that_hangs_or_raises_in_the_run(tmp_path, capsys, trouble):
-    """The function passes its grade (its cases are short), then hangs or raises on a rollout:
-    the run ends with a message naming it, and the checkpoint written at the start is kept."""
+    """The function passes its grade (its cases are short), then hangs, raises or returns too
+    short arrays on a rollout: the run ends with a message naming it (or, where the package's
+    code fails on what it returned, the homework functions in use), and the checkpoint written
+    at the start is kept."""
     ws = tmp_path / "hw"
     hw.init(str(ws), log=None)
-    act = "while True: pass" if trouble == "hangs" else "raise RuntimeError('too long for me')"
+    act = {"hangs": "while True: pass", "raises": "raise RuntimeError('too long for me')",
+           "truncates": "return tuple(a[:40] for a in _package_gae(rewards, values, next_values, terminated, "
+                        "truncated, gamma, lam))"}[trouble]
     _append(ws, "ch04", f"""
         from wdail_np.rl.rollout import gae as _package_gae
 
@@ -340,10 +344,15 @@ def test_train_ends_naming_a_function_that_hangs_or_raises_in_the_run(tmp_path, 
     assert main([*TRAIN, "--out", str(run), "--homework", str(ws), "--homework-timeout", "2"]) == 2
     assert time.monotonic() - t0 < 120
     err = capsys.readouterr().err
-    why = "did not return within 2 s during training" if trouble == "hangs" else "raised RuntimeError: too long for me"
-    assert err.startswith(f"error: homework function gae ({hw.chapter_file(str(ws), 'ch04')}) {why}"), err
-    assert f"its last checkpoint is kept in {run / 'checkpoint.npz'}" in err
-    assert f"--resume {run} --homework {ws}" in err
+    assert err.count("\n") == 1, err
+    if trouble == "truncates":
+        assert "in a run with the homework functions gae: one of them may return something the package cannot use" in err
+        assert f"the last checkpoint is kept in {run / 'checkpoint.npz'}" in err
+    else:
+        why = "did not return within 2 s during training" if trouble == "hangs" else "raised RuntimeError: too long for me"
+        assert err.startswith(f"error: homework function gae ({hw.chapter_file(str(ws), 'ch04')}) {why}"), err
+        assert f"its last checkpoint is kept in {run / 'checkpoint.npz'}" in err
+        assert f"--resume {run} --homework {ws}" in err
     assert (run / "checkpoint.npz").is_file() and (run / "config.json").is_file()
     assert not (run / "summary.json").exists()
 

@@ -42,6 +42,21 @@ def homework_used(overrides: dict | None, algo: str, critic_loss: str = "wd", gp
     return sorted(used & set(overrides))
 
 
+def homework_suspects(e: BaseException, homework: list[str], kept: str = "") -> Exception:
+    """What to raise for ``e``, raised by the package's code in a run that used the ``homework``
+    functions: the same message, and which of them may have returned what the package cannot
+    use (each passed its grade, on inputs smaller than a run's). A FloatingPointError (a run
+    diverging) stays one; anything else becomes a HomeworkFunctionError. ``kept``: what of the
+    run is kept."""
+    text = str(e).splitlines()[0] if str(e).strip() else type(e).__name__
+    message = (f"{type(e).__name__}: {text}, in a run with the homework functions {', '.join(homework)}: one of them "
+               "may return something the package cannot use (a wrong shape, NaN) on inputs larger than the grading's"
+               + (f"; {kept}" if kept else ""))
+    if isinstance(e, FloatingPointError):
+        return FloatingPointError(message)
+    return HomeworkFunctionError(message, ", ".join(homework))
+
+
 def log_homework(homework: list[str], log) -> None:
     if homework:
         log(f"homework: {', '.join(homework)} from the workspace, in place of the package's")

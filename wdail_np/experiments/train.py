@@ -53,7 +53,7 @@ from ..rl.limits import (check_choice, check_float, check_int, check_seed, MAX_B
                          MAX_GP_LAMBDA)
 from ..rl.training import TrainingInterrupted, restore, rounded_steps_note, run_loop, save_checkpoint
 from ..rl.ppo import PPOConfig
-from .overrides import HomeworkFunctionError, homework_used, log_homework
+from .overrides import HomeworkFunctionError, homework_suspects, homework_used, log_homework
 from .provenance import run_origin
 from .run_files import (BEST_POLICY, CHECKPOINT, demo_summary, describe_existing, is_new_best, log_demo_notes,
                         progress_line, resume_command, RUN_FILES, write_summary)
@@ -136,6 +136,10 @@ def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overr
         raise HomeworkFunctionError(f"{e}; the run stops, its last checkpoint is kept in "
                                     f"{os.path.join(out, CHECKPOINT)}: fix the function, then resume with: {again}",
                                     e.name, e.workspace) from None
+    except (FloatingPointError, ValueError, TypeError, IndexError, KeyError, AttributeError) as e:
+        if not homework:
+            raise
+        raise homework_suspects(e, homework, f"the last checkpoint is kept in {os.path.join(out, CHECKPOINT)}") from None
     return write_summary(out, rows, cfg.algo, cfg.env_id, cfg.reward_shape, cfg.num_trajs, cfg.seed,
                    {"homework": homework, **{f"time_{k}": v for k, v in trainer.timing.items()}, "subsample": cfg.subsample,
                     "fixed_horizon": cfg.fixed_horizon, "critic_loss": cfg.critic_loss,
@@ -206,6 +210,10 @@ def _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cf
     try:
         with np.errstate(all="ignore"):  # a non-finite loss is reported by train_bc in one line
             policy, rows = train_bc(d, cfg, rng, on_log, overrides)
+    except (FloatingPointError, ValueError, TypeError, IndexError, KeyError, AttributeError) as e:
+        if not homework:
+            raise
+        raise homework_suspects(e, homework) from None
     except KeyboardInterrupt:
         raise TrainingInterrupted(f"interrupted; bc keeps no checkpoint (a run is short): start it again, with "
                                   f"the same settings and the same result, with: {resume_command(out)}") from None
