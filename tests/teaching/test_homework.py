@@ -33,7 +33,11 @@ def report_card():
     if not WORKSPACE.is_dir():
         pytest.skip(f"no homework workspace at {WORKSPACE}: create it with 'python -m wdail_np homework init' "
                     "(or point WDAIL_HOMEWORK at yours)")
-    timeout = float(os.environ.get("WDAIL_HOMEWORK_TIMEOUT") or hw.DEFAULT_TIMEOUT)
+    try:
+        timeout = hw.check_timeout(os.environ.get("WDAIL_HOMEWORK_TIMEOUT") or hw.DEFAULT_TIMEOUT,
+                                   "WDAIL_HOMEWORK_TIMEOUT")
+    except hw.HomeworkError as e:
+        pytest.fail(str(e), pytrace=False)
     return {r.name: r for r in hw.grade(str(WORKSPACE), log=None, timeout=timeout)}
 
 
