@@ -143,7 +143,7 @@ def test_no_student_code_stops_the_grader(tmp_path, capsys):
     assert f"ch06_bc.py cannot be loaded: SyntaxError line {syntax_line}" in r["bc_loss_and_grads"].diagnosis
     # in a call: a wrong shape, an exception, a killed process, KeyboardInterrupt, input()
     assert "has shape (120,), expected (121,)" in r["sigmoid"].diagnosis
-    assert "raised ValueError: no idea" in r["exp"].diagnosis
+    assert f"raised ValueError at line {_line_of(ws, 'ch09', 'no idea')}: no idea" in r["exp"].diagnosis
     assert "killed by SIGKILL" in r["softplus"].diagnosis
     ki_line = _line_of(ws, "ch09", "raise KeyboardInterrupt")
     assert r["neg_exp"].diagnosis == f"stopped the grading: KeyboardInterrupt line {ki_line}"

@@ -70,9 +70,28 @@ class Raised:
 
     type: str
     message: str
+    line: int | None = None
+    """The line of the function's own file where it raised (the deepest one), if known."""
 
     def __str__(self) -> str:
-        return f"raised {self.type}: {self.message}"
+        at = f" at line {self.line}" if self.line else ""
+        return f"raised {self.type}{at}: {self.message}"
+
+
+def line_in(e: BaseException, filename: str) -> int | None:
+    """The deepest line of ``e``'s traceback in the file ``filename``, or None."""
+    line, tb = None, e.__traceback__
+    while tb is not None:
+        if tb.tb_frame.f_code.co_filename == filename:
+            line = tb.tb_lineno
+        tb = tb.tb_next
+    return line
+
+
+def _own_line(e: BaseException, fn) -> int | None:
+    """The deepest line of ``e``'s traceback in the file that defines ``fn``."""
+    code = getattr(fn, "__code__", None) or getattr(getattr(fn, "__func__", None), "__code__", None)
+    return None if code is None else line_in(e, code.co_filename)
 
 
 @dataclass(frozen=True)
@@ -181,7 +200,7 @@ class Task:
         except BadOutput as e:
             return Raised("BadOutput", str(e)), []
         except Exception as e:  # the student's code may raise anything: it is reported, not re-raised
-            return Raised(type(e).__name__, str(e).splitlines()[0] if str(e) else ""), []
+            return Raised(type(e).__name__, str(e).splitlines()[0] if str(e) else "", _own_line(e, fn)), []
         return named, _changed_arguments(case.args, args)
 
     @cached_property

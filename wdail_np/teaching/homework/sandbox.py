@@ -28,12 +28,11 @@ import os
 import signal
 import sys
 import time
-import traceback
 import types
 from multiprocessing.connection import wait
 from pathlib import Path
 
-from .engine import Result, grade_function
+from .engine import Result, grade_function, line_in
 from .reference import StudentExit, exit_raises
 from .tasks import TASKS
 
@@ -72,11 +71,7 @@ def student_line(e: BaseException, path: str | Path) -> int | None:
     path = str(path)
     if isinstance(e, SyntaxError) and e.filename == path and e.lineno:
         return e.lineno
-    line = None
-    for frame, lineno in traceback.walk_tb(e.__traceback__):
-        if frame.f_code.co_filename == path:
-            line = lineno
-    return line
+    return line_in(e, path)
 
 
 def describe(e: BaseException, path: str | Path) -> str:
