@@ -370,6 +370,10 @@ def test_check_in_a_notebook_cell_has_a_time_limit_too():
     assert time.monotonic() - t0 < 15
     assert hw.check("tanh_backward", lambda dy, cache: (dy * (1 - __import__("numpy").tanh(cache[0]) ** 2), {}),
                     log=None, timeout=LIMIT).passed
+    for stop, says in ((lambda dy, cache: os._exit(0), "os._exit(0) at line"), (lambda dy, cache: sys.exit(2),
+                                                                                 "sys.exit(2) at line")):
+        r = hw.check("tanh_backward", stop, log=None, timeout=LIMIT)  # the kernel (this process) lives on
+        assert r.status == "fail" and says in r.diagnosis, r.line()
 
 
 def test_guarded_functions_end_a_run_naming_themselves():

@@ -74,13 +74,14 @@ def student_line(e: BaseException, path: str | Path) -> int | None:
     return line_in(e, path)
 
 
-def describe(e: BaseException, path: str | Path) -> str:
+def describe(e: BaseException, path: str | Path, at_import: bool = False) -> str:
     """What stopped the student's code, with its line: 'SyntaxError line 3: invalid syntax',
     'sys.exit(0) at line 5', 'os._exit(0) at line 5', 'ZeroDivisionError line 9: division by zero'."""
     line = student_line(e, path)
     if isinstance(e, (SystemExit, StudentExit)):
         call = "sys.exit" if isinstance(e, SystemExit) else "os._exit"
-        return f"{call}({e.code!r}) " + (f"at line {line}" if line else "called") + ": a graded file only defines functions"
+        return (f"{call}({e.code!r}) " + (f"at line {line}" if line else "called")
+                + (": a graded file only defines functions" if at_import else ": a graded function returns its answer"))
     at = f" line {line}" if line else ""
     message = e.msg if isinstance(e, SyntaxError) else _first_line(e)
     return f"{type(e).__name__}{at}" + (f": {message}" if message else "")
@@ -122,7 +123,7 @@ def _child(path: str, names: list[str], msg, ack, out) -> None:
         try:
             module = exec_file(path, f"wdail_homework_{Path(path).stem}")
         except BaseException as e:  # whatever the import does, it is reported, not obeyed
-            send("load", error=describe(e, path))
+            send("load", error=describe(e, path, at_import=True))
             return
         send("loaded")
         for name in names:

@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Callable
 
 from .engine import Result, format_results, grade_function
-from .reference import TRAINING_FUNCTIONS, TimeLimitExceeded, exit_raises, time_limit
+from .reference import TRAINING_FUNCTIONS, StudentExit, TimeLimitExceeded, exit_raises, time_limit
 from .sandbox import DEFAULT_TIMEOUT, describe, exec_file, grade_file
 from .tasks import TASKS
 
@@ -94,12 +94,14 @@ def check(name: str, fn: Callable, log: Callable | None = print, timeout: float 
     task = TASKS[name]
     task.prepared  # the grader's own time, outside the limit
     try:
-        with time_limit(check_timeout(timeout)) as limit:
+        with time_limit(check_timeout(timeout)) as limit, exit_raises():
             r = grade_function(task, fn)
         if limit["expired"]:
             raise TimeLimitExceeded()
     except TimeLimitExceeded:
         r = Result(task.chapter, name, "fail", diagnosis=f"timed out after {timeout:g} s: does it loop forever?")
+    except (SystemExit, StudentExit) as e:  # an exit would end the notebook's kernel
+        r = Result(task.chapter, name, "fail", diagnosis=f"stopped the grading: {describe(e, _own_file(fn))}")
     if log:
         log(r.line())
     return r
@@ -108,6 +110,11 @@ def check(name: str, fn: Callable, log: Callable | None = print, timeout: float 
 def chapter_file(workspace: str, chapter: str) -> Path:
     """The workspace's file of ``chapter``."""
     return Path(workspace) / f"{CHAPTERS[chapter_id(chapter)]}.py"
+
+
+def _own_file(fn) -> str:
+    code = getattr(fn, "__code__", None)
+    return code.co_filename if code is not None else ""
 
 
 def load_module(workspace: str, chapter: str) -> types.ModuleType:
@@ -185,7 +192,7 @@ def load_workspace(workspace: str, names=None, log: Callable | None = None,
         except KeyboardInterrupt:
             raise
         except BaseException as e:  # graded a moment ago, yet the import fails: whatever it is, it is reported
-            raise HomeworkError(f"{file} cannot be loaded: {describe(e, chapter_file(workspace, chapter))}") from None
+            raise HomeworkError(f"{file} cannot be loaded: {describe(e, chapter_file(workspace, chapter), True)}") from None
         if limit["expired"]:
             raise HomeworkError(f"importing {file} timed out after {timeout:g} s (it did not when graded)")
         found.update({r.name: getattr(module, r.name) for r in results if r.passed and r.chapter == chapter})
