@@ -12,7 +12,9 @@ returned into named arrays (``{"dx": ..., "dW": ...}``). A function is then grad
    argument was changed in place;
 3. on a failure, comparing the outputs with those of the task's known-wrong variants
    (``Mistake``): where the student's output differs from the reference, does it agree with a
-   variant's? Then the diagnosis names that mistake.
+   variant's? Then the diagnosis names that mistake. When none agrees, the diagnosis says
+   where the answer is wrong (``locate``): each output's relative error, the worst first, and
+   the simple factor (−1, 2, N, λ, ...) an output is off by, if it is.
 
 The error shown is the worst relative error ‖a − b‖ / max(‖a‖ + ‖b‖, 1e-8) over all checks
 (an output whose true value is 0 is so compared in absolute terms, at 1e-8).
@@ -20,6 +22,7 @@ The error shown is the worst relative error ‖a − b‖ / max(‖a‖ + ‖b�
 from __future__ import annotations
 
 import copy
+import inspect
 import textwrap
 import warnings
 from dataclasses import dataclass, field
@@ -28,10 +31,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from .locate import FLOOR, locate
 from .reference import REFERENCE, TOLERANCE, rel_error
-
-FLOOR = 1e-8
-"""Denominator floor of the relative error: outputs smaller than this are compared absolutely."""
 
 
 class BadOutput(Exception):
@@ -69,9 +70,28 @@ class Raised:
 
     type: str
     message: str
+    line: int | None = None
+    """The line of the function's own file where it raised (the deepest one), if known."""
 
     def __str__(self) -> str:
-        return f"raised {self.type}: {self.message}"
+        at = f" at line {self.line}" if self.line else ""
+        return f"raised {self.type}{at}: {self.message}"
+
+
+def line_in(e: BaseException, filename: str) -> int | None:
+    """The deepest line of ``e``'s traceback in the file ``filename``, or None."""
+    line, tb = None, e.__traceback__
+    while tb is not None:
+        if tb.tb_frame.f_code.co_filename == filename:
+            line = tb.tb_lineno
+        tb = tb.tb_next
+    return line
+
+
+def _own_line(e: BaseException, fn) -> int | None:
+    """The deepest line of ``e``'s traceback in the file that defines ``fn``."""
+    code = getattr(fn, "__code__", None) or getattr(getattr(fn, "__func__", None), "__code__", None)
+    return None if code is None else line_in(e, code.co_filename)
 
 
 @dataclass(frozen=True)
@@ -79,7 +99,9 @@ class Result:
     """The grade of one function. ``status`` is "pass", "fail" or "skipped"; ``rel_error`` the
     worst relative error over its checks (None when nothing could be compared); ``diagnosis``
     the mistake recognised (or the first failed check), ``detail`` the failed checks;
-    ``mistakes`` the names of the known-wrong variants the output agrees with."""
+    ``mistakes`` the names of the known-wrong variants the output agrees with; ``output`` what
+    the student's code printed while it was graded, ``seconds`` how long that took (both filled
+    in by ``sandbox``)."""
 
     chapter: str
     name: str
@@ -88,6 +110,8 @@ class Result:
     diagnosis: str = ""
     detail: str = ""
     mistakes: tuple = ()
+    output: str = ""
+    seconds: float | None = None
 
     def line(self) -> str:
         """One line: name, status, error, diagnosis and what failed."""
@@ -155,6 +179,14 @@ class Task:
     def reference(self) -> Callable:
         return REFERENCE[self.name]
 
+    @cached_property
+    def signature(self) -> inspect.Signature | None:
+        """The reference's signature (how a case's arguments are named in a diagnosis)."""
+        try:
+            return inspect.signature(self.reference)
+        except (TypeError, ValueError):
+            return None
+
     def call(self, fn: Callable, case: Case):
         """Outcome of ``fn`` on ``case``: a dict of float64 arrays or a ``Raised``; and the names
         of the arguments it changed in place."""
@@ -168,7 +200,7 @@ class Task:
         except BadOutput as e:
             return Raised("BadOutput", str(e)), []
         except Exception as e:  # the student's code may raise anything: it is reported, not re-raised
-            return Raised(type(e).__name__, str(e).splitlines()[0] if str(e) else ""), []
+            return Raised(type(e).__name__, str(e).splitlines()[0] if str(e) else "", _own_line(e, fn)), []
         return named, _changed_arguments(case.args, args)
 
     @cached_property
@@ -265,24 +297,49 @@ def grade_function(task: Task, fn: Callable) -> Result:
     names = _recognise(outs, refs, wrong)
     by_name = {m.name: m for m in task.mistakes}
     detail = "; ".join(problems[:3]) + (f" (and {len(problems) - 3} more)" if len(problems) > 3 else "")
-    diagnosis = ("looks like " + " or ".join(by_name[n].message for n in names)) if names else problems[0]
+    if names:
+        diagnosis = "looks like " + " or ".join(by_name[n].message for n in names)
+    else:  # no known mistake: where the outputs differ from the truth, array by array
+        where = None if unmeasured else locate(task.signature, cases, outs, refs)
+        moved = [p for p in problems if p.startswith("changes ")]
+        diagnosis = "; ".join(([where] if where else [problems[0]]) + (moved[:1] if where and moved else []))
     return Result(task.chapter, task.name, "fail", worst, diagnosis, detail, tuple(names))
 
 
+OUTPUT_LINES = 4
+"""Lines of a function's printed output shown under it in the report card."""
+
+
+def shorten_output(text: str, lines: int = OUTPUT_LINES, width: int = 90) -> list[str]:
+    """The first ``lines`` lines of ``text``, each cut at ``width`` characters, and a last line
+    saying how much more there was."""
+    rows = text.rstrip("\n").splitlines()
+    dropped = rows.pop() if rows and rows[-1].startswith("... (") and rows[-1].endswith(" bytes more)") else None
+    shown = [r if len(r) <= width else r[:width - 3] + "..." for r in rows[:lines]]
+    if len(rows) > lines:
+        shown.append(f"... ({len(rows) - lines} more lines" + (f", and {dropped[5:-1]} not kept)" if dropped else ")"))
+    elif dropped:
+        shown.append(dropped)
+    return shown
+
+
 def format_results(results: list[Result], width: int = 100) -> str:
-    """The report card: one row per function (the diagnosis wrapped), then the count of
-    attempted and correct functions."""
+    """The report card: one row per function (the diagnosis wrapped, what the function printed
+    shortened under it), then the count of attempted and correct functions."""
     rows = [("chapter", "function", "status", "rel. error", "diagnosis")]
     for r in results:
         err = "-" if r.rel_error is None else f"{r.rel_error:.1e}"
         rows.append((r.chapter, r.name, r.status.upper() if r.status == "fail" else r.status, err, r.diagnosis))
     w = [max(len(row[i]) for row in rows) for i in range(4)]
     lines = []
-    for row in rows:
+    for row, printed in zip(rows, [""] + [r.output for r in results]):
         head = "  ".join(c.ljust(w[i]) for i, c in enumerate(row[:4]))
         wrapped = textwrap.wrap(row[4], max(width - len(head) - 2, 30)) or [""]
         lines.append(f"{head}  {wrapped[0]}".rstrip())
         lines += [" " * (len(head) + 2) + more for more in wrapped[1:]]
+        if printed:
+            lines.append(" " * (w[0] + 2) + "printed:")
+            lines += [" " * (w[0] + 4) + "| " + p for p in shorten_output(printed, width=max(width - w[0] - 6, 30))]
     attempted = sum(r.attempted for r in results)
     correct = sum(r.passed for r in results)
     lines.append(f"{attempted} of {len(results)} attempted, {correct} correct")

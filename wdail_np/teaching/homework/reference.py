@@ -9,7 +9,8 @@ package's implementation with the same signature: a workspace function can take 
 """
 from __future__ import annotations
 
-from wdail_np.experiments.overrides import HOMEWORK_FUNCTIONS as TRAINING_FUNCTIONS
+from wdail_np.experiments.overrides import (HOMEWORK_FUNCTIONS as TRAINING_FUNCTIONS, StudentExit, TimeLimitExceeded,
+                                            exit_raises, time_limit)
 from wdail_np.imitation import rewards
 from wdail_np.imitation.bc import bc_loss_and_grads
 from wdail_np.imitation.adversary_losses import wgan_gp_loss
@@ -20,12 +21,14 @@ from wdail_np.nn.gradcheck import TOLERANCE, numerical_gradient, numerical_vjp, 
 from wdail_np.nn.layers import activation_backward, activation_forward, linear_backward, linear_forward
 from wdail_np.nn.mlp import MLP
 from wdail_np.rl.policy import GaussianPolicy
+from wdail_np.rl.files import write_csv
 from wdail_np.rl.ppo import clipped_surrogate
 from wdail_np.rl.rollout import gae
 
 __all__ = ["REFERENCE", "TRAINING_FUNCTIONS", "MLP", "GaussianPolicy", "InputGradCache", "TOLERANCE", "activation_forward",
            "clipped_surrogate", "gaussian_log_prob", "linear_forward", "numerical_gradient", "numerical_vjp",
-           "random_params", "rel_error", "rewards"]
+           "random_params", "rel_error", "rewards", "StudentExit", "TimeLimitExceeded", "exit_raises", "time_limit",
+           "write_csv"]
 
 
 REFERENCE = {
