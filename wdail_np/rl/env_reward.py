@@ -26,7 +26,7 @@ class EnvRewardPPO:
     """State of a PPO run on the env's reward and its ``iteration`` (collect T steps, K epochs)."""
 
     def __init__(self, env_id: str, steps: int, seed: int, cfg: PPOConfig, eval_every: int = 50_000,
-                 eval_episodes: int = 5):
+                 eval_episodes: int = 5, overrides: dict | None = None):
         check_int("--steps", steps, 1, MAX_ENV_STEPS)
         self.env_id, self.seed, self.cfg = env_id, seed, cfg
         self.eval_every, self.eval_episodes = eval_every, eval_episodes
@@ -34,7 +34,7 @@ class EnvRewardPPO:
         self.env = make_env(env_id, seed=seed)
         od, ad = env_dims(self.env)
         self.iterations = max(steps // cfg.rollout_steps, 1)
-        self.agent = PPO(od, ad, cfg, self.rng, self.iterations)
+        self.agent = PPO(od, ad, cfg, self.rng, self.iterations, overrides=overrides)  # e.g. a student's gae
         self.runner = Runner(self.env)
         self.next_eval = eval_every
         self.best, self.best_return = None, -np.inf
@@ -104,12 +104,15 @@ def _differences(config: dict, saved: dict) -> str:
 
 def train_ppo(env_id: str, steps: int, seed: int, cfg: PPOConfig, ckpt_path: str | None = None,
               eval_every: int = 50_000, eval_episodes: int = 5, checkpoint_every: int = 20, log=print,
-              resume_command: str = ""):
+              resume_command: str = "", overrides: dict | None = None):
     """PPO on the environment's reward. Returns (agent, best_arrays, rows, info).
+
+    ``overrides`` (name -> function, ``ppo.OVERRIDABLE``) replaces PPO's own functions, e.g. by a
+    student's (chapter 04).
 
     With ``ckpt_path`` the run is checkpointed there every ``checkpoint_every`` iterations and at
     the end; if the file exists the run continues from it, exactly where it stopped."""
-    trainer = EnvRewardPPO(env_id, steps, seed, cfg, eval_every, eval_episodes)
+    trainer = EnvRewardPPO(env_id, steps, seed, cfg, eval_every, eval_episodes, overrides)
     config = {"env_id": env_id, "steps": steps, "seed": seed, "ppo": cfg.to_dict(), "eval_every": eval_every,
               "eval_episodes": eval_episodes}
     rows, wall0 = [], 0.0

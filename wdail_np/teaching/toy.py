@@ -3,13 +3,16 @@
 - ``wasserstein1_1d(x, y)``: the exact W1 between two 1-D empirical distributions;
 - samplers for 1-D Gaussians and a 2-D Gaussian mixture (every one takes a Generator);
 - ``train_steps``: repeated ``Critic.update`` / ``Discriminator.update`` on fresh samples;
-- ``grid_2d``: a mesh for contour and quiver plots.
+- ``grid_2d``: a mesh for contour and quiver plots;
+- ``reward_slope``: ∂f/∂x of a reward shape by central differences (what the policy's pairs feel).
 """
 from __future__ import annotations
 
 from typing import Callable
 
 import numpy as np
+
+from ..imitation.rewards import compute_reward
 
 
 def wasserstein1_1d(x: np.ndarray, y: np.ndarray) -> float:
@@ -68,3 +71,10 @@ def grid_2d(xlim=(-3.0, 3.0), ylim=(-3.0, 3.0), n: int = 60):
     """(X, Y, points): an n×n mesh and its points as an (n², 2) array, for contour/quiver."""
     X, Y = np.meshgrid(np.linspace(*xlim, n), np.linspace(*ylim, n))
     return X, Y, np.stack([X.ravel(), Y.ravel()], axis=1)
+
+
+def reward_slope(shape: str, x: np.ndarray, h: float = 1e-5) -> np.ndarray:
+    """∂f/∂x of the reward shape ``shape`` (``rewards.SHAPES``, or "gail") at every x, by central
+    differences: the factor the reward puts on ∂D/∂x, measured without writing it down."""
+    x = np.asarray(x, dtype=np.float64)
+    return (compute_reward(shape, x + h) - compute_reward(shape, x - h)) / (2.0 * h)
