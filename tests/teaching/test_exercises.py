@@ -14,7 +14,6 @@ from wdail_np.imitation.bc import bc_loss_and_grads
 from wdail_np.imitation.demos import shipped_demos_path
 from wdail_np.nn.checks import random_params
 from wdail_np.nn.mlp import MLP
-from wdail_np.rl.evaluation import normalized_score
 from wdail_np.rl.policy import GaussianPolicy
 from wdail_np.teaching.exercises import EXERCISES, ExerciseError, exercise_report, grade_exercise
 
@@ -36,15 +35,13 @@ def _given(number: str) -> dict:
         pol = GaussianPolicy(4, 2, (16, 16), rng=rng)
         pol.params.update(random_params(pol.net, rng))
         return dict(policy=pol, obs_n=rng.standard_normal((60, 4)), act=rng.standard_normal((60, 2)))
-    summary = dict(final_eval_return=1234.5, random_return=-20.0, expert_return=3700.0)
-    summary["final_normalized_score"] = normalized_score(1234.5, -20.0, 3700.0)
     return {
         "1.1": dict(z=2.0 * rng.standard_normal((4, 3)), dy=rng.standard_normal((4, 3))),
         "1.2": dict(p=rng.standard_normal((5, 2)), t=rng.standard_normal((5, 2))),
         "2.1": dict(net=net, params=params, x=x),
         "2.2": dict(net=net, params=params, x=x, v=rng.standard_normal(x.shape)),
         "2.3": dict(net=net, params=params, x=x, v=rng.standard_normal(x.shape)),
-        "3.1": dict(a=rng.standard_normal(500), b=2.0 + 0.5 * rng.standard_normal(500)),
+        "3.1": dict(a=rng.standard_normal(500), b=0.5 + 3.0 * rng.standard_normal(500)),  # the CDFs cross
         "3.2": dict(z=4.0 * rng.standard_normal(8)),
         "4.1": dict(r=np.array([0.5, 0.9, 1.1, 1.5, 0.5, 0.9, 1.1, 1.5]),
                     A=np.array([1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, -2.0]), eps=0.2),
@@ -53,12 +50,12 @@ def _given(number: str) -> dict:
         "5.2": dict(path=shipped_demos_path("Hopper-v5")),
         "6.2": dict(eps=0.002, T=1000),
         "7.1": dict(epochs=[100, 100, 5, 5, 5], steps_per_epoch=16),
-        "7.2": {**stream, "lam": 0.95, "end": 2},
+        "7.2": dict(epochs=5, rollout_steps=2048, batch=128, n_expert=200),
         "8.1": dict(mu=3.0, x=np.linspace(-2.0, 5.0, 8)),
         "8.2": dict(D_E=1.0 + rng.standard_normal(40), D_pi=rng.standard_normal(30)),
         "9.1": dict(gamma=0.99),
         "9.2": dict(rows=[{"train_episode_length": float(n)} for n in rng.integers(10, 100, 8)]),
-        "10.1": dict(summary=summary),
+        "10.1": dict(scores=np.concatenate([rng.uniform(0.0, 0.1, 6), rng.uniform(0.3, 0.7, 5), rng.uniform(0.9, 1.05, 7)])),
         "10.2": dict(s=0.23),
     }[number]
 

@@ -19,6 +19,7 @@ from ..imitation.double_backprop import input_gradient
 from ..imitation.rewards import compute_reward
 from ..nn.gradcheck import TOLERANCE, numerical_gradient, numerical_vjp
 from ..nn.layers import ACTIVATIONS
+from ..experiments.stats import iqm, stratified_bootstrap_ci
 from ..rl.evaluation import normalized_score
 from ..rl.rollout import gae
 from .homework.engine import Mistake
@@ -86,15 +87,36 @@ def _returns(rewards, values, next_values, terminated, truncated, gamma, bootstr
     return out
 
 
-def _advantages(rewards, values, next_values, terminated, truncated, gamma, lam, end, bootstrap_terminal=False):
-    """GAE over steps 0 … end by a backward loop (the published solution of 7.2)."""
-    adv, last = np.zeros(end + 1), 0.0
-    for t in range(end, -1, -1):
-        alive = 1.0 if bootstrap_terminal else 1.0 - terminated[t]
-        delta = rewards[t] + gamma * alive * next_values[t] - values[t]
-        last = delta + gamma * lam * (1.0 - (terminated[t] | truncated[t])) * last
-        adv[t] = last
-    return adv
+def _expert_draws(epochs, rollout_steps, batch, n_expert):
+    """Expert pairs drawn per expert pair in one iteration: every minibatch of the rollout's passes
+    draws as many expert pairs as it holds policy pairs (``Critic.fit``)."""
+    per_pass = sum(len(range(s, min(s + batch, rollout_steps))) for s in range(0, rollout_steps, batch))
+    return epochs * per_pass / n_expert
+
+
+BOOT_REPS = 2000
+"""Resamples of exercise 10.1's bootstrap (drawn with ``np.random.default_rng(0)``)."""
+
+
+def _middle_half_mean(x):
+    x = np.sort(np.asarray(x, dtype=np.float64))
+    cut = len(x) // 4
+    return float(np.mean(x[cut:len(x) - cut]))
+
+
+def _cut_low_only(x):
+    x = np.sort(np.asarray(x, dtype=np.float64))
+    return float(np.mean(x[len(x) // 4:]))
+
+
+def _iqm_and_interval(scores, centre=_middle_half_mean, boot=None):
+    """[IQM, 2.5 %, 97.5 %] by hand: BOOT_REPS resamples of the n scores with replacement
+    (``default_rng(0).integers(0, n, size=(BOOT_REPS, n))``), ``boot`` (default ``centre``) of each,
+    and the percentiles of those (``np.quantile``)."""
+    x = np.asarray(scores, dtype=np.float64)
+    idx = np.random.default_rng(0).integers(0, len(x), size=(BOOT_REPS, len(x)))
+    stats = np.array([(boot or centre)(x[row]) for row in idx])
+    return np.array([centre(x), np.quantile(stats, 0.025), np.quantile(stats, 0.975)])
 
 
 def _bc_residual(policy, obs_n, act):
@@ -216,15 +238,16 @@ EXERCISES: dict[str, Exercise] = {e.number: e for e in [
                        M("one step per pass", "a pass over the rollout is ⌈T / critic_batch⌉ Adam steps",
                          lambda epochs, steps_per_epoch: int(np.sum(epochs)))),
              kind="integer"),
-    Exercise("7.2", "GAE by hand", ("rewards", "values", "next_values", "terminated", "truncated", "gamma", "lam", "end"),
-             truth=lambda rewards, values, next_values, terminated, truncated, gamma, lam, end:
-                 gae(*(np.asarray(a) for a in (rewards, values, next_values, terminated, truncated)), gamma, lam)[0][:end + 1],
-             solution=_advantages,
-             mistakes=(M("bootstrapping after termination", "δ_t at a terminated step has no γV(s′)",
-                         lambda **g: _advantages(**g, bootstrap_terminal=True)),
-                       M("λ left out", "Â_t = δ_t + γλ(1 − done_t) Â_{t+1}, not δ_t alone",
-                         lambda **g: _advantages(**{**g, "lam": 0.0}))),
-             tol=1e-10),
+    Exercise("7.2", "how often the critic sees each expert pair", ("epochs", "rollout_steps", "batch", "n_expert"),
+             truth=_expert_draws,
+             solution=lambda epochs, rollout_steps, batch, n_expert: epochs * rollout_steps / n_expert,
+             mistakes=(M("one pass only", "the critic makes critic_epochs passes over the rollout in one iteration",
+                         lambda epochs, rollout_steps, batch, n_expert: rollout_steps / n_expert),
+                       M("one minibatch only", "every step of every pass draws its own expert minibatch",
+                         lambda epochs, rollout_steps, batch, n_expert: batch / n_expert),
+                       M("steps, not pairs", "each step draws a whole minibatch of expert pairs, not one",
+                         lambda epochs, rollout_steps, batch, n_expert: epochs * -(-rollout_steps // batch) / n_expert)),
+             kind="number"),
     Exercise("8.1", "the optimal discriminator", ("mu", "x"),
              truth=lambda mu, x: (-0.5 * np.asarray(x) ** 2) - (-0.5 * (np.asarray(x) - mu) ** 2),
              solution=lambda mu, x: mu ** 2 / 2 - mu * x,
@@ -249,12 +272,19 @@ EXERCISES: dict[str, Exercise] = {e.number: e for e in [
              mistakes=(M("every iteration", "the first 5 iterations only", lambda rows: float(np.mean([r["train_episode_length"] for r in rows]))),
                        M("the last 5 iterations", "the first 5 rows of progress.csv", lambda rows: float(np.mean([r["train_episode_length"] for r in rows[-5:]])))),
              kind="number"),
-    Exercise("10.1", "the normalised score by hand", ("summary",),
-             truth=lambda summary: float(summary["final_normalized_score"]),
-             solution=lambda summary: (summary["final_eval_return"] - summary["random_return"]) / (summary["expert_return"] - summary["random_return"]),
-             mistakes=(M("random return left out", "subtract the random policy's return above and below",
-                         lambda summary: summary["final_eval_return"] / summary["expert_return"]),),
-             kind="number"),
+    Exercise("10.1", "an IQM and its bootstrap interval by hand", ("scores",),
+             truth=lambda scores: np.array([iqm(scores), *stratified_bootstrap_ci(scores, iqm, reps=BOOT_REPS,
+                                                                                 rng=np.random.default_rng(0))]),
+             solution=lambda scores: _iqm_and_interval(scores),
+             mistakes=(M("the mean for the IQM", "the IQM drops the lowest and the highest ⌊n/4⌋ scores first",
+                         lambda scores: _iqm_and_interval(scores, centre=np.mean)),
+                       M("the median for the IQM", "the IQM is the mean of the middle half, not its middle value",
+                         lambda scores: _iqm_and_interval(scores, centre=np.median)),
+                       M("an interval of the mean", "bootstrap the statistic you report: the IQM of each resample",
+                         lambda scores: _iqm_and_interval(scores, boot=np.mean)),
+                       M("a quarter cut from one end only", "cut ⌊n/4⌋ scores from each end",
+                         lambda scores: _iqm_and_interval(scores, centre=_cut_low_only, boot=_cut_low_only))),
+             ),
     Exercise("10.2", "how many seeds", ("s",),
              truth=lambda s: _smallest(lambda k: s / np.sqrt(k) <= 0.05),
              solution=lambda s: int(np.ceil((s / 0.05) ** 2)),

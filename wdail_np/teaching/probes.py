@@ -32,7 +32,7 @@ import numpy as np
 
 from ..imitation.critic import Discriminator
 from ..imitation.double_backprop import input_gradient
-from ..imitation.rewards import compute_reward
+from ..imitation.rewards import STD_EPS, compute_reward, reward_input
 from ..imitation.wdail import AdversarialImitation, critic_inputs
 from ..nn.layers import _sigmoid
 from ..rl.files import fmt_line
@@ -135,13 +135,18 @@ def auc(scores_pos: np.ndarray, scores_neg: np.ndarray) -> float:
     return float(np.mean((greater + 0.5 * ties) / p.size))
 
 
-def adversary_signals(adversary, x_expert: np.ndarray, x_policy: np.ndarray, shape: str) -> dict:
+def adversary_signals(adversary, x_expert: np.ndarray, x_policy: np.ndarray, shape: str,
+                      reward_in: str = "raw") -> dict:
     """What a critic or a discriminator says about expert pairs x_E and policy pairs x_π.
+
+    ``reward_in`` is what the shape reads (``rewards.reward_input``): "raw", D itself, or
+    "standardized", (D − μ)/σ with μ, σ over the policy pairs (the rollout), the expert pairs
+    put on the same axis: the reward a run of that setting pays.
 
     Both kinds: ``d_expert``, ``d_policy`` (mean output, the logit z for a discriminator),
     ``gap`` = d_expert − d_policy (the critic's Wasserstein estimate, Eq. 11, on these sets),
-    ``auc``, ``reward_expert`` / ``reward_policy`` (mean f(D) with ``shape``, before PPO's
-    return normalisation), ``grad_norm_policy`` (mean ‖∇_x D‖ at the policy pairs: ≈ 1 for a
+    ``auc``, ``reward_expert`` / ``reward_policy`` (mean f(x) with ``shape``, x read as
+    ``reward_in`` says, before PPO's return normalisation), ``grad_norm_policy`` (mean ‖∇_x D‖ at the policy pairs: ≈ 1 for a
     penalised critic).
 
     Discriminator only (σ(z) = P(expert)): ``expert_acc``, ``policy_acc``, ``accuracy`` (their
@@ -152,9 +157,13 @@ def adversary_signals(adversary, x_expert: np.ndarray, x_policy: np.ndarray, sha
     xp = np.asarray(x_policy, dtype=np.float64)
     de, dp = adversary.values(xe), adversary.values(xp)
     g, _ = input_gradient(adversary.net, adversary.params, xp)
+    if reward_in == "standardized":  # the rollout's μ and σ, for both sides
+        xe_r, xp_r = (de - dp.mean()) / (dp.std() + STD_EPS), reward_input(dp, reward_in)
+    else:
+        xe_r, xp_r = reward_input(de, reward_in), reward_input(dp, reward_in)
     out = {"d_expert": float(de.mean()), "d_policy": float(dp.mean()), "gap": float(de.mean() - dp.mean()),
-           "auc": auc(de, dp), "reward_expert": float(compute_reward(shape, de).mean()),
-           "reward_policy": float(compute_reward(shape, dp).mean()),
+           "auc": auc(de, dp), "reward_expert": float(compute_reward(shape, xe_r).mean()),
+           "reward_policy": float(compute_reward(shape, xp_r).mean()),
            "grad_norm_policy": float(np.linalg.norm(g, axis=1).mean())}
     if isinstance(adversary, Discriminator):
         sp = _sigmoid(dp)
@@ -222,7 +231,8 @@ class LoopProbe:
 
     def signals(self) -> dict:
         x_e, x_pi = self.inputs()
-        return adversary_signals(self.trainer.adversary, x_e, x_pi, self.trainer.cfg.reward_shape)
+        cfg = self.trainer.cfg
+        return adversary_signals(self.trainer.adversary, x_e, x_pi, cfg.reward_shape, cfg.reward_input)
 
 
 def run_with_probe(cfg, snapshots=(), log=None, log_every: int = 10) -> dict:

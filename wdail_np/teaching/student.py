@@ -80,3 +80,16 @@ def overrides(*chosen: Chosen) -> dict:
     """name -> function of the chosen functions that are the student's: what ``Critic``, ``PPO`` and
     ``train_bc`` take as ``overrides`` (empty when none is: the package's code throughout)."""
     return {c.name: c.fn for c in chosen if c.mine}
+
+
+def passing_workspace(workspace: str | None = None) -> str | None:
+    """The workspace if it exists and every function written in it passes its grade (what
+    ``train --homework`` needs), else None."""
+    ws = workspace_dir(workspace)
+    if not os.path.isdir(ws):
+        return None
+    try:
+        load_workspace(ws)
+    except HomeworkError:
+        return None
+    return ws
