@@ -21,8 +21,8 @@ def linear_backward(dz, cache):
     Returns ``(dx, grads)``: dx (N, D_in) and grads = {"W": (D_in, D_out), "b": (D_out,)}.
     Each gradient has the shape of what it differentiates.
     """
-    raise NotImplementedError("linear_backward: dx = dz Wᵀ, dW = xᵀ dz, db = Σ_n dz "
-                              "(hint: check every shape against the array it belongs to)")
+    raise NotImplementedError("linear_backward: write one element z_nj of the forward pass and ask which "
+                              "z_nj each x, W and b touch (hint: each gradient has the shape of what it differentiates)")
 
 
 def tanh_backward(dy, cache):
@@ -34,8 +34,8 @@ def tanh_backward(dy, cache):
 
     Returns ``(dz, {})``: dz (N, D); tanh has no parameters, so its grads are an empty dict.
     """
-    raise NotImplementedError("tanh_backward: dz = dy ⊙ tanh′(z), tanh′(z) = 1 − tanh²(z) "
-                              "(hint: tanh′ is a function of the output y = tanh z)")
+    raise NotImplementedError("tanh_backward: differentiate tanh once, elementwise "
+                              "(hint: its derivative can be written with the forward output y alone)")
 
 
 def mlp_backward(net, dy, cache, need_dx=True):
@@ -55,5 +55,5 @@ def mlp_backward(net, dy, cache, need_dx=True):
 
     (a network is its layers composed: your two functions above, run in reverse order, do it).
     """
-    raise NotImplementedError("mlp_backward: loop over the layers from the top, "
-                              "dz = dh ⊙ f′(z), dW = hᵀ dz, db = Σ dz, dh = dz Wᵀ")
+    raise NotImplementedError("mlp_backward: start from dy at the top and go down one layer at a time, "
+                              "reusing the two functions above on each layer's cache")

@@ -27,8 +27,8 @@ def input_gradient(net, params, x):
     ss = [s_0 … s_L−1], us = [u_0 … u_L] (us[L] the seed) and acts = net.activations(): the
     package's second sweep reads this cache, so yours can feed it (and the other way round).
     """
-    raise NotImplementedError("input_gradient: MLP.backward with dy = 1, keeping s_ℓ = u_ℓ₊₁ ⊙ f′(z_ℓ) "
-                              "and u_ℓ = s_ℓ W_ℓᵀ (hint: samples do not interact, one batched sweep)")
+    raise NotImplementedError("input_gradient: start like MLP.backward with a seed of ones at the output, "
+                              "and keep every intermediate adjoint (hint: samples do not interact, one batched sweep)")
 
 
 def input_gradient_backward(dg, cache):
@@ -46,5 +46,5 @@ def input_gradient_backward(dg, cache):
     (b) down the layers, ℓ = L−1 … 0, an ordinary backward pass with z̄_ℓ injected:
         dz_ℓ = z̄_ℓ + dh_ℓ₊₁ ⊙ f′_ℓ(z_ℓ)  (dh_L = 0);   W̄_ℓ += h_ℓᵀ dz_ℓ;   b̄_ℓ += Σ dz_ℓ;   dh_ℓ = dz_ℓ W_ℓᵀ
     """
-    raise NotImplementedError("input_gradient_backward: sweep (a) up the layers (s̄, W̄ += ūᵀ s, ū, z̄ with f″), "
-                              "then sweep (b) down (an ordinary backward with z̄ injected)")
+    raise NotImplementedError("input_gradient_backward: draw the first sweep as a graph on top of the forward pass, "
+                              "then backpropagate through it (hint: it runs from the bottom layer up)")

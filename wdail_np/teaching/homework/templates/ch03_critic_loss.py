@@ -22,8 +22,8 @@ def gradient_penalty(g, lam=1.0):
     dP/dg_n = (2λ/N)(‖g_n‖ − 1) g_n / ‖g_n‖. At ‖g_n‖ = 0 the norm has no gradient: take
     g_n/‖g_n‖ as 0 there (divide by max(‖g_n‖, 1e-12)), so the row adds to P but nothing is NaN.
     """
-    raise NotImplementedError("gradient_penalty: Eq. 12, P = λ mean (‖g‖ − 1)², dP/dg = (2λ/N)(‖g‖ − 1) g/‖g‖ "
-                              "(hint: guard ‖g‖ = 0)")
+    raise NotImplementedError("gradient_penalty: Eq. 12, one norm per row; differentiate the norm first "
+                              "(hint: guard the rows whose norm is 0)")
 
 
 def wgan_gp_loss(net, params, x_expert, x_policy, x_hat, lam=10.0, wd_loss="wd"):
@@ -43,5 +43,5 @@ def wgan_gp_loss(net, params, x_expert, x_policy, x_hat, lam=10.0, wd_loss="wd")
     x̂, (L_gp, ∂L_gp/∂g) = gradient_penalty(g), then input_gradient_backward(∂L_gp/∂g) gives
     ∂L_gp/∂params, added λ times.
     """
-    raise NotImplementedError("wgan_gp_loss: Eq. 11-13, −(mean_E D − mean_π D) + λ L_gp(x̂), "
-                              "the gradient of each term added up (hint: mind which side gets the minus)")
+    raise NotImplementedError("wgan_gp_loss: Eq. 11-13, one forward pass on both batches, then add the penalty's "
+                              "gradient (hint: mind which side gets the minus)")

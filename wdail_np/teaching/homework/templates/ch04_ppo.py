@@ -29,8 +29,8 @@ def gae(rewards, values, next_values, terminated, truncated, gamma, lam):
     V(s′) of its real final state), and in both cases the next row starts a new episode.
     The last step of the stream, if not terminated, is bootstrapped the same way.
     """
-    raise NotImplementedError("gae: δ_t = r_t + γ(1 − terminated_t) V(s′_t) − V(s_t), then backwards "
-                              "Â_t = δ_t + γλ(1 − done_t) Â_t+1 (hint: terminated and truncated differ)")
+    raise NotImplementedError("gae: compute every TD error first, then one loop backwards in time "
+                              "(hint: terminated and truncated differ)")
 
 
 def gaussian_log_prob_backward(dlogp, a, mean, log_std):
@@ -43,8 +43,8 @@ def gaussian_log_prob_backward(dlogp, a, mean, log_std):
     Returns ``(dmean (N, A), dlog_std (A,))`` with
         ∂log π/∂μ_j = (a_j − μ_j)/σ_j²,    ∂log π/∂ℓ_j = (a_j − μ_j)²/σ_j² − 1
     """
-    raise NotImplementedError("gaussian_log_prob_backward: dmean = dlogp (a − μ)/σ², "
-                              "dlog_std = Σ_n dlogp ((a − μ)²/σ² − 1)")
+    raise NotImplementedError("gaussian_log_prob_backward: differentiate one term of the sum by μ_j and by ℓ_j "
+                              "(hint: ℓ is shared by every sample)")
 
 
 def clipped_surrogate(ratio, adv, clip):
@@ -59,5 +59,5 @@ def clipped_surrogate(ratio, adv, clip):
     and dratio = ∂loss/∂r: −Â_t/n where the unclipped term r_t Â_t is the smaller (or equal)
     one, 0 where the clipped term is smaller (the clip binds and r gets no gradient).
     """
-    raise NotImplementedError("clipped_surrogate: Eq. 10, loss = −mean min(r Â, clip(r, 1−ε, 1+ε) Â) "
-                              "(hint: where is the gradient zero?)")
+    raise NotImplementedError("clipped_surrogate: Eq. 10, the forward first; then ask, sample by sample, which term of "
+                              "the min is active (hint: where is the gradient zero?)")

@@ -24,5 +24,5 @@ def bc_loss_and_grads(policy, obs_n, actions):
     W*/b* and "log_std"). Forward the mean net (``policy.net.forward(policy.params, obs_n)``),
     then send ∂L/∂log π = −1/N per sample through the Gaussian's backward and the net's.
     """
-    raise NotImplementedError("bc_loss_and_grads: L = −mean log π; ∂L/∂logπ = −1/N per sample, through "
-                              "gaussian_log_prob_backward and policy.net.backward; grads['log_std'] too")
+    raise NotImplementedError("bc_loss_and_grads: forward the mean network, then chain the Gaussian's backward "
+                              "into the network's (hint: what is ∂L/∂log π for one sample?)")

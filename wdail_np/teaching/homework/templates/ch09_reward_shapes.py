@@ -17,25 +17,24 @@ from wdail_np.imitation.rewards import EXP_CAP  # 50: exp and neg_exp cap their 
 
 def sigmoid(x):
     """σ(x) = 1 / (1 + e^{−x}) ∈ (0, 1).  x (any shape) -> (same shape), float64."""
-    raise NotImplementedError("sigmoid: σ(x) = 1/(1 + e^{−x}) (hint: compute e^{−|x|}, never e^{+large})")
+    raise NotImplementedError("sigmoid: split by the sign of x (hint: compute e^{−|x|}, never e^{+large})")
 
 
 def exp(x):
     """e^x with the exponent capped at EXP_CAP: e^{min(x, EXP_CAP)}.  x (any shape) -> (same shape)."""
-    raise NotImplementedError("exp: e^{min(x, EXP_CAP)}")
+    raise NotImplementedError("exp: cap the exponent at EXP_CAP")
 
 
 def softplus(x):
     """−log(1 − σ(x)) = log(1 + e^x) > 0.  x (any shape) -> (same shape), float64."""
-    raise NotImplementedError("softplus: log(1 + e^x) = max(x, 0) + log(1 + e^{−|x|}) (hint: np.log1p)")
+    raise NotImplementedError("softplus: split off the part that grows linearly (hint: np.log1p)")
 
 
 def neg_exp(x):
     """−e^{−x} < 0, the exponent capped at EXP_CAP: −e^{min(−x, EXP_CAP)}.  x (any shape) -> (same shape)."""
-    raise NotImplementedError("neg_exp: −e^{min(−x, EXP_CAP)}")
+    raise NotImplementedError("neg_exp: cap the exponent at EXP_CAP")
 
 
 def log_sigmoid(x):
     """log σ(x) = −log(1 + e^{−x}) < 0.  x (any shape) -> (same shape), float64."""
-    raise NotImplementedError("log_sigmoid: log σ(x) = −softplus(−x) (hint: never take the log of a σ that "
-                              "rounded to 0)")
+    raise NotImplementedError("log_sigmoid: relate it to softplus (hint: never take the log of a σ that rounded to 0)")
