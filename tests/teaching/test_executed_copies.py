@@ -1,0 +1,69 @@
+"""The executed copies in notebooks/executed/ (``teaching.execute_chapters``) are copies of the chapters
+as they are: each copy's code cells equal its chapter's, and its outputs show no graded function's code
+before the cell that asks for it (the copies are read with their outputs)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from wdail_np.teaching.execute_chapters import code_cells, is_current, main
+
+from test_ask_before_tell import TASKS, told_before_asked  # the same check, on the copies with their outputs
+
+ROOT = Path(__file__).resolve().parents[2]
+NOTEBOOKS = ROOT / "notebooks"
+EXECUTED = NOTEBOOKS / "executed"
+COPIES = sorted(EXECUTED.glob("*.ipynb"))
+
+
+def _with_outputs(path: Path) -> list[tuple[str, str, str]]:
+    """(where, kind, text) of a copy's cells, a code cell's text followed by its text outputs."""
+    cells = []
+    for i, c in enumerate(json.loads(path.read_text(encoding="utf-8"))["cells"]):
+        text = "".join(c["source"])
+        for o in c.get("outputs", []):
+            text += "\n" + "".join(o.get("text", "")) + "".join(o.get("data", {}).get("text/plain", ""))
+        cells.append((f"{path.name} cell {i}", c["cell_type"], text))
+    return cells
+
+
+@pytest.mark.parametrize("copy", COPIES, ids=[p.name for p in COPIES])
+def test_an_executed_copy_has_its_chapters_code_and_tells_nothing_early(copy):
+    chapter = NOTEBOOKS / copy.name
+    assert chapter.exists(), f"{copy.name} is the copy of no chapter"
+    nb = json.loads(copy.read_text(encoding="utf-8"))
+    assert code_cells(nb) == code_cells(json.loads(chapter.read_text(encoding="utf-8"))), (
+        f"{copy.name}: its code cells differ from the chapter's; run python -m wdail_np.teaching.execute_chapters "
+        f"--chapters {copy.name[:2]} again")
+    assert nb["metadata"]["wdail_np"]["mode"] in ("fast", "full")
+    assert any(c.get("outputs") for c in nb["cells"] if c["cell_type"] == "code"), f"{copy.name} has no outputs"
+    cells = _with_outputs(copy)
+    for name in TASKS:
+        assert not told_before_asked(cells, name), (copy.name, name, told_before_asked(cells, name)[:3])
+
+
+def test_every_chapter_has_a_copy_once_there_are_copies():
+    if COPIES:
+        missing = sorted({p.name for p in NOTEBOOKS.glob("[0-9][0-9]_*.ipynb")} - {p.name for p in COPIES})
+        assert not missing, f"chapters without an executed copy: {missing}"
+
+
+def test_a_copy_of_other_code_is_not_current(tmp_path):
+    chapter = tmp_path / "01_x.ipynb"
+    nb = {"cells": [{"cell_type": "code", "source": ["x = 1\n"], "outputs": []}], "metadata": {}}
+    chapter.write_text(json.dumps(nb), encoding="utf-8")
+    copy = tmp_path / "copy.ipynb"
+    assert not is_current(copy, chapter, "fast")
+    copy.write_text(json.dumps({**nb, "metadata": {"wdail_np": {"mode": "fast"}}}), encoding="utf-8")
+    assert is_current(copy, chapter, "fast") and not is_current(copy, chapter, "full")
+    nb["cells"][0]["source"] = ["x = 2\n"]
+    chapter.write_text(json.dumps(nb), encoding="utf-8")
+    assert not is_current(copy, chapter, "fast")
+
+
+def test_an_unknown_chapter_is_refused(capsys):
+    with pytest.raises(SystemExit):
+        main(["--fast", "--chapters", "42"])
+    assert "no chapter 42" in capsys.readouterr().err
