@@ -100,3 +100,17 @@ def test_the_chapter_01_suspect_does_not_learn_the_sine():
         return mse_loss(net.predict(p, xt), np.sin(xt))[0]
 
     assert fit(suspect("01")) > 10 * fit(REFERENCE["mlp_backward"])
+
+
+def test_each_find_the_bug_chapter_hands_over_its_suspect_and_grades_the_fix():
+    import json
+    notebooks = Path(__file__).resolve().parents[2] / "notebooks"
+    for chapter in SUSPECTS:
+        (path,) = notebooks.glob(f"{chapter}_*.ipynb")
+        cells = json.loads(path.read_text(encoding="utf-8"))["cells"]
+        code = "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
+        text = "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "markdown")
+        assert f'suspect("{chapter}")' in code and f'grade_fix("{chapter}", ' in code, path.name
+        assert "getsource(suspect" not in code and "getsource(colleague" not in code, path.name  # unlabelled, unread
+        assert "find out" in text.lower() and "#find-the-bug)" in text, path.name
+        assert "fix" in "".join(cells[-1]["source"]).split("exercise_report(")[1], path.name  # counted in the report
