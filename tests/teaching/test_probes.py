@@ -155,3 +155,19 @@ def test_thinned_log_keeps_headers_and_every_nth_progress_line():
         log(f"it {i} | steps ...")
     log("done: ...")
     assert lines == ["wdail on X", "it 1 | steps ...", "it 3 | steps ...", "it 6 | steps ...", "done: ..."]
+
+
+def test_adversary_signals_pay_the_reward_the_run_pays():
+    """With reward_in="standardized" the rewards are f((D − μ_π)/σ_π), the rollout's statistics on both sides
+    (what a default WDAIL run pays); "raw" is f(D)."""
+    from wdail_np.imitation.rewards import compute_reward, reward_input
+    rng = np.random.default_rng(5)
+    critic = Critic(3, rng, hidden=(8,))
+    xe, xp = rng.standard_normal((40, 3)) + 1.0, rng.standard_normal((60, 3))
+    de, dp = critic.values(xe), critic.values(xp)
+    raw = adversary_signals(critic, xe, xp, "exp")
+    std = adversary_signals(critic, xe, xp, "exp", "standardized")
+    assert raw["reward_policy"] == pytest.approx(np.exp(dp).mean())
+    assert std["reward_policy"] == pytest.approx(compute_reward("exp", reward_input(dp, "standardized")).mean())
+    assert std["reward_expert"] == pytest.approx(np.exp((de - dp.mean()) / (dp.std() + 1e-8)).mean())
+    assert std["reward_policy"] != pytest.approx(raw["reward_policy"])
