@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from wdail_np.teaching.execute_chapters import code_cells, is_current, main
+from wdail_np.teaching.execute_chapters import cells, code_cells, is_current, main
 
 from test_ask_before_tell import TASKS, told_before_asked  # the same check, on the copies with their outputs
 
@@ -37,6 +37,7 @@ def test_an_executed_copy_has_its_chapters_code_and_tells_nothing_early(copy):
     assert code_cells(nb) == code_cells(json.loads(chapter.read_text(encoding="utf-8"))), (
         f"{copy.name}: its code cells differ from the chapter's; run python -m wdail_np.teaching.execute_chapters "
         f"--chapters {copy.name[:2]} again")
+    assert cells(nb) == cells(json.loads(chapter.read_text(encoding="utf-8"))), f"{copy.name}: its text differs from the chapter's"
     assert nb["metadata"]["wdail_np"]["mode"] in ("fast", "full")
     assert any(c.get("outputs") for c in nb["cells"] if c["cell_type"] == "code"), f"{copy.name} has no outputs"
     cells = _with_outputs(copy)
@@ -58,6 +59,10 @@ def test_a_copy_of_other_code_is_not_current(tmp_path):
     assert not is_current(copy, chapter, "fast")
     copy.write_text(json.dumps({**nb, "metadata": {"wdail_np": {"mode": "fast"}}}), encoding="utf-8")
     assert is_current(copy, chapter, "fast") and not is_current(copy, chapter, "full")
+    nb["cells"].append({"cell_type": "markdown", "source": ["a new paragraph"]})
+    chapter.write_text(json.dumps(nb), encoding="utf-8")
+    assert not is_current(copy, chapter, "fast")
+    nb["cells"] = nb["cells"][:1]
     nb["cells"][0]["source"] = ["x = 2\n"]
     chapter.write_text(json.dumps(nb), encoding="utf-8")
     assert not is_current(copy, chapter, "fast")

@@ -9,8 +9,8 @@ are made with the package's own functions, whatever homework workspace exists (a
 the course as it is shipped). ``--fast`` sets ``WDAIL_FAST=1`` (the mechanics, in minutes);
 without it each chapter runs at its full budget, about half an hour of CPU for all ten.
 
-Resumable: a copy whose code cells equal its chapter's and that was executed in the same mode is
-kept (delete it to run it again), so an interrupted run continues with the next chapter. Each
+Resumable: a copy whose cells equal its chapter's (code and text) and that was executed in the same
+mode is kept (delete it to run it again), so an interrupted run continues with the next chapter. Each
 copy records in its metadata (``wdail_np``) the mode, the CPU and wall seconds and the machine's
 load when it started.
 """
@@ -37,8 +37,13 @@ def code_cells(nb) -> list[str]:
             for c in nb["cells"] if c["cell_type"] == "code"]
 
 
+def cells(nb) -> list[tuple[str, str]]:
+    """(type, source) of every cell."""
+    return [(c["cell_type"], "".join(c["source"]) if isinstance(c["source"], list) else c["source"]) for c in nb["cells"]]
+
+
 def is_current(copy: Path, chapter: Path, mode: str) -> bool:
-    """Is ``copy`` an executed copy of ``chapter`` as it is now, made in ``mode``?"""
+    """Is ``copy`` an executed copy of ``chapter`` as it is now (every cell's text), made in ``mode``?"""
     if not copy.exists():
         return False
     try:
@@ -46,7 +51,7 @@ def is_current(copy: Path, chapter: Path, mode: str) -> bool:
     except (OSError, ValueError):
         return False
     src = json.loads(chapter.read_text(encoding="utf-8"))
-    return done.get("metadata", {}).get("wdail_np", {}).get("mode") == mode and code_cells(done) == code_cells(src)
+    return done.get("metadata", {}).get("wdail_np", {}).get("mode") == mode and cells(done) == cells(src)
 
 
 def execute_chapter(chapter: Path, out: Path, kernels: Path, mode: str, timeout: int = 7200) -> dict:
