@@ -40,9 +40,9 @@ def test_an_executed_copy_has_its_chapters_code_and_tells_nothing_early(copy):
     assert cells(nb) == cells(json.loads(chapter.read_text(encoding="utf-8"))), f"{copy.name}: its text differs from the chapter's"
     assert nb["metadata"]["wdail_np"]["mode"] in ("fast", "full")
     assert any(c.get("outputs") for c in nb["cells"] if c["cell_type"] == "code"), f"{copy.name} has no outputs"
-    cells = _with_outputs(copy)
+    read = _with_outputs(copy)
     for name in TASKS:
-        assert not told_before_asked(cells, name), (copy.name, name, told_before_asked(cells, name)[:3])
+        assert not told_before_asked(read, name), (copy.name, name, told_before_asked(read, name)[:3])
 
 
 def test_every_chapter_has_a_copy_once_there_are_copies():
