@@ -40,8 +40,8 @@ def gaussian_log_prob_backward(dlogp, a, mean, log_std):
     a, mean (N, A)  actions and the policy's means
     log_std (A,)    ℓ, one vector shared by every state
 
-    Returns ``(dmean (N, A), dlog_std (A,))`` with
-        ∂log π/∂μ_j = (a_j − μ_j)/σ_j²,    ∂log π/∂ℓ_j = (a_j − μ_j)²/σ_j² − 1
+    Returns ``(dmean (N, A), dlog_std (A,))``: ∂L/∂μ per sample, and ∂L/∂ℓ summed over the batch
+    (ℓ is one vector shared by every state), L the loss whose ∂L/∂log π is ``dlogp``.
     """
     raise NotImplementedError("gaussian_log_prob_backward: differentiate one term of the sum by μ_j and by ℓ_j "
                               "(hint: ℓ is shared by every sample)")
@@ -56,8 +56,7 @@ def clipped_surrogate(ratio, adv, clip):
 
     Returns ``(loss, dratio (n,))`` with
         loss = −L^CLIP = −mean_t min(r_t Â_t, clip(r_t, 1 − ε, 1 + ε) Â_t)
-    and dratio = ∂loss/∂r: −Â_t/n where the unclipped term r_t Â_t is the smaller (or equal)
-    one, 0 where the clipped term is smaller (the clip binds and r gets no gradient).
+    and dratio = ∂loss/∂r_t for every sample (chapter 04's exercise 4.1 derives it for one sample).
     """
     raise NotImplementedError("clipped_surrogate: Eq. 10, the forward first; then ask, sample by sample, which term of "
                               "the min is active (hint: where is the gradient zero?)")
