@@ -29,8 +29,8 @@ def gae(rewards, values, next_values, terminated, truncated, gamma, lam):
     V(s′) of its real final state), and in both cases the next row starts a new episode.
     The last step of the stream, if not terminated, is bootstrapped the same way.
     """
-    raise NotImplementedError("gae: δ_t = r_t + γ(1 − terminated_t) V(s′_t) − V(s_t), then backwards "
-                              "Â_t = δ_t + γλ(1 − done_t) Â_t+1 (hint: terminated and truncated differ)")
+    raise NotImplementedError("gae: compute every TD error first, then one loop backwards in time "
+                              "(hint: terminated and truncated differ)")
 
 
 def gaussian_log_prob_backward(dlogp, a, mean, log_std):
@@ -40,11 +40,11 @@ def gaussian_log_prob_backward(dlogp, a, mean, log_std):
     a, mean (N, A)  actions and the policy's means
     log_std (A,)    ℓ, one vector shared by every state
 
-    Returns ``(dmean (N, A), dlog_std (A,))`` with
-        ∂log π/∂μ_j = (a_j − μ_j)/σ_j²,    ∂log π/∂ℓ_j = (a_j − μ_j)²/σ_j² − 1
+    Returns ``(dmean (N, A), dlog_std (A,))``: ∂L/∂μ per sample, and ∂L/∂ℓ summed over the batch
+    (ℓ is one vector shared by every state), L the loss whose ∂L/∂log π is ``dlogp``.
     """
-    raise NotImplementedError("gaussian_log_prob_backward: dmean = dlogp (a − μ)/σ², "
-                              "dlog_std = Σ_n dlogp ((a − μ)²/σ² − 1)")
+    raise NotImplementedError("gaussian_log_prob_backward: differentiate one term of the sum by μ_j and by ℓ_j "
+                              "(hint: ℓ is shared by every sample)")
 
 
 def clipped_surrogate(ratio, adv, clip):
@@ -56,8 +56,7 @@ def clipped_surrogate(ratio, adv, clip):
 
     Returns ``(loss, dratio (n,))`` with
         loss = −L^CLIP = −mean_t min(r_t Â_t, clip(r_t, 1 − ε, 1 + ε) Â_t)
-    and dratio = ∂loss/∂r: −Â_t/n where the unclipped term r_t Â_t is the smaller (or equal)
-    one, 0 where the clipped term is smaller (the clip binds and r gets no gradient).
+    and dratio = ∂loss/∂r_t for every sample (chapter 04's exercise 4.1 derives it for one sample).
     """
-    raise NotImplementedError("clipped_surrogate: Eq. 10, loss = −mean min(r Â, clip(r, 1−ε, 1+ε) Â) "
-                              "(hint: where is the gradient zero?)")
+    raise NotImplementedError("clipped_surrogate: Eq. 10, the forward first; then ask, sample by sample, which term of "
+                              "the min is active (hint: where is the gradient zero?)")
