@@ -203,3 +203,55 @@ def test_notebook_committed_without_outputs(path):
     dirty = [i for i, c in enumerate(nb["cells"]) if c["cell_type"] == "code"
              and (c.get("outputs") or c.get("execution_count") is not None)]
     assert not dirty, f"{path.name}: code cells {dirty} have outputs or execution counts; clear them before committing"
+
+
+# --------------------------------------------------------------------------------------------
+# Comments and docstrings say what is, never when it changed
+# --------------------------------------------------------------------------------------------
+import io
+import re
+import tokenize
+
+MONTHS = "January|February|March|April|May|June|July|August|September|October|November|December"
+DATE = re.compile(rf"\b(?:19|20)\d\d-(?:0[1-9]|1[0-2])-(?:0[1-9]|[12]\d|3[01])\b"  # 2026-12-21
+                  rf"|\b(?:until|since|before|after|as of) (?:(?:{MONTHS}) )?(?:19|20)\d\d\b"  # until 2026, since May 2026
+                  rf"|\b(?:{MONTHS}) (?:19|20)\d\d\b", re.I)  # December 2026
+
+
+def comments_and_docstrings(source: str) -> list[tuple[int, str]]:
+    """(line, text) of every comment and every string statement (module, class, function and
+    attribute docstrings) of ``source``."""
+    out = [(tok.start[0], tok.string) for tok in tokenize.generate_tokens(io.StringIO(source).readline)
+           if tok.type == tokenize.COMMENT]
+    out += [(node.lineno, node.value.value) for node in ast.walk(ast.parse(source))
+            if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str)]
+    return out
+
+
+def dated_lines(source: str) -> list[str]:
+    return [f"line {n}: {m.group(0)!r}" for n, text in comments_and_docstrings(source) for m in DATE.finditer(text)]
+
+
+@pytest.mark.parametrize("src", [
+    "x = 1  # the default until 2026-12-21", '"""Made on 2026-12-18."""', "def f():\n    '''since December 2026'''",
+    "A = 2\n\"\"\"frozen (until 2027)\"\"\"", "# as of 2026 the default", "class C:\n    'changed on 2025-01-31'",
+])
+def test_date_scanner_catches(src):
+    assert dated_lines(src), src
+
+
+@pytest.mark.parametrize("src", [
+    "'''Adam (Kingma & Ba 2015).'''", "s = 'the default until 2026-12-21'  # a string, not a comment",
+    "t = time.strftime('%Y-%m-%d')", "# 2048 steps, 20480 states; iterate until done", "'''Eq. 12 (DDCLS 2020)'''",
+])
+def test_date_scanner_allows(src):
+    assert not dated_lines(src), src
+
+
+def test_no_date_in_a_comment_or_docstring_of_the_package():
+    """History (what the default was, when it changed) belongs in the results book's changes
+    section (wdail_np/results/README.md), not in the code."""
+    files = _python_files(PACKAGE)
+    assert any(p.name == "config.py" for p in files)
+    bad = {str(p.relative_to(ROOT)): found for p in files if (found := dated_lines(p.read_text(encoding="utf-8")))}
+    assert not bad, f"dates in comments or docstrings (say what is, not when it changed): {bad}"

@@ -16,7 +16,7 @@ from test_results_io import fake_run as _fake_run  # the results tests' fake run
 
 
 TODAY = {"reward_input": "standardized", "leave_out_weak": 0.5, "critic_norm_expert": OBS_NORMS[DEFAULT_OBS_NORM][2]}
-FROZEN = {"critic_norm_expert": False}  # --obs-norm frozen, the default until 2026-12-21 (the candidates pin it)
+FROZEN = {"critic_norm_expert": False}  # --obs-norm frozen, the previous default (the candidates pin it)
 
 
 def fake_run(*args, settings=None, **kw):
@@ -172,7 +172,7 @@ def test_the_former_default_is_read_from_its_own_folder_and_leaves_the_default(r
     assert saved["command"].endswith("--out wdail_np/results/robust_frozen --obs-norm frozen")
     assert saved["demo_seeds"][0]["final"] == 0.96  # its own demo seeds
     md = open(os.path.join(root, "robust_frozen", "benchmark.md")).read()
-    assert md.startswith("# The benchmark of the default until 2026-12-21")
+    assert md.startswith("# The benchmark of the previous default")
 
 
 @pytest.mark.parametrize("picked, counts", [

@@ -40,10 +40,10 @@ CANDIDATES = {"robust_frozen": {"obs_norm": "frozen"},
 sweep adds to today's defaults}); ``benchmark --candidate FOLDER`` reads one. An option of
 ``GRID_OPTIONS`` changes the grid instead: ``gail_default`` is the same grid with GAIL for WDAIL,
 today's defaults otherwise (``benchmark --algo gail``). ``robust_frozen`` is
-the default until 2026-12-21 (``--obs-norm frozen``, the authors' statistics); the candidates were
+the previous default (``--obs-norm frozen``, the authors' statistics); the candidates were
 measured against it, so their options pin it. Today's default, ``frozen_critic_expert``, was
 measured as a candidate in ``robust_candidate_criticexpert`` and its runs became ``robust_default``."""
-ROLES = {"robust_frozen": "the default until 2026-12-21", GAIL_FOLDER: "GAIL with today's defaults"}
+ROLES = {"robust_frozen": "the previous default", GAIL_FOLDER: "GAIL with today's defaults"}
 """What a folder of ``CANDIDATES`` is when it is not a candidate for the default."""
 
 

@@ -25,7 +25,7 @@ Hopper and HalfCheetah)."""
 TASK_SUBSAMPLE = {"Walker2d-v5": 1}
 """Tasks whose default keeps another share of the pairs. Walker2d: every pair, as the authors'
 data for it. With every 20th pair, 1 Walker2d trajectory is 50 pairs, and one seed of five ended
-at 0.31 (README "The default")."""
+at 0.31 (wdail_np/results/README.md, "The default")."""
 
 
 def default_subsample(env_id: str) -> int:
@@ -51,9 +51,9 @@ Frozen after 10 iterations, the statistics are those of a policy that barely mov
 forward velocity in the expert's states lies 6-7 of their standard deviations from their mean (up
 to 11, beyond the ±10 clip), where the critic's first-layer tanh is flat on the one feature the
 task is about; with the expert's states merged in it lies about 1 out. Over the 30-run benchmark
-(README "The default") every seed ends at 0.85 or more and HalfCheetah with 4 trajectories rises
-from IQM 0.898 ('frozen', the default until 2026-12-21) to 0.97; the cost is Walker2d, IQM 0.92
-and 0.91 against 0.96 and 0.93. Putting the expert's states in what the policy reads as well
+(wdail_np/results/README.md, "The default") every seed ends at 0.85 or more and HalfCheetah with
+4 trajectories rises from IQM 0.898 (under 'frozen', the authors' statistics for every network) to
+0.97; the cost is Walker2d, IQM 0.92 and 0.91 against 0.96 and 0.93. Putting the expert's states in what the policy reads as well
 ('frozen_expert') or updating the statistics all run long ('running') also lifts HalfCheetah but
 drops a Walker2d seed below 0.8 (0.74, 0.77), so the policy keeps the frozen view."""
 
@@ -109,8 +109,8 @@ class ImitationConfig:
     """WDAIL's f in r = f(x): one of rewards.PAPER_SHAPES. GAIL always uses 'gail'."""
     reward_input: str = "standardized"
     """What f reads (``rewards.reward_input``): 'standardized', x = (D − μ)/σ over the rollout
-    (the default: it makes WDAIL learn on every seed we tried; README "The default"), or 'raw',
-    x = D as the paper writes it. GAIL always uses 'raw'."""
+    (the default: it makes WDAIL learn on every seed we tried; wdail_np/results/README.md, "The
+    default"), or 'raw', x = D as the paper writes it. GAIL always uses 'raw'."""
     num_trajs: int = 4
     """Expert trajectories used (picked at random from the demo file)."""
     subsample: int | None = None

@@ -138,7 +138,7 @@ def leave_out_weak(demos: Demos, ratio: float = LEAVE_OUT_WEAK) -> Demos:
 
     A learner shown a weak episode among good ones can settle on it: a Hopper that stands still
     for 1000 steps, the return of one noisy expert episode, earns the critic's reward for those
-    pairs without the risk of falling (README, "Demonstrations of mixed quality")."""
+    pairs without the risk of falling (wdail_np/results/README.md, "Demonstrations of mixed quality")."""
     weak = weak_picks(demos.picked_returns, demos.random_return, ratio)
     if not weak:
         return demos
