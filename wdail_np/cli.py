@@ -8,7 +8,7 @@ import os
 import sys
 
 from .experiments.bench import bench_main
-from .experiments.evaluate_plot_demo import demo_main, DEMO_STEPS, evaluate_main, plot_main
+from .experiments.evaluate_plot_demo import demo_main, DEMO_STEPS, evaluate_main, missing_part, plot_main
 from .experiments.gradchecks import gradcheck_main
 from .experiments.grids import grids_main
 from .experiments.horizons import horizons_main
@@ -277,8 +277,9 @@ def _add_results(sub) -> None:
     rp = sub.add_parser("report", help="the experiments' figures and the claims table from the committed runs")
     rp.add_argument("--figures", default=FIGURES, help="folder for the PNG figures")
     rp.add_argument("--claims", default=CLAIMS_MD, help="Markdown file for the claims table")
-    rp.add_argument("--readme", default=None, metavar="README.md",
-                    help="also copy the claims file's tables into this file's marked blocks (<!-- status:start --> ...)")
+    rp.add_argument("--readme", nargs="+", default=None, metavar="FILE.md",
+                    help="also copy the claims file's tables into these files' marked blocks (<!-- status:start --> "
+                         "...): the results book is wdail_np/results/README.md")
     rp.set_defaults(func=_report)
 
     gr = sub.add_parser("grids", help="the three experiments' exact sweep commands and how far each grid has got")
@@ -286,8 +287,9 @@ def _add_results(sub) -> None:
 
     bm = sub.add_parser("benchmark", help="the default's benchmark (5 seeds x 3 tasks x 1 and 4 trajectories): "
                                           "per-seed scores, IQM with 95 %% bootstrap CI; reads runs, trains nothing")
-    bm.add_argument("--readme", default=None, metavar="README.md",
-                    help="also fill this file's marked blocks (<!-- benchmark:start --> ...) from the tables")
+    bm.add_argument("--readme", nargs="+", default=None, metavar="FILE.md",
+                    help="also fill these files' marked blocks (<!-- benchmark:start --> ...) from the tables: "
+                         "README.md (the headline table) and wdail_np/results/README.md (the results book)")
     bm.add_argument("--candidate", default=None, metavar="FOLDER",
                     help="read a candidate's benchmark (wdail_np/results/FOLDER, e.g. robust_candidate_ce1) instead")
     bm.add_argument("--algo", choices=tuple(ALGO_FOLDERS), default="wdail",
@@ -325,6 +327,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except ImportError as e:
+        # an optional part that is not installed (a figure without matplotlib, a GIF without Pillow)
+        if missing_part(e) is None:
+            raise
+        print(f"error: {args.command}: {missing_part(e)}", file=sys.stderr)
+        return 2
     except (ValueError, OSError, RuntimeError, FloatingPointError) as e:
         # bad input or a diverged run: one line naming the problem, no traceback
         print(f"error: {e}", file=sys.stderr)

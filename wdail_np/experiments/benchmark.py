@@ -20,6 +20,7 @@ from ..imitation.config import ImitationConfig, obs_norm_fields
 from ..imitation.demos import weak_picks
 from ..rl.files import portable_path, read_json, write_json
 from .grids import RESULTS_DIR, sweep_command, TASKS
+from .provenance import check_report_target
 from .report import fill_readme
 from .results import load_run, on_shipped_data
 from .stats import share_at_least, summarize
@@ -297,6 +298,9 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
         raise ValueError(f"benchmark {read_flag(candidate).strip()} does not fill the README (it describes the default): "
                          "leave --readme out")
     folder = candidate or FOLDER
+    readmes = [readme] if isinstance(readme, str) else list(readme or [])
+    for path, flag in ((os.path.join(root, folder), None), *((r, "--readme") for r in readmes)):
+        check_report_target(path, "benchmark", flag)
     left_out: list = []
     cells = benchmark_runs(root, folder, left_out)
     table = benchmark_table(cells, folder=folder)
@@ -317,6 +321,6 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     done = sum(c["n"] for c in table["cells"])
     total = len(cells) * len(benchmark_grid(folder)["seeds"])
     log(f"{done} of {total} runs finished" + ("" if done == total else f"; missing ones: {table['command']}"))
-    if readme:
-        log(f"filled {readme}: blocks {', '.join(fill_readme(readme, md, readme_blocks(table)))}")
+    for r in readmes:
+        log(f"filled {r}: blocks {', '.join(fill_readme(r, md, readme_blocks(table)))}")
     return 0

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 
 from ..imitation.demos import DemoError, load_demos, shipped_demos_path
 from ..rl.envs import make_env
 from ..rl.limits import check_int, check_seed, MAX_EPISODES
 from ..rl.evaluation import evaluate_policy, normalized_score
-from ..rl.policy import check_policy_dims, load_policy
+from ..rl.policy import check_policy_dims, load_policy, policy_from_arrays, read_npz
 from .plotting import plot_runs
 from .results import curve, load_run
 from .train import train_main
@@ -18,15 +19,50 @@ from .validate import check_path, FIGURE_SUFFIXES
 # The README's main job: WDAIL, shape exp, 4 shipped Hopper-v5 trajectories (every 20th pair).
 DEMO_ENV = "Hopper-v5"
 DEMO_STEPS = 600_000
+NOTEBOOKS_EXTRA = "pip install 'wdail_np[notebooks]'"
+OPTIONAL_MODULES = {"matplotlib": "matplotlib (figures)", "PIL": "Pillow (GIFs)", "nbformat": "nbformat (notebooks)",
+                    "nbclient": "nbclient (notebooks)", "jupyter_client": "jupyter (notebooks)",
+                    "ipykernel": "ipykernel (notebooks)"}
+"""Modules of the ``notebooks`` extra (pyproject.toml) that a command may need: without them the
+main job still runs; a figure or a GIF ends with one line naming the extra."""
+
+
+def missing_part(e: ImportError) -> str | None:
+    """One line for a module that is not installed (``e.name``): what to install; None for others."""
+    top = (e.name or "").split(".")[0]
+    if top in OPTIONAL_MODULES:
+        return f"{OPTIONAL_MODULES[top]} is not installed: {NOTEBOOKS_EXTRA}"
+    if top in ("gymnasium", "mujoco", "numpy", "threadpoolctl"):
+        return (f"{top}, a dependency of wdail_np, is not installed: pip install wdail_np (from a clone: "
+                "pip install -r requirements.txt)")
+    return None
+
+
+def load_evaluated_policy(path: str):
+    """(policy, its metadata, True if it is the expert of a demo file): ``evaluate --policy`` takes a
+    ``policy.npz`` or a demo file, whose expert policy it holds (``expert/...``, the shipped files'
+    too); either is checked whole before any episode."""
+    arrays = read_npz(path, "policy file")
+    if "expert/meta" in arrays:
+        pol, meta = policy_from_arrays(arrays, "expert/", what=f"the expert policy in demo file {path!r}")
+        return pol, meta, True
+    pol, meta = policy_from_arrays(arrays, what=f"policy file {path!r}")
+    return pol, meta, False
 
 
 def evaluate_main(policy_path: str, episodes: int = 10, seed: int = 10_000, gif: str | None = None,
-                  env_id: str | None = None) -> dict:
+                  env_id: str | None = None, log=lambda line: print(line, file=sys.stderr)) -> dict:
     """Deterministic return of a saved policy (and its normalised score when demos ship). The
-    flags are checked (``validate``) and the policy file whole (``load_policy``) before any episode."""
+    flags are checked (``validate``) and the policy file whole (``load_evaluated_policy``) before
+    any episode. A demo file is scored through the expert policy it holds, and says so (``log``,
+    stderr: stdout is the JSON)."""
     check_int("--episodes", episodes, 1, MAX_EPISODES)
     check_seed("--seed", seed)
-    pol, meta = load_policy(policy_path)
+    if gif:
+        import PIL  # noqa: F401  (Pillow writes the GIF: missing, the command stops here, before any episode)
+    pol, meta, expert = load_evaluated_policy(policy_path)
+    if expert:
+        log(f"note: {policy_path} is a demo file: evaluating the expert policy it holds (expert/...)")
     env_id = env_id or meta.get("env_id")
     if not env_id:
         raise ValueError(f"policy {policy_path!r} does not record its env; pass --env")
@@ -36,7 +72,8 @@ def evaluate_main(policy_path: str, episodes: int = 10, seed: int = 10_000, gif:
     finally:
         env.close()
     ev = evaluate_policy(env_id, pol, episodes, seed=seed)
-    out = {"policy": policy_path, "env": env_id, "episodes": episodes, "seed": seed,
+    out = {"policy": policy_path, **({"policy_from": "the expert of a demo file"} if expert else {}),
+           "env": env_id, "episodes": episodes, "seed": seed,
            "mean_return": ev["mean_return"], "std_return": ev["std_return"], "mean_length": ev["mean_length"],
            "normalized_score": None}
     try:
@@ -72,17 +109,27 @@ def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, ov
     summary = train_main("wdail", DEMO_ENV, out, reward_shape="exp", num_trajs=4, subsample=20, steps=steps,
                          seed=seed, overwrite=overwrite, log=log, eval_every=50_000, command="demo")
     png = os.path.join(out, "learning_curve.png")
-    plot_main([out], png)
+    try:
+        plot_main([out], png)
+    except ImportError as e:  # matplotlib is optional: the run and its numbers stand
+        if missing_part(e) is None:
+            raise
+        log(f"(no learning curve: {missing_part(e)})")
+        png = None
     gif = os.path.join(out, "policy.gif")
     try:
         from ..rl.render import rollout_frames, save_gif
         pol, _ = load_policy(os.path.join(out, "policy.npz"))
         frames, _ = rollout_frames(DEMO_ENV, pol, steps=gif_steps, seed=seed + 10_000)
         save_gif(frames, gif)
+    except ImportError as e:
+        log(f"(no GIF: {missing_part(e) or f'rendering failed with {type(e).__name__}: {e}'})")
+        gif = None
     except Exception as e:  # no renderer on this machine: the numbers and the plot still stand
         log(f"(no GIF: rendering failed with {type(e).__name__}: {e})")
         gif = None
     log(f"normalised score {summary['final_normalized_score']:.3f} (expert 1, random 0) after "
-        f"{summary['env_steps']} env steps in {summary['wall_seconds'] / 60:.1f} min; "
-        f"curve {png}" + (f", GIF {gif}" if gif else ""))
+        f"{summary['env_steps']} env steps in {summary['wall_seconds'] / 60:.1f} min"
+        + ("; " if png or gif else "")
+        + ", ".join([f"curve {png}"] * bool(png) + [f"GIF {gif}"] * bool(gif)))
     return summary

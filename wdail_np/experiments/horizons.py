@@ -37,6 +37,7 @@ from ..rl.evaluation import normalized_score
 from ..rl.files import read_csv, write_csv
 from ..rl.policy import load_policy
 from . import grids as G, results as R
+from .provenance import check_report_target
 
 ENV = "Hopper-v5"
 EPISODES = 10
@@ -173,7 +174,8 @@ def plot_horizons(rows: list[dict], out: str | None = None, loss: str = G.LOSS):
 
 def horizons_main(out: str | None = None) -> int:
     """``python -m wdail_np horizons``: score Experiment 3's policies both ways into ``out``
-    (default: ``exp3_survival_bias/horizons.csv``)."""
+    (default: ``exp3_survival_bias/horizons.csv``; from an installed package ``out`` is needed)."""
+    check_report_target(out or os.path.join(G.experiment_dir("exp3_survival_bias"), CSV_NAME), "horizons", "--out")
     runs = R.select(R.load_experiment("exp3_survival_bias") +
                     R.load_runs(os.path.join(G.RESULTS_DIR, "exp3_survival_bias_wd")), env=ENV)
     rows = evaluate_runs(runs)

@@ -16,6 +16,9 @@ on any machine, so it never holds an absolute path:
   when neither git nor an archived commit says.
 - ``run_origin(demos, env_id)``: the demo record and the code commit, as a run's ``config.json``
   holds them; ``recorded_demo_file`` finds a recorded demo file again (for a run that re-reads it).
+- ``source_checkout()``: whether the package runs from a clone (the folder holding it has the
+  ``pyproject.toml`` that names it), and ``check_report_target``: the commands that write reports
+  (``report``, ``benchmark``, ``horizons``) never write into an installed package's folder.
 
 "The repository" is the folder that holds the ``wdail_np`` package (when the package is
 installed, that is site-packages, and shipped files still come out as ``wdail_np/data/...``).
@@ -117,3 +120,28 @@ def code_commit(root: Path | None = None, archived: str | None = None) -> str | 
             return head + (DIRTY if status else "")
     archived = _ARCHIVED_COMMIT if archived is None else archived
     return archived if _SHA1.match(archived) else None
+
+
+def source_checkout(package_dir: Path = PACKAGE_DIR) -> bool:
+    """True when the package runs from a clone of the repository (``PYTHONPATH`` or an editable
+    install): the folder holding it has the ``pyproject.toml`` that names it. An installed package
+    (``pip install .``, site-packages) has not, and holds no committed runs."""
+    try:
+        text = (Path(package_dir).parent / "pyproject.toml").read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return False
+    return re.search(r'^name\s*=\s*"' + re.escape(Path(package_dir).name) + '"', text, flags=re.M) is not None
+
+
+def check_report_target(path: str, command: str, flag: str | None, package_dir: Path = PACKAGE_DIR) -> None:
+    """Refuse, in one line, to let ``command`` write ``path`` inside an installed package's folder
+    (``flag``: the option that names another place, None when there is none). From a clone the
+    committed results are the place, and nothing is refused."""
+    if source_checkout(package_dir):
+        return
+    target, package = Path(os.path.abspath(path)), Path(os.path.abspath(package_dir))
+    if target != package and package not in target.parents:
+        return
+    where = f"pass {flag} with a path of your own, or run it" if flag else "run it"
+    raise ValueError(f"{command} writes {portable_path(path)}, inside the installed package (the committed "
+                     f"results are not installed with it): {where} from a clone of the repository")

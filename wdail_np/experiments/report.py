@@ -20,9 +20,11 @@ Reads every run folder under ``wdail_np/results/`` (trains nothing) and writes
 Only runs made from the demo files shipped now are read (``results.load_runs(..., left_out=...)``: a
 run's ``config.json`` records its demo file's sha256); claims.md says how many were left out, per task.
 
-and, with ``--readme README.md``, copies claims.md's tables into the README's marked blocks
-(``<!-- name:start -->`` … ``<!-- name:end -->``; ``README_BLOCKS`` lists them), leaving the prose
-around them to be written by hand.
+and, with ``--readme wdail_np/results/README.md`` (the results book, ``RESULTS_BOOK``), copies
+claims.md's tables into that file's marked blocks (``<!-- name:start -->`` … ``<!-- name:end -->``;
+``README_BLOCKS`` lists them), leaving the prose around them to be written by hand. From an
+installed package (no clone around it) nothing is written into the package's folder
+(``provenance.check_report_target``).
 """
 from __future__ import annotations
 
@@ -32,6 +34,7 @@ import re
 from ..rl.files import write_text_atomic
 from . import claims as C, figures as F, grids as G, horizons as H, results as R
 from .plotting import plot_runs
+from .provenance import check_report_target
 
 FIGURES = os.path.join(G.RESULTS_DIR, "figures")
 BC_EVERY_PAIR = "bc_every_pair"  # supplementary: Exp. 2's BC on every expert pair (--subsample 1)
@@ -39,6 +42,7 @@ BC_EVERY_PAIR = "bc_every_pair"  # supplementary: Exp. 2's BC on every expert pa
 RAW_D = {"tanh_wd": "wdail_exp_tanh", "wd": "wdail_exp"}  # critic loss -> folder, in the table's order
 RAW_D_TRAJS = (4, 1)
 CLAIMS_MD = os.path.join(G.RESULTS_DIR, "claims.md")
+RESULTS_BOOK = os.path.join(G.RESULTS_DIR, "README.md")  # the results documentation, with its marked blocks
 
 
 _SHORT = ((r"-v5", ""), (r"WDAIL ", ""), (r" \[(tanh_wd|wd)\]", ""),
@@ -326,12 +330,18 @@ def fill_readme(readme: str, md: str, blocks: dict | None = None) -> list[str]:
 
 
 def report_main(figures: str = FIGURES, claims_md: str = CLAIMS_MD, root: str | None = None, log=print,
-                readme: str | None = None) -> int:
+                readme: str | list[str] | None = None) -> int:
+    """``python -m wdail_np report``: the figures into ``figures``, the claims into ``claims_md``,
+    and the tables into the marked blocks of each ``readme`` file (the results book,
+    ``RESULTS_BOOK``). Nothing is written into an installed package's folder."""
+    readmes = [readme] if isinstance(readme, str) else list(readme or [])
+    for path, flag in ((figures, "--figures"), (claims_md, "--claims"), *((r, "--readme") for r in readmes)):
+        check_report_target(path, "report", flag)
     for path in draw_figures(figures, root):
         log(f"wrote {path}")
     md = claims_markdown(root)
     write_text_atomic(claims_md, md)
     log(f"wrote {claims_md}")
-    if readme:
-        log(f"filled {readme}: blocks {', '.join(fill_readme(readme, md))}")
+    for r in readmes:
+        log(f"filled {r}: blocks {', '.join(fill_readme(r, md))}")
     return 0
