@@ -165,14 +165,15 @@ def test_the_test_can_fail(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------
-# The README's package table
+# The package table (wdail_np/docs/package.md, linked from the README's layout)
 # ---------------------------------------------------------------------------------------------
 LINE_TOLERANCE = 0.15  # a listed line count may be off by 15 % (or 10 lines) before the table is stale
+PACKAGE_DOC = PKG / "docs" / "package.md"
 
 
 def readme_table() -> dict[str, int]:
     import re
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    text = PACKAGE_DOC.read_text(encoding="utf-8")
     return {m: int(n) for m, n in re.findall(r"^\| `(wdail_np/[\w/]+\.py)` \| (\d+) \|", text, flags=re.M)}
 
 
@@ -180,7 +181,7 @@ def test_readme_package_table_lists_every_module_once():
     listed = readme_table()
     present = {str(p.relative_to(ROOT)) for p in package_modules().values()
                if p.name not in ("__init__.py", "__main__.py")}
-    assert set(listed) == present, (f"missing from the README: {sorted(present - set(listed))}; "
+    assert set(listed) == present, (f"missing from {PACKAGE_DOC.name}: {sorted(present - set(listed))}; "
                                     f"gone: {sorted(set(listed) - present)}")
 
 
@@ -189,7 +190,7 @@ def test_readme_package_table_line_counts_are_current():
     for path, n in readme_table().items():
         actual = len((ROOT / path).read_text(encoding="utf-8").splitlines())
         if abs(actual - n) > max(10, LINE_TOLERANCE * actual):
-            stale.append(f"{path}: README says {n}, the file has {actual}")
+            stale.append(f"{path}: {PACKAGE_DOC.name} says {n}, the file has {actual}")
     assert not stale, "\n".join(stale)
 
 
