@@ -24,8 +24,9 @@ README = ROOT / "README.md"
 BOOK = ROOT / "wdail_np" / "results" / "README.md"
 TROUBLE = ROOT / "wdail_np" / "docs" / "troubleshooting.md"
 PACKAGE_DOC = ROOT / "wdail_np" / "docs" / "package.md"
+TEACHING = ROOT / "wdail_np" / "docs" / "teaching.md"
 GRADING = ROOT / "wdail_np" / "teaching" / "homework" / "GRADING.md"
-DOCS = (README, BOOK, TROUBLE, PACKAGE_DOC)
+DOCS = (README, BOOK, TROUBLE, PACKAGE_DOC, TEACHING)
 DATE = re.compile(r"\b(?:19|20)\d\d-(?:0[1-9]|1[0-2])-(?:0[1-9]|[12]\d|3[01])\b")
 MAX_README = 15 * 1024
 
@@ -48,7 +49,7 @@ def test_dates_in_the_results_book_only_in_its_changes_section():
     changes = book.index("\n## Changes\n")
     assert DATE.findall(book[changes:]), "the changes section says when"
     assert not DATE.findall(book[:changes]), DATE.findall(book[:changes])
-    for doc in (TROUBLE, PACKAGE_DOC):  # the lock message's example time is an output, not history
+    for doc in (TROUBLE, PACKAGE_DOC, TEACHING):  # the lock message's example time is an output, not history
         assert [d for d in DATE.findall(text(doc)) if d != "2025-01-01"] == [], doc
 
 

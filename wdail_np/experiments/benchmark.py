@@ -246,7 +246,8 @@ def plot_title(folder: str) -> str:
 
 
 def readme_blocks(table: dict) -> dict:
-    """The README's blocks this command fills (``report.fill_readme``): the table, the runs done, the demo seeds."""
+    """The marked blocks this command fills (``report.fill_readme``): the table (README.md's headline and
+    the results book's), the runs done and the demo seeds (the results book's)."""
     done = sum(c["n"] for c in table["cells"])
     return {"benchmark": lambda md: "\n".join(cell_table(table)),
             "benchmark_done": lambda md: f"**{done} of {len(table['cells']) * len(BENCHMARK['seeds'])} runs are done.**",
