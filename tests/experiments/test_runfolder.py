@@ -254,3 +254,27 @@ def test_the_cli_names_the_file_and_keeps_the_old_run(tmp_path, monkeypatch, cap
     assert os.path.join(str(out), "summary.json") in err[0] and "Traceback" not in err[0]
     assert snapshot(out) == before
     shutil.rmtree(out)
+
+
+def test_an_old_file_that_cannot_be_deleted_is_said_and_the_new_run_is_whole(tmp_path):
+    """The swap has finished when the old files are deleted: one that cannot be (an immutable file in
+    a folder where the old run had policy.npz) stays in a hidden folder, with a note."""
+    out = tmp_path / "run"
+    old_run(out, {k: v for k, v in OLD.items() if k != "policy.npz"})
+    (out / "policy.npz").mkdir()
+    (out / "policy.npz" / "stuck").write_text("x")
+    if not _chattr("+i", out / "policy.npz" / "stuck"):
+        pytest.skip("chattr +i is not available here")
+    notes = []
+    try:
+        with new_run(str(out), RUN_FILES, describe, overwrite=True, log=notes.append) as setup:
+            for name, body in NEW.items():
+                with open(setup.path(name), "w") as f:
+                    f.write(body)
+            setup.commit()
+        left = [p for p in out.iterdir() if p.name.startswith(runfolder.DONE_PREFIX)]
+        assert len(left) == 1 and any("could not delete" in n and str(left[0]) in n for n in notes), notes
+        assert {p.name: p.read_text() for p in out.iterdir() if p.is_file()} == {**NEW, **MINE}
+    finally:
+        for p in out.rglob("stuck"):
+            _chattr("-i", p)

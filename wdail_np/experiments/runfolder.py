@@ -243,9 +243,10 @@ def settle(out: str, aside: str, run_files) -> bool:
     return False
 
 
-def _drop(aside: str) -> None:
+def _drop(aside: str, log=None) -> None:
     """Delete a settled aside folder: first renamed (one step), so that deleting it half way can
-    never look like a swap cut short; a file that cannot be deleted is left in the renamed folder."""
+    never look like a swap cut short; a file that cannot be deleted is left in the renamed folder
+    (said through ``log``, and tried again on the next start)."""
     done = os.path.join(os.path.dirname(aside), DONE_PREFIX + os.path.basename(aside)[len(ASIDE_PREFIX):])
     try:
         os.replace(aside, done)
@@ -258,6 +259,8 @@ def _drop(aside: str) -> None:
             return  # left as it is: the next start settles it again
         done = aside
     shutil.rmtree(done, ignore_errors=True)
+    if log is not None and os.path.lexists(done):
+        log(f"note: could not delete every file of the replaced run in {done}; delete it by hand")
 
 
 def _remove(path: str) -> None:
@@ -332,7 +335,7 @@ class Setup:
         self.committed = True
         shutil.rmtree(self.stage, ignore_errors=True)
         if aside is not None:
-            _drop(aside)
+            _drop(aside, self.log)
         remove_stale_temporaries(out, self.log)
 
     def discard(self) -> None:
