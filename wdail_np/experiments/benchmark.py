@@ -20,6 +20,7 @@ from ..imitation.config import ImitationConfig, obs_norm_fields
 from ..imitation.demos import weak_picks
 from ..rl.files import portable_path, read_json, write_json
 from .grids import RESULTS_DIR, sweep_command, TASKS
+from .provenance import check_report_target
 from .report import fill_readme
 from .results import load_run, on_shipped_data
 from .stats import share_at_least, summarize
@@ -40,10 +41,10 @@ CANDIDATES = {"robust_frozen": {"obs_norm": "frozen"},
 sweep adds to today's defaults}); ``benchmark --candidate FOLDER`` reads one. An option of
 ``GRID_OPTIONS`` changes the grid instead: ``gail_default`` is the same grid with GAIL for WDAIL,
 today's defaults otherwise (``benchmark --algo gail``). ``robust_frozen`` is
-the default until 2026-12-21 (``--obs-norm frozen``, the authors' statistics); the candidates were
+the previous default (``--obs-norm frozen``, the authors' statistics); the candidates were
 measured against it, so their options pin it. Today's default, ``frozen_critic_expert``, was
 measured as a candidate in ``robust_candidate_criticexpert`` and its runs became ``robust_default``."""
-ROLES = {"robust_frozen": "the default until 2026-12-21", GAIL_FOLDER: "GAIL with today's defaults"}
+ROLES = {"robust_frozen": "the previous default", GAIL_FOLDER: "GAIL with today's defaults"}
 """What a folder of ``CANDIDATES`` is when it is not a candidate for the default."""
 
 
@@ -245,7 +246,8 @@ def plot_title(folder: str) -> str:
 
 
 def readme_blocks(table: dict) -> dict:
-    """The README's blocks this command fills (``report.fill_readme``): the table, the runs done, the demo seeds."""
+    """The marked blocks this command fills (``report.fill_readme``): the table (README.md's headline and
+    the results book's), the runs done and the demo seeds (the results book's)."""
     done = sum(c["n"] for c in table["cells"])
     return {"benchmark": lambda md: "\n".join(cell_table(table)),
             "benchmark_done": lambda md: f"**{done} of {len(table['cells']) * len(BENCHMARK['seeds'])} runs are done.**",
@@ -297,6 +299,9 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
         raise ValueError(f"benchmark {read_flag(candidate).strip()} does not fill the README (it describes the default): "
                          "leave --readme out")
     folder = candidate or FOLDER
+    readmes = [readme] if isinstance(readme, str) else list(readme or [])
+    for path, flag in ((os.path.join(root, folder), None), *((r, "--readme") for r in readmes)):
+        check_report_target(path, "benchmark", flag)
     left_out: list = []
     cells = benchmark_runs(root, folder, left_out)
     table = benchmark_table(cells, folder=folder)
@@ -317,6 +322,6 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     done = sum(c["n"] for c in table["cells"])
     total = len(cells) * len(benchmark_grid(folder)["seeds"])
     log(f"{done} of {total} runs finished" + ("" if done == total else f"; missing ones: {table['command']}"))
-    if readme:
-        log(f"filled {readme}: blocks {', '.join(fill_readme(readme, md, readme_blocks(table)))}")
+    for r in readmes:
+        log(f"filled {r}: blocks {', '.join(fill_readme(r, md, readme_blocks(table)))}")
     return 0
