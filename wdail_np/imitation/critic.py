@@ -83,6 +83,7 @@ class _Adversary:
             self.params[f"W{last}"][...] = 0.0
             self.params[f"b{last}"][...] = 0.0
         self.adam = Adam(self.params, lr=lr)
+        self.adam.bind(self.params)  # the parameters as views into its flat vector
         self.batch_size = int(batch_size)
         self.gp_lambda = float(gp_lambda)
 

@@ -24,18 +24,27 @@ import numpy as np
 # --------------------------------------------------------------------------------------------
 def linear_forward(x: np.ndarray, W: np.ndarray, b: np.ndarray):
     """z = x W + b.  x (N, D_in), W (D_in, D_out), b (D_out,) -> z (N, D_out)."""
-    z = x @ W + b
+    z = x @ W
+    if z.dtype == np.result_type(z, b):
+        z += b  # in place: the same sums as x @ W + b, one temporary array fewer
+    else:
+        z = z + b
     return z, (x, W)
 
 
-def linear_backward(dz: np.ndarray, cache, need_dx: bool = True):
+def linear_backward(dz: np.ndarray, cache, need_dx: bool = True, out: dict | None = None):
     """Adjoints of z = x W + b:  dx = dz Wᵀ,  dW = xᵀ dz,  db = Σ_n dz.
 
     ``need_dx=False`` skips the product dz Wᵀ (dx is then None): the first layer of a network
-    whose input is data, not a parameter, needs only dW and db."""
+    whose input is data, not a parameter, needs only dW and db. ``out`` ({"W", "b"} arrays of
+    the gradients' shapes and dtype, e.g. parts of an optimiser's flat gradient): dW and db are
+    written there (the same numbers) instead of into new arrays."""
     x, W = cache
     assert dz.shape == (x.shape[0], W.shape[1]), f"dz {dz.shape} vs z {(x.shape[0], W.shape[1])}"
-    grads = {"W": x.T @ dz, "b": dz.sum(axis=0)}
+    if out is not None and out["W"].dtype == np.result_type(x, dz) == out["b"].dtype:
+        grads = {"W": np.matmul(x.T, dz, out=out["W"]), "b": np.sum(dz, axis=0, out=out["b"])}
+    else:
+        grads = {"W": x.T @ dz, "b": dz.sum(axis=0)}
     dx = dz @ W.T if need_dx else None
     return dx, grads
 
@@ -108,9 +117,10 @@ def get_activation(name: str) -> Activation:
         raise ValueError(f"unknown activation {name!r}; valid: {sorted(ACTIVATIONS)}") from None
 
 
-def activation_forward(z: np.ndarray, name: str):
-    """y = f(z); the cache keeps z and y (the backward pass reads f'(z) off y)."""
-    act = get_activation(name)
+def activation_forward(z: np.ndarray, name):
+    """y = f(z); the cache keeps z and y (the backward pass reads f'(z) off y). ``name``: an
+    activation's name, or the ``Activation`` itself."""
+    act = name if isinstance(name, Activation) else get_activation(name)
     y = act.f(z)
     return y, (z, y, act)
 

@@ -107,7 +107,7 @@ class MLP:
             z, linear_cache = linear_forward(h, params[f"W{i}"], params[f"b{i}"])  # (N, size[i+1])
             hs.append(h)
             zs.append(z)
-            h, activation_cache = activation_forward(z, act.name)
+            h, activation_cache = activation_forward(z, act)
             layers.append((linear_cache, activation_cache))
         return h, MLPCache(hs, zs, layers)
 
@@ -119,18 +119,20 @@ class MLP:
             h = act.f(z)
         return h
 
-    def backward(self, dy: np.ndarray, cache: MLPCache, need_dx: bool = True):
+    def backward(self, dy: np.ndarray, cache: MLPCache, need_dx: bool = True, out: dict | None = None):
         """The layers' backward functions in reverse order: dz = dh ⊙ f'(z), then dW = hᵀ dz,
         db = Σ dz, dh_below = dz Wᵀ.
 
         ``need_dx=False`` skips the last product dx = dz_0 W_0ᵀ (returns None for dx) when only
-        the parameter gradients are wanted, as in every training step."""
+        the parameter gradients are wanted, as in every training step. ``out`` (arrays keyed like
+        params, e.g. ``Adam.grad_views``): the gradients are written there (``linear_backward``)."""
         assert dy.shape == cache.zs[-1].shape, f"dy {dy.shape} vs output {cache.zs[-1].shape}"
         grads = {}
         dh = dy
         for i in reversed(range(self.num_layers)):
             linear_cache, activation_cache = cache.layers[i]
             dz, _ = activation_backward(dh, activation_cache)  # (N, size[i+1])
-            dh, layer_grads = linear_backward(dz, linear_cache, need_dx=i > 0 or need_dx)
+            where = None if out is None else {"W": out[f"W{i}"], "b": out[f"b{i}"]}
+            dh, layer_grads = linear_backward(dz, linear_cache, need_dx=i > 0 or need_dx, out=where)
             grads[f"W{i}"], grads[f"b{i}"] = layer_grads["W"], layer_grads["b"]
         return dh, grads

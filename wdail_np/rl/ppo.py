@@ -118,11 +118,13 @@ def clipped_surrogate(ratio: np.ndarray, adv: np.ndarray, clip: float):
 
 
 def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dict, cfg: PPOConfig,
-                       surrogate=clipped_surrogate, log_prob_backward=gaussian_log_prob_backward):
+                       surrogate=clipped_surrogate, log_prob_backward=gaussian_log_prob_backward, out=None):
     """Loss L = −L^CLIP + c_v L^V − c_H H on one minibatch, and its gradient.
 
     ``mb`` holds obs_n (n, D), actions (n, A), logp_old (n,), adv (n,), returns (n,),
-    values_old (n,). Returns (metrics, grads) with grads keyed "pi/<k>" and "vf/<k>".
+    values_old (n,). Returns (metrics, grads) with grads keyed "pi/<k>" and "vf/<k>"; ``out``
+    (a pair of dicts of arrays keyed like the policy's and the value net's parameters, e.g.
+    ``Adam.grad_views``) receives the networks' gradients in place of new arrays.
     ``surrogate`` and ``log_prob_backward`` may replace ``clipped_surrogate`` and
     ``gaussian_log_prob_backward`` (same signatures).
     """
@@ -156,9 +158,9 @@ def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dic
     # backward: surrogate -> ratio -> log π -> (μ, ℓ)
     dlogp = dratio * ratio
     dmu, dlog_std = log_prob_backward(dlogp, actions, mu, log_std)
-    _, gpi = policy.net.backward(dmu, pcache, need_dx=False)
+    _, gpi = policy.net.backward(dmu, pcache, need_dx=False, out=out and out[0])
     gpi["log_std"] = dlog_std - cfg.ent_coef                           # ∂(−c_H H)/∂ℓ = −c_H
-    _, gvf = vnet.backward((cfg.vf_coef * dv)[:, None], vcache, need_dx=False)
+    _, gvf = vnet.backward((cfg.vf_coef * dv)[:, None], vcache, need_dx=False, out=out and out[1])
     grads = {f"pi/{k}": g for k, g in gpi.items()}
     grads.update({f"vf/{k}": g for k, g in gvf.items()})
     metrics = {
@@ -197,6 +199,7 @@ class PPO:
         self.vnet = MLP((obs_dim, *cfg.hidden, 1), activation=cfg.activation)
         self.vparams = self.vnet.init(rng, init=cfg.init, out_gain=1.0)
         self.opt = Adam(self.all_params(), lr=cfg.lr, eps=cfg.adam_eps)
+        self.bind_params()
         self.ret_norm = ReturnNormalizer(cfg.gamma) if cfg.norm_reward else None
         self.total_iters = max(int(total_iters), 1)
         self.iteration = 0
@@ -206,6 +209,11 @@ class PPO:
         d = {f"pi/{k}": v for k, v in self.policy.params.items()}
         d.update({f"vf/{k}": v for k, v in self.vparams.items()})
         return d
+
+    def bind_params(self) -> None:
+        """The parameter arrays as views into the optimiser's flat vector (``Adam.bind``)."""
+        self.opt.bind(self.policy.params, "pi/")
+        self.opt.bind(self.vparams, "vf/")
 
     def collect(self, runner: Runner, rng: np.random.Generator) -> Rollout:
         """Roll out T steps, then update (unless frozen) the observation statistics."""
@@ -234,6 +242,7 @@ class PPO:
         lr = linear_schedule(cfg.lr, self.iteration / self.total_iters) if cfg.anneal_lr else cfg.lr
         T, mbs = cfg.rollout_steps, cfg.minibatch_size
         params = self.all_params()
+        grad_out = (self.opt.grad_views("pi/"), self.opt.grad_views("vf/"))  # gradients written in place
         sums: dict[str, float] = {}
         count = 0
         for _ in range(cfg.epochs):
@@ -246,7 +255,8 @@ class PPO:
                 mb = {"obs_n": ro.obs_n[idx], "actions": ro.actions[idx], "logp_old": logp_old[idx],
                       "adv": a, "returns": returns[idx], "values_old": values[idx]}
                 m, grads = ppo_loss_and_grads(self.policy, self.vnet, self.vparams, mb, cfg,
-                                              self.fns["clipped_surrogate"], self.fns["gaussian_log_prob_backward"])
+                                              self.fns["clipped_surrogate"], self.fns["gaussian_log_prob_backward"],
+                                              grad_out)
                 m["grad_norm"] = self.opt.step(params, grads, lr=lr, max_grad_norm=cfg.max_grad_norm)
                 for k, val in m.items():
                     sums[k] = sums.get(k, 0.0) + val
@@ -273,6 +283,7 @@ class PPO:
         for k in self.vparams:
             self.vparams[k] = np.array(state[f"vf/{k}"], order="K")
         self.opt.load_state_dict(state, prefix="ppo_adam/")
+        self.bind_params()
         if self.ret_norm is not None:
             self.ret_norm.load_state_dict(state)
         self.iteration = int(state["ppo/iteration"])
