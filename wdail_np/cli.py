@@ -39,7 +39,7 @@ def _expert(args) -> int:
 # train options that a resumed run must not contradict (argparse dest names)
 _RUN_OPTIONS = ("algo", "env", "reward_shape", "num_trajs", "subsample", "steps", "seed", "demos", "eval_every",
                 "eval_episodes", "fixed_horizon", "critic_lr", "lr", "critic_loss", "reward_input", "gp_lambda",
-                "critic_epochs", "leave_out_weak", "obs_norm")
+                "critic_epochs", "leave_out_weak", "obs_norm", "workers")
 
 
 def _train(args) -> int:
@@ -85,12 +85,12 @@ def _plot(args) -> int:
 
 
 def _demo(args) -> int:
-    demo_main(args.out, args.steps, args.seed, overwrite=args.overwrite)
+    demo_main(args.out, args.steps, args.seed, overwrite=args.overwrite, workers=args.workers)
     return 0
 
 
 def _bench(args) -> int:
-    r = bench_main(args.env, args.iterations)
+    r = bench_main(args.env, args.iterations, workers=args.workers)
     if args.json:
         write_json(args.json, r)
     return 0
@@ -103,7 +103,7 @@ def _sweep(args) -> int:
     return sweep_main(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.jobs, args.out,
                       subsample=args.subsample, fixed_horizon=args.fixed_horizon, print_commands=args.print_commands,
                       critic_loss=args.critic_loss, reward_input=args.reward_input, critic_epochs=args.critic_epochs,
-                      obs_norm=args.obs_norm)
+                      obs_norm=args.obs_norm, workers=args.workers)
 
 
 def _report(args) -> int:
@@ -209,6 +209,8 @@ def _add_train(sub) -> None:
     t.add_argument("--checkpoint-every", type=int, default=None, metavar="N",
                    help=f"iterations between checkpoints (default {DEFAULT_CHECKPOINT_EVERY}; "
                         "0: only at the start, on Ctrl-C and at the end)")
+    t.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="rollout worker processes: each rollout is split into N streams of T/N steps, one env and one process each (default 1: one env, no worker process; another N gives another run, the same for the same seed and N)")
     t.add_argument("--homework", default=None, metavar="DIR",
                    help="use the functions implemented in the homework workspace DIR (double backprop, critic loss, "
                         "GAE, PPO's surrogate and log-prob backward; BC's loss) in place of the package's; refused if "
@@ -237,6 +239,7 @@ def _add_run_tools(sub) -> None:
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--overwrite", action="store_true",
                    help="replace a train run already in --out (an earlier demo is always replaced)")
+    d.add_argument("--workers", type=int, default=1, metavar="N", help="rollout worker processes (see train --workers)")
     d.set_defaults(func=_demo)
 
 
@@ -246,6 +249,8 @@ def _add_bench(sub) -> None:
     b.add_argument("--env", default="Hopper-v5")
     b.add_argument("--iterations", type=int, default=5)
     b.add_argument("--json", default=None, help="also write the numbers to this JSON file")
+    b.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="measure the WDAIL loop with 1 ... N rollout worker processes (default: the machine's cores)")
     b.set_defaults(func=_bench)
 
 
@@ -266,6 +271,8 @@ def _add_sweep(sub) -> None:
     sw.add_argument("--critic-epochs", type=int, default=None, help="passed to train (wdail and gail runs)")
     sw.add_argument("--obs-norm", choices=tuple(OBS_NORMS), default=None, help="passed to train (wdail and gail runs)")
     sw.add_argument("--jobs", type=int, default=2)
+    sw.add_argument("--workers", type=int, default=None, metavar="N",
+                    help="passed to train (wdail and gail runs): rollout worker processes per run")
     sw.add_argument("--out", required=True)
     sw.add_argument("--print-commands", action="store_true", help="print pending train commands and exit")
     sw.add_argument("--summarize", action="store_true", help="collect summary.json files into DIR/summary.csv")

@@ -5,12 +5,15 @@
    PPO: plain PPO on the true reward with the authors' settings;
 2. WDAIL: full iterations of Algorithm 1 (rollout with the policy, critic updates, reward
    relabelling, GAE, PPO epochs) with the authors' settings, after the critic warm-up (the warm-up
-   is a one-off cost of the first 10 iterations, reported separately).
+   is a one-off cost of the first 10 iterations, reported separately), with 1, 2, ... N rollout
+   worker processes (``--workers N``, default the machine's cores; ``rl.workers``).
 
-Prints both rates, their ratio and where the loop's time goes.
+Prints every rate, its ratio to the raw rate measured in the same run, where the loop's time
+goes, and the machine's load average before and after.
 """
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -51,41 +54,73 @@ def ppo_step_rate(env_id: str, iterations: int, seed: int = 0) -> float:
     return iterations * cfg.rollout_steps / (time.perf_counter() - t)
 
 
+def wdail_step_rate(env_id: str, iterations: int, seed: int = 0, warmup: bool = False, workers: int = 1) -> dict:
+    """Env steps/s of full WDAIL iterations (the authors' settings) with ``workers`` rollout
+    processes, after one iteration left out (imports, allocation, the workers' start), and
+    where the time goes."""
+    cfg = ImitationConfig(env_id=env_id, seed=seed, steps=10**9, eval_every=10**9,
+                          warmup_iters=10 if warmup else 0, workers=workers)
+    tr = AdversarialImitation(cfg)
+    try:
+        tr.iteration()
+        for k in tr.timing:
+            tr.timing[k] = 0.0
+        t = time.perf_counter()
+        for _ in range(iterations):
+            tr.iteration()
+        wall = time.perf_counter() - t
+    finally:
+        tr.close()
+    steps = iterations * cfg.ppo.rollout_steps
+    parts = {k: v for k, v in tr.timing.items() if k != "eval"}
+    return {"workers": workers, "env_steps_per_second": steps / wall, "wall_seconds": wall, "steps": steps,
+            "breakdown_seconds": parts, "breakdown_share": {k: v / wall for k, v in parts.items()},
+            "us_per_env_step": {k: 1e6 * v / steps for k, v in parts.items()}}
+
+
+def load_average() -> list[float] | None:
+    """The machine's 1, 5 and 15 minute load averages (None where the OS has none): other work
+    on the machine slows every rate, so each measurement records it."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except (AttributeError, OSError):
+        return None
+
+
 def bench(env_id: str = "Hopper-v5", iterations: int = 5, raw_steps: int = 20_000, seed: int = 0,
-          warmup: bool = False) -> dict:
+          warmup: bool = False, workers: int | None = 1) -> dict:
+    """The raw env rate, PPO's and the WDAIL loop's with 1 ... ``workers`` rollout processes
+    (None: ``os.cpu_count()``), each also as a ratio to the raw rate of the same run."""
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    load_before = load_average()
     raw = raw_step_rate(env_id, raw_steps, seed)
     ppo = ppo_step_rate(env_id, iterations, seed)
-    cfg = ImitationConfig(env_id=env_id, seed=seed, steps=10**9, eval_every=10**9,
-                          warmup_iters=10 if warmup else 0)
-    tr = AdversarialImitation(cfg)
-    tr.iteration()  # first iteration: imports, allocation
-    for k in tr.timing:
-        tr.timing[k] = 0.0
-    t = time.perf_counter()
-    for _ in range(iterations):
-        tr.iteration()
-    wall = time.perf_counter() - t
-    steps = iterations * cfg.ppo.rollout_steps
-    loop = steps / wall
-    parts = {k: v for k, v in tr.timing.items() if k != "eval"}
+    loops = [wdail_step_rate(env_id, iterations, seed, warmup, n) for n in range(1, workers + 1)]
     raw_after = raw_step_rate(env_id, raw_steps, seed)  # the machine's load can change: measure twice
     raw = max(raw, raw_after)
+    for r in loops:
+        r["ratio"] = r["env_steps_per_second"] / raw
+    one = loops[0]
     out = {"env": env_id, "raw_env_steps_per_second": raw, "ppo_env_steps_per_second": ppo,
-           "wdail_env_steps_per_second": loop,
-           "ratio": loop / raw, "iterations": iterations, "steps": steps, "wall_seconds": wall,
-           "breakdown_seconds": parts,
-           "breakdown_share": {k: v / wall for k, v in parts.items()},
-           "us_per_env_step": {k: 1e6 * v / steps for k, v in parts.items()}}
+           "ppo_ratio": ppo / raw, "wdail_env_steps_per_second": one["env_steps_per_second"],
+           "ratio": one["ratio"], "iterations": iterations, "steps": one["steps"], "wall_seconds": one["wall_seconds"],
+           "breakdown_seconds": one["breakdown_seconds"], "breakdown_share": one["breakdown_share"],
+           "us_per_env_step": one["us_per_env_step"], "by_workers": loops, "cpu_count": os.cpu_count(),
+           "load_average_before": load_before, "load_average_after": load_average()}
     return out
 
 
-def bench_main(env_id: str = "Hopper-v5", iterations: int = 5, log=print) -> dict:
-    r = bench(env_id, iterations)
+def bench_main(env_id: str = "Hopper-v5", iterations: int = 5, log=print, workers: int | None = None) -> dict:
+    r = bench(env_id, iterations, workers=workers)
     log(f"{env_id}: raw random-action env      {r['raw_env_steps_per_second']:8.0f} steps/s")
     log(f"{env_id}: PPO on the true reward     {r['ppo_env_steps_per_second']:8.0f} steps/s "
-        f"(ratio {r['ppo_env_steps_per_second'] / r['raw_env_steps_per_second']:.2f})")
-    log(f"{env_id}: WDAIL training loop        {r['wdail_env_steps_per_second']:8.0f} steps/s "
-        f"(ratio {r['ratio']:.2f}; target >= 0.5)")
-    for k, v in r["breakdown_seconds"].items():
-        log(f"  {k:8s} {v:6.2f} s  {100 * r['breakdown_share'][k]:5.1f} %  {r['us_per_env_step'][k]:6.1f} us/step")
+        f"(ratio {r['ppo_ratio']:.2f})")
+    for loop in r["by_workers"]:
+        n = loop["workers"]
+        log(f"{env_id}: WDAIL loop, {n:2d} worker{'s' if n > 1 else ' '}     {loop['env_steps_per_second']:8.0f} steps/s "
+            f"(ratio {loop['ratio']:.2f})")
+        for k, v in loop["breakdown_seconds"].items():
+            log(f"  {k:8s} {v:6.2f} s  {100 * loop['breakdown_share'][k]:5.1f} %  {loop['us_per_env_step'][k]:6.1f} us/step")
+    log(f"load average (1, 5, 15 min) before {r['load_average_before']}, after {r['load_average_after']} "
+        f"on {r['cpu_count']} cores: other work on the machine slows every rate")
     return r

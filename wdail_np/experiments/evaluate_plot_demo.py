@@ -65,12 +65,13 @@ def plot_main(run_dirs: list[str], out: str) -> dict:
 
 
 def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, overwrite: bool = False, log=print,
-              gif_steps: int = 300) -> dict:
+              gif_steps: int = 300, workers: int = 1) -> dict:
     """WDAIL (exp) from 4 shipped Hopper-v5 trajectories; then a learning-curve PNG and a GIF.
     An earlier demo in ``out`` is replaced; any other run there is refused unless ``overwrite``
-    (``runfolder.new_run``), as ``train`` refuses it."""
+    (``runfolder.new_run``), as ``train`` refuses it. ``workers``: rollout worker processes
+    (``ImitationConfig.workers``)."""
     summary = train_main("wdail", DEMO_ENV, out, reward_shape="exp", num_trajs=4, subsample=20, steps=steps,
-                         seed=seed, overwrite=overwrite, log=log, eval_every=50_000, command="demo")
+                         seed=seed, overwrite=overwrite, log=log, eval_every=50_000, command="demo", workers=workers)
     png = os.path.join(out, "learning_curve.png")
     plot_main([out], png)
     gif = os.path.join(out, "policy.gif")

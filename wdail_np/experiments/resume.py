@@ -63,7 +63,7 @@ def saved_setting(saved: dict, option: str):
             "obs_norm": None if bc else obs_norm_name(ppo.get("freeze_obs_norm_after"),
                                                       saved.get("obs_norm_expert", LEGACY["obs_norm_expert"]),
                                                       saved.get("critic_norm_expert", LEGACY["critic_norm_expert"])),
-            "lr": bcc.get("lr") if bc else ppo.get("lr")}.get(option)
+            "lr": bcc.get("lr") if bc else ppo.get("lr"), "workers": get("workers")}.get(option)
 
 
 _CONFIG_DEFAULTS = {f.name: f.default for f in dataclasses.fields(ImitationConfig)

@@ -33,6 +33,7 @@ import time
 from .. import __version__
 from ..imitation.config import default_subsample, obs_norm_setting
 from ..rl.files import portable_path, read_json, write_csv, write_json
+from ..rl.limits import check_int, MAX_WORKERS
 from .provenance import code_commit, shipped_sha256
 from .resume import saved_setting
 from .run_files import CHECKPOINT
@@ -46,9 +47,10 @@ def run_name(env: str, algo: str, shape: str | None, num_trajs: int, seed: int, 
 
 
 def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=None, fixed_horizon=False, extra=(),
-         critic_loss=None, reward_input=None, critic_epochs=None, obs_norm=None):
+         critic_loss=None, reward_input=None, critic_epochs=None, obs_norm=None, workers=None):
     """[(folder, argv), ...] for every run of the grid (shapes apply to wdail only). ``subsample``
-    None: each task's default (``config.default_subsample``), written into every run's command."""
+    None: each task's default (``config.default_subsample``), written into every run's command.
+    ``workers``: each wdail / gail run's rollout worker processes (None: train's default, 1)."""
     runs = []
     for env, algo, n, seed in itertools.product(envs, algos, num_trajs, seeds):
         for shape in (shapes if algo == "wdail" else [None]):
@@ -70,12 +72,14 @@ def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=None, fixe
                 argv += ["--critic-epochs", str(critic_epochs)]
             if obs_norm is not None and algo != "bc":
                 argv += ["--obs-norm", obs_norm]
+            if workers is not None and algo != "bc":
+                argv += ["--workers", str(workers)]
             runs.append((folder, argv + list(extra)))
     return runs
 
 
 def command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
-                 critic_loss=None, reward_input=None, critic_epochs=None, obs_norm=None) -> str:
+                 critic_loss=None, reward_input=None, critic_epochs=None, obs_norm=None, workers=None) -> str:
     """The ``python -m wdail_np sweep`` command line of a grid (``subsample`` None: left at its default)."""
     argv = ["python", "-m", "wdail_np", "sweep", "--envs", *envs, "--algos", *algos, "--shapes", *shapes,
             "--num-trajs", *map(str, num_trajs), "--seeds", *map(str, seeds), "--steps", str(steps)]
@@ -86,6 +90,7 @@ def command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsam
     argv += ["--reward-input", reward_input] if reward_input else []
     argv += ["--critic-epochs", str(critic_epochs)] if critic_epochs is not None else []
     argv += ["--obs-norm", obs_norm] if obs_norm is not None else []
+    argv += ["--workers", str(workers)] if workers is not None else []
     return shlex.join(argv)
 
 
@@ -118,7 +123,7 @@ def run_argv(folder: str, argv: list[str]) -> list[str]:
     return [*argv, "--overwrite"]
 
 
-_INTS = ("num_trajs", "subsample", "seed", "steps", "critic_epochs")
+_INTS = ("num_trajs", "subsample", "seed", "steps", "critic_epochs", "workers")
 
 
 def grid_settings(argv: list[str]) -> dict:
@@ -165,7 +170,8 @@ def grid_runs(args) -> list:
     """The grid of a parsed ``sweep`` command line (argparse's namespace)."""
     return grid(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.out, args.subsample,
                 args.fixed_horizon, critic_loss=args.critic_loss, reward_input=getattr(args, "reward_input", None),
-                critic_epochs=getattr(args, "critic_epochs", None), obs_norm=getattr(args, "obs_norm", None))
+                critic_epochs=getattr(args, "critic_epochs", None), obs_norm=getattr(args, "obs_norm", None),
+                workers=getattr(args, "workers", None))
 
 
 def summarize(out: str, runs=None) -> str:
@@ -191,13 +197,15 @@ def summarize(out: str, runs=None) -> str:
 
 def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
                print_commands=False, log=print, critic_loss=None, reward_input=None, critic_epochs=None,
-               obs_norm=None) -> int:
+               obs_norm=None, workers=None) -> int:
     check_out_folder("--out", out)
     check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs, critic_epochs)  # before any run starts
     if obs_norm is not None:
         obs_norm_setting(obs_norm)  # an unknown name is refused here, not in every run
+    if workers is not None:
+        check_int("--workers", workers, 1, MAX_WORKERS)
     runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon, critic_loss=critic_loss,
-                reward_input=reward_input, critic_epochs=critic_epochs, obs_norm=obs_norm)
+                reward_input=reward_input, critic_epochs=critic_epochs, obs_norm=obs_norm, workers=workers)
     bad = mismatched(runs)
     if bad:
         more = f" ({len(bad) - 1} more such folder(s))" if len(bad) > 1 else ""
@@ -213,7 +221,7 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
     history = read_json(record, "sweep_commands.json", kind=list) if os.path.lexists(record) else []
     # --out as the repository sees it (by its name alone when outside): no machine path in the record
     cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, portable_path(out), subsample,
-                       fixed_horizon, critic_loss, reward_input, critic_epochs, obs_norm)
+                       fixed_horizon, critic_loss, reward_input, critic_epochs, obs_norm, workers)
     history.append({"command": cmd, "version": __version__, "code_commit": code_commit(),
                     "started": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": [os.path.relpath(f, out) for f, _ in runs]})
     write_json(record, history)

@@ -49,7 +49,7 @@ from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import fmt_line, write_csv, write_json
 from ..rl.files import remove_stale_temporaries
 from ..rl.limits import (check_choice, check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
-                         MAX_GP_LAMBDA)
+                         MAX_GP_LAMBDA, MAX_WORKERS)
 from ..rl.training import TrainingInterrupted, restore, rounded_steps_note, run_loop, save_checkpoint
 from ..rl.ppo import PPOConfig
 from .overrides import homework_used, log_homework
@@ -82,6 +82,7 @@ def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overr
     config = cfg.to_dict()  # the settings as config.json and the checkpoints record them
     if resume is None:
         trainer = AdversarialImitation(cfg, overrides=overrides)  # validates env, demos, settings: before DIR
+        hold.callback(trainer.close)  # its rollout workers, if any, stop on every exit path
         origin = run_origin(cfg.demos, cfg.env_id)
         config["demos"] = origin.pop("demos")
         setup = hold.enter_context(new_run(out, RUN_FILES, describe_existing, overwrite, command, log))
@@ -110,6 +111,7 @@ def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overr
         except (KeyError, ValueError, TypeError) as e:
             raise ValueError(f"--resume {out!r}: the run config.json describes cannot be rebuilt "
                              f"({type(e).__name__}: {e}); start it again with --overwrite") from None
+        hold.callback(trainer.close)
         restore(trainer, resume, ckpt)
         wall0 = float(meta["wall_seconds"])
         remove_stale_temporaries(out, log)
@@ -262,6 +264,8 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
         check_leave_out_weak(kw["leave_out_weak"], "--leave-out-weak")
     if kw.get("critic_epochs") is not None:
         check_int("--critic-epochs", kw["critic_epochs"], 0, MAX_COUNT)
+    if kw.get("workers") is not None:
+        check_int("--workers", kw["workers"], 1, MAX_WORKERS)
     if algo == "bc":
         eval_episodes = kw.pop("eval_episodes", None)
         eval_episodes = ImitationConfig.eval_episodes if eval_episodes is None else eval_episodes

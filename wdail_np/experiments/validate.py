@@ -25,7 +25,7 @@ from ..imitation.rewards import SHAPES
 from ..imitation.config import ALGOS, check_leave_out_weak, ImitationConfig
 from ..rl.envs import check_env_id
 from ..rl.limits import (check_choice, check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
-                         MAX_GP_LAMBDA, MAX_ITERATIONS, MAX_JOBS)
+                         MAX_GP_LAMBDA, MAX_ITERATIONS, MAX_JOBS, MAX_WORKERS)
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 
@@ -112,6 +112,13 @@ def _train(a) -> None:
         check_int("--critic-epochs", a.critic_epochs, 0, MAX_COUNT)
     if getattr(a, "leave_out_weak", None) is not None:
         check_leave_out_weak(a.leave_out_weak, "--leave-out-weak")
+    check_workers(a)
+
+
+def check_workers(a) -> None:
+    """--workers, where the command has it: a whole number from 1 to ``MAX_WORKERS``."""
+    if getattr(a, "workers", None) is not None:
+        check_int("--workers", a.workers, 1, MAX_WORKERS)
 
 
 def _evaluate(a) -> None:
@@ -139,11 +146,13 @@ def _demo(a) -> None:
     check_out_folder("--out", a.out)
     check_int("--steps", a.steps, 1, MAX_ENV_STEPS)
     check_seed("--seed", a.seed)
+    check_workers(a)
 
 
 def _bench(a) -> None:
     check_env("--env", a.env)
     check_int("--iterations", a.iterations, 1, MAX_ITERATIONS)
+    check_workers(a)
     if a.json is not None:
         check_path("--json", a.json, "the JSON file to write")
 
@@ -154,6 +163,7 @@ def _sweep(a) -> None:
         raise ValueError(f"sweep --out {a.out!r}: no such folder (nothing to summarise)")
     check_grid(a.envs, a.algos, a.shapes, a.num_trajs, a.seeds, a.steps, a.subsample, a.jobs,
                getattr(a, "critic_epochs", None))
+    check_workers(a)
 
 
 def check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs, critic_epochs=None) -> None:

@@ -158,6 +158,10 @@ class ImitationConfig:
     """Episodes per evaluation."""
     fixed_horizon: bool = False
     """Train without termination (terminate_when_unhealthy=False); evaluation keeps it."""
+    workers: int = 1
+    """Rollout streams, each an env stepped by a worker process of its own (``rl.workers``); 1:
+    one env in the main process. The streams' seeds come from ``seed``, so a run is the same for
+    the same seed and number of workers (another number gives another run)."""
     ppo: PPOConfig = field(default_factory=imitation_ppo)
     """The policy step's settings."""
     obs_norm_expert: bool = OBS_NORMS[DEFAULT_OBS_NORM][1]
@@ -189,7 +193,7 @@ class ImitationConfig:
         check_choice("reward input", self.reward_input, REWARD_INPUTS)
         check_choice("critic loss", self.critic_loss, CRITIC_LOSSES)
         check_choice("reward shape", self.reward_shape, SHAPES)
-        for name in ("steps", "num_trajs", "subsample", "critic_batch", "eval_every", "eval_episodes"):
+        for name in ("steps", "num_trajs", "subsample", "critic_batch", "eval_every", "eval_episodes", "workers"):
             if int(getattr(self, name)) <= 0:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)}")
         if self.critic_epochs < 0 or self.warmup_epochs < 0 or self.warmup_iters < 0:

@@ -30,6 +30,7 @@ from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import rng_state, set_rng_state
 from ..rl.ppo import PPO
 from ..rl.rollout import Runner
+from ..rl.workers import make_runner
 from .config import ImitationConfig
 from .critic import Critic, Discriminator
 from .demos import Demos, leave_out_weak, load_demos, shipped_demos_path, with_random_return
@@ -123,9 +124,16 @@ class AdversarialImitation:
                                     overrides=overrides, **common)
         else:
             self.adversary = Discriminator(od + ad, self.rng, gp_lambda=cfg.gp_lambda, overrides=overrides, **common)
-        self.runner = Runner(self.env)
+        self.runner = make_runner(self.env, cfg.workers, cfg.env_id, cfg.seed, cfg.ppo.rollout_steps, self.agent.policy,
+                                  cfg.fixed_horizon)  # Runner(env), or cfg.workers worker processes
         self.next_eval = cfg.eval_every
         self.timing = {"rollout": 0.0, "critic": 0.0, "ppo": 0.0, "eval": 0.0}
+
+    def close(self) -> None:
+        """Stop the rollout workers, if any (``rl.workers``)."""
+        close = getattr(self.runner, "close", None)
+        if close is not None:
+            close()
 
     @property
     def env_steps(self) -> int:

@@ -20,6 +20,7 @@ MAX_EPISODES = 1000          # per evaluation, per expert recording
 MAX_COUNT = 10**6            # trajectories, subsample
 MAX_ITERATIONS = 1000        # bench
 MAX_JOBS = 256
+MAX_WORKERS = 256            # rollout worker processes (--workers)
 MAX_GP_LAMBDA = 1e6
 
 

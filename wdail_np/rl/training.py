@@ -29,6 +29,7 @@ import numpy as np
 
 from .. import __version__
 from .policy import read_npz, save_npz_atomic
+from .workers import WorkerError
 
 CHECKPOINT_FORMAT = "wdail_np.checkpoint"
 WALL_CLOCK_COLUMNS = ("wall_seconds", "steps_per_second")
@@ -227,7 +228,13 @@ def run_loop(trainer, iterations: int, rows: list[dict], wall0: float, ckpt_path
             save_checkpoint(ckpt_path, trainer, rows, row["wall_seconds"], config)
         except FloatingPointError as e:
             raise FloatingPointError(f"{e}; the last good checkpoint (iteration {last}) is kept in {ckpt_path}") from None
+        except WorkerError as e:
+            raise worker_lost(e) from None
         last = trainer.iterations_done
+
+    def worker_lost(e: WorkerError) -> WorkerError:  # a rollout worker died: the run stops, the checkpoint resumes
+        return WorkerError(f"{e}; the run stops: the last checkpoint (iteration {last}) is {ckpt_path}; "
+                           f"resume with: {resume_command}")
 
     try:
         # non-finite values are detected explicitly by the trainers and reported in one line
@@ -238,6 +245,8 @@ def run_loop(trainer, iterations: int, rows: list[dict], wall0: float, ckpt_path
                 except FloatingPointError as e:
                     raise FloatingPointError(f"{e}; the last good checkpoint (iteration {last}) is kept "
                                              f"in {ckpt_path}") from None
+                except WorkerError as e:
+                    raise worker_lost(e) from None
                 row["wall_seconds"] = time.time() - t0
                 row["steps_per_second"] = row["env_steps"] / max(row["wall_seconds"], 1e-9)
                 rows.append(row)
