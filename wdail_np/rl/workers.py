@@ -43,8 +43,10 @@ from multiprocessing.connection import wait
 
 import numpy as np
 
+from .envs import make_env
 from .files import rng_state, set_rng_state
 from .limits import MAX_WORKERS
+from .policy import GaussianPolicy
 from .rollout import Rollout, Runner
 
 START_METHOD = "spawn"
@@ -94,8 +96,6 @@ def _worker_main(index: int, conn, env_id: str, fixed_horizon: bool, env_seed: i
     """A worker: make the stream's env, then answer the main process's messages until 'close'
     (or until its pipe closes: the main process is gone)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
-    from .envs import make_env
-    from .policy import GaussianPolicy
     shm = env = None
     try:
         env = make_env(env_id, seed=env_seed, fixed_horizon=fixed_horizon)
