@@ -42,7 +42,7 @@ def linear_backward(dz: np.ndarray, cache, need_dx: bool = True, out: dict | Non
     x, W = cache
     assert dz.shape == (x.shape[0], W.shape[1]), f"dz {dz.shape} vs z {(x.shape[0], W.shape[1])}"
     if out is not None and out["W"].dtype == np.result_type(x, dz) == out["b"].dtype:
-        grads = {"W": np.matmul(x.T, dz, out=out["W"]), "b": np.sum(dz, axis=0, out=out["b"])}
+        grads = {"W": np.matmul(x.T, dz, out=out["W"]), "b": dz.sum(axis=0, out=out["b"])}
     else:
         grads = {"W": x.T @ dz, "b": dz.sum(axis=0)}
     dx = dz @ W.T if need_dx else None

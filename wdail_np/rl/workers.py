@@ -27,8 +27,9 @@ What a run with N streams is:
 ``--workers 1`` uses no worker process at all: the run is the one-env ``Runner`` of today.
 
 Processes are started with 'spawn' (MuJoCo and EGL contexts do not survive ``fork``); each worker
-makes its env itself and ignores SIGINT, so Ctrl-C reaches the main process alone, which finishes
-the iteration and saves a checkpoint. A worker that dies or fails raises ``WorkerError`` in the
+makes its env itself and ignores SIGINT and SIGTERM, so Ctrl-C (sent to the whole process group)
+is the main process's to handle: it finishes the iteration with the workers and saves a
+checkpoint. A worker that dies or fails raises ``WorkerError`` in the
 main process at once (``training.run_loop`` adds the last checkpoint and the resume command); the
 workers are closed on every exit path (``close``, also at interpreter exit), and a worker whose
 main process is gone finds its pipe closed and exits.
@@ -95,7 +96,8 @@ def _worker_main(index: int, conn, env_id: str, fixed_horizon: bool, env_seed: i
                  shm_name: str, T: int, offset: int, length: int) -> None:
     """A worker: make the stream's env, then answer the main process's messages until 'close'
     (or until its pipe closes: the main process is gone)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the main process's to handle
+    for s in (signal.SIGINT, signal.SIGTERM):  # the main process's to handle (it finishes the iteration with us)
+        signal.signal(s, signal.SIG_IGN)
     shm = env = None
     try:
         env = make_env(env_id, seed=env_seed, fixed_horizon=fixed_horizon)
@@ -140,7 +142,7 @@ def _worker_main(index: int, conn, env_id: str, fixed_horizon: bool, env_seed: i
 
 
 def _shutdown(procs: list, conns: list, shm) -> None:
-    """Stop every worker (asked first, then terminated, then killed), free the shared memory."""
+    """Stop every worker (asked first, killed after 5 s), free the shared memory."""
     for c in conns:
         try:
             c.send(("close", None))
@@ -149,10 +151,7 @@ def _shutdown(procs: list, conns: list, shm) -> None:
     for p in procs:
         p.join(timeout=5)
     for p in procs:
-        if p.is_alive():
-            p.terminate()
-            p.join(timeout=5)
-        if p.is_alive():
+        if p.is_alive():  # it ignores SIGTERM: a worker that did not stop when asked is killed
             p.kill()
             p.join()
     for c in conns:
