@@ -24,7 +24,11 @@ What a run with N streams is:
   the simulator and env RNG states) and its noise Generator, under ``runner/streams/<i>/``,
   so a resumed run continues bit for bit.
 
-``--workers 1`` uses no worker process at all: the run is the one-env ``Runner`` of today.
+``--workers 1`` uses no worker process at all: the run is the one-env ``Runner``.
+
+A script of one's own that trains with workers needs the ``if __name__ == "__main__":`` guard of
+every multiprocessing program with 'spawn' (each worker imports the script that started it);
+the command line and notebooks need nothing.
 
 Processes are started with 'spawn' (MuJoCo and EGL contexts do not survive ``fork``); each worker
 makes its env itself and ignores SIGINT and SIGTERM, so Ctrl-C (sent to the whole process group)
