@@ -13,6 +13,7 @@ from wdail_np.imitation.double_backprop import gradient_penalty, input_gradient,
 from wdail_np.nn.gradcheck import TOLERANCE, check_gradients, numerical_gradient, rel_error
 from wdail_np.nn.mlp import MLP
 from wdail_np.teaching.toy import sample_gaussian, train_steps, wasserstein1_1d
+from wdail_np.teaching.homework.mistakes import without_second_derivative
 
 ARCHS = [(5, 8, 6, 1), (3, 9, 1), (4, 6, 5, 4, 1)]
 
@@ -115,7 +116,8 @@ def test_missing_f2_term_is_caught_by_tanh_but_not_by_relu():
     for activation in ("relu", "tanh"):
         _, net, params, x = setup(5, activation=activation)
         f = lambda: penalty(net, params, x)
-        _, wrong = penalty_grads(net, params, x, second_derivative=False)
+        g, cache = input_gradient(net, params, x)
+        _, wrong = without_second_derivative(gradient_penalty(g, 10.0)[1], cache)
         err = max(check_gradients(f, params, wrong).values())
         if activation == "relu":
             assert err <= TOLERANCE

@@ -303,8 +303,8 @@ def test_cli_train_refuses_a_failing_homework_function(tmp_path, capsys):
     from wdail_np.cli import main
     ws = tmp_path / "hw"
     hw.init(str(ws), log=None)
-    _fill(ws, "input_gradient_backward", "lambda dg, cache: __import__('wdail_np.imitation.double_backprop', "
-                                         "fromlist=['_']).input_gradient_backward(dg, cache, second_derivative=False)")
+    _fill(ws, "input_gradient_backward", "lambda dg, cache: __import__('wdail_np.teaching.homework.mistakes', "
+                                         "fromlist=['_']).without_second_derivative(dg, cache)")
     run = tmp_path / "run"
     code = main(["train", "--algo", "wdail", "--env", ENV, "--steps", "2048", "--out", str(run), "--homework", str(ws)])
     err = capsys.readouterr().err

@@ -16,7 +16,6 @@ import numpy as np
 
 from ..nn.losses import bce_with_logits
 from ..nn.mlp import MLP
-from ..rl.limits import check_choice
 from .double_backprop import gradient_penalty, input_gradient, input_gradient_backward
 
 
@@ -25,15 +24,15 @@ def _add(total: dict, grads: dict, scale: float = 1.0) -> None:
         total[k] += scale * g
 
 
-def _penalty_terms(net: MLP, params: dict, x_hat, lam: float, grads: dict, ops: dict | None = None):
+def _penalty_terms(net: MLP, params: dict, x_hat, lam: float, grads: dict, overrides: dict | None = None):
     """λ L_gp on x̂, its parameter gradients added into ``grads``; returns (L_gp, mean ‖g‖).
-    ``ops`` may replace ``input_gradient``, ``gradient_penalty``, ``input_gradient_backward``."""
+    ``overrides`` may replace ``input_gradient``, ``gradient_penalty``, ``input_gradient_backward``."""
     if x_hat is None or lam == 0.0:
         return 0.0, float("nan")
-    ops = ops or {}
-    g, cache = ops.get("input_gradient", input_gradient)(net, params, x_hat)  # first sweep   (N, d)
-    gp, dg = ops.get("gradient_penalty", gradient_penalty)(g)  # L_gp, ∂L_gp/∂g
-    _, gp_grads = ops.get("input_gradient_backward", input_gradient_backward)(dg, cache)  # second sweep
+    overrides = overrides or {}
+    g, cache = overrides.get("input_gradient", input_gradient)(net, params, x_hat)  # first sweep   (N, d)
+    gp, dg = overrides.get("gradient_penalty", gradient_penalty)(g)  # L_gp, ∂L_gp/∂g
+    _, gp_grads = overrides.get("input_gradient_backward", input_gradient_backward)(dg, cache)  # second sweep
     _add(grads, gp_grads, lam)
     return gp, float(np.mean(np.linalg.norm(g, axis=1)))
 
@@ -42,7 +41,7 @@ CRITIC_LOSSES = ("wd", "tanh_wd")
 
 
 def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray,
-                 x_hat: np.ndarray | None, lam: float = 10.0, wd_loss: str = "wd", ops: dict | None = None):
+                 x_hat: np.ndarray | None, lam: float = 10.0, wd_loss: str = "wd", overrides: dict | None = None):
     """The critic's loss −L_wd + λ L_gp (to minimise; the negative of paper Eq. 13's inner max).
 
     x_expert (N_E, d) and x_policy (N_π, d) may differ in size; x_hat (M, d) are the
@@ -59,10 +58,10 @@ def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndar
     still keeps |∇D| near 1 between them. ``w_estimate`` is then that tanh gap (at most 2), not
     a W1 estimate. "wd" (default) is the paper's Eq. 11 as written.
 
-    ``ops`` ({name: function}) may replace the double backprop's ``input_gradient``,
-    ``input_gradient_backward`` and ``gradient_penalty`` (same signatures).
+    ``overrides`` ({name: function}) may replace the double backprop's ``input_gradient``,
+    ``input_gradient_backward`` and ``gradient_penalty`` (same signatures). ``wd_loss`` is checked
+    where it is set (``ImitationConfig``, ``critic.Critic``), not here at every minibatch.
     """
-    check_choice("critic loss (wd_loss)", wd_loss, CRITIC_LOSSES)
     nE, nP = x_expert.shape[0], x_policy.shape[0]
     D, cache = net.forward(params, np.concatenate([x_expert, x_policy]))  # (N_E + N_π, 1)
     d_expert, d_policy = float(np.mean(D[:nE])), float(np.mean(D[nE:]))
@@ -73,15 +72,15 @@ def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndar
         dD = dD * (1.0 - T * T)  # d tanh(D)/dD
     else:
         w = d_expert - d_policy  # L_wd, Eq. 11
-    _, grads = net.backward(dD, cache)
-    gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads, ops)
+    _, grads = net.backward(dD, cache, need_dx=False)
+    gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads, overrides)
     parts = {"w_estimate": w, "gp": gp, "input_grad_norm": gnorm, "d_expert": d_expert,
              "d_policy": d_policy}
     return -w + lam * gp, parts, grads
 
 
 def gail_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray,
-              x_hat: np.ndarray | None = None, lam: float = 0.0, ops: dict | None = None):
+              x_hat: np.ndarray | None = None, lam: float = 0.0, overrides: dict | None = None):
     """GAIL discriminator loss: BCE(z_E, 1) + BCE(z_π, 0) [+ λ L_gp], z = net(x) the logit.
 
     Label convention: **expert = 1, policy = 0**, so σ(z) = D(s, a) is the probability that a
@@ -90,7 +89,7 @@ def gail_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray
     the policy, whose reward is then −log D; the two are the same with D ↔ 1 − D.) Each side
     is averaged separately, so the classes weigh the same whatever N_E and N_π are. The
     optional penalty is the same L_gp on the logit's input gradient (λ = 0: off), its double
-    backprop replaceable through ``ops`` as in ``wgan_gp_loss``.
+    backprop replaceable through ``overrides`` as in ``wgan_gp_loss``.
 
     Returns ``(loss, parts, grads)``, parts = {"bce", "gp", "w_estimate" (mean logit gap
     z_E − z_π, for logging alongside the critic), "expert_acc", "policy_acc", "input_grad_norm",
@@ -101,8 +100,8 @@ def gail_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndarray
     zE, zP = z[:nE], z[nE:]
     lE, dzE = bce_with_logits(zE, np.ones_like(zE))  # expert = 1
     lP, dzP = bce_with_logits(zP, np.zeros_like(zP))  # policy = 0
-    _, grads = net.backward(np.concatenate([dzE, dzP]), cache)
-    gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads, ops)
+    _, grads = net.backward(np.concatenate([dzE, dzP]), cache, need_dx=False)
+    gp, gnorm = _penalty_terms(net, params, x_hat, lam, grads, overrides)
     parts = {"bce": lE + lP, "gp": gp, "w_estimate": float(np.mean(zE) - np.mean(zP)),
              "expert_acc": float(np.mean(zE > 0)), "policy_acc": float(np.mean(zP < 0)),
              "input_grad_norm": gnorm, "d_expert": float(np.mean(zE)), "d_policy": float(np.mean(zP))}

@@ -6,8 +6,9 @@ here are
 - the interpolates x̂ of Eq. 12 (``interpolate``) and the minibatch helpers;
 - containers for the training loop: ``Critic`` (WDAIL) and ``Discriminator`` (GAIL), each
   holding the MLP spec, its parameters, an Adam optimiser and the settings, with
-  ``loss_and_grads``, ``update`` (one minibatch step), ``fit`` (epochs over a policy buffer),
-  ``values``, ``reward`` and ``state_dict`` / ``load_state_dict``.
+  ``loss_and_grads``, ``step`` (one Adam step on given rows), ``update`` (one step on rows it
+  draws), ``fit`` (epochs over a policy buffer), ``values``, ``reward`` and ``state_dict`` /
+  ``load_state_dict``.
 """
 from __future__ import annotations
 
@@ -94,27 +95,37 @@ class _Adversary:
         pass
 
     # -- training ---------------------------------------------------------------------------
-    def update(self, x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator,
-               batch_size: int | None = None) -> dict[str, float]:
-        """One Adam step on ``batch_size`` expert and ``batch_size`` policy rows drawn from the
-        given arrays (without replacement, or with replacement for a side that has fewer rows
-        than the batch). Returns the metrics of that minibatch, measured before the step:
-        ``loss``, ``w_estimate``, ``gp`` (L_gp, unscaled), ``grad_norm`` (global norm of the
-        parameter gradient), ``input_grad_norm`` and the loss-specific parts."""
-        bs = self.batch_size if batch_size is None else int(batch_size)
-        xe = sample_rows(np.asarray(x_expert, dtype=self.dtype), bs, rng)
-        xp = sample_rows(np.asarray(x_policy, dtype=self.dtype), bs, rng)
-        loss, parts, grads = self.loss_and_grads(xe, xp, rng)
+    def step(self, x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator) -> dict[str, float]:
+        """One Adam step on these expert and policy rows (fresh interpolates from ``rng``). Returns
+        the metrics of that minibatch, measured before the step: ``loss``, ``w_estimate``, ``gp``
+        (L_gp, unscaled), ``grad_norm`` (global norm of the parameter gradient),
+        ``input_grad_norm`` and the loss-specific parts."""
+        loss, parts, grads = self.loss_and_grads(x_expert, x_policy, rng)
         metrics = {"loss": loss, **parts, "grad_norm": global_norm(grads)}
         self.adam.step(self.params, grads)
         self._after_step()
         return metrics
 
+    def update(self, x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator,
+               batch_size: int | None = None) -> dict[str, float]:
+        """``step`` on ``batch_size`` expert and ``batch_size`` policy rows drawn from the given
+        arrays (``sample_rows``: without replacement, or with replacement for a side that has
+        fewer rows than the batch)."""
+        bs = self.batch_size if batch_size is None else int(batch_size)
+        xe = sample_rows(np.asarray(x_expert, dtype=self.dtype), bs, rng)
+        xp = sample_rows(np.asarray(x_policy, dtype=self.dtype), bs, rng)
+        return self.step(xe, xp, rng)
+
     def fit(self, x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator,
             epochs: int = 1, batch_size: int | None = None) -> dict[str, float]:
-        """``epochs`` passes over the policy buffer in shuffled minibatches, each paired with a
-        fresh expert minibatch (Algorithm 1's J critic updates; the authors use 5 epochs, 100
-        in the first 10 iterations). Returns the metrics averaged over all steps."""
+        """``epochs`` passes over the policy buffer in shuffled minibatches of ``batch_size``, each
+        paired with as many expert rows drawn afresh: one Adam step per minibatch, so
+        J = epochs · ⌈T / batch_size⌉ steps (Algorithm 1's J critic updates, lines 7–13). Returns
+        the metrics averaged over all steps.
+
+        Both minibatches are shuffled once more (``sample_rows`` of all their n rows, a
+        permutation) before their rows are paired for the interpolates: it changes which expert
+        row meets which policy row, not what either side holds, and the recorded runs drew it."""
         bs = self.batch_size if batch_size is None else int(batch_size)
         x_expert = np.asarray(x_expert, dtype=self.dtype)
         x_policy = np.asarray(x_policy, dtype=self.dtype)
@@ -123,8 +134,10 @@ class _Adversary:
             perm = rng.permutation(x_policy.shape[0])
             for start in range(0, len(perm), bs):
                 xp = x_policy[perm[start:start + bs]]
-                xe = sample_rows(x_expert, xp.shape[0], rng)
-                history.append(self.update(xe, xp, rng, batch_size=xp.shape[0]))
+                n = xp.shape[0]
+                xe = sample_rows(x_expert, n, rng)
+                xe, xp = sample_rows(xe, n, rng), sample_rows(xp, n, rng)  # the shuffle once more
+                history.append(self.step(xe, xp, rng))
         return {k: float(np.mean([h[k] for h in history])) for k in history[0]} if history else {}
 
     # -- inference --------------------------------------------------------------------------
@@ -133,7 +146,7 @@ class _Adversary:
         return self.net.predict(self.params, np.asarray(x, dtype=self.dtype))[:, 0].astype(np.float64)
 
     def reward(self, x: np.ndarray, shape: str) -> np.ndarray:
-        """f(D(x)) for a reward shape of ``wdail_np.rewards`` -> (N,)."""
+        """f(D(x)) for a reward shape of ``wdail_np.imitation.rewards`` -> (N,)."""
         return compute_reward(shape, self.values(x))
 
     # -- checkpoints ------------------------------------------------------------------------
@@ -160,22 +173,10 @@ class Critic(_Adversary):
     Adam (lr 1e-3) on minibatches of 128 expert and 128 policy pairs to maximise
     L_wd − λ L_gp (paper Eq. 11–13, λ = 10): the authors' settings.
 
-    ``lipschitz`` chooses how the 1-Lipschitz constraint is approximated:
-    "gp" (gradient penalty, the paper), "clip" (weight clipping to [−clip_value, clip_value]
-    after each step, the original WGAN; no penalty) or "none".
-
-    ``zero_output=True`` zeroes the output layer, so training starts from D ≡ 0: then g = 0,
-    the penalty's gradient is 0 (the ‖g‖ = 0 guard) and the first step follows L_wd alone,
-    giving D the right orientation (higher on the expert). This matters in 1-D: there the
-    penalty cannot turn the slope D′ around without crossing D′ = 0, a barrier of height λ,
-    so from a random start with the wrong sign the critic settles at |D′| ≈ 1 − W/2λ,
-    pointing the wrong way, and reports w ≈ −W(1 − W/2λ) (notebook 03). In higher
-    dimensions g can rotate around 0. The default (False) keeps the authors' PyTorch
-    initialisation, where every parameter moves from the first step on.
-
-    The estimate is biased upwards: with the penalty the optimum trades a little slope for
-    L_wd. For a 1-D shift by W the best critic has |D′| = 1 + W/2λ, so w ≈ W(1 + W/2λ):
-    5 % high at W = 1, λ = 10.
+    Two options serve chapter 3's one-dimensional experiments and no run: ``lipschitz`` "clip"
+    (the original WGAN's weight clipping to ±``clip_value`` after each step, no penalty) or
+    "none" instead of "gp" (the penalty, the paper); ``zero_output=True`` starts from D ≡ 0 (the
+    output layer zeroed), which chapter 3 explains.
     """
 
     kind = "critic"

@@ -6,7 +6,8 @@
 ``input_gradient`` is the first sweep (it computes g = ∂D/∂x), ``gradient_penalty`` the penalty
 and its gradient ∂P/∂g, ``input_gradient_backward`` the second sweep (it pushes ∂P/∂g back to
 every parameter). Both sweeps are written out by hand; the second is exact for smooth
-activations (tanh), where f″ ≠ 0. Chapter 2 derives them; ``critic`` uses them in the losses.
+activations (tanh), where f″ ≠ 0. Chapter 2 derives them; the losses of ``adversary_losses`` use
+them for the penalty.
 """
 from __future__ import annotations
 
@@ -77,7 +78,7 @@ def input_gradient(net: MLP, params: dict, x: np.ndarray):
 # ---------------------------------------------------------------------------------------------
 # Second sweep: double backprop of a scalar P(g)
 # ---------------------------------------------------------------------------------------------
-def input_gradient_backward(dg: np.ndarray, cache: InputGradCache, second_derivative: bool = True):
+def input_gradient_backward(dg: np.ndarray, cache: InputGradCache):
     """Gradient of a scalar P(g) with respect to every parameter (and x), given dg = ∂P/∂g.
 
     Returns ``(dx, grads)``, grads keyed like the parameters. The first sweep (see
@@ -100,9 +101,8 @@ def input_gradient_backward(dg: np.ndarray, cache: InputGradCache, second_deriva
         W̄_ℓ  += h_ℓᵀ dz_ℓ;   b̄_ℓ += Σ_n dz_ℓ;   dh_ℓ = dz_ℓ W_ℓᵀ;   dx = dh_0
 
     The z̄ terms carry f″. They vanish for ReLU (f″ = 0 almost everywhere), which is why an
-    implementation that forgets them passes every ReLU test and is wrong for tanh.
-    ``second_derivative=False`` drops them on purpose (z̄_ℓ = 0): that wrong version exists
-    only so tests and notebook 02 can show that a tanh check catches it and a ReLU one does not.
+    implementation that forgets them passes every ReLU test and is wrong for tanh (that mistake
+    is in the homework's catalogue, ``teaching.homework.mistakes.without_second_derivative``).
     """
     hs, zs, ss, us, params, acts = cache.hs, cache.zs, cache.ss, cache.us, cache.params, cache.acts
     dfs = cache.dfs if cache.dfs is not None else [a.df(z) for a, z in zip(acts, zs)]
@@ -119,10 +119,7 @@ def input_gradient_backward(dg: np.ndarray, cache: InputGradCache, second_deriva
         W = params[f"W{l}"]
         ds = du @ W  # s̄ = ū W                                         (N, n_ℓ₊₁)
         grads[f"W{l}"] += du.T @ ss[l]  # W̄ += ūᵀ s                      (n_ℓ, n_ℓ₊₁)
-        if second_derivative:
-            dz_direct[l] = ds * us[l + 1] * d2fs[l]  # z̄ = s̄ ⊙ u ⊙ f″(z)
-        else:
-            dz_direct[l] = np.zeros_like(ds)  # the deliberate bug: no f″ term
+        dz_direct[l] = ds * us[l + 1] * d2fs[l]  # z̄ = s̄ ⊙ u ⊙ f″(z)
         du = ds * dfs[l]  # ū_ℓ₊₁ = s̄ ⊙ f′(z)                           (N, n_ℓ₊₁)
 
     # (b) ordinary backward through the forward pass, top to bottom

@@ -33,9 +33,9 @@ in floating point: that is where NaN comes from once D saturates.
 Signs matter (notes §3.3): a positive reward pays the agent to stay alive, a negative one to
 end the episode. ``list_shapes`` gives the sign of each shape for the UI.
 
-Reward normalisation (the authors' option, off by default): divide by a running std of the
-discounted return with ``ReturnNormalizer`` (re-exported here from ``wdail_np.normalizers``):
-``ReturnNormalizer(gamma).scale(compute_reward(name, x), dones)``.
+Reward normalisation (on in every WDAIL and GAIL run, ``imitation.wdail.algorithm_1``): divide by a
+running std of the discounted return with ``ReturnNormalizer`` (re-exported here from
+``wdail_np.rl.normalizers``): ``ReturnNormalizer(gamma).scale(compute_reward(name, x), dones)``.
 """
 from __future__ import annotations
 
@@ -45,17 +45,13 @@ from typing import Callable
 import numpy as np
 
 from ..nn.layers import _sigmoid
+from ..nn.losses import softplus as _softplus
 from ..rl.normalizers import ReturnNormalizer
 
 __all__ = ["EXP_CAP", "SHAPES", "PAPER_SHAPES", "REWARD_INPUTS", "RewardShape", "ReturnNormalizer",
            "compute_reward", "list_shapes", "reward_fn", "reward_input"]
 
 EXP_CAP = 50.0  # largest exponent of exp / neg_exp; |reward| ≤ e^50 ≈ 5.2e21
-
-
-def _softplus(x):
-    """log(1 + e^x) without overflow."""
-    return np.maximum(x, 0.0) + np.log1p(np.exp(-np.abs(x)))
 
 
 def linear(x):

@@ -13,13 +13,14 @@ def mse_loss(pred: np.ndarray, target: np.ndarray):
     return float(np.mean(diff * diff)), 2.0 * diff / diff.size
 
 
-def bce_with_logits(logits: np.ndarray, labels: np.ndarray):
-    """Binary cross-entropy on logits, averaged:  L = mean(softplus(z) - y z).
+def softplus(z):
+    """log(1 + e^z) = max(z, 0) + log1p(e^{-|z|}), which never overflows (|z| = 1e3 is fine)."""
+    return np.maximum(z, 0.0) + np.log1p(np.exp(-np.abs(z)))
 
-    softplus(z) = log(1 + e^z) = max(z, 0) + log1p(e^{-|z|}) never overflows (|z| = 1e3 is fine).
-    dL/dz = (σ(z) - y) / n.
-    """
+
+def bce_with_logits(logits: np.ndarray, labels: np.ndarray):
+    """Binary cross-entropy on logits, averaged:  L = mean(softplus(z) - y z);  dL/dz = (σ(z) - y) / n."""
     assert logits.shape == labels.shape, f"logits {logits.shape} vs labels {labels.shape}"
     z, y = logits, labels
-    per = np.maximum(z, 0.0) + np.log1p(np.exp(-np.abs(z))) - y * z
+    per = softplus(z) - y * z
     return float(np.mean(per)), (_sigmoid(z) - y) / z.size

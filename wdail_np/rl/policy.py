@@ -8,7 +8,6 @@ without its normaliser sees inputs on the wrong scale).
 from __future__ import annotations
 
 import json
-import os
 
 import numpy as np
 
@@ -46,9 +45,14 @@ class GaussianPolicy:
         """Raw observation(s) -> action(s). Deterministic: the mean; else a Gaussian sample."""
         obs = np.asarray(obs, dtype=np.float64)
         single = obs.ndim == 1
-        mu = self.mean(self.obs_norm(obs.reshape(-1, self.obs_dim)))
-        a = mu if deterministic else gaussian_sample(mu, self.params["log_std"], rng)
+        obs_n = self.obs_norm(obs.reshape(-1, self.obs_dim))
+        a = self.mean(obs_n) if deterministic else self.sample(obs_n, rng)
         return a[0] if single else a
+
+    def sample(self, obs_n: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """a ~ π(·|s) = μ(s) + σ ⊙ ξ, ξ ~ N(0, I), for already-normalised observations (N, obs_dim):
+        the one sampler (``act`` and the rollout call it)."""
+        return gaussian_sample(self.mean(obs_n), self.params["log_std"], rng)
 
     def log_prob(self, obs_n: np.ndarray, actions: np.ndarray) -> np.ndarray:
         return gaussian_log_prob(actions, self.mean(obs_n), self.params["log_std"])

@@ -18,11 +18,11 @@ Backward, per sample (n = minibatch size):
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..nn.distributions import gaussian_entropy, gaussian_log_prob, gaussian_log_prob_backward
+from ..nn.distributions import gaussian_entropy, gaussian_entropy_backward, gaussian_log_prob, gaussian_log_prob_backward
 from ..nn.mlp import MLP
 from ..nn.optim import Adam, linear_schedule
 from .normalizers import ReturnNormalizer
@@ -157,7 +157,7 @@ def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dic
     dlogp = dratio * ratio
     dmu, dlog_std = log_prob_backward(dlogp, actions, mu, log_std)
     _, gpi = policy.net.backward(dmu, pcache, need_dx=False)
-    gpi["log_std"] = dlog_std - cfg.ent_coef                           # ∂(−c_H H)/∂ℓ = −c_H
+    gpi["log_std"] = dlog_std + gaussian_entropy_backward(-cfg.ent_coef, log_std)  # ∂(−c_H H)/∂ℓ = −c_H
     _, gvf = vnet.backward((cfg.vf_coef * dv)[:, None], vcache, need_dx=False)
     grads = {f"pi/{k}": g for k, g in gpi.items()}
     grads.update({f"vf/{k}": g for k, g in gvf.items()})
@@ -189,9 +189,7 @@ class PPO:
     def __init__(self, obs_dim: int, act_dim: int, cfg: PPOConfig, rng: np.random.Generator, total_iters: int,
                  overrides: dict | None = None):
         self.cfg = cfg
-        fns = {"gae": gae, "clipped_surrogate": clipped_surrogate,
-               "gaussian_log_prob_backward": gaussian_log_prob_backward}
-        self.fns = {k: (overrides or {}).get(k, f) for k, f in fns.items()}  # what update uses
+        self.overrides = dict(overrides or {})  # {name of OVERRIDABLE: function}: used in place of ours
         self.policy = GaussianPolicy(obs_dim, act_dim, cfg.hidden, cfg.activation, rng, init=cfg.init,
                                      log_std_init=cfg.log_std_init, out_gain=cfg.pi_out_gain, obs_clip=cfg.obs_clip)
         self.vnet = MLP((obs_dim, *cfg.hidden, 1), activation=cfg.activation)
@@ -226,7 +224,7 @@ class PPO:
             rewards = self.ret_norm.scale(rewards, ro.dones)
         values = self.values(ro.obs_n)
         next_values = self.values(ro.next_obs_n)
-        adv, returns = self.fns["gae"](rewards, values, next_values, ro.terminated, ro.truncated, cfg.gamma,
+        adv, returns = self.overrides.get("gae", gae)(rewards, values, next_values, ro.terminated, ro.truncated, cfg.gamma,
                                        cfg.gae_lambda)
         if cfg.norm_adv == "batch":
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
@@ -246,7 +244,9 @@ class PPO:
                 mb = {"obs_n": ro.obs_n[idx], "actions": ro.actions[idx], "logp_old": logp_old[idx],
                       "adv": a, "returns": returns[idx], "values_old": values[idx]}
                 m, grads = ppo_loss_and_grads(self.policy, self.vnet, self.vparams, mb, cfg,
-                                              self.fns["clipped_surrogate"], self.fns["gaussian_log_prob_backward"])
+                                              self.overrides.get("clipped_surrogate", clipped_surrogate),
+                                              self.overrides.get("gaussian_log_prob_backward",
+                                                                 gaussian_log_prob_backward))
                 m["grad_norm"] = self.opt.step(params, grads, lr=lr, max_grad_norm=cfg.max_grad_norm)
                 for k, val in m.items():
                     sums[k] = sums.get(k, 0.0) + val

@@ -62,15 +62,12 @@ class Runner:
         rewards = np.empty(T)
         terminated = np.zeros(T, dtype=bool)
         truncated = np.zeros(T, dtype=bool)
-        noise = np.exp(policy.params["log_std"]) * rng.standard_normal((T, self.act_dim))
         normalize = policy.obs_norm.step_normalizer()  # the statistics of this rollout, for every step
-        net, params = policy.net, policy.params
-        low, high = env.action_space.low, env.action_space.high
         ep_returns, ep_lengths = [], []
         o = self.obs
         for t in range(T):
-            a = net.predict(params, normalize(o)[None])[0] + noise[t]
-            o2, r, term, trunc, _ = env.step(np.minimum(np.maximum(a, low), high))
+            a = policy.sample(normalize(o)[None], rng)[0]  # a_t ~ π_θold(·|s_t)
+            o2, r, term, trunc, _ = env.step(clip_action(env, a))
             obs[t], actions[t], rewards[t], next_obs[t] = o, a, r, o2
             self.ep_return += r
             self.ep_length += 1

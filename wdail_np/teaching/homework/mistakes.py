@@ -79,6 +79,12 @@ def _direct_w_terms(dg, cache) -> dict:
     return terms
 
 
+def without_second_derivative(dg, cache):
+    """The second sweep with its f″ terms dropped (z̄_ℓ = 0, numpy-ml's WGAN-GP): f″ read as 0 at
+    every layer. Exact for ReLU, tens of percent off for tanh (chapter 2)."""
+    return input_gradient_backward(dg, cache._replace(d2fs=[np.zeros_like(z) for z in cache.zs]))
+
+
 def _without_direct_w(dg, cache):
     dx, grads = input_gradient_backward(dg, cache)
     direct = _direct_w_terms(dg, cache)
@@ -202,7 +208,7 @@ MISTAKES: dict[str, tuple[Mistake, ...]] = {
     "input_gradient_backward": (
         Mistake("missing f″ term", "z̄_ℓ = s̄_ℓ ⊙ u_ℓ₊₁ ⊙ f″(z_ℓ) enters the ordinary backward at every layer "
                 "(it vanishes for ReLU, not for tanh)",
-                lambda dg, cache: input_gradient_backward(dg, cache, second_derivative=False)),
+                without_second_derivative),
         Mistake("missing the direct W term", "u_ℓ = s_ℓ W_ℓᵀ reads W_ℓ itself: W̄_ℓ += ū_ℓᵀ s_ℓ",
                 _without_direct_w),
     ),
