@@ -9,21 +9,23 @@ import numpy as np
 import pytest
 
 from wdail_np.experiments import benchmark as B
-from wdail_np.imitation.config import DEFAULT_OBS_NORM, OBS_NORMS
+from wdail_np.imitation.config import DEFAULT_OBS_NORM
 from wdail_np.rl.files import write_json
 
 from test_results_io import fake_run as _fake_run  # the results tests' fake run folders (same folder, on sys.path)
 
 
-TODAY = {"reward_input": "standardized", "leave_out_weak": 0.5, "critic_norm_expert": OBS_NORMS[DEFAULT_OBS_NORM][2]}
-FROZEN = {"critic_norm_expert": False}  # --obs-norm frozen, the default until 2026-12-21 (the candidates pin it)
+TODAY = {"reward_input": "standardized", "leave_out_weak": 0.5, "obs_norm": DEFAULT_OBS_NORM}
+FROZEN = {"obs_norm": "frozen"}  # the default until 2026-12-21 (the candidates pin it)
+LEGACY_FROZEN = {"obs_norm": None, "critic_norm_expert": False}  # the same, recorded before obs_norm existed
 
 
 def fake_run(*args, settings=None, **kw):
     """A fake run made with today's defaults (the fake record names only a few settings, and a record
-    without ``reward_input``, ``leave_out_weak`` or ``critic_norm_expert`` is a run from before it
-    existed), plus ``settings``."""
-    return _fake_run(*args, settings={**TODAY, **(settings or {})}, **kw)
+    without ``reward_input``, ``leave_out_weak`` or ``obs_norm`` is a run from before it existed),
+    plus ``settings`` (None: the field is left out)."""
+    settings = {**TODAY, **(settings or {})}
+    return _fake_run(*args, settings={k: v for k, v in settings.items() if v is not None}, **kw)
 
 
 @pytest.fixture
@@ -109,7 +111,7 @@ def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
     assert B.benchmark_main(root, log=lines.append, candidate=name) == 0
     saved = json.load(open(os.path.join(root, name, "benchmark.json")))
     assert saved["command"].endswith("--out wdail_np/results/robust_candidate_ce1 --critic-epochs 1 --obs-norm frozen")
-    assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 5 (want 1)", "critic_norm_expert True (want False)"]
+    assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 5 (want 1)", "obs_norm frozen_critic_expert (want frozen)"]
     hc = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("HalfCheetah-v5", 4))
     assert hc["scores"] == [0.88] and saved["demo_seeds"] == []  # the demo seeds belong to the default
     md = open(os.path.join(root, name, "benchmark.md")).read()
@@ -128,29 +130,29 @@ def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
 
 def test_the_observation_statistics_candidate_counts_only_runs_with_running_statistics(root):
     name = "robust_candidate_obsnorm"
-    running = {"ppo": {"freeze_obs_norm_after": None, "norm_reward": True}, **FROZEN}
+    running = {"ppo": {"freeze_obs_norm_after": None, "norm_reward": True}, **LEGACY_FROZEN}  # a record from before obs_norm
     fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 0, [0.4, 0.93], settings=running)
-    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 1, [0.4, 0.5], settings=FROZEN)  # frozen
+    fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 1, [0.4, 0.5], settings=LEGACY_FROZEN)  # frozen
     left_out = []
     cells = B.benchmark_runs(root, folder=name, left_out=left_out)
     assert [r.final_score for r in cells[("HalfCheetah-v5", 4)]] == [0.93]
-    assert [why for _, why in left_out] == ["ppo.freeze_obs_norm_after 10 (want None)"]
+    assert [why for _, why in left_out] == ["obs_norm frozen (want running)"]
     ce1 = B.candidate_config("robust_candidate_ce1")
-    assert B.candidate_config(name)["ppo"].freeze_obs_norm_after is None and ce1["critic_epochs"] == 1
-    assert ce1["ppo"].freeze_obs_norm_after == 10 and not ce1["critic_norm_expert"] and not ce1["obs_norm_expert"]
+    assert B.candidate_config(name)["obs_norm"] == "running" and ce1["critic_epochs"] == 1
+    assert ce1["obs_norm"] == "frozen"
     assert B.benchmark_command(name).endswith("--out wdail_np/results/robust_candidate_obsnorm --obs-norm running")
     assert B.off_default(os.path.join(root, B.FOLDER, "Hopper-v5", "wdail-exp-n4-s0")) == []  # today's default
 
 
 def test_the_expert_statistics_candidate_counts_only_runs_that_took_in_the_expert(root):
     name = "robust_candidate_obsexpert"
-    fake_run(os.path.join(root, name), "Hopper-v5", "wdail", "exp", 4, 0, [0.4, 0.99], settings={"obs_norm_expert": True, **FROZEN})
-    fake_run(os.path.join(root, name), "Hopper-v5", "wdail", "exp", 4, 1, [0.4, 0.5], settings=FROZEN)  # no field: from before
+    fake_run(os.path.join(root, name), "Hopper-v5", "wdail", "exp", 4, 0, [0.4, 0.99], settings={"obs_norm_expert": True, **LEGACY_FROZEN})
+    fake_run(os.path.join(root, name), "Hopper-v5", "wdail", "exp", 4, 1, [0.4, 0.5], settings=LEGACY_FROZEN)  # no field: from before
     left_out = []
     cells = B.benchmark_runs(root, folder=name, left_out=left_out)
     assert [r.final_score for r in cells[("Hopper-v5", 4)]] == [0.99]
-    assert [why for _, why in left_out] == ["obs_norm_expert False (want True)"]
-    assert B.candidate_config(name)["obs_norm_expert"] is True and B.candidate_config(name)["ppo"].freeze_obs_norm_after == 10
+    assert [why for _, why in left_out] == ["obs_norm frozen (want frozen_expert)"]
+    assert B.candidate_config(name)["obs_norm"] == "frozen_expert"
     assert B.benchmark_command(name).endswith("--out wdail_np/results/robust_candidate_obsexpert --obs-norm frozen_expert")
     assert B.benchmark_command(name).endswith("--obs-norm frozen_expert")
 
@@ -160,7 +162,7 @@ def test_the_former_default_is_read_from_its_own_folder_and_leaves_the_default(r
     until 2026-12-21) is not a run of it, and counts in ``robust_frozen`` only."""
     assert DEFAULT_OBS_NORM == "frozen_critic_expert" and B.candidate_config(B.FOLDER) == {}
     old = fake_run(os.path.join(root, B.FOLDER), "HalfCheetah-v5", "wdail", "exp", 1, 0, [0.4, 0.9], settings=FROZEN)
-    assert B.off_default(old) == ["critic_norm_expert False (want True)"]
+    assert B.off_default(old) == ["obs_norm frozen (want frozen_critic_expert)"]
     fake_run(os.path.join(root, "robust_frozen"), "HalfCheetah-v5", "wdail", "exp", 1, 0, [0.4, 0.9], settings=FROZEN)
     fake_run(os.path.join(root, "robust_frozen"), "HalfCheetah-v5", "wdail", "exp", 1, 1, [0.4, 0.7])  # today's: out
     os.makedirs(os.path.join(root, "robust_frozen", "demo_seeds"))
@@ -168,7 +170,7 @@ def test_the_former_default_is_read_from_its_own_folder_and_leaves_the_default(r
     assert B.benchmark_main(root, log=lambda *a: None, candidate="robust_frozen") == 0
     saved = json.load(open(os.path.join(root, "robust_frozen", "benchmark.json")))
     hc = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("HalfCheetah-v5", 1))
-    assert hc["scores"] == [0.9] and [x["why"] for x in saved["left_out"]] == ["critic_norm_expert True (want False)"]
+    assert hc["scores"] == [0.9] and [x["why"] for x in saved["left_out"]] == ["obs_norm frozen_critic_expert (want frozen)"]
     assert saved["command"].endswith("--out wdail_np/results/robust_frozen --obs-norm frozen")
     assert saved["demo_seeds"][0]["final"] == 0.96  # its own demo seeds
     md = open(os.path.join(root, "robust_frozen", "benchmark.md")).read()
@@ -183,7 +185,7 @@ def test_the_former_default_is_read_from_its_own_folder_and_leaves_the_default(r
 def test_a_run_from_before_leave_out_weak_counts_where_the_rule_keeps_the_same_picks(tmp_path, picked, counts):
     out = os.path.join(str(tmp_path / "results"), B.FOLDER)
     folder = _fake_run(out, "Hopper-v5", "wdail", "exp", 4, 0, [0.5, 0.9],
-                       settings={"reward_input": "standardized", "critic_norm_expert": TODAY["critic_norm_expert"]})
+                       settings={"reward_input": "standardized", "critic_norm_expert": True})  # before obs_norm
     if picked is not None:
         with open(os.path.join(folder, "summary.json")) as f:
             s = json.load(f)
@@ -200,13 +202,13 @@ def test_gails_benchmark_is_the_same_grid_with_gail_and_todays_defaults(root):
     for seed, score in enumerate([0.98, 0.91]):
         fake_run(out, "Hopper-v5", "gail", None, 4, seed, [0.4, score], settings=gail)
     fake_run(out, "Hopper-v5", "gail", None, 4, 2, [0.4, 0.3], settings={**gail, "critic_epochs": 7})  # off the default
-    fake_run(out, "Hopper-v5", "gail", None, 4, 3, [0.4, 0.5], settings={**gail, **FROZEN})  # the old statistics
+    fake_run(out, "Hopper-v5", "gail", None, 4, 3, [0.4, 0.5], settings={**gail, **LEGACY_FROZEN})  # the old statistics
     fake_run(out, "Hopper-v5", "wdail", "exp", 4, 4, [0.4, 0.99])  # not a cell of GAIL's grid
     lines = []
     assert B.benchmark_main(root, log=lines.append, algo="gail") == 0
     saved = json.load(open(os.path.join(out, "benchmark.json")))
     assert saved["command"] == B.BENCHMARK["command"].replace("--algos wdail", "--algos gail").replace(B.FOLDER, name)
-    assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 7 (want 5)", "critic_norm_expert False (want True)"]
+    assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 7 (want 5)", "obs_norm frozen (want frozen_critic_expert)"]
     hop = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("Hopper-v5", 4))
     assert hop["scores"] == [0.98, 0.91] and saved["demo_seeds"] == []
     md = open(os.path.join(out, "benchmark.md")).read()

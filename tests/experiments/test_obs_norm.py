@@ -8,75 +8,72 @@ import pytest
 
 from wdail_np.cli import main as cli_main
 from wdail_np.experiments.grids import EXPERIMENTS
-from wdail_np.experiments.resume import saved_setting
+from wdail_np.experiments.resume import config_from_record, LEGACY, recorded_obs_norm, saved_setting
 from wdail_np.experiments.results import observation_views
 from wdail_np.experiments.sweep import command_line, grid, grid_settings, sweep_main
 from wdail_np.experiments.train import train_main
-from wdail_np.imitation.config import (DEFAULT_OBS_NORM, imitation_ppo, ImitationConfig, LEGACY, obs_norm_fields,
-                                      obs_norm_name, OBS_NORMS)
+from wdail_np.imitation.config import DEFAULT_OBS_NORM, expert_obs_count, FREEZE_AFTER, freeze_after, ImitationConfig, OBS_NORMS
 from wdail_np.imitation.wdail import AdversarialImitation
 from wdail_np.rl.ppo import PPOConfig
 from wdail_np.rl.training import load_checkpoint
 
 
-def test_each_name_is_a_freeze_count_and_two_expert_flags_and_reads_back_from_a_record():
-    assert OBS_NORMS == {"running": (None, False, False), "frozen": (10, False, False), "frozen_expert": (10, True, False),
-                         "frozen_critic_expert": (10, False, True)}
-    for name, (after, expert, critic_expert) in OBS_NORMS.items():
-        fields = obs_norm_fields(name)
-        assert fields["ppo"].freeze_obs_norm_after == after and fields["obs_norm_expert"] == expert
-        assert fields["critic_norm_expert"] == critic_expert
-        assert imitation_ppo(name).freeze_obs_norm_after == after and obs_norm_name(after, expert, critic_expert) == name
-        record = ImitationConfig(**fields).to_dict()
-        assert saved_setting(record, "obs_norm") == name
-    assert obs_norm_fields("running", PPOConfig(lr=1e-4))["ppo"].lr == 1e-4  # the PPO settings given are kept
-    # a record from before obs_norm_expert existed took in no expert states
+def test_each_name_is_one_field_that_reads_back_from_a_record_old_or_new():
+    assert OBS_NORMS == ("running", "frozen", "frozen_expert", "frozen_critic_expert") and FREEZE_AFTER == 10
+    for name in OBS_NORMS:
+        record = ImitationConfig(obs_norm=name).to_dict()
+        assert record["obs_norm"] == name and saved_setting(record, "obs_norm") == name
+        assert config_from_record(record).obs_norm == name
+        assert freeze_after(name) == (None if name == "running" else 10)
+    # a record from before obs_norm said it in three fields (absent flags: False)
+    old = {(None, False, False): "running", (10, False, False): "frozen", (10, True, False): "frozen_expert",
+           (10, False, True): "frozen_critic_expert"}
+    for (after, expert, critic_expert), name in old.items():
+        record = {"algo": "wdail", "ppo": {"freeze_obs_norm_after": after}, "obs_norm_expert": expert,
+                  "critic_norm_expert": critic_expert}
+        assert saved_setting(record, "obs_norm") == name and config_from_record(record).obs_norm == name
     assert saved_setting({"algo": "wdail", "ppo": {"freeze_obs_norm_after": 10}}, "obs_norm") == "frozen"
-    assert LEGACY["obs_norm_expert"] is False and LEGACY["critic_norm_expert"] is False
-    assert obs_norm_name(3) == "frozen after 3 iterations"  # a count no name stands for is not passed off as one
-    assert obs_norm_name(3, True) == "frozen after 3 iterations with the expert's states"
-    assert obs_norm_name(3, False, True) == "frozen after 3 iterations with the expert's states in the critic's"
+    assert "obs_norm_expert" not in LEGACY and "critic_norm_expert" not in LEGACY
+    # a count no name stands for is not passed off as one, and is refused as a config
+    assert recorded_obs_norm({"ppo": {"freeze_obs_norm_after": 3}}) == "frozen after 3 iterations"
+    assert recorded_obs_norm({"ppo": {"freeze_obs_norm_after": 3}, "obs_norm_expert": True}) == \
+        "frozen after 3 iterations with the expert's states"
+    assert recorded_obs_norm({"ppo": {"freeze_obs_norm_after": 3}, "critic_norm_expert": True}) == \
+        "frozen after 3 iterations with the expert's states in the critic's"
+    with pytest.raises(ValueError, match="frozen after 200 iterations: no --obs-norm"):
+        config_from_record({"env_id": "Hopper-v5", "ppo": {"freeze_obs_norm_after": 200}})
     assert saved_setting({"algo": "bc", "ppo": {"freeze_obs_norm_after": 10}}, "obs_norm") is None
     d = ImitationConfig()
-    assert (d.ppo.freeze_obs_norm_after, d.obs_norm_expert, d.critic_norm_expert) == OBS_NORMS[DEFAULT_OBS_NORM]
-    assert d.expert_obs_count == 10 * 2048  # the expert's states count as the learner's before the freeze
+    assert d.obs_norm == DEFAULT_OBS_NORM == "frozen_critic_expert"
+    assert expert_obs_count(d) == 10 * 2048  # the expert's states count as the learner's before the freeze
+    assert expert_obs_count(ImitationConfig(obs_norm="frozen")) == 0
     with pytest.raises(ValueError, match="--obs-norm"):
-        imitation_ppo("sideways")
-    for flag in ("obs_norm_expert", "critic_norm_expert"):
-        with pytest.raises(ValueError, match=f"{flag} .*needs statistics that freeze"):
-            ImitationConfig(**{"obs_norm_expert": False, "critic_norm_expert": False, flag: True}, ppo=imitation_ppo("running"))
-    with pytest.raises(ValueError, match="count them twice"):
-        ImitationConfig(obs_norm_expert=True, critic_norm_expert=True)
-    # left unset, critic_norm_expert is on wherever it can be: frozen statistics without the expert's states
-    unset = lambda **kw: saved_setting(ImitationConfig(**kw).to_dict(), "obs_norm")
-    assert unset() == DEFAULT_OBS_NORM == "frozen_critic_expert" and unset(ppo=imitation_ppo("frozen")) == DEFAULT_OBS_NORM
-    assert unset(obs_norm_expert=True) == "frozen_expert" and unset(ppo=imitation_ppo("running")) == "running"
-    assert unset(ppo=PPOConfig()) == "running" and ImitationConfig(ppo=PPOConfig()).to_dict()["critic_norm_expert"] is False
-    assert unset(critic_norm_expert=False) == "frozen"  # the default until 2026-12-21, by name
+        ImitationConfig(obs_norm="sideways")
 
 
 @pytest.mark.parametrize("expert", [False, True])
 def test_frozen_expert_statistics_hold_the_expert_and_the_learner_at_equal_shares(expert):
-    ppo = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, freeze_obs_norm_after=2, norm_reward=True)
-    run = AdversarialImitation(ImitationConfig(env_id="InvertedPendulum-v5", num_trajs=2, steps=4 * 64, warmup_iters=0,
-                                               critic_epochs=1, eval_every=10 ** 6, obs_norm_expert=expert,
-                                               critic_norm_expert=False, ppo=ppo))
+    ppo = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, norm_reward=True)
+    run = AdversarialImitation(ImitationConfig(env_id="InvertedPendulum-v5", num_trajs=2, steps=12 * 64, warmup_iters=0,
+                                               critic_epochs=1, eval_every=10 ** 6,
+                                               obs_norm="frozen_expert" if expert else "frozen", ppo=ppo))
     norm, expert_obs = run.agent.policy.obs_norm, run.demos.obs
-    if expert:  # before any rollout: the expert's states alone, counted as the 2 rollouts to come
-        c, mu = 1e-4 + 128, expert_obs.mean(axis=0)  # merged with the prior: count 1e-4 at mean 0, variance 1
-        assert np.isclose(norm.rms.count, c) and np.allclose(norm.rms.mean, 128 * mu / c, rtol=1e-12)
-        assert np.allclose(norm.rms.var, (1e-4 + 128 * expert_obs.var(axis=0) + 1e-4 * 128 / c * mu ** 2) / c, rtol=1e-12)
+    n = FREEZE_AFTER * 64  # the learner's states the statistics take in: those of the first 10 rollouts
+    if expert:  # before any rollout: the expert's states alone, counted as the 10 rollouts to come
+        c, mu = 1e-4 + n, expert_obs.mean(axis=0)  # merged with the prior: count 1e-4 at mean 0, variance 1
+        assert np.isclose(norm.rms.count, c) and np.allclose(norm.rms.mean, n * mu / c, rtol=1e-12)
+        assert np.allclose(norm.rms.var, (1e-4 + n * expert_obs.var(axis=0) + 1e-4 * n / c * mu ** 2) / c, rtol=1e-12)
     else:
         assert norm.rms.count < 1e-3 and np.all(norm.rms.mean == 0)
     taken, update = [], norm.update
     norm.update = lambda obs, count=None: (taken.append(np.array(obs)) if not norm.frozen else None, update(obs, count))
-    for _ in range(4):
+    for _ in range(12):
         run.iteration()
     learner = np.concatenate(taken)
-    assert norm.frozen and len(learner) == 2 * 64  # 2 rollouts taken in, then frozen
-    # the moments of every state taken in, the expert's counted 128 times their mean and variance
+    assert norm.frozen and len(learner) == n  # 10 rollouts taken in, then frozen
+    # the moments of every state taken in, the expert's counted n times their mean and variance
     # (and the prior: count 1e-4 at mean 0, variance 1)
-    w = 2 * 64 * expert
+    w = n * expert
     count = 1e-4 + w + len(learner)
     mean = (w * expert_obs.mean(axis=0) + learner.sum(axis=0)) / count
     second = (1e-4 + w * (expert_obs.var(axis=0) + expert_obs.mean(axis=0) ** 2) + (learner ** 2).sum(axis=0)) / count
@@ -86,20 +83,20 @@ def test_frozen_expert_statistics_hold_the_expert_and_the_learner_at_equal_share
 
 
 def test_frozen_critic_expert_gives_the_critic_the_expert_share_and_leaves_the_policy_frozen():
-    ppo = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, freeze_obs_norm_after=2, norm_reward=True)
-    common = dict(env_id="InvertedPendulum-v5", num_trajs=2, steps=4 * 64, warmup_iters=0, critic_epochs=1,
+    ppo = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, norm_reward=True)
+    common = dict(env_id="InvertedPendulum-v5", num_trajs=2, steps=12 * 64, warmup_iters=0, critic_epochs=1,
                   eval_every=10 ** 6, ppo=ppo)
-    plain, run = (AdversarialImitation(ImitationConfig(**common, critic_norm_expert=on)) for on in (False, True))
+    plain, run = (AdversarialImitation(ImitationConfig(**common, obs_norm=name)) for name in ("frozen", "frozen_critic_expert"))
     seen = []  # the critic's inputs, each iteration
     fit = run.adversary.fit
     run.adversary.fit = lambda x_E, x_pi, *a, **k: (seen.append((x_E, x_pi)), fit(x_E, x_pi, *a, **k))[1]
-    mu_E, var_E, w = run.demos.obs.mean(axis=0), run.demos.obs.var(axis=0), 2 * 64
-    for i in range(4):
+    mu_E, var_E, w = run.demos.obs.mean(axis=0), run.demos.obs.var(axis=0), FREEZE_AFTER * 64
+    for i in range(12):
         plain.iteration(), run.iteration()
         p, c = run.agent.policy.obs_norm.rms, run.critic_norm().rms
         if i == 0:  # the same first rollout: the policy's statistics are the plain run's, no expert in them
             assert np.array_equal(p.mean, plain.agent.policy.obs_norm.rms.mean) and np.array_equal(p.var, plain.agent.policy.obs_norm.rms.var)
-        assert np.isclose(p.count, 1e-4 + 64 * min(i + 1, 2))  # the learner's states only, frozen after 2
+        assert np.isclose(p.count, 1e-4 + 64 * min(i + 1, FREEZE_AFTER))  # the learner's states only, frozen after 10
         # the critic's: the policy's moments and the expert's, counted w times
         count = p.count + w
         mean = (p.count * p.mean + w * mu_E) / count
@@ -172,7 +169,7 @@ def test_a_sweep_refuses_a_finished_run_made_with_the_other_statistics(tmp_path)
     assert not out.exists()
     _, argv = grid(["InvertedPendulum-v5"], ["wdail"], ["exp"], [1], [0], 2048, str(out), obs_norm="running")[0]
     (out / "InvertedPendulum-v5" / "wdail-exp-n1-s0").mkdir(parents=True)
-    cfg = ImitationConfig(env_id="InvertedPendulum-v5", num_trajs=1, steps=2048, **obs_norm_fields("frozen")).to_dict()
+    cfg = ImitationConfig(env_id="InvertedPendulum-v5", num_trajs=1, steps=2048, obs_norm="frozen").to_dict()
     cfg["subsample"] = int(grid_settings(argv)["subsample"])
     (out / "InvertedPendulum-v5" / "wdail-exp-n1-s0" / "config.json").write_text(json.dumps(cfg))
     (out / "InvertedPendulum-v5" / "wdail-exp-n1-s0" / "summary.json").write_text("{}")
@@ -189,8 +186,7 @@ def test_obs_norm_reaches_the_statistics_and_the_record(tmp_path, capsys, obs_no
                      "--eval-every", str(12 * 2048), "--eval-episodes", "1", "--obs-norm", obs_norm,
                      "--out", str(out)]) == 0
     record = json.load(open(out / "config.json"))
-    assert (record["ppo"]["freeze_obs_norm_after"], record["obs_norm_expert"],
-            record["critic_norm_expert"]) == OBS_NORMS[obs_norm]
+    assert record["obs_norm"] == obs_norm and "freeze_obs_norm_after" not in record["ppo"]
     state, _, _ = load_checkpoint(str(out / "checkpoint.npz"))
     norm = {k.rsplit("/", 1)[1]: v for k, v in state.items() if "obs_norm/" in k}
     assert bool(norm["frozen"]) == frozen

@@ -44,7 +44,7 @@ T = 512
 ITERS = 8
 # a tiny run: 8 iterations of 512 steps, critic warm-up of one epoch, an evaluation every 2 iterations
 SMALL = dict(steps=T * ITERS, warmup_iters=1, warmup_epochs=1, critic_epochs=1, eval_every=2 * T, eval_episodes=1)
-SMALL_PPO = dict(rollout_steps=T, freeze_obs_norm_after=10, norm_reward=True)
+SMALL_PPO = dict(rollout_steps=T, norm_reward=True)
 quiet = dict(log=lambda s: None)
 TIMING_KEYS = ("time_rollout", "time_critic", "time_ppo", "time_eval")
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from wdail_np.experiments.train import train_main
-from wdail_np.imitation.config import ImitationConfig
+from wdail_np.imitation.config import expert_obs_count, ImitationConfig
 from wdail_np.imitation.wdail import AdversarialImitation
 
 ENV = "InvertedPendulum-v5"
@@ -108,12 +108,12 @@ def test_gail_discriminator_gets_the_penalty_it_is_given(tmp_path, gp_lambda):
 
 @pytest.mark.parametrize("critic_expert", [False, True])
 def test_expert_states_go_through_the_learners_normaliser(critic_expert):
-    """The critic must see norm(s_E) with the *learner's* statistics (with ``critic_norm_expert``, the
+    """The critic must see norm(s_E) with the *learner's* statistics (with 'frozen_critic_expert', the
     default: those statistics with the expert's states merged in), never raw expert states."""
     cfg = ImitationConfig(env_id=ENV, steps=4096, warmup_iters=0, critic_epochs=1, eval_every=10**9,
-                          critic_norm_expert=critic_expert)
+                          obs_norm="frozen_critic_expert" if critic_expert else "frozen")
     tr = AdversarialImitation(cfg)
-    assert ImitationConfig(env_id=ENV).critic_norm_expert is True  # the default
+    assert ImitationConfig(env_id=ENV).obs_norm == "frozen_critic_expert"  # the default
     seen = {}
     fit = tr.adversary.fit
 
@@ -129,7 +129,7 @@ def test_expert_states_go_through_the_learners_normaliser(critic_expert):
     critic_norm = tr.critic_norm()
     assert (critic_norm is norm) != critic_expert  # the policy's own, or a merged copy
     if critic_expert:
-        assert np.isclose(critic_norm.rms.count, norm.rms.count + cfg.expert_obs_count)
+        assert np.isclose(critic_norm.rms.count, norm.rms.count + expert_obs_count(cfg))
     np.testing.assert_allclose(seen["x_expert"][:, :od], critic_norm(tr.demos.obs))
     np.testing.assert_allclose(seen["x_expert"][:, od:], tr.demos.actions)
     assert not np.allclose(seen["x_expert"][:, :od], tr.demos.obs)  # raw states would fail here

@@ -9,7 +9,8 @@ import pytest
 from wdail_np import cli
 from wdail_np.experiments.train import train_main
 from wdail_np.experiments.weak_pick import baselines_arrays, shipped_episodes
-from wdail_np.imitation.config import ImitationConfig, LEGACY
+from wdail_np.experiments.resume import config_from_record, LEGACY
+from wdail_np.imitation.config import ImitationConfig
 from wdail_np.imitation.demos import (Demos, LEAVE_OUT_WEAK, leave_out_weak, load_demos, read_demo_file,
                                       shipped_demos_path, spread_warning, weak_picks, with_random_return)
 from wdail_np.imitation.wdail import AdversarialImitation, demos_from_state
@@ -65,7 +66,7 @@ def test_config_default_legacy_and_range():
     assert ImitationConfig().leave_out_weak == 0.5
     old = ImitationConfig().to_dict()
     del old["leave_out_weak"]  # a run recorded before the rule kept every pick
-    assert LEGACY["leave_out_weak"] == 0.0 and ImitationConfig.from_record(old).leave_out_weak == 0.0
+    assert LEGACY["leave_out_weak"] == 0.0 and config_from_record(old).leave_out_weak == 0.0
     for bad in (-0.1, 1.5, float("nan"), "half", True):
         with pytest.raises(ValueError, match="leave_out_weak must be a finite number from 0 to 1"):
             ImitationConfig(leave_out_weak=bad)

@@ -11,7 +11,8 @@ from wdail_np.experiments.weak_pick import baselines_arrays, shipped_episodes
 from wdail_np.imitation.demos import load_demos, shipped_demos_path, spread_warning
 from wdail_np.imitation.experts import QUALITY_FRAC, consistent_episodes, expert_main, expert_quality
 from wdail_np.imitation.rewards import compute_reward, REWARD_INPUTS, reward_input
-from wdail_np.imitation.config import ImitationConfig, LEGACY
+from wdail_np.experiments.resume import config_from_record, LEGACY
+from wdail_np.imitation.config import ImitationConfig
 from wdail_np.rl.policy import load_policy, read_npz
 
 quiet = dict(log=lambda s: None)
@@ -47,9 +48,9 @@ def test_config_default_and_legacy_records():
         ImitationConfig(reward_input="clipped")
     old = ImitationConfig().to_dict()
     del old["reward_input"]  # a run recorded before the option existed shaped the raw D
-    assert LEGACY["reward_input"] == "raw" and ImitationConfig.from_record(old).reward_input == "raw"
+    assert LEGACY["reward_input"] == "raw" and config_from_record(old).reward_input == "raw"
     new = ImitationConfig(reward_input="standardized").to_dict()
-    assert ImitationConfig.from_record(new).reward_input == "standardized"
+    assert config_from_record(new).reward_input == "standardized"
 
 
 def test_consistent_episodes_drop_the_weak_ones_to_a_fixed_point():
@@ -148,4 +149,4 @@ def test_walker2d_keeps_every_expert_pair_by_default_the_other_tasks_every_20th(
     assert ImitationConfig(env_id="Walker2d-v5").subsample == 1
     assert ImitationConfig(env_id="Hopper-v5").subsample == 20
     assert ImitationConfig(env_id="Walker2d-v5", subsample=20).subsample == 20  # an explicit choice is kept
-    assert ImitationConfig.from_record({"env_id": "Walker2d-v5", "subsample": 20}).subsample == 20  # a saved run too
+    assert config_from_record({"env_id": "Walker2d-v5", "subsample": 20}).subsample == 20  # a saved run too

@@ -95,8 +95,7 @@ def test_adversary_signals_on_separable_data(kind):
 def _tiny_cfg(**kw):
     return ImitationConfig(env_id=ENV, steps=3 * 256, warmup_iters=1, warmup_epochs=2, critic_epochs=1,
                            eval_every=10 ** 9, eval_episodes=1, num_trajs=2,
-                           ppo=dict(rollout_steps=256, minibatch_size=64, epochs=2, freeze_obs_norm_after=10,
-                                    norm_reward=True), **kw)
+                           ppo=dict(rollout_steps=256, minibatch_size=64, epochs=2, norm_reward=True), **kw)
 
 
 @pytest.mark.parametrize("algo", ["wdail", "gail"])

@@ -16,12 +16,13 @@ import os
 
 import numpy as np
 
-from ..imitation.config import ImitationConfig, obs_norm_fields
+from ..imitation.config import ImitationConfig
 from ..imitation.demos import weak_picks
 from ..rl.files import portable_path, read_json, write_json
 from .grids import RESULTS_DIR, sweep_command, TASKS
 from .report import fill_readme
 from .results import load_run, on_shipped_data
+from .resume import config_from_record
 from .stats import share_at_least, summarize
 from .sweep import grid, is_done
 
@@ -71,11 +72,8 @@ def role(folder: str) -> str:
 
 
 def candidate_config(folder: str) -> dict:
-    """The ``ImitationConfig`` fields a candidate's options set (``obs_norm``: ``config.obs_norm_fields``)."""
-    options = setting_options(folder)
-    if "obs_norm" in options:
-        options.update(obs_norm_fields(options.pop("obs_norm")))
-    return options
+    """The ``ImitationConfig`` fields a candidate's options set (each option is a field of its name)."""
+    return setting_options(folder)
 
 
 def benchmark_command(folder: str = FOLDER) -> str:
@@ -94,7 +92,7 @@ def off_default(run_folder: str, folder: str = FOLDER) -> list[str]:
     A benchmark made before a default changed is not a benchmark of the new default, except where
     the change cannot touch the run: ``leave_out_weak`` counts only if the two shares leave out
     different picks of the run (``same_picks_kept``; on the shipped files neither leaves out any)."""
-    saved = ImitationConfig.from_record(read_json(os.path.join(run_folder, "config.json"), "config.json")).to_dict()
+    saved = config_from_record(read_json(os.path.join(run_folder, "config.json"), "config.json")).to_dict()
     want = ImitationConfig(**{k: saved[k] for k in _GRID_FIELDS}, **candidate_config(folder)).to_dict()
     flat = lambda d: {**{k: v for k, v in d.items() if k != "ppo"}, **{f"ppo.{k}": v for k, v in d["ppo"].items()}}
     have, want = flat(saved), flat(want)

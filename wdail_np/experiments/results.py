@@ -25,12 +25,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..imitation.rewards import PAPER_SHAPES, SHAPES
-from ..imitation.config import ALGOS, ImitationConfig, LEGACY
-from ..imitation.wdail import AdversarialImitation, critic_normalizer
+from ..imitation.config import ALGOS
+from ..imitation.loop import AdversarialImitation
+from ..imitation.wdail import critic_normalizer
 from ..rl.files import read_csv, read_json
 from ..rl.policy import load_policy
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS
 from .provenance import recorded_demo_file, shipped_sha256
+from .resume import config_from_record, LEGACY
 from .stats import iqm, stratified_bootstrap_ci
 
 ALGO_ORDER = ALGOS
@@ -139,14 +141,14 @@ def on_shipped_data(run: Run) -> bool:
 def observation_views(folder: str) -> tuple:
     """(the observation normaliser the final policy of the run in ``folder`` reads, the one its critic
     read at the end), from ``policy.npz`` and ``config.json``. The critic's is rebuilt as the run built
-    it (``imitation.wdail.critic_normalizer``: with ``critic_norm_expert``, the policy's statistics with
+    it (``imitation.wdail.critic_normalizer``: with ``obs_norm`` 'frozen_critic_expert', the policy's statistics with
     the run's own expert picks merged in), so the demo file must be at hand with the recorded bytes."""
     saved = read_json(os.path.join(folder, "config.json"), "config.json")
     demos = recorded_demo_file(saved.get("demos", ""), saved.get("demos_sha256", ""))
     if demos is None:
         raise FileNotFoundError(f"{folder!r}: the run's demo file {saved.get('demos')!r} is not in the repository "
                                 "with the bytes the run recorded, so its critic's view cannot be rebuilt")
-    run = AdversarialImitation(ImitationConfig.from_record({**saved, "demos": demos}))  # the same seed: the same picks
+    run = AdversarialImitation(config_from_record({**saved, "demos": demos}))  # the same seed: the same picks
     policy, _ = load_policy(os.path.join(folder, "policy.npz"))
     return policy.obs_norm, critic_normalizer(policy, run.demos, run.critic_expert_count)
 

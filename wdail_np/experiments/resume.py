@@ -12,7 +12,7 @@ import dataclasses
 import os
 
 from ..imitation.bc import BCConfig
-from ..imitation.config import ImitationConfig, LEGACY, obs_norm_name
+from ..imitation.config import FREEZE_AFTER, ImitationConfig, OBS_NORMS
 from ..rl.files import read_json
 from ..rl.training import load_checkpoint
 from .provenance import file_sha256, recorded_demo_file
@@ -22,6 +22,54 @@ from .run_files import CHECKPOINT, RUN_FILES
 from .train import (DEFAULT_CHECKPOINT_EVERY, train_adversarial,
                     train_behavioral_cloning)
 from .validate import check_run_record
+
+
+LEGACY = {"reward_input": "raw", "leave_out_weak": 0.0}
+"""Settings added after runs were recorded -> the value those runs used (not today's default)."""
+REMOVED = {"critic_dtype": "float32", "ppo": {"adam_eps": 1e-5, "pi_out_gain": 1.0, "obs_clip": 10.0}}
+"""Settings that runs recorded and this version no longer has -> the one value it runs with
+(``config.CRITIC_DTYPE``, ``ppo.ADAM_EPS``, the policy's head gain and observation clip)."""
+OBS_NORM_FIELDS = {(None, False, False): "running", (FREEZE_AFTER, False, False): "frozen",
+                   (FREEZE_AFTER, True, False): "frozen_expert", (FREEZE_AFTER, False, True): "frozen_critic_expert"}
+"""A record made before ``obs_norm`` existed said it in three fields: (``ppo.freeze_obs_norm_after``,
+``obs_norm_expert``, ``critic_norm_expert``; the last two False where absent) -> the name."""
+
+
+def recorded_obs_norm(record: dict) -> str:
+    """The ``--obs-norm`` of a run record: its ``obs_norm``, or for a record made before that field,
+    the name its three fields stand for (``OBS_NORM_FIELDS``); a setting no name stands for is
+    described as such ("frozen after 200 iterations")."""
+    if "obs_norm" in record:
+        return record["obs_norm"]
+    ppo = record.get("ppo")  # a record without it had the imitation runs' PPO, whose statistics froze
+    after = ppo.get("freeze_obs_norm_after") if isinstance(ppo, dict) else FREEZE_AFTER
+    expert, critic = bool(record.get("obs_norm_expert", False)), bool(record.get("critic_norm_expert", False))
+    return OBS_NORM_FIELDS.get((after, expert, critic), f"frozen after {after} iterations"
+                               + (" with the expert's states" if expert else "")
+                               + (" with the expert's states in the critic's" if critic else ""))
+
+
+def config_from_record(record: dict) -> ImitationConfig:
+    """The config of a saved run (``config.json`` or a checkpoint's copy of it). Settings added
+    since a run was saved take the value that reproduces that run (``LEGACY``), not today's
+    default: a run recorded before ``reward_input`` existed read the raw D. Settings removed since
+    (``REMOVED``) must hold the value this version runs with; another is refused (ValueError), as
+    this version cannot make that run, as is a record of observation statistics no ``--obs-norm``
+    stands for (``recorded_obs_norm``). Fields nobody knows are left out."""
+    def kept(rec: dict, removed: dict, where: str) -> dict:
+        for k, v in removed.items():
+            if not isinstance(v, dict) and k in rec and rec[k] != v:
+                raise ValueError(f"the run has {where}{k} = {rec[k]!r}; this version runs only with {v!r}")
+        return {k: v for k, v in rec.items() if k not in removed or isinstance(removed[k], dict)}
+
+    names = {f.name for f in dataclasses.fields(ImitationConfig)}
+    rec = kept({k: v for k, v in record.items() if k in names or k in REMOVED}, REMOVED, "")
+    rec["obs_norm"] = recorded_obs_norm(record)
+    if rec["obs_norm"] not in OBS_NORMS:
+        raise ValueError(f"the run's observation statistics were {rec['obs_norm']}: no --obs-norm of this version")
+    if isinstance(rec.get("ppo"), dict):
+        rec["ppo"] = {k: v for k, v in kept(rec["ppo"], REMOVED["ppo"], "ppo.").items() if k != "freeze_obs_norm_after"}
+    return ImitationConfig(**{**LEGACY, **rec})
 
 
 def _saved_demo_file(out: str, saved: dict, given: str | None) -> str | None:
@@ -60,9 +108,7 @@ def saved_setting(saved: dict, option: str):
             "reward_input": None if bc else saved.get("reward_input", LEGACY["reward_input"]),
             "gp_lambda": get("gp_lambda"), "critic_epochs": get("critic_epochs"),
             "leave_out_weak": saved.get("leave_out_weak", LEGACY["leave_out_weak"]),
-            "obs_norm": None if bc else obs_norm_name(ppo.get("freeze_obs_norm_after"),
-                                                      saved.get("obs_norm_expert", LEGACY["obs_norm_expert"]),
-                                                      saved.get("critic_norm_expert", LEGACY["critic_norm_expert"])),
+            "obs_norm": None if bc else recorded_obs_norm(saved),
             "lr": bcc.get("lr") if bc else ppo.get("lr")}.get(option)
 
 
@@ -111,9 +157,9 @@ def _resume_run(out: str, log, checkpoint_every, overrides, given: dict) -> dict
                                 "with --overwrite")
     state, meta, rows = load_checkpoint(ckpt_path)
     try:
-        cfg = ImitationConfig.from_record(saved)
-        # through ImitationConfig too, so a field added since the checkpoint matches
-        ckpt_cfg = ImitationConfig.from_record(dict(meta.get("config") or {}))
+        cfg = config_from_record(saved)
+        # through config_from_record too, so a field added since the checkpoint matches
+        ckpt_cfg = config_from_record(dict(meta.get("config") or {}))
     except (TypeError, ValueError) as e:
         raise ValueError(f"--resume {out!r}: config.json or {CHECKPOINT} does not describe a WDAIL/GAIL run "
                          f"({e})") from None

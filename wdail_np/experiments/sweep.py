@@ -31,7 +31,8 @@ import sys
 import time
 
 from .. import __version__
-from ..imitation.config import default_subsample, obs_norm_setting
+from ..imitation.config import default_subsample, OBS_NORMS
+from ..rl.limits import check_choice
 from ..rl.files import portable_path, read_json, write_csv, write_json
 from .provenance import code_commit, shipped_sha256
 from .resume import saved_setting
@@ -195,7 +196,7 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
     check_out_folder("--out", out)
     check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs, critic_epochs)  # before any run starts
     if obs_norm is not None:
-        obs_norm_setting(obs_norm)  # an unknown name is refused here, not in every run
+        check_choice("--obs-norm", obs_norm, OBS_NORMS)  # an unknown name is refused here, not in every run
     runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon, critic_loss=critic_loss,
                 reward_input=reward_input, critic_epochs=critic_epochs, obs_norm=obs_norm)
     bad = mismatched(runs)

@@ -42,8 +42,9 @@ import numpy as np
 from ..imitation.bc import BCConfig, train_bc
 from ..imitation.demos import LEAVE_OUT_WEAK, leave_out_weak, load_demos, shipped_demos_path, with_random_return
 from ..imitation.rewards import SHAPES
-from ..imitation.config import ALGOS, check_leave_out_weak, default_subsample, imitation_ppo, ImitationConfig, obs_norm_fields
-from ..imitation.wdail import AdversarialImitation, demos_from_state
+from ..imitation.config import ALGOS, check_leave_out_weak, default_subsample, imitation_ppo, ImitationConfig
+from ..imitation.loop import AdversarialImitation
+from ..imitation.wdail import demos_from_state
 from ..rl.envs import check_env_id, env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import fmt_line, write_csv, write_json
@@ -274,15 +275,12 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
         cfg = BCConfig(**({"updates": steps} if steps is not None else {}), **({"lr": lr} if lr is not None else {}))
         return train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cfg, eval_episodes,
                                         overwrite=overwrite, log=log, overrides=overrides, leave_out=leave_out)
-    obs_norm = kw.pop("obs_norm", None)
-    if lr is not None or obs_norm is not None:
+    if kw.get("obs_norm") is None:
+        kw.pop("obs_norm", None)
+    if lr is not None:
         ppo = kw.pop("ppo", None) or imitation_ppo()
         ppo = PPOConfig(**ppo) if isinstance(ppo, dict) else ppo
-        if lr is not None:
-            ppo = dataclasses.replace(ppo, lr=lr)
-        kw["ppo"] = ppo
-        if obs_norm is not None:
-            kw.update(obs_norm_fields(obs_norm, ppo))
+        kw["ppo"] = dataclasses.replace(ppo, lr=lr)
     cfg = ImitationConfig(algo=algo, env_id=env_id, reward_shape=reward_shape, num_trajs=num_trajs,
                           subsample=subsample, steps=steps if steps is not None else 1_000_000, seed=seed, demos=demos,
                           **kw)

@@ -1,11 +1,11 @@
 """The settings of a WDAIL or GAIL run: ``ImitationConfig``, field by field, with the authors'
-values as defaults (notes §2.1) and ``imitation_ppo``, their PPO settings; ``LEGACY`` holds the
-values that reproduce runs recorded before a setting existed.
+values as defaults (notes §2.1) but where a field says otherwise, and ``imitation_ppo``, their PPO
+settings; records of runs made before a setting existed or was removed are read by
+``experiments.resume.config_from_record``.
 """
 from __future__ import annotations
 
-import dataclasses
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -13,6 +13,10 @@ from ..rl.limits import check_choice, check_float
 from ..rl.ppo import PPOConfig
 from .adversary_losses import CRITIC_LOSSES
 from .demos import LEAVE_OUT_WEAK
+
+CRITIC_DTYPE = "float32"
+"""Arithmetic of the critic (and GAIL's discriminator) during training: float32 makes its matrix
+products 2.3x and tanh 5x faster on our CPU (notes §2.3); every gradient check of it runs in float64."""
 from .rewards import REWARD_INPUTS, SHAPES
 
 ALGOS = ("wdail", "gail", "bc")
@@ -33,17 +37,16 @@ def default_subsample(env_id: str) -> int:
     return TASK_SUBSAMPLE.get(env_id, DEFAULT_SUBSAMPLE)
 
 
-OBS_NORMS = {"running": (None, False, False), "frozen": (10, False, False), "frozen_expert": (10, True, False),
-             "frozen_critic_expert": (10, False, True)}
-"""``--obs-norm``: the observation statistics (``rl.normalizers.ObsNormalizer``, which the policy,
-the value net and the critic read), as (iterations they follow the learner's states, None: all of
-the run; whether they take in the expert's states too; whether only the critic's copy does).
-'running': every iteration; 'frozen': the first 10 iterations only, as the authors' code;
-'frozen_expert': the same 10 iterations, and before the first the expert's states, weighed as
-many as the learner's states those iterations bring (equal shares; ``ImitationConfig.obs_norm_expert``);
-'frozen_critic_expert': the policy and the value net read the 'frozen' statistics, the critic
-those statistics with the expert's states merged in at that same share
-(``ImitationConfig.critic_norm_expert``; the default). The record names the count ``ppo.freeze_obs_norm_after``."""
+OBS_NORMS = ("running", "frozen", "frozen_expert", "frozen_critic_expert")
+"""``--obs-norm`` (``ImitationConfig.obs_norm``): the observation statistics
+(``rl.normalizers.ObsNormalizer``) the policy, the value net and the critic read.
+'running': they take in every rollout; 'frozen': the first ``FREEZE_AFTER`` rollouts only, as the
+authors' code; 'frozen_expert': those, and before the first the expert's states, weighed as many
+as the learner's states those rollouts bring (equal shares); 'frozen_critic_expert' (the default):
+the policy and the value net read the 'frozen' statistics, the critic those statistics with the
+expert's states merged in at that same share (``wdail.critic_normalizer``)."""
+FREEZE_AFTER = 10
+"""Iterations whose rollouts the statistics of the 'frozen…' settings take in (the authors' 10)."""
 DEFAULT_OBS_NORM = "frozen_critic_expert"
 """The policy and the value net read the authors' statistics, frozen after 10 iterations; the
 critic (GAIL's discriminator too) reads them with the expert's states merged in at an equal share.
@@ -52,31 +55,28 @@ forward velocity in the expert's states lies 6-7 of their standard deviations fr
 to 11, beyond the ±10 clip), where the critic's first-layer tanh is flat on the one feature the
 task is about; with the expert's states merged in it lies about 1 out. Over the 30-run benchmark
 (README "The default") every seed ends at 0.85 or more and HalfCheetah with 4 trajectories rises
-from IQM 0.898 ('frozen', the default until 2026-12-21) to 0.97; the cost is Walker2d, IQM 0.92
-and 0.91 against 0.96 and 0.93. Putting the expert's states in what the policy reads as well
-('frozen_expert') or updating the statistics all run long ('running') also lifts HalfCheetah but
-drops a Walker2d seed below 0.8 (0.74, 0.77), so the policy keeps the frozen view."""
+from IQM 0.898 ('frozen') to 0.97; the cost is Walker2d, IQM 0.92 and 0.91 against 0.96 and 0.93.
+Putting the expert's states in what the policy reads as well ('frozen_expert') or updating the
+statistics all run long ('running') also lifts HalfCheetah but drops a Walker2d seed below 0.8
+(0.74, 0.77), so the policy keeps the frozen view."""
 
 
-def obs_norm_setting(obs_norm: str) -> tuple[int | None, bool, bool]:
-    """(``PPOConfig.freeze_obs_norm_after``, ``ImitationConfig.obs_norm_expert``,
-    ``ImitationConfig.critic_norm_expert``) of an ``--obs-norm`` name (``OBS_NORMS``); a ValueError names the flag for any other value."""
-    check_choice("--obs-norm", obs_norm, tuple(OBS_NORMS))
-    return OBS_NORMS[obs_norm]
+def freeze_after(obs_norm: str) -> int | None:
+    """The iterations whose rollouts the statistics of ``obs_norm`` take in (None: every one)."""
+    return None if obs_norm == "running" else FREEZE_AFTER
 
 
-def obs_norm_fields(obs_norm: str, ppo: PPOConfig | None = None) -> dict:
-    """The ``ImitationConfig`` fields an ``--obs-norm`` name sets: ``ppo`` (the given one, or
-    ``imitation_ppo``'s, with the name's freeze count), ``obs_norm_expert`` and ``critic_norm_expert``."""
-    freeze, expert, critic_expert = obs_norm_setting(obs_norm)
-    return {"ppo": dataclasses.replace(ppo or imitation_ppo(), freeze_obs_norm_after=freeze), "obs_norm_expert": expert,
-            "critic_norm_expert": critic_expert}
+def expert_obs_count(cfg: "ImitationConfig") -> int:
+    """How many learner states the expert's states count as, in statistics that take them in
+    ('frozen_expert', 'frozen_critic_expert'): those of the rollouts before the freeze; 0 otherwise."""
+    expert = cfg.obs_norm in ("frozen_expert", "frozen_critic_expert")
+    return FREEZE_AFTER * cfg.ppo.rollout_steps if expert else 0
 
 
-def imitation_ppo(obs_norm: str = DEFAULT_OBS_NORM) -> PPOConfig:
+def imitation_ppo() -> PPOConfig:
     """The PPO settings of a WDAIL or GAIL run: the authors', with the learned reward divided by a
     running std of its discounted return (their code, built on ikostrikov's GAIL, does this in
-    ``predict_reward``), and the observation statistics as ``obs_norm`` says (``OBS_NORMS``).
+    ``predict_reward``; ``wdail.algorithm_1``).
 
     The normalisation matters for the ``exp`` shape: a WGAN critic is defined only up to an
     additive constant c, and e^{D + c} = e^c e^D, so without it the reward's scale is arbitrary
@@ -85,21 +85,14 @@ def imitation_ppo(obs_norm: str = DEFAULT_OBS_NORM) -> PPOConfig:
     (they average over the whole run, so while D drifts they lag, and early on the running
     variance's prior of 1 at weight 1e-4 dominates rewards as small as e^{-15}).
     """
-    return PPOConfig(freeze_obs_norm_after=obs_norm_setting(obs_norm)[0], norm_reward=True)
-
-
-def obs_norm_name(freeze_obs_norm_after, expert: bool = False, critic_expert: bool = False) -> str:
-    """The ``--obs-norm`` of a recorded ``ppo.freeze_obs_norm_after``, ``obs_norm_expert`` and
-    ``critic_norm_expert`` (a setting no name stands for is described as such)."""
-    names = {v: k for k, v in OBS_NORMS.items()}
-    return names.get((freeze_obs_norm_after, bool(expert), bool(critic_expert)),
-                     f"frozen after {freeze_obs_norm_after} iterations" + (" with the expert's states" if expert else "")
-                     + (" with the expert's states in the critic's" if critic_expert else ""))
+    return PPOConfig(norm_reward=True)
 
 
 @dataclass
 class ImitationConfig:
-    """Settings of one imitation run. Defaults are the authors' (notes §2.1)."""
+    """Settings of one imitation run. Defaults are the authors' (notes §2.1) where the field does
+    not say otherwise (``reward_input``, ``leave_out_weak``, ``subsample`` on Walker2d, ``gp_lambda``
+    for GAIL, the observation statistics: notes §2.3)."""
 
     algo: str = "wdail"
     """'wdail' (Wasserstein critic + reward shape) or 'gail' (BCE discriminator, −log(1−D))."""
@@ -149,36 +142,20 @@ class ImitationConfig:
     critic_loss: str = "wd"
     """'wd': the Wasserstein term of Eq. 11 as written; 'tanh_wd': on tanh(D), as the authors'
     code does (the penalty and the reward keep the raw D; see ``adversary_losses.wgan_gp_loss``)."""
-    critic_dtype: str = "float32"
-    """Arithmetic of the critic during training. float32 makes its matrix products 2.3x and tanh
-    5x faster on our CPU; every gradient check of the critic runs in float64."""
     eval_every: int = 50_000
     """Evaluate the deterministic policy every this many env steps (and at the end)."""
     eval_episodes: int = 10
     """Episodes per evaluation."""
     fixed_horizon: bool = False
     """Train without termination (terminate_when_unhealthy=False); evaluation keeps it."""
+    obs_norm: str = DEFAULT_OBS_NORM
+    """The observation statistics the networks read: one of ``OBS_NORMS``."""
     ppo: PPOConfig = field(default_factory=imitation_ppo)
     """The policy step's settings."""
-    obs_norm_expert: bool = OBS_NORMS[DEFAULT_OBS_NORM][1]
-    """Before the first rollout the observation statistics take in the expert's states, weighed as
-    ``ppo.freeze_obs_norm_after`` rollouts of learner states, so at the freeze the two count
-    equally (``--obs-norm frozen_expert``); needs statistics that freeze."""
-    critic_norm_expert: bool | None = None
-    """The critic reads the policy's statistics with the expert's states merged in, weighed as in
-    ``obs_norm_expert`` (``rl.normalizers.ObsNormalizer.with_states``); the policy and the value
-    net read the policy's own (``--obs-norm frozen_critic_expert``); needs statistics that freeze.
-    None (the default): on wherever it can be, i.e. when ``ppo``'s statistics freeze and
-    ``obs_norm_expert`` is off, so ``ImitationConfig()`` is ``DEFAULT_OBS_NORM`` and a ``ppo``
-    with running statistics (``PPOConfig()``'s) keeps the critic on the policy's; the record
-    holds what it resolved to."""
 
     def __post_init__(self):
         if isinstance(self.ppo, dict):
             self.ppo = PPOConfig(**self.ppo)
-        if self.critic_norm_expert is None:
-            self.critic_norm_expert = bool(OBS_NORMS[DEFAULT_OBS_NORM][2] and self.ppo.freeze_obs_norm_after is not None
-                                           and not self.obs_norm_expert)
         self.critic_hidden = tuple(int(h) for h in self.critic_hidden)
         if self.subsample is None:
             self.subsample = default_subsample(self.env_id)
@@ -195,13 +172,7 @@ class ImitationConfig:
         if self.critic_epochs < 0 or self.warmup_epochs < 0 or self.warmup_iters < 0:
             raise ValueError("critic_epochs, warmup_epochs and warmup_iters must be >= 0")
         check_leave_out_weak(self.leave_out_weak)
-        if self.obs_norm_expert and self.critic_norm_expert:
-            raise ValueError("obs_norm_expert already puts the expert's states in the statistics the critic reads; "
-                             "critic_norm_expert would count them twice (choose one)")
-        for name in ("obs_norm_expert", "critic_norm_expert"):
-            if getattr(self, name) and self.ppo.freeze_obs_norm_after is None:
-                raise ValueError(f"{name} weighs the expert's states against the learner's up to the freeze, "
-                                 "so it needs statistics that freeze (ppo.freeze_obs_norm_after; not --obs-norm running)")
+        check_choice("--obs-norm", self.obs_norm, OBS_NORMS)
         if not (np.isfinite(self.gp_lambda) and self.gp_lambda >= 0):
             raise ValueError(f"gp_lambda must be a finite number >= 0; got {self.gp_lambda}")
         for name, lr in (("critic_lr", self.critic_lr), ("ppo.lr", self.ppo.lr)):
@@ -209,22 +180,8 @@ class ImitationConfig:
                 raise ValueError(f"{name} must be a positive finite number; got {lr}")
 
     @property
-    def expert_obs_count(self) -> int:
-        """How many learner states the expert's states count as in statistics that take them in
-        (``obs_norm_expert``, ``critic_norm_expert``): those of the rollouts before the freeze."""
-        return (self.ppo.freeze_obs_norm_after or 0) * self.ppo.rollout_steps
-
-    @property
     def iterations(self) -> int:
         return max(self.steps // self.ppo.rollout_steps, 1)
-
-    @classmethod
-    def from_record(cls, record: dict) -> "ImitationConfig":
-        """The config of a saved run (``config.json`` or a checkpoint's copy of it). Settings added
-        since a run was saved take the value that reproduces that run (``LEGACY``), not today's
-        default: a run recorded before ``reward_input`` existed read the raw D."""
-        names = {f.name for f in fields(cls)}
-        return cls(**{**LEGACY, **{k: v for k, v in record.items() if k in names}})
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -237,6 +194,3 @@ def check_leave_out_weak(ratio, flag: str = "leave_out_weak") -> None:
     """``leave_out_weak`` is a share from 0 (keep every pick) to 1."""
     check_float(flag, ratio, 0.0, 1.0, lo_open=False)
 
-
-# settings added after runs were recorded -> the value those runs used
-LEGACY = {"reward_input": "raw", "leave_out_weak": 0.0, "obs_norm_expert": False, "critic_norm_expert": False}

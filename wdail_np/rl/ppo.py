@@ -30,9 +30,15 @@ from .policy import GaussianPolicy
 from .rollout import gae, Rollout, Runner
 
 
+ADAM_EPS = 1e-5
+"""Adam's epsilon (the authors' and CleanRL's PPO, not the 1e-8 default)."""
+
+
 @dataclass
 class PPOConfig:
-    """PPO settings. Defaults are the WDAIL authors' (notes §2.1)."""
+    """PPO settings. Defaults are the WDAIL authors' PPO (notes §2.1); the reward normalisation
+    (``norm_reward``) is their option, off by default there and here, on in every imitation run
+    (``imitation.config.imitation_ppo``)."""
 
     rollout_steps: int = 2048
     """T: environment steps collected per iteration (one env)."""
@@ -41,11 +47,9 @@ class PPOConfig:
     minibatch_size: int = 64
     """Samples per gradient step; the rollout is split into rollout_steps // minibatch_size."""
     lr: float = 3e-4
-    """Adam learning rate (policy, log-std and value net share one optimiser)."""
+    """Adam learning rate (policy, log-std and value net share one optimiser; epsilon ``ADAM_EPS``)."""
     anneal_lr: bool = True
     """Decay the learning rate linearly to 0 over the whole run."""
-    adam_eps: float = 1e-5
-    """Adam's epsilon (1e-5 as in the authors' and CleanRL's PPO, not the 1e-8 default)."""
     clip: float = 0.2
     """ε of the clipped surrogate (Eq. 10), also the value-clipping range."""
     clip_value_loss: bool = True
@@ -67,17 +71,11 @@ class PPOConfig:
     activation: str = "tanh"
     """Hidden activation of both networks."""
     init: str = "orthogonal"
-    """'orthogonal' (gain √2 hidden, pi_out_gain / 1 on the heads) or 'uniform' fan-in."""
-    pi_out_gain: float = 1.0
-    """Orthogonal gain of the policy mean head."""
+    """'orthogonal' (gain √2 hidden, 1 on the heads) or 'uniform' fan-in."""
     log_std_init: float = 0.0
     """Initial state-independent log-std ℓ."""
     norm_reward: bool = False
     """Divide rewards by a running std of the discounted return (VecNormalize-style)."""
-    obs_clip: float = 10.0
-    """Normalised observations are clipped to ±obs_clip."""
-    freeze_obs_norm_after: int | None = None
-    """Stop updating the observation statistics after this many iterations (None: never)."""
 
     def __post_init__(self):
         self.hidden = tuple(int(h) for h in self.hidden)
@@ -183,7 +181,9 @@ class PPO:
 
     Order (Spinning Up): networks → optimiser → ``collect`` → ``update``. The reward used for
     learning is passed to ``update`` explicitly, so WDAIL can hand in f(D(s, a)) instead of the
-    environment's reward.
+    environment's reward. ``collect`` and ``update`` are made of the steps that
+    ``imitation.wdail.algorithm_1`` calls one by one: ``Runner.collect`` and
+    ``update_obs_statistics``; ``theta_old``, ``scale_rewards``, ``advantages`` and ``optimise``.
     """
 
     def __init__(self, obs_dim: int, act_dim: int, cfg: PPOConfig, rng: np.random.Generator, total_iters: int,
@@ -191,10 +191,10 @@ class PPO:
         self.cfg = cfg
         self.overrides = dict(overrides or {})  # {name of OVERRIDABLE: function}: used in place of ours
         self.policy = GaussianPolicy(obs_dim, act_dim, cfg.hidden, cfg.activation, rng, init=cfg.init,
-                                     log_std_init=cfg.log_std_init, out_gain=cfg.pi_out_gain, obs_clip=cfg.obs_clip)
+                                     log_std_init=cfg.log_std_init)  # observations clipped to ±10
         self.vnet = MLP((obs_dim, *cfg.hidden, 1), activation=cfg.activation)
         self.vparams = self.vnet.init(rng, init=cfg.init, out_gain=1.0)
-        self.opt = Adam(self.all_params(), lr=cfg.lr, eps=cfg.adam_eps)
+        self.opt = Adam(self.all_params(), lr=cfg.lr, eps=ADAM_EPS)
         self.ret_norm = ReturnNormalizer(cfg.gamma) if cfg.norm_reward else None
         self.total_iters = max(int(total_iters), 1)
         self.iteration = 0
@@ -206,29 +206,56 @@ class PPO:
         return d
 
     def collect(self, runner: Runner, rng: np.random.Generator) -> Rollout:
-        """Roll out T steps, then update (unless frozen) the observation statistics."""
+        """Roll out T steps with the current policy, then ``update_obs_statistics``."""
         ro = runner.collect(self.policy, self.cfg.rollout_steps, rng)
-        freeze = self.cfg.freeze_obs_norm_after
-        if freeze is not None and self.iteration >= freeze:
-            self.policy.obs_norm.frozen = True
-        self.policy.obs_norm.update(ro.obs)
+        self.update_obs_statistics(ro.obs)
         return ro
+
+    def update_obs_statistics(self, obs: np.ndarray, freeze: bool = False) -> None:
+        """Take a rollout's states into the observation statistics, unless they are frozen;
+        ``freeze`` freezes them first, for good (the flag is saved with them)."""
+        if freeze:
+            self.policy.obs_norm.frozen = True
+        self.policy.obs_norm.update(obs)
 
     def values(self, obs_n: np.ndarray) -> np.ndarray:
         return self.vnet.predict(self.vparams, obs_n)[:, 0]
 
     def update(self, ro: Rollout, rewards: np.ndarray, rng: np.random.Generator) -> dict:
-        """GAE on ``rewards`` then K epochs of shuffled minibatch steps. Returns debug metrics."""
+        """The policy step on ``rewards``: ``theta_old``, ``scale_rewards``, ``advantages`` (GAE),
+        ``optimise`` (K epochs). Returns debug metrics."""
+        old = self.theta_old(ro)
+        adv, returns = self.advantages(ro, self.scale_rewards(rewards, ro.dones), old)
+        return self.optimise(ro, old, adv, returns, rng)
+
+    def theta_old(self, ro: Rollout) -> dict:
+        """θ_old, fixed: the policy and value net that collected ``ro`` (nothing has changed them
+        since), read once for the K epochs: log π_θold(a_t|s_t) (the ratio's denominator, Eq. 10),
+        V(s_t) (the value clip's V_old) and V(s'_t) (GAE's bootstrap)."""
+        return {"logp": self.policy.log_prob(ro.obs_n, ro.actions), "values": self.values(ro.obs_n),
+                "next_values": self.values(ro.next_obs_n)}
+
+    def scale_rewards(self, rewards: np.ndarray, dones: np.ndarray) -> np.ndarray:
+        """With ``norm_reward``: r_t divided by a running std of its discounted return
+        (``ReturnNormalizer.scale``, whose statistics take this rollout in); else r_t."""
+        return rewards if self.ret_norm is None else self.ret_norm.scale(rewards, dones)
+
+    def advantages(self, ro: Rollout, rewards: np.ndarray, old: dict):
+        """(Â, R): GAE on ``rewards`` with θ_old's values (``rollout.gae``), Â standardised over
+        the rollout when ``norm_adv`` is 'batch'; R = Â + V before that standardisation."""
         cfg = self.cfg
-        if self.ret_norm is not None:
-            rewards = self.ret_norm.scale(rewards, ro.dones)
-        values = self.values(ro.obs_n)
-        next_values = self.values(ro.next_obs_n)
-        adv, returns = self.overrides.get("gae", gae)(rewards, values, next_values, ro.terminated, ro.truncated, cfg.gamma,
-                                       cfg.gae_lambda)
+        adv, returns = self.overrides.get("gae", gae)(rewards, old["values"], old["next_values"], ro.terminated,
+                                                      ro.truncated, cfg.gamma, cfg.gae_lambda)
         if cfg.norm_adv == "batch":
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-        logp_old = self.policy.log_prob(ro.obs_n, ro.actions)
+        return adv, returns
+
+    def optimise(self, ro: Rollout, old: dict, adv: np.ndarray, returns: np.ndarray, rng: np.random.Generator) -> dict:
+        """K epochs of shuffled minibatch Adam steps on L = −L^CLIP + c_v L^V − c_H H
+        (``ppo_loss_and_grads``), the learning rate annealed from the iteration count; then the
+        iteration count moves on. Returns the metrics averaged over the steps."""
+        cfg = self.cfg
+        logp_old, values = old["logp"], old["values"]
         lr = linear_schedule(cfg.lr, self.iteration / self.total_iters) if cfg.anneal_lr else cfg.lr
         T, mbs = cfg.rollout_steps, cfg.minibatch_size
         params = self.all_params()

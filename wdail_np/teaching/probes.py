@@ -33,8 +33,10 @@ import numpy as np
 from ..imitation.critic import Discriminator
 from ..imitation.double_backprop import input_gradient
 from ..imitation.rewards import compute_reward
-from ..imitation.wdail import AdversarialImitation, critic_inputs
+from ..imitation.loop import AdversarialImitation
+from ..imitation.wdail import critic_inputs
 from ..nn.layers import _sigmoid
+from ..rl.envs import clip_action
 from ..rl.files import fmt_line
 from ..rl.rollout import gae
 
@@ -185,7 +187,7 @@ def preview_advantages(agent, ro, rewards: np.ndarray) -> dict:
 class LoopProbe:
     """Watches an ``AdversarialImitation`` without changing what it computes.
 
-    It wraps the trainer's ``agent.collect`` and ``adversary.fit`` (on the instance) to keep the
+    It wraps the trainer's ``runner.collect`` and ``adversary.fit`` (on the instance) to keep the
     last rollout and the full dict of fit metrics (for GAIL this includes the minibatch
     accuracies, which the progress row leaves out). No random numbers are drawn, so a probed run
     is identical to an unprobed one. After ``trainer.iteration()``, ``inputs()`` returns the
@@ -197,7 +199,7 @@ class LoopProbe:
         self.trainer = trainer
         self.rollout = None
         self.fit_metrics: dict = {}
-        collect, fit = trainer.agent.collect, trainer.adversary.fit
+        collect, fit = trainer.runner.collect, trainer.adversary.fit
 
         def _collect(*args, **kwargs):
             self.rollout = collect(*args, **kwargs)
@@ -207,17 +209,16 @@ class LoopProbe:
             self.fit_metrics = fit(*args, **kwargs)
             return self.fit_metrics
 
-        trainer.agent.collect = _collect
+        trainer.runner.collect = _collect
         trainer.adversary.fit = _fit
 
     def inputs(self) -> tuple[np.ndarray, np.ndarray]:
         """(x_E, x_π) through the critic's current normaliser (unchanged since the rollout:
-        ``collect`` updates the statistics, ``update`` does not)."""
+        the statistics take the rollout in right after it, nothing later changes them)."""
         if self.rollout is None:
             raise RuntimeError("no iteration has run yet")
         tr = self.trainer
-        x_pi = critic_inputs(tr.agent.policy, self.rollout.obs, np.clip(self.rollout.actions, tr.low, tr.high),
-                             tr.critic_norm())
+        x_pi = critic_inputs(tr.critic_norm(), self.rollout.obs, clip_action(tr.env, self.rollout.actions))
         return tr.expert_inputs(), x_pi
 
     def signals(self) -> dict:
