@@ -589,15 +589,15 @@ def test_absurd_learning_rate_stops_with_the_message(tmp_path, kw, where):
 def test_divergence_after_progress_keeps_the_last_good_checkpoint(tmp_path, monkeypatch):
     """Blow the policy up in iteration 4 (checkpoints every 2): the run stops naming the policy
     and iteration 4, checkpoint 2 survives intact, and resuming it runs cleanly again."""
-    real = PPO.update
+    real = PPO.optimise
 
-    def update(self, ro, rewards, rng):
-        metrics = real(self, ro, rewards, rng)
+    def optimise(self, *args):
+        metrics = real(self, *args)
         if self.iteration == 4:  # as if this PPO step had overflowed
             self.policy.params["W1"][0, 0] = np.inf
         return metrics
 
-    monkeypatch.setattr(PPO, "update", update)
+    monkeypatch.setattr(PPO, "optimise", optimise)
     out = tmp_path / "blown"
     with pytest.raises(FloatingPointError, match=r"non-finite values in the policy at iteration 4 .* the last good "
                                                  r"checkpoint \(iteration 2\) is kept"):

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from ..imitation.config import ImitationConfig
-from ..imitation.loop import AdversarialImitation
+from ..imitation.wdail import AdversarialImitation
 from ..rl.envs import env_dims, make_env
 from ..rl.ppo import PPO, PPOConfig
 from ..rl.rollout import Runner

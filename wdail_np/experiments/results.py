@@ -26,8 +26,7 @@ import numpy as np
 
 from ..imitation.rewards import PAPER_SHAPES, SHAPES
 from ..imitation.config import ALGOS
-from ..imitation.loop import AdversarialImitation
-from ..imitation.wdail import critic_normalizer
+from ..imitation.wdail import AdversarialImitation, critic_normalizer
 from ..rl.files import read_csv, read_json
 from ..rl.policy import load_policy
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS

@@ -36,6 +36,7 @@ import dataclasses
 import os
 import time
 from contextlib import ExitStack
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -43,14 +44,12 @@ from ..imitation.bc import BCConfig, train_bc
 from ..imitation.demos import LEAVE_OUT_WEAK, leave_out_weak, load_demos, shipped_demos_path, with_random_return
 from ..imitation.rewards import SHAPES
 from ..imitation.config import ALGOS, check_leave_out_weak, default_subsample, imitation_ppo, ImitationConfig
-from ..imitation.loop import AdversarialImitation
-from ..imitation.wdail import demos_from_state
-from ..rl.envs import check_env_id, env_dims, make_env
+from ..imitation.wdail import AdversarialImitation, demos_from_state
+from ..rl.envs import env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import fmt_line, write_csv, write_json
 from ..rl.files import remove_stale_temporaries
-from ..rl.limits import (check_choice, check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
-                         MAX_GP_LAMBDA)
+from ..rl.limits import check_choice
 from ..rl.training import TrainingInterrupted, restore, rounded_steps_note, run_loop, save_checkpoint
 from ..rl.ppo import PPOConfig
 from .overrides import homework_used, log_homework
@@ -58,6 +57,7 @@ from .provenance import run_origin
 from .run_files import (BEST_POLICY, CHECKPOINT, demo_summary, describe_existing, is_new_best, log_demo_notes,
                         progress_line, resume_command, RUN_FILES, write_summary)
 from .runfolder import existing_run, new_run
+from .validate import check_train
 
 DEFAULT_CHECKPOINT_EVERY = 10
 # ---------------------------------------------------------------------------------------------
@@ -230,8 +230,8 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
                subsample: int | None = None, steps: int | None = None, seed: int = 0, demos: str | None = None,
                overwrite: bool = False, log=print, checkpoint_every: int | None = None,
                lr: float | None = None, overrides: dict | None = None, command: str = "train", **kw) -> dict:
-    """What ``python -m wdail_np train`` runs; checks the arguments first (``experiments.validate``,
-    with the flags' names). ``overrides`` ({name: function}, e.g. a student's homework) replace the
+    """What ``python -m wdail_np train`` runs; checks the arguments first with the command line's own
+    checks (``experiments.validate``, with the flags' names; ``reward_shape`` is read by wdail only). ``overrides`` ({name: function}, e.g. a student's homework) replace the
     package's functions (``overrides.HOMEWORK_FUNCTIONS``); ``command`` is recorded (``demo`` passes 'demo').
 
     ``checkpoint_every``: None for the default (``DEFAULT_CHECKPOINT_EVERY``; BC, which writes no
@@ -239,30 +239,13 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
     (wdail, gail); other keywords go to
     ``ImitationConfig`` (e.g. ``critic_lr``, ``eval_episodes``, ``ppo=PPOConfig(...)``)."""
     check_choice("algo", algo, ALGOS)
-    check_env_id(env_id)
     check_choice("reward shape", reward_shape, SHAPES)
-    if steps is not None:
-        check_int("--steps", steps, 1, MAX_BC_UPDATES if algo == "bc" else MAX_ENV_STEPS)
-    check_int("--num-trajs", num_trajs, 1, MAX_COUNT)
+    check_train(SimpleNamespace(  # the command line's checks (experiments.validate), with the flags' names
+        algo=algo, env=env_id, out=out, resume=None, demos=demos, reward_shape=None, steps=steps,
+        num_trajs=num_trajs, subsample=subsample, seed=seed, checkpoint_every=checkpoint_every, lr=lr,
+        **{k: kw.get(k) for k in ("critic_loss", "reward_input", "eval_every", "eval_episodes", "critic_lr",
+                                  "gp_lambda", "critic_epochs", "leave_out_weak")}))
     subsample = default_subsample(env_id) if subsample is None else subsample
-    check_int("--subsample", subsample, 1, MAX_COUNT)
-    check_seed("--seed", seed)
-    if demos is not None and str(demos).strip() == "":
-        raise ValueError("--demos is empty (''): name a demo file, or leave --demos out to use the file shipped "
-                         "for --env")
-    if lr is not None:
-        check_float("--lr", lr)
-    for flag, key, hi in (("--eval-every", "eval_every", MAX_ENV_STEPS), ("--eval-episodes", "eval_episodes", MAX_EPISODES)):
-        if kw.get(key) is not None:
-            check_int(flag, kw[key], 1, hi)
-    if kw.get("critic_lr") is not None:
-        check_float("--critic-lr", kw["critic_lr"])
-    if kw.get("gp_lambda") is not None:
-        check_float("--gp-lambda", kw["gp_lambda"], 0.0, MAX_GP_LAMBDA, lo_open=False)
-    if kw.get("leave_out_weak") is not None:
-        check_leave_out_weak(kw["leave_out_weak"], "--leave-out-weak")
-    if kw.get("critic_epochs") is not None:
-        check_int("--critic-epochs", kw["critic_epochs"], 0, MAX_COUNT)
     if algo == "bc":
         eval_episodes = kw.pop("eval_episodes", None)
         eval_episodes = ImitationConfig.eval_episodes if eval_episodes is None else eval_episodes

@@ -72,7 +72,8 @@ def check_unique(flag: str, values) -> list:
 # ---------------------------------------------------------------------------------------------
 # per command (argparse's namespace; dest names)
 # ---------------------------------------------------------------------------------------------
-def _train(a) -> None:
+def check_train(a) -> None:
+    """``train``'s flags (argparse's names; ``train_main`` passes its arguments under them too)."""
     for flag, v in (("--out", a.out), ("--resume", a.resume)):
         if v is not None and v.strip() == "":
             raise ValueError(f"{flag} is empty ({v!r}; an unset shell variable?): name the run's folder")
@@ -200,7 +201,7 @@ def _gradcheck(a) -> None:
     check_seed("--seed", a.seed)
 
 
-CHECKS = {"train": _train, "evaluate": _evaluate, "plot": _plot, "demo": _demo, "bench": _bench, "sweep": _sweep,
+CHECKS = {"train": check_train, "evaluate": _evaluate, "plot": _plot, "demo": _demo, "bench": _bench, "sweep": _sweep,
           "expert": _expert, "gradcheck": _gradcheck}
 
 

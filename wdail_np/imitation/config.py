@@ -134,11 +134,13 @@ class ImitationConfig:
     critic_batch: int = 128
     """Policy pairs (and as many expert pairs) per critic step."""
     critic_epochs: int = 5
-    """Passes over the rollout per iteration: J = critic_epochs · T / critic_batch."""
+    """Passes over the rollout per iteration: J = critic_epochs · T / critic_batch Adam steps (80).
+    The authors' 5 "epochs" are 5 steps: their epoch ends with the shorter of the expert and the
+    policy loaders (notes §2.1)."""
     warmup_iters: int = 10
     """During the first warmup_iters iterations the critic trains warmup_epochs passes."""
     warmup_epochs: int = 100
-    """Critic passes per iteration during warm-up (the authors' 100)."""
+    """Critic passes per iteration during warm-up (the authors' 100 "epochs", steps there: notes §2.1)."""
     critic_loss: str = "wd"
     """'wd': the Wasserstein term of Eq. 11 as written; 'tanh_wd': on tanh(D), as the authors'
     code does (the penalty and the reward keep the raw D; see ``adversary_losses.wgan_gp_loss``)."""

@@ -11,21 +11,33 @@ One iteration::
 and every step of the default run that the paper does not have, each marked in ``algorithm_1``
 with a comment "not in the paper: …" and the section of ``notebooks/00_notes_on_the_paper.md``
 that explains it. The env's reward is never used for learning, only reported. GAIL swaps the
-critic for a BCE discriminator and the shape for −log(1 − D). The whole run (seed, env,
-demonstrations, networks, then the iterations) is ``imitation.loop.train``.
+critic for a BCE discriminator and the shape for −log(1 − D).
+
+The whole run is one function, ``train``, in CleanRL's order: seed → env → demonstrations → PPO →
+critic → for each iteration: ``algorithm_1``, evaluate, log. It is a generator: it yields the run
+(an ``AdversarialImitation``, which holds the parts and the checkpoint) once it is built, then each
+iteration's progress row. What wraps a run, the run folder, ``progress.csv``, ``checkpoint.npz``,
+Ctrl-C and ``--resume`` (``experiments.train``, ``rl.training.run_loop``), drives
+``AdversarialImitation.iteration``, one turn of that loop, and loads a checkpoint between turns; it
+never changes the loop.
 """
 from __future__ import annotations
 
 import json
-from contextlib import nullcontext
+import time
+from contextlib import contextmanager, nullcontext
 
 import numpy as np
 
-from ..rl.envs import clip_action
+from ..nn.optim import linear_schedule
+from ..rl.envs import clip_action, env_dims, make_env
+from ..rl.evaluation import evaluate_policy, normalized_score
+from ..rl.files import rng_state, set_rng_state
 from ..rl.ppo import PPO
 from ..rl.rollout import Runner
-from .config import expert_obs_count, freeze_after, ImitationConfig
-from .demos import Demos
+from .config import CRITIC_DTYPE, expert_obs_count, freeze_after, ImitationConfig
+from .critic import Critic, Discriminator
+from .demos import Demos, leave_out_weak, load_demos, shipped_demos_path, with_random_return
 from .rewards import compute_reward, reward_input
 
 
@@ -115,8 +127,174 @@ def progress_row(iteration: int, env_steps: int, ro, rewards: np.ndarray, critic
     return row
 
 
+EVAL_SEED_OFFSET = 10_000
+"""The evaluation env is seeded ``seed + EVAL_SEED_OFFSET``, apart from the training env."""
+
+
+def train(cfg: ImitationConfig, demos=None, overrides: dict | None = None, run=None):
+    """The run of ``cfg``: yields the run once built (``run``, an ``AdversarialImitation`` to fill,
+    or a new one), then the progress row of every iteration until ``cfg.iterations`` are done.
+    ``demos`` (a checkpoint's expert pairs) replaces the picks from the demo file; ``overrides``
+    ({name: function}, e.g. a student's homework) replace the package's functions in PPO and the
+    critic (``ppo.OVERRIDABLE``, ``critic.OVERRIDABLE``)."""
+    run = run if run is not None else AdversarialImitation.__new__(AdversarialImitation)
+    # seed: one Generator draws every random number of the run, in this order
+    rng = np.random.default_rng(cfg.seed)
+    # env: one plain env, seeded once (training episodes; the evaluation env is another)
+    env = make_env(cfg.env_id, seed=cfg.seed, fixed_horizon=cfg.fixed_horizon)
+    obs_dim, act_dim = env_dims(env)
+    # demonstrations: num_trajs trajectories picked at random, every subsample-th pair; not in the
+    # paper: a pick far weaker than the others is left out (notes §2.3)
+    if demos is None:
+        picked = load_demos(cfg.demos or shipped_demos_path(cfg.env_id), cfg.num_trajs, cfg.subsample, rng, env=env)
+        demos = leave_out_weak(with_random_return(picked, cfg.env_id), cfg.leave_out_weak)
+    # PPO: policy π_θ, value net, one Adam
+    agent = PPO(obs_dim, act_dim, cfg.ppo, rng, cfg.iterations, overrides)
+    if cfg.obs_norm == "frozen_expert":  # the expert's states first, as many as the learner's before the freeze
+        agent.policy.obs_norm.update(demos.obs, count=expert_obs_count(cfg))
+    # the adversary: WDAIL's critic D_w (WGAN-GP) or GAIL's discriminator, on x = (norm(s), a); not in
+    # the paper: trained in float32, and GAIL's discriminator penalised as the critic is (notes §2.3)
+    kw = dict(hidden=cfg.critic_hidden, lr=cfg.critic_lr, batch_size=cfg.critic_batch, dtype=CRITIC_DTYPE,
+              gp_lambda=cfg.gp_lambda, overrides=overrides)
+    adversary = (Critic(obs_dim + act_dim, rng, wd_loss=cfg.critic_loss, **kw) if cfg.algo == "wdail"
+                 else Discriminator(obs_dim + act_dim, rng, **kw))
+    runner = Runner(env)  # the episode in progress, kept between iterations
+    run.cfg, run.rng, run.env, run.demos, run.agent, run.adversary, run.runner = (
+        cfg, rng, env, demos, agent, adversary, runner)
+    run.low, run.high = env.action_space.low, env.action_space.high
+    run.next_eval, run.timing = cfg.eval_every, {"rollout": 0.0, "critic": 0.0, "ppo": 0.0, "eval": 0.0}
+    yield run  # built: a checkpoint is saved or loaded here, and between any two iterations below
+
+    while agent.iteration < cfg.iterations:
+        if cfg.anneal_critic_lr:  # off by default; from the iteration count, so a resumed run agrees
+            adversary.adam.lr = linear_schedule(cfg.critic_lr, agent.iteration / cfg.iterations)
+        ro, rewards, epochs, cm, pm = algorithm_1(agent, adversary, runner, demos, cfg, rng, run.clock)
+        env_steps = agent.iteration * cfg.ppo.rollout_steps
+        row = progress_row(agent.iteration, env_steps, ro, rewards, epochs, cm, pm)
+        check_finite(run, row, rewards)
+        # evaluate: the deterministic policy (the Gaussian's mean) every eval_every steps and at the
+        # end, on its own env; not in the paper, which reports training returns (notes §2.2)
+        if env_steps >= run.next_eval or agent.iteration >= cfg.iterations:
+            while run.next_eval <= env_steps:
+                run.next_eval += cfg.eval_every
+            row.update(run.evaluate())
+        yield row  # log: the caller writes the row (progress.csv), the policy, a checkpoint
+
+
+def check_finite(run, row: dict, rewards: np.ndarray) -> None:
+    """Stop with a message naming where training diverged (the critic, the policy or the value net)."""
+    where = None
+    if not np.all(np.isfinite(rewards)) or not np.isfinite(row["critic_loss"] if row["critic_epochs"] else 0.0):
+        where = "critic"
+    elif not all(np.all(np.isfinite(v)) for v in run.adversary.params.values()):
+        where = "critic"
+    elif not np.isfinite(row["policy_loss"]) or not all(np.all(np.isfinite(v)) for v in run.agent.policy.params.values()):
+        where = "policy"
+    elif not np.isfinite(row["value_loss"]) or not all(np.all(np.isfinite(v)) for v in run.agent.vparams.values()):
+        where = "value"
+    if where:
+        flag = "--critic-lr" if where == "critic" else "--lr"
+        raise FloatingPointError(f"non-finite values in the {where} at iteration {run.agent.iteration} "
+                                 f"(env step {run.env_steps}); lower the learning rate ({flag}) or check the inputs")
+
+
+class AdversarialImitation:
+    """A WDAIL / GAIL run as ``train`` builds it: ``cfg``, ``rng``, ``env``, ``demos``, ``agent``
+    (PPO), ``adversary``, ``runner``, the evaluation schedule and the timing; ``iteration()`` is one
+    more turn of ``train``'s loop (``rl.training.run_loop`` drives it), ``state_dict`` /
+    ``load_state_dict`` the checkpoint."""
+
+    def __init__(self, cfg: ImitationConfig, demos=None, overrides: dict | None = None):
+        self._turns = train(cfg, demos, overrides, run=self)
+        next(self._turns)  # builds the parts into self
+
+    def iteration(self) -> dict:
+        """One iteration of the run (``algorithm_1``, then its progress row and, when due, an
+        evaluation); returns the row (without wall time)."""
+        try:
+            return next(self._turns)
+        except StopIteration:
+            raise RuntimeError(f"the run has done its {self.cfg.iterations} iterations") from None
+
+    @property
+    def env_steps(self) -> int:
+        return self.agent.iteration * self.cfg.ppo.rollout_steps
+
+    @property
+    def iterations_done(self) -> int:
+        return self.agent.iteration
+
+    @property
+    def critic_expert_count(self) -> float:
+        """``critic_expert_count`` of this run's settings."""
+        return critic_expert_count(self.cfg)
+
+    def critic_norm(self):
+        """The normaliser the critic reads now (``critic_normalizer``)."""
+        return critic_normalizer(self.agent.policy, self.demos, self.critic_expert_count)
+
+    def expert_inputs(self) -> np.ndarray:
+        """x_E = (norm(s_E), a_E) through ``critic_norm``."""
+        return critic_inputs(self.critic_norm(), self.demos.obs, self.demos.actions)
+
+    @contextmanager
+    def clock(self, part: str):
+        """Adds the wall time of the block to ``timing[part]``."""
+        t = time.perf_counter()
+        yield
+        self.timing[part] += time.perf_counter() - t
+
+    def evaluate(self) -> dict:
+        """The deterministic policy over ``eval_episodes`` episodes on the evaluation env: the
+        progress row's evaluation columns (and the normalised score, when the demos have both returns)."""
+        with self.clock("eval"):
+            ev = evaluate_policy(self.cfg.env_id, self.agent.policy, self.cfg.eval_episodes,
+                                 seed=self.cfg.seed + EVAL_SEED_OFFSET)
+        out = {"eval_return": ev["mean_return"], "eval_return_std": ev["std_return"],
+               "eval_episode_length": ev["mean_length"]}
+        if self.demos.expert_return is not None and self.demos.random_return is not None:
+            out["normalized_score"] = normalized_score(ev["mean_return"], self.demos.random_return,
+                                                       self.demos.expert_return)
+        return out
+
+    # -- checkpoint --------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Everything the next ``iteration`` reads, as plain arrays (for ``checkpoint.npz``):
+
+        PPO (policy, log-std, observation normaliser, value net, Adam, return normaliser,
+        iteration), the critic or discriminator (parameters, Adam), the Generator, the Runner
+        (current observation, episode return and length, the simulator and env RNG states),
+        the evaluation schedule, the timing totals, and the expert pairs this run picked (so a
+        resumed run does not depend on the demo file still being there, unchanged)."""
+        out = self.agent.state_dict()
+        out.update(self.adversary.state_dict())
+        out.update(self.runner.state_dict())
+        d = self.demos
+        out.update({"rng": rng_state(self.rng), "trainer/next_eval": np.array(self.next_eval),
+                    "trainer/timing": np.array(json.dumps(self.timing)),
+                    "demos/obs": d.obs, "demos/actions": d.actions, "demos/traj_ids": d.traj_ids,
+                    "demos/picked": d.picked, "demos/picked_returns": d.picked_returns,
+                    "demos/meta": np.array(json.dumps({"num_trajs": d.num_trajs, "env_id": d.env_id,
+                                                       "expert_return": d.expert_return,
+                                                       "random_return": d.random_return,
+                                                       "random_return_measured": d.random_return_measured,
+                                                       "left_out": list(d.left_out)}))})
+        return out
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore ``state_dict`` into a run built from the same config (made with
+        ``demos=demos_from_state(state)``), in place: afterwards ``iteration`` continues
+        exactly where the saved run would have."""
+        self.agent.load_state_dict(state)
+        self.adversary.load_state_dict(state)
+        self.runner.load_state_dict(state)
+        set_rng_state(self.rng, state["rng"])
+        self.next_eval = int(state["trainer/next_eval"])
+        self.timing = {k: float(v) for k, v in json.loads(str(state["trainer/timing"])).items()}
+
+
 def demos_from_state(state: dict) -> Demos:
-    """The expert pairs stored in a checkpoint (``loop.AdversarialImitation.state_dict``)."""
+    """The expert pairs stored in a checkpoint (``AdversarialImitation.state_dict``)."""
     meta = json.loads(str(state["demos/meta"]))
     return Demos(obs=np.array(state["demos/obs"]), actions=np.array(state["demos/actions"]),
                  traj_ids=np.array(state["demos/traj_ids"]), num_trajs=int(meta["num_trajs"]),
@@ -125,10 +303,3 @@ def demos_from_state(state: dict) -> Demos:
                  random_return_measured=bool(meta.get("random_return_measured", False)),
                  left_out=tuple(int(j) for j in meta.get("left_out", ())))
 
-
-def __getattr__(name: str):
-    """``AdversarialImitation`` lives in ``loop``, next to the loop that builds and drives it."""
-    if name == "AdversarialImitation":
-        from .loop import AdversarialImitation
-        return AdversarialImitation
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

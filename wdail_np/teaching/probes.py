@@ -33,8 +33,7 @@ import numpy as np
 from ..imitation.critic import Discriminator
 from ..imitation.double_backprop import input_gradient
 from ..imitation.rewards import compute_reward
-from ..imitation.loop import AdversarialImitation
-from ..imitation.wdail import critic_inputs
+from ..imitation.wdail import AdversarialImitation, critic_inputs
 from ..nn.layers import _sigmoid
 from ..rl.envs import clip_action
 from ..rl.files import fmt_line
