@@ -29,7 +29,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 ENV = "InvertedPendulum-v5"
 T, ITERS = 512, 4
 SMALL = dict(steps=T * ITERS, warmup_iters=1, warmup_epochs=1, critic_epochs=1, eval_every=2 * T, eval_episodes=1)
-SMALL_PPO = dict(rollout_steps=T, freeze_obs_norm_after=10, norm_reward=True)
+SMALL_PPO = dict(rollout_steps=T, norm_reward=True)
 
 
 def small_run(out, log=lambda line: None, **kw):

@@ -172,11 +172,13 @@ def _shutdown(procs: list, conns: list, shm) -> None:
 
 
 class WorkerRunner:
-    """``Runner``'s interface (``collect``, ``state_dict``, ``load_state_dict``) over N worker
-    processes, one stream each (see the module's docstring); ``close`` stops them."""
+    """``Runner``'s interface (``collect``, ``state_dict``, ``load_state_dict``, ``env``) over N
+    worker processes, one stream each (see the module's docstring); ``close`` stops them. ``env``,
+    if given, is the main process's env: read for its spaces (the action bounds), never stepped."""
 
     def __init__(self, env_id: str, workers: int, seed: int, rollout_steps: int, policy,
-                 fixed_horizon: bool = False):
+                 fixed_horizon: bool = False, env=None):
+        self.env = env
         self.n = int(workers)
         self.T = int(rollout_steps)
         self.lengths = stream_lengths(self.T, self.n)
@@ -298,4 +300,4 @@ def make_runner(env, workers: int, env_id: str, seed: int, rollout_steps: int, p
     ``WorkerRunner`` over ``workers`` processes (``env`` is then not stepped)."""
     if int(workers) == 1:
         return Runner(env)
-    return WorkerRunner(env_id, workers, seed, rollout_steps, policy, fixed_horizon)
+    return WorkerRunner(env_id, workers, seed, rollout_steps, policy, fixed_horizon, env=env)
