@@ -19,10 +19,10 @@ from typing import Callable
 import numpy as np
 
 from ..imitation.adversary_losses import wgan_gp_loss
-from ..imitation.double_backprop import input_gradient_backward
 from ..rl.envs import env_dims, make_env
 from ..rl.ppo import PPO, PPOConfig, clipped_surrogate
 from ..rl.rollout import Runner
+from .homework.mistakes import without_second_derivative
 from .homework.workspace import check
 
 
@@ -37,7 +37,7 @@ def _suspect_01(net, dy, cache, need_dx=True):
 
 
 def _suspect_02(dg, cache):
-    return input_gradient_backward(dg, cache, second_derivative=False)
+    return without_second_derivative(dg, cache)
 
 
 def _suspect_04(ratio, adv, clip):
