@@ -111,7 +111,8 @@ def _report(args) -> int:
 
 
 def _benchmark(args) -> int:
-    return benchmark_main(readme=args.readme, candidate=args.candidate, algo=args.algo)
+    return benchmark_main(readme=args.readme, candidate=args.candidate, algo=args.algo, reevaluate=args.reevaluate,
+                          jobs=args.jobs)
 
 
 def _grids(args) -> int:
@@ -292,6 +293,10 @@ def _add_results(sub) -> None:
                     help="read a candidate's benchmark (wdail_np/results/FOLDER, e.g. robust_candidate_ce1) instead")
     bm.add_argument("--algo", choices=tuple(ALGO_FOLDERS), default="wdail",
                     help="the method: gail reads GAIL's benchmark with today's defaults (wdail_np/results/gail_default)")
+    bm.add_argument("--reevaluate", action="store_true",
+                    help="first score every finished run's policy.npz and policy_best.npz over 100 episodes on fresh "
+                         "seeds (trains nothing; resumable: skips the policies already scored)")
+    bm.add_argument("--jobs", type=int, default=1, help="with --reevaluate: policies scored at once (one per core)")
     bm.set_defaults(func=_benchmark)
 
     hz = sub.add_parser("horizons", help="Experiment 3's policies scored with and without termination")

@@ -21,6 +21,7 @@ from ..imitation.demos import weak_picks
 from ..rl.files import portable_path, read_json, write_json
 from .grids import RESULTS_DIR, sweep_command, TASKS
 from .report import fill_readme
+from .reevaluate import reevaluate as reevaluate_runs
 from .results import load_run, on_shipped_data
 from .stats import share_at_least, summarize
 from .sweep import grid, is_done
@@ -280,7 +281,7 @@ def plot_benchmark(cells: dict, table: dict, out: str, title: str = "WDAIL defau
 
 
 def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print, candidate: str | None = None,
-                   algo: str = "wdail") -> int:
+                   algo: str = "wdail", reevaluate: bool = False, jobs: int = 1) -> int:
     """``python -m wdail_np benchmark``: the tables and the figure from the runs that exist; with
     ``readme``, the README's marked blocks (``readme_blocks``) filled from them. ``candidate``: a
     folder of ``CANDIDATES`` instead of the default's (the README is not filled from it); ``algo``
@@ -299,6 +300,9 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     folder = candidate or FOLDER
     left_out: list = []
     cells = benchmark_runs(root, folder, left_out)
+    out = os.path.join(root, folder)
+    if reevaluate:
+        reevaluate_runs(out, [r.path for runs in cells.values() for r in runs], jobs=jobs, log=log)
     table = benchmark_table(cells, folder=folder)
     table["left_out"] = [{"run": portable_path(f), "why": why} for f, why in left_out]
     table["demo_seeds"] = demo_seeds(os.path.join(root, "demo_seeds") if candidate is None
