@@ -6,8 +6,12 @@ for a claim about every seed.
 ``BENCHMARK["command"]``, resumable) and writes ``wdail_np/results/robust_default/benchmark.json``,
 ``benchmark.md`` and ``benchmark.png``: per cell the final score of every seed, the mean, the
 interquartile mean with its 95 % stratified-bootstrap interval (``stats``), the share of seeds
-≥ 0.8, and the same pooled over the three tasks. Also the ``demo`` seeds (``DEMO_DIR``; for another
-setting's folder, its own ``demo_seeds/`` if it has one).
+≥ 0.8, and the same pooled over the three tasks; the same for every run's final policy scored
+over 100 fresh episodes, with its failure rate (``reevaluate``: ``benchmark --reevaluate`` makes
+the records, the robustness statement reads them); the env steps and wall time to the first
+evaluation ≥ 0.9 (``time_to_expert``; ``time_to_expert.png``); for the default, WDAIL and GAIL side
+by side with the paper's claims about them (``comparison``; ``comparison.png``). Also the ``demo``
+seeds (``DEMO_DIR``; for another setting's folder, its own ``demo_seeds/`` if it has one).
 """
 from __future__ import annotations
 
@@ -19,12 +23,15 @@ import numpy as np
 from ..imitation.config import ImitationConfig, obs_norm_fields
 from ..imitation.demos import weak_picks
 from ..rl.files import portable_path, read_json, write_json
+from .comparison import claims_text, compare, comparison_table, plot_comparison
 from .grids import RESULTS_DIR, sweep_command, TASKS
 from .report import fill_readme
-from .reevaluate import reevaluate as reevaluate_runs
+from .reevaluate import current_record, EPISODES, FAIL_BELOW, FRESH_SEED, POLICIES, reevaluate as reevaluate_runs
+from .run_files import BEST_POLICY
 from .results import load_run, on_shipped_data
 from .stats import share_at_least, summarize
 from .sweep import grid, is_done
+from .time_to_expert import EXPERT_TAU, plot_time_to_expert, summarize_times, time_table, time_to_expert, TIME_NOTE
 
 TAU = 0.8  # a seed "works" at a final normalised score of at least this
 BENCHMARK = dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(4, 1), seeds=(0, 1, 2, 3, 4),
@@ -139,23 +146,111 @@ def benchmark_runs(root: str = RESULTS_DIR, folder: str = FOLDER, left_out: list
     return cells
 
 
-def benchmark_table(cells: dict, reps: int = 5000, folder: str = FOLDER) -> dict:
+def fresh_records(bench_folder: str, runs: list) -> dict[str, dict]:
+    """{run folder: {policy file: its current re-evaluation record or None}} (``reevaluate``)."""
+    return {r.path: {p: current_record(bench_folder, r.path, p) for p in POLICIES} for r in runs}
+
+
+def fresh_summary(runs: list, fresh: dict, reps: int = 5000) -> dict:
+    """The 100-episode scores of the runs of one cell that have them: per seed the final policy's
+    score and failure rate beside the run's own, the best policy's, and ``stats.summarize`` of the
+    final policies' scores; ``n`` 0 when none is scored yet."""
+    have = [(r, fresh[r.path]) for r in runs if fresh.get(r.path, {}).get("policy.npz")]
+    if not have:
+        return {"n": 0, "seeds": []}
+    best = lambda rec, k: None if rec.get(BEST_POLICY) is None else rec[BEST_POLICY][k]
+    return {"seeds": [r.seed for r, _ in have], **summarize([rec["policy.npz"]["normalized_score"] for _, rec in have],
+                                                            tau=TAU, reps=reps),
+            "own": [r.final_score for r, _ in have], "failure_rates": [rec["policy.npz"]["failure_rate"] for _, rec in have],
+            "best_scores": [best(rec, "normalized_score") for _, rec in have],
+            "best_failure_rates": [best(rec, "failure_rate") for _, rec in have]}
+
+
+def benchmark_table(cells: dict, reps: int = 5000, folder: str = FOLDER, fresh: dict | None = None) -> dict:
     """Per cell and pooled per number of trajectories: ``stats.summarize`` of the final scores
-    (and of the best), with the seeds."""
-    table = {"tau": TAU, "command": benchmark_command(folder), "cells": [], "pooled": []}
+    (and of the best), with the seeds; ``time_to_expert`` (``time_to_expert.summarize_times``);
+    ``fresh``: the 100-episode scores of the runs that have them (``fresh_summary``; ``fresh`` maps
+    run folders to their records, ``fresh_records``)."""
+    fresh = fresh or {}
+    table = {"tau": TAU, "command": benchmark_command(folder), "cells": [], "pooled": [],
+             "expert_tau": EXPERT_TAU, "fresh_episodes": EPISODES, "fresh_first_seed": FRESH_SEED,
+             "fail_below": FAIL_BELOW}
     for (env, n), runs in cells.items():
         if not runs:
-            table["cells"].append({"env": env, "num_trajs": n, "seeds": [], "n": 0})
+            table["cells"].append({"env": env, "num_trajs": n, "seeds": [], "n": 0, "fresh": {"n": 0, "seeds": []}})
             continue
         finals = [r.final_score for r in runs]
         row = {"env": env, "num_trajs": n, "seeds": [r.seed for r in runs],
-               **summarize(finals, tau=TAU, reps=reps), "best": [r.best_score for r in runs]}
+               **summarize(finals, tau=TAU, reps=reps), "best": [r.best_score for r in runs],
+               "time_to_expert": summarize_times([time_to_expert(r) for r in runs], reps=reps),
+               "fresh": fresh_summary(runs, fresh, reps)}
         table["cells"].append(row)
     for n in sorted({n for _, n in cells}, reverse=True):
-        by_task = {env: [r.final_score for r in runs] for (env, m), runs in cells.items() if m == n and runs}
-        if by_task:
-            table["pooled"].append({"num_trajs": n, "tasks": sorted(by_task), **summarize(by_task, tau=TAU, reps=reps)})
+        mine = {env: runs for (env, m), runs in cells.items() if m == n and runs}
+        if mine:
+            by_task = {env: [r.final_score for r in runs] for env, runs in mine.items()}
+            row = {"num_trajs": n, "tasks": sorted(by_task), **summarize(by_task, tau=TAU, reps=reps),
+                   "time_to_expert": summarize_times({e: [time_to_expert(r) for r in runs] for e, runs in mine.items()},
+                                                     reps=reps)}
+            scored = {env: [fresh[r.path]["policy.npz"]["normalized_score"] for r in runs
+                            if fresh.get(r.path, {}).get("policy.npz")] for env, runs in mine.items()}
+            scored = {e: v for e, v in scored.items() if v}
+            row["fresh"] = ({"tasks": sorted(scored), **summarize(scored, tau=TAU, reps=reps)} if scored
+                            else {"n": 0})
+            table["pooled"].append(row)
     return table
+
+
+def fresh_table(table: dict) -> list[str]:
+    """The 100-episode scores: a row per cell (every seed's run's own → 100-episode score with its
+    failure rate, the best policy's), then the pooled rows."""
+    pct = lambda x: "–" if x is None else f"{100 * x:.0f} %"
+    lines = [f"| task | trajectories | seeds scored | final policy per seed: own (10 ep.) → {table['fresh_episodes']} "
+             f"episodes (failures) | IQM [95 % CI] | seeds ≥ {TAU} | best policy per seed: {table['fresh_episodes']} "
+             "episodes (failures) |", "|---|---|---|---|---|---|---|"]
+    for c in table["cells"]:
+        f = c["fresh"]
+        if not f["n"]:
+            lines.append(f"| {c['env']} | {c['num_trajs']} | 0 of {c['n']} | not scored yet | | | |")
+            continue
+        lo, hi = f["iqm_ci95"]
+        lines.append(f"| {c['env']} | {c['num_trajs']} | {f['n']} of {c['n']} | " + ", ".join(
+            f"{_fmt(o)} → {_fmt(x)} ({pct(fr)})" for o, x, fr in zip(f["own"], f["scores"], f["failure_rates"]))
+            + f" | **{_fmt(f['iqm'])}** [{_fmt(lo)}, {_fmt(hi)}] | {round(f[f'share_at_least_{TAU:g}'] * f['n'])} of "
+            f"{f['n']} | " + ", ".join(f"{_fmt(x)} ({pct(fr)})" for x, fr in zip(f["best_scores"], f["best_failure_rates"]))
+            + " |")
+    for p in table["pooled"]:
+        f = p["fresh"]
+        if not f["n"]:
+            continue
+        lo, hi = f["iqm_ci95"]
+        lines.append(f"| all ({', '.join(f['tasks'])}) | {p['num_trajs']} | {f['n']} runs | min {_fmt(f['min'])} | "
+                     f"**{_fmt(f['iqm'])}** [{_fmt(lo)}, {_fmt(hi)}] | {round(f[f'share_at_least_{TAU:g}'] * f['n'])} "
+                     f"of {f['n']} | |")
+    return lines
+
+
+def robustness_text(table: dict, flag: str = "") -> str:
+    """The robustness statement, on the 100-episode score: how many seeds are ≥ ``TAU``, which are
+    not, the failure rates, and how many runs are not scored yet (their own score stands in)."""
+    scored = [(c, s, x, fr) for c in table["cells"] for s, x, fr in
+              zip(c["fresh"]["seeds"], c["fresh"].get("scores", []), c["fresh"].get("failure_rates", []))]
+    runs = sum(c["n"] for c in table["cells"])
+    if not scored:
+        return (f"No run is re-scored over {table['fresh_episodes']} episodes yet "
+                f"(`python -m wdail_np benchmark{flag} --reevaluate`): the robustness of the "
+                "table above rests on the runs' own 10 episodes.")
+    below = [f"{c['env']} {c['num_trajs']} traj seed {s} ({_fmt(x)})" for c, s, x, _ in scored if x < TAU]
+    failing = [(fr, f"{c['env']} {c['num_trajs']} traj seed {s}") for c, s, _, fr in scored if fr > 0]
+    text = (f"Robustness, on the {table['fresh_episodes']}-episode score: {len(scored) - len(below)} of "
+            f"{len(scored)} re-scored runs have a final policy scoring ≥ {TAU}"
+            + (f"; below {TAU}: {'; '.join(below)}." if below else " (every one).")
+            + f" Failure rate (episodes below {table['fail_below']} normalised): "
+            + ("0 in every run." if not failing else
+               f"above 0 in {len(failing)} run(s), at most {100 * max(failing)[0]:.0f} % ({max(failing)[1]})."))
+    if len(scored) < runs:
+        text += f" {runs - len(scored)} of the {runs} runs are not re-scored yet."
+    return text
 
 
 def demo_seeds(root: str = DEMO_DIR) -> list[dict]:
@@ -222,6 +317,24 @@ def benchmark_markdown(table: dict, demos: list[dict], folder: str = FOLDER) -> 
     if table.get("left_out"):
         lines += ["", f"Finished runs left out ({len(table['left_out'])}): "
                   + "; ".join(f"`{x['run']}` ({x['why']})" for x in table["left_out"]) + "."]
+    lines += ["", "## On fresh episodes", "",
+              f"Every final policy (`policy.npz`) and best policy (`policy_best.npz`) scored again over "
+              f"{table['fresh_episodes']} episodes, episode k on an env seeded {table['fresh_first_seed']} + k "
+              "(seeds no run trained or evaluated on; the best policy was picked on the run's own evaluation episodes), "
+              f"by `python -m wdail_np benchmark{read_flag(folder)} --reevaluate`. Failures: the share of episodes "
+              f"whose normalised return is below {table['fail_below']} (half the expert's). IQM and seeds ≥ {TAU}: "
+              f"of the final policies' {table['fresh_episodes']}-episode scores.", "", *fresh_table(table), "",
+              robustness_text(table, read_flag(folder)), "", "## Time to expert", "", TIME_NOTE, "", *time_table(table)]
+    if table.get("comparison"):
+        comp = table["comparison"]
+        lines += ["", "## WDAIL and GAIL side by side", "",
+                  f"Both with today's defaults on this grid (WDAIL {comp['wdail_runs']} of {comp['runs_per_method']} runs, "
+                  f"GAIL {comp['gail_runs']} of {comp['runs_per_method']}: `python -m wdail_np benchmark --algo gail`). "
+                  "The final score is the 100-episode score where every run of both methods in the cell has one, else "
+                  "the runs' own 10-episode score for both (column score); WDAIL − GAIL is the difference of the IQMs "
+                  "with its 95 % stratified-bootstrap interval (each method's seeds resampled within its task), "
+                  "'WDAIL higher' or 'GAIL higher' when the interval excludes 0. Figure: `comparison.png`.", "",
+                  *comparison_table(comp), "", claims_text(comp, table, table["gail_table"])]
     if demos:
         lines += ["", "`python -m wdail_np demo --seed S` (600k steps, Hopper-v5, 4 trajectories):", "", *demo_table(demos)]
     return "\n".join(lines) + "\n"
@@ -281,11 +394,14 @@ def plot_benchmark(cells: dict, table: dict, out: str, title: str = "WDAIL defau
 
 
 def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print, candidate: str | None = None,
-                   algo: str = "wdail", reevaluate: bool = False, jobs: int = 1) -> int:
+                   algo: str = "wdail", reevaluate: bool = False, jobs: int = 1, reps: int = 5000) -> int:
     """``python -m wdail_np benchmark``: the tables and the figure from the runs that exist; with
     ``readme``, the README's marked blocks (``readme_blocks``) filled from them. ``candidate``: a
     folder of ``CANDIDATES`` instead of the default's (the README is not filled from it); ``algo``
-    'gail': GAIL's benchmark with today's defaults (``ALGO_FOLDERS``)."""
+    'gail': GAIL's benchmark with today's defaults (``ALGO_FOLDERS``). ``reevaluate``: first score the
+    counted runs' policies on fresh episodes (``reevaluate``, ``jobs`` at a time; the tables read
+    whatever records exist either way). The default's benchmark also sets GAIL's beside it
+    (``comparison``: a section of its ``benchmark.md``, ``comparison.png``). ``reps``: bootstrap resamples."""
     if algo not in ALGO_FOLDERS:
         raise ValueError(f"benchmark --algo {algo!r}: no benchmark; the methods benchmarked are {sorted(ALGO_FOLDERS)}")
     if algo != "wdail":
@@ -301,20 +417,31 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     left_out: list = []
     cells = benchmark_runs(root, folder, left_out)
     out = os.path.join(root, folder)
+    runs = [r for rs in cells.values() for r in rs]
     if reevaluate:
-        reevaluate_runs(out, [r.path for runs in cells.values() for r in runs], jobs=jobs, log=log)
-    table = benchmark_table(cells, folder=folder)
+        reevaluate_runs(out, [r.path for r in runs], jobs=jobs, log=log)
+    fresh = fresh_records(out, runs)
+    table = benchmark_table(cells, reps, folder=folder, fresh=fresh)
     table["left_out"] = [{"run": portable_path(f), "why": why} for f, why in left_out]
     table["demo_seeds"] = demo_seeds(os.path.join(root, "demo_seeds") if candidate is None
                                      else os.path.join(root, folder, "demo_seeds"))
-    out = os.path.join(root, folder)
+    if folder == FOLDER:  # the default's benchmark sets GAIL's beside it
+        gail_cells = benchmark_runs(root, GAIL_FOLDER)
+        gail_out = os.path.join(root, GAIL_FOLDER)
+        gail_fresh = fresh_records(gail_out, [r for rs in gail_cells.values() for r in rs])
+        table["gail_table"] = benchmark_table(gail_cells, reps, folder=GAIL_FOLDER, fresh=gail_fresh)
+        table["comparison"] = compare(cells, fresh, gail_cells, gail_fresh, reps)
     os.makedirs(out, exist_ok=True)
-    write_json(os.path.join(out, "benchmark.json"), table)
     md = benchmark_markdown(table, table["demo_seeds"], folder)
+    saved = {k: v for k, v in table.items() if k != "gail_table"}
+    write_json(os.path.join(out, "benchmark.json"), saved)
     with open(os.path.join(out, "benchmark.md"), "w") as f:
         f.write(md)
     if any(c["n"] for c in table["cells"]):
         plot_benchmark(cells, table, os.path.join(out, "benchmark.png"), plot_title(folder))
+        plot_time_to_expert(table, os.path.join(out, "time_to_expert.png"), plot_title(folder))
+    if table.get("comparison") and any("score" in r for r in table["comparison"]["cells"]):
+        plot_comparison(table["comparison"], table, table["gail_table"], os.path.join(out, "comparison.png"))
     log(md)
     for f, why in left_out:
         log(f"left out {portable_path(f)}: {why}")
