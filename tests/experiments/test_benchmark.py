@@ -10,7 +10,7 @@ import pytest
 
 from wdail_np.experiments import benchmark as B
 from wdail_np.imitation.config import DEFAULT_OBS_NORM, OBS_NORMS
-from wdail_np.rl.files import write_json
+from wdail_np.rl.files import read_csv, write_csv, write_json
 
 from test_results_io import fake_run as _fake_run  # the results tests' fake run folders (same folder, on sys.path)
 
@@ -219,3 +219,97 @@ def test_gails_benchmark_is_the_same_grid_with_gail_and_todays_defaults(root):
         B.benchmark_main(root, log=lambda *a: None, algo="gail", candidate="robust_frozen")
     with pytest.raises(ValueError, match="the methods benchmarked are"):
         B.benchmark_main(root, log=lambda *a: None, algo="bc")
+
+
+def with_walls(folder, seconds_per_eval=60.0):
+    """The run's progress.csv with a wall time at every row (``seconds_per_eval`` per evaluation)."""
+    path = os.path.join(folder, "progress.csv")
+    rows = read_csv(path)
+    for i, r in enumerate(rows):
+        r["wall_seconds"] = seconds_per_eval * (i // 2 + 1)
+    write_csv(path, rows)
+    return folder
+
+
+def test_the_time_to_expert_is_the_first_evaluation_at_09_and_never_counts_as_the_budget(root):
+    out = os.path.join(root, B.FOLDER)
+    for seed, scores in enumerate([[0.95], [0.5, 0.92], [0.5, 0.5, 0.91], [0.2, 0.3]]):
+        with_walls(fake_run(out, "Hopper-v5", "wdail", "exp", 1, seed, scores))
+    cells = B.benchmark_runs(root)
+    t = B.benchmark_table(cells, reps=200)
+    hop = next(c for c in t["cells"] if (c["env"], c["num_trajs"]) == ("Hopper-v5", 1))["time_to_expert"]
+    assert hop["steps"] == [50_000, 100_000, 150_000, None] and hop["never"] == 1
+    assert hop["steps_iqm"] == 125_000  # the middle two of 50k, 100k, 150k and the budget 1M
+    assert hop["wall_seconds"] == [60.0, 120.0, 180.0, None] and hop["wall_seconds_iqm"] == 120.0  # never: its last, 120 s
+    walker = next(c for c in t["cells"] if (c["env"], c["num_trajs"]) == ("Walker2d-v5", 1))["time_to_expert"]
+    assert walker["steps"] == [None] and walker["wall_seconds_iqm"] is None  # no wall time recorded: no IQM of it
+    assert B.benchmark_main(root, log=lambda *a: None, reps=200) == 0
+    md = open(os.path.join(out, "benchmark.md")).read()
+    assert "| Hopper-v5 | 1 | 4 | 50k, 100k, 150k, never | **125k** [" in md and "| 1 of 4 | 1, 2, 3, never | **2** [" in md
+    assert "counts as its budget in the IQM" in md and os.path.getsize(os.path.join(out, "time_to_expert.png")) > 0
+
+
+def fresh(root, folder, env, n, seed, score, failures=0.0, policy="policy.npz", sha=None):
+    """A re-evaluation record of the run's ``policy`` (a placeholder policy file is written when it has none)."""
+    from wdail_np.experiments import reevaluate as RV
+    from wdail_np.experiments.provenance import file_sha256
+    run = os.path.join(root, folder, env, f"{'wdail-exp' if folder == B.FOLDER else 'gail'}-n{n}-s{seed}")
+    path = os.path.join(run, policy)
+    if not os.path.exists(path):
+        with open(path, "wb") as f:
+            f.write(f"{policy} {seed}".encode())
+    rec = {"policy": policy, "policy_sha256": sha or file_sha256(path), "episodes": RV.EPISODES,
+           "first_seed": RV.FRESH_SEED, "normalized_score": score, "failure_rate": failures}
+    os.makedirs(os.path.dirname(RV.record_path(os.path.join(root, folder), run, policy)), exist_ok=True)
+    write_json(RV.record_path(os.path.join(root, folder), run, policy), rec)
+
+
+def test_the_100_episode_scores_stand_beside_the_runs_own_and_make_the_robustness_statement(root):
+    for seed, score, fails in [(0, 0.99, 0.0), (1, 0.98, 0.0), (2, 0.75, 0.2)]:
+        fresh(root, B.FOLDER, "Hopper-v5", 4, seed, score, fails)
+    fresh(root, B.FOLDER, "Hopper-v5", 4, 0, 0.97, policy="policy_best.npz")
+    fresh(root, B.FOLDER, "Hopper-v5", 4, 1, 0.1, policy="policy_best.npz", sha="0" * 64)  # another file's: stale
+    assert B.benchmark_main(root, log=lambda *a: None, reps=200) == 0
+    saved = json.load(open(os.path.join(root, B.FOLDER, "benchmark.json")))
+    hop = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("Hopper-v5", 4))
+    assert hop["scores"] == [0.99, 0.97, 0.95]  # the runs' own, as before
+    assert hop["fresh"]["scores"] == [0.99, 0.98, 0.75] and hop["fresh"]["best_scores"] == [0.97, None, None]
+    assert hop["fresh"]["share_at_least_0.8"] == 2 / 3 and saved["fresh_first_seed"] == 1_000_000
+    md = open(os.path.join(root, B.FOLDER, "benchmark.md")).read()
+    assert "| Hopper-v5 | 4 | 3 of 3 | 0.99 → 0.99 (0 %), 0.97 → 0.98 (0 %), 0.95 → 0.75 (20 %) | **" in md
+    assert "| 2 of 3 | 0.97 (0 %), – (–), – (–) |" in md and "| Walker2d-v5 | 1 | 0 of 1 | not scored yet |" in md
+    assert ("2 of 3 re-scored runs have a final policy scoring ≥ 0.8; below 0.8: Hopper-v5 4 traj seed 2 (0.75). "
+            "Failure rate (episodes below 0.5 normalised): above 0 in 1 run(s), at most 20 % (Hopper-v5 4 traj seed 2). "
+            "1 of the 4 runs are not re-scored yet.") in md
+
+
+def test_wdail_and_gail_side_by_side_and_the_claims_read_from_the_table(root):
+    gail = {"reward_shape": "gail"}
+    out = os.path.join(root, B.GAIL_FOLDER)
+    for seed, score in enumerate([0.6, 0.5, 0.55]):  # WDAIL's 0.99, 0.97, 0.95: WDAIL higher
+        fake_run(out, "Hopper-v5", "gail", None, 4, seed, [0.4, score], settings=gail)
+    for seed, score in enumerate([0.99, 0.98]):  # WDAIL's 0.7: GAIL higher
+        fake_run(out, "Walker2d-v5", "gail", None, 1, seed, [0.95, score], settings=gail)
+    assert B.benchmark_main(root, log=lambda *a: None, reps=200) == 0
+    saved = json.load(open(os.path.join(root, B.FOLDER, "benchmark.json")))
+    rows = {(r["env"], r["num_trajs"]): r for r in saved["comparison"]["cells"]}
+    hop, walker = rows[("Hopper-v5", 4)], rows[("Walker2d-v5", 1)]
+    assert hop["verdict"] == "WDAIL higher" and hop["score"] == "own 10 episodes" and hop["n_gail"] == 3
+    assert np.isclose(hop["diff"], 0.97 - 0.55) and walker["verdict"] == "GAIL higher"
+    assert walker["gail_time"]["steps"] == [50_000, 50_000] and walker["wdail_time"]["never"] == 1
+    assert "score" not in rows[("HalfCheetah-v5", 4)] and saved["comparison"]["gail_runs"] == 5
+    md = open(os.path.join(root, B.FOLDER, "benchmark.md")).read()
+    assert "## WDAIL and GAIL side by side" in md and "GAIL 5 of 30" in md
+    assert "| Hopper-v5 | 4 | 3 / 3 | own 10 episodes | **0.97** [" in md and "(WDAIL higher) |" in md
+    assert "the data contradict it where GAIL's IQM is higher beyond the 95 % interval of the difference: Walker2d-v5 1" in md
+    assert "GAIL's grid is partial (5 of 30 runs)" in md
+    assert "WDAIL: 3 of 4 runs reach ≥ 0.9 within the budget (never: Walker2d-v5 1 traj seed 0)" in md
+    assert "GAIL: 2 of 5 runs reach ≥ 0.9 within the budget (never: Hopper-v5 4 traj seed 0; " in md
+    assert os.path.getsize(os.path.join(root, B.FOLDER, "comparison.png")) > 0
+    for seed in range(3):  # every run of both methods in the cell scored on fresh episodes: the cell reads those
+        fresh(root, B.FOLDER, "Hopper-v5", 4, seed, 0.5)
+        fresh(root, B.GAIL_FOLDER, "Hopper-v5", 4, seed, 0.9)
+    assert B.benchmark_main(root, log=lambda *a: None, reps=200) == 0
+    saved = json.load(open(os.path.join(root, B.FOLDER, "benchmark.json")))
+    hop = next(r for r in saved["comparison"]["cells"] if (r["env"], r["num_trajs"]) == ("Hopper-v5", 4))
+    assert hop["score"] == "100 episodes" and hop["verdict"] == "GAIL higher" and np.isclose(hop["diff"], -0.4)

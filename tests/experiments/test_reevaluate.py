@@ -53,7 +53,7 @@ def test_every_episode_is_the_package_evaluation_on_its_fresh_seed_and_a_finishe
     assert lines[-1].startswith("re-evaluation: 0 of 2 policies to score")
     expert.save(os.path.join(folder, "policy_best.npz"), env_id=ENV, env_steps=5)  # remade: the expert's arrays
     again = RV.reevaluate(bench, [folder], episodes=3, log=lines.append)
-    assert [r["policy"] for r in again] == ["policy_best.npz"] and again[0]["same_episodes_as"] is None
+    assert [r["policy"] for r in again] == ["policy_best.npz"] and again[0]["same_episodes_as"] == "policy.npz"
     assert again[0]["returns"] == records[0]["returns"]
     assert RV.current_record(bench, folder, "policy.npz", episodes=3) == records[0]
     assert RV.current_record(bench, folder, "policy.npz", episodes=4) is None  # other seeds: not current

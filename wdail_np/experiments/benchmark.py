@@ -430,7 +430,8 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
         gail_out = os.path.join(root, GAIL_FOLDER)
         gail_fresh = fresh_records(gail_out, [r for rs in gail_cells.values() for r in rs])
         table["gail_table"] = benchmark_table(gail_cells, reps, folder=GAIL_FOLDER, fresh=gail_fresh)
-        table["comparison"] = compare(cells, fresh, gail_cells, gail_fresh, reps)
+        table["comparison"] = compare(cells, fresh, gail_cells, gail_fresh,
+                                      len(gail_cells) * len(benchmark_grid(GAIL_FOLDER)["seeds"]), reps)
     os.makedirs(out, exist_ok=True)
     md = benchmark_markdown(table, table["demo_seeds"], folder)
     saved = {k: v for k, v in table.items() if k != "gail_table"}

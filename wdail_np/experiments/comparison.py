@@ -49,10 +49,12 @@ def verdict(d: dict) -> str:
     return "WDAIL higher" if lo > 0 else "GAIL higher" if hi < 0 else "within noise"
 
 
-def compare(wdail_cells: dict, wdail_fresh: dict, gail_cells: dict, gail_fresh: dict, reps: int = 5000) -> dict:
+def compare(wdail_cells: dict, wdail_fresh: dict, gail_cells: dict, gail_fresh: dict, runs_per_method: int,
+            reps: int = 5000) -> dict:
     """{"cells": [...], "pooled": [...], "gail_runs", "wdail_runs", "runs_per_method"}: a row per
     (task, trajectories) of the benchmark's grid and one per number of trajectories pooled over
-    the cells both methods have runs in (see the module's docstring)."""
+    the cells both methods have runs in (see the module's docstring); ``runs_per_method``: the
+    grid's size."""
     rows, both = [], {}
     for key in wdail_cells:
         w, g = wdail_cells[key], gail_cells.get(key, [])
@@ -90,7 +92,7 @@ def compare(wdail_cells: dict, wdail_fresh: dict, gail_cells: dict, gail_fresh: 
         pooled.append(row)
     runs = lambda cells: sum(len(v) for v in cells.values())
     return {"cells": rows, "pooled": pooled, "wdail_runs": runs(wdail_cells), "gail_runs": runs(gail_cells),
-            "runs_per_method": len(wdail_cells) * max([len(v) for v in wdail_cells.values()] + [0]),
+            "runs_per_method": runs_per_method,
             "expert_tau": EXPERT_TAU}
 
 

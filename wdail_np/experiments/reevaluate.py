@@ -119,7 +119,8 @@ def same_acting_arrays(path: str, other: str) -> bool:
 def reevaluate_run(bench_folder: str, run_folder: str, policies=POLICIES, episodes: int = EPISODES,
                    first: int = FRESH_SEED) -> list[dict]:
     """Score ``policies`` of the finished run in ``run_folder`` on the fresh seeds and write each
-    one's record as it finishes (a policy with the arrays of one scored before shares its episodes)."""
+    one's record as it finishes (a policy with the arrays of one of the run's policies scored before, here
+    or in an earlier call, shares its episodes)."""
     summary = read_json(os.path.join(run_folder, "summary.json"), "summary.json")
     seeds = fresh_seeds(int(summary["seed"]), episodes, first)
     lo, hi = float(summary["random_return"]), float(summary["expert_return"])
@@ -129,7 +130,9 @@ def reevaluate_run(bench_folder: str, run_folder: str, policies=POLICIES, episod
         path = os.path.join(run_folder, policy)
         pol, meta = load_policy(path)
         env_id = meta.get("env_id") or summary["env"]
-        twin = next((r for r in records if same_acting_arrays(path, os.path.join(run_folder, r["policy"]))), None)
+        scored = records + [r for r in (current_record(bench_folder, run_folder, p, episodes, first)
+                                        for p in POLICIES if p != policy and p not in policies) if r]
+        twin = next((r for r in scored if same_acting_arrays(path, os.path.join(run_folder, r["policy"]))), None)
         if twin is None:
             returns, lengths = score_policy(env_id, pol, seeds)
         else:
@@ -159,18 +162,17 @@ def _job(args):
 
 def reevaluate(bench_folder: str, run_folders: list[str], jobs: int = 1, episodes: int = EPISODES,
                first: int = FRESH_SEED, log=print) -> list[dict]:
-    """Score every policy of ``POLICIES`` of ``run_folders`` that has no current record, one run per
-    job and ``jobs`` at a time (worker processes), logging each as it finishes; returns the records
-    written."""
+    """Score every policy of ``POLICIES`` of ``run_folders`` that has no current record, ``jobs`` at a
+    time (worker processes), logging each as it finishes; returns the records written. Every run's
+    final policy comes first (the claims read those), then the best ones."""
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"--jobs {jobs!r}: must be a whole number of at least 1")
-    have = {f: [p for p in POLICIES if os.path.exists(os.path.join(f, p))] for f in run_folders}
-    todo = [(bench_folder, f, tuple(p for p in ps if current_record(bench_folder, f, p, episodes, first) is None),
-             episodes, first) for f, ps in have.items()]
-    todo = [t for t in todo if t[2]]
-    n_todo, total = sum(len(t[2]) for t in todo), sum(len(ps) for ps in have.values())
+    have = [(f, p) for p in POLICIES for f in run_folders if os.path.exists(os.path.join(f, p))]
+    todo = [(bench_folder, f, (p,), episodes, first) for f, p in have
+            if current_record(bench_folder, f, p, episodes, first) is None]
+    n_todo, total = len(todo), len(have)
     log(f"re-evaluation: {n_todo} of {total} policies to score over {episodes} episodes "
-        f"(seeds {first}..{first + episodes - 1}), {min(jobs, max(len(todo), 1))} run(s) at a time")
+        f"(seeds {first}..{first + episodes - 1}), {min(jobs, max(len(todo), 1))} at a time, the final policies first")
     done: list[dict] = []
     t0 = time.perf_counter()
 
@@ -181,8 +183,8 @@ def reevaluate(bench_folder: str, run_folders: list[str], jobs: int = 1, episode
             log(f"[{done.index(r) + 1}/{n_todo}] {r['run']} {r['policy']}: {r['normalized_score']:.3f} over "
                 f"{r['episodes']} episodes (the run's own {_num(r['own_normalized_score'])}), failures "
                 f"{r['failure_rate']:.0%}, {r['seconds']:.0f} s" + (f" (the episodes of {r['same_episodes_as']})"
-                                                                    if r["same_episodes_as"] else ""))
-        log(f"re-evaluation: {len(done)} of {n_todo} scored, about {left / 60:.0f} min left")
+                                                                    if r["same_episodes_as"] else "")
+                + f"; about {left / 60:.0f} min left")
 
     if jobs == 1 or len(todo) <= 1:
         for t in todo:
