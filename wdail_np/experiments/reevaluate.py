@@ -161,13 +161,13 @@ def _job(args):
 
 
 def reevaluate(bench_folder: str, run_folders: list[str], jobs: int = 1, episodes: int = EPISODES,
-               first: int = FRESH_SEED, log=print) -> list[dict]:
-    """Score every policy of ``POLICIES`` of ``run_folders`` that has no current record, ``jobs`` at a
+               first: int = FRESH_SEED, log=print, policies=POLICIES) -> list[dict]:
+    """Score every policy of ``policies`` of ``run_folders`` that has no current record, ``jobs`` at a
     time (worker processes), logging each as it finishes; returns the records written. Every run's
     final policy comes first (the claims read those), then the best ones."""
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"--jobs {jobs!r}: must be a whole number of at least 1")
-    have = [(f, p) for p in POLICIES for f in run_folders if os.path.exists(os.path.join(f, p))]
+    have = [(f, p) for p in policies for f in run_folders if os.path.exists(os.path.join(f, p))]
     todo = [(bench_folder, f, (p,), episodes, first) for f, p in have
             if current_record(bench_folder, f, p, episodes, first) is None]
     n_todo, total = len(todo), len(have)
