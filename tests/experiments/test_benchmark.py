@@ -64,7 +64,7 @@ def test_benchmark_main_writes_its_files_and_fills_the_readme(root, tmp_path):
                       "<!-- benchmark:start -->\nold table\n<!-- benchmark:end -->\n"
                       "<!-- demo_seeds:start -->\n<!-- demo_seeds:end -->\nend\n", encoding="utf-8")
     lines = []
-    assert B.benchmark_main(root, readme=str(readme), log=lines.append) == 0
+    assert B.benchmark_main(root, readme=str(readme), log=lines.append, reps=200) == 0
     out = os.path.join(root, B.FOLDER)
     saved = json.load(open(os.path.join(out, "benchmark.json")))
     assert saved["demo_seeds"][0]["final"] == 0.96 and os.path.getsize(os.path.join(out, "benchmark.png")) > 0
@@ -86,7 +86,7 @@ def test_a_finished_benchmark_names_no_missing_runs(tmp_path, monkeypatch):
         for n in B.BENCHMARK["num_trajs"]:
             fake_run(os.path.join(r, B.FOLDER), env, "wdail", "exp", n, 0, [0.5, 0.9])
     lines = []
-    assert B.benchmark_main(r, log=lines.append) == 0
+    assert B.benchmark_main(r, log=lines.append, reps=200) == 0
     assert "6 of 6 runs finished" in lines and not any("missing" in line for line in lines)
 
 
@@ -94,7 +94,7 @@ def test_a_readme_without_the_blocks_is_refused_and_left_alone(root, tmp_path):
     readme = tmp_path / "README.md"
     readme.write_text("no blocks here\n", encoding="utf-8")
     with pytest.raises(ValueError, match="has none of the blocks benchmark"):
-        B.benchmark_main(root, readme=str(readme), log=lambda *a: None)
+        B.benchmark_main(root, readme=str(readme), log=lambda *a: None, reps=200)
     assert readme.read_text(encoding="utf-8") == "no blocks here\n"
 
 
@@ -106,7 +106,7 @@ def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
     fake_run(os.path.join(root, name), "HalfCheetah-v5", "wdail", "exp", 4, 2, [0.4, 0.6],
              settings={"critic_epochs": 1})  # today's statistics, not the frozen ones it was measured with: left out
     lines = []
-    assert B.benchmark_main(root, log=lines.append, candidate=name) == 0
+    assert B.benchmark_main(root, log=lines.append, candidate=name, reps=200) == 0
     saved = json.load(open(os.path.join(root, name, "benchmark.json")))
     assert saved["command"].endswith("--out wdail_np/results/robust_candidate_ce1 --critic-epochs 1 --obs-norm frozen")
     assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 5 (want 1)", "critic_norm_expert True (want False)"]
@@ -116,14 +116,14 @@ def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
     assert md.startswith("# The candidate's benchmark") and "--critic-epochs 1, --obs-norm frozen (a candidate)" in md
     assert "read by `python -m wdail_np benchmark --candidate robust_candidate_ce1`" in md
     assert "every 20th expert pair (Walker2d every pair)" in md
-    assert B.benchmark_main(root, log=lines.append, candidate="robust_candidate_sub1") == 0
+    assert B.benchmark_main(root, log=lines.append, candidate="robust_candidate_sub1", reps=200) == 0
     md = open(os.path.join(root, "robust_candidate_sub1", "benchmark.md")).read()
     assert "--subsample 1, --obs-norm frozen (a candidate)" in md and "every expert pair;" in md
     assert B.benchmark_command() == B.BENCHMARK["command"] and "--critic-epochs" not in B.BENCHMARK["command"]
     with pytest.raises(ValueError, match="not a candidate"):
-        B.benchmark_main(root, log=lambda *a: None, candidate="robust_default_typo")
+        B.benchmark_main(root, log=lambda *a: None, candidate="robust_default_typo", reps=200)
     with pytest.raises(ValueError, match="does not fill the README"):
-        B.benchmark_main(root, readme="README.md", log=lambda *a: None, candidate=name)
+        B.benchmark_main(root, readme="README.md", log=lambda *a: None, candidate=name, reps=200)
 
 
 def test_the_observation_statistics_candidate_counts_only_runs_with_running_statistics(root):
@@ -165,7 +165,7 @@ def test_the_former_default_is_read_from_its_own_folder_and_leaves_the_default(r
     fake_run(os.path.join(root, "robust_frozen"), "HalfCheetah-v5", "wdail", "exp", 1, 1, [0.4, 0.7])  # today's: out
     os.makedirs(os.path.join(root, "robust_frozen", "demo_seeds"))
     os.rename(os.path.join(root, "demo_seeds", "seed-0"), os.path.join(root, "robust_frozen", "demo_seeds", "seed-0"))
-    assert B.benchmark_main(root, log=lambda *a: None, candidate="robust_frozen") == 0
+    assert B.benchmark_main(root, log=lambda *a: None, candidate="robust_frozen", reps=200) == 0
     saved = json.load(open(os.path.join(root, "robust_frozen", "benchmark.json")))
     hc = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("HalfCheetah-v5", 1))
     assert hc["scores"] == [0.9] and [x["why"] for x in saved["left_out"]] == ["critic_norm_expert True (want False)"]
@@ -203,7 +203,7 @@ def test_gails_benchmark_is_the_same_grid_with_gail_and_todays_defaults(root):
     fake_run(out, "Hopper-v5", "gail", None, 4, 3, [0.4, 0.5], settings={**gail, **FROZEN})  # the old statistics
     fake_run(out, "Hopper-v5", "wdail", "exp", 4, 4, [0.4, 0.99])  # not a cell of GAIL's grid
     lines = []
-    assert B.benchmark_main(root, log=lines.append, algo="gail") == 0
+    assert B.benchmark_main(root, log=lines.append, algo="gail", reps=200) == 0
     saved = json.load(open(os.path.join(out, "benchmark.json")))
     assert saved["command"] == B.BENCHMARK["command"].replace("--algos wdail", "--algos gail").replace(B.FOLDER, name)
     assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 7 (want 5)", "critic_norm_expert False (want True)"]
@@ -211,14 +211,15 @@ def test_gails_benchmark_is_the_same_grid_with_gail_and_todays_defaults(root):
     assert hop["scores"] == [0.98, 0.91] and saved["demo_seeds"] == []
     md = open(os.path.join(out, "benchmark.md")).read()
     assert md.startswith("# The benchmark of GAIL with today's defaults\n") and "\nGAIL, default settings (" in md
-    assert "WDAIL" not in md and "read by `python -m wdail_np benchmark --algo gail`" in md
+    assert md.count("WDAIL") == 1 and "read by `python -m wdail_np benchmark --algo gail`" in md
+    assert "WDAIL and GAIL side by side, with the paper's claims about them: `wdail_np/results/robust_default/benchmark.md`" in md
     assert "2 of 30 runs finished" in lines[-1] and os.path.getsize(os.path.join(out, "benchmark.png")) > 0
     assert B.plot_title(name) == "GAIL default" and B.plot_title(B.FOLDER) == "WDAIL default"
     assert B.candidate_config(name) == {} and B.benchmark_runs(root)[("Hopper-v5", 4)] != []  # the default's own, untouched
     with pytest.raises(ValueError, match="leave --candidate out"):
-        B.benchmark_main(root, log=lambda *a: None, algo="gail", candidate="robust_frozen")
+        B.benchmark_main(root, log=lambda *a: None, algo="gail", candidate="robust_frozen", reps=200)
     with pytest.raises(ValueError, match="the methods benchmarked are"):
-        B.benchmark_main(root, log=lambda *a: None, algo="bc")
+        B.benchmark_main(root, log=lambda *a: None, algo="bc", reps=200)
 
 
 def with_walls(folder, seconds_per_eval=60.0):
@@ -309,7 +310,8 @@ def test_wdail_and_gail_side_by_side_and_the_claims_read_from_the_table(root):
     for seed in range(3):  # every run of both methods in the cell scored on fresh episodes: the cell reads those
         fresh(root, B.FOLDER, "Hopper-v5", 4, seed, 0.5)
         fresh(root, B.GAIL_FOLDER, "Hopper-v5", 4, seed, 0.9)
-    assert B.benchmark_main(root, log=lambda *a: None, reps=200) == 0
-    saved = json.load(open(os.path.join(root, B.FOLDER, "benchmark.json")))
-    hop = next(r for r in saved["comparison"]["cells"] if (r["env"], r["num_trajs"]) == ("Hopper-v5", 4))
+    cells = {name: B.benchmark_runs(root, name) for name in (B.FOLDER, B.GAIL_FOLDER)}
+    recs = {name: B.fresh_records(os.path.join(root, name), [r for rs in c.values() for r in rs]) for name, c in cells.items()}
+    comp = B.compare(cells[B.FOLDER], recs[B.FOLDER], cells[B.GAIL_FOLDER], recs[B.GAIL_FOLDER], 30, reps=200)
+    hop = next(r for r in comp["cells"] if (r["env"], r["num_trajs"]) == ("Hopper-v5", 4))
     assert hop["score"] == "100 episodes" and hop["verdict"] == "GAIL higher" and np.isclose(hop["diff"], -0.4)

@@ -324,7 +324,11 @@ def benchmark_markdown(table: dict, demos: list[dict], folder: str = FOLDER) -> 
               f"by `python -m wdail_np benchmark{read_flag(folder)} --reevaluate`. Failures: the share of episodes "
               f"whose normalised return is below {table['fail_below']} (half the expert's). IQM and seeds ≥ {TAU}: "
               f"of the final policies' {table['fresh_episodes']}-episode scores.", "", *fresh_table(table), "",
-              robustness_text(table, read_flag(folder)), "", "## Time to expert", "", TIME_NOTE, "", *time_table(table)]
+              robustness_text(table, read_flag(folder)), "", "## Time to expert", "", TIME_NOTE + " Figure: `time_to_expert.png`.",
+              "", *time_table(table)]
+    if folder == GAIL_FOLDER:
+        lines += ["", f"WDAIL and GAIL side by side, with the paper's claims about them: `wdail_np/results/{FOLDER}/benchmark.md` "
+                  "(`python -m wdail_np benchmark`)."]
     if table.get("comparison"):
         comp = table["comparison"]
         lines += ["", "## WDAIL and GAIL side by side", "",
