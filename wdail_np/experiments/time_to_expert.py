@@ -6,7 +6,7 @@ as its budget: the steps it was given (1M in the benchmark) and the wall time of
 evaluation, so the IQM is that of min(time to 0.9, budget) over every run, and a method whose runs
 miss is not made to look fast by leaving them out; how many never got there is given beside it.
 The env steps are the main number: the wall time depends on the machine and on what else ran on
-it (the benchmark's runs shared 2 cores with other work), so it is reported, not compared.
+it at the time, so it is reported, not compared.
 """
 from __future__ import annotations
 
@@ -107,8 +107,8 @@ TIME_NOTE = (f"Time to expert: the env steps (and the wall minutes) to a run's f
              f"steps, 10 episodes) with a normalised score ≥ {EXPERT_TAU}. A run that never gets there "
              "counts as its budget in the IQM (1M steps; the wall time of its last evaluation), so the IQM is "
              "that of min(time, budget) over every run, and \"never\" says how many did not get there. The steps "
-             "are the measure; the minutes depend on the machine and its load (these runs shared 2 cores with "
-             "other work) and are given for scale only.")
+             "are the measure; the minutes depend on the machine and on what else ran on it at the time, and are "
+             "given for scale only.")
 
 
 def plot_times(table: dict, ax_steps, ax_wall=None, color: str = "tab:green", offset: float = 0.0,
