@@ -28,7 +28,8 @@ def cell_scores(runs: list, fresh: dict) -> tuple[list[float], list[float] | Non
 
 
 def _iqm_ci(groups: dict, reps: int) -> dict:
-    return {"iqm": iqm(np.concatenate([np.asarray(v, float) for v in groups.values()])),
+    pooled = np.concatenate([np.asarray(v, float) for v in groups.values()])
+    return {"scores": [float(x) for x in pooled], "iqm": iqm(pooled),
             "iqm_ci95": list(stratified_bootstrap_ci(groups, iqm, reps=reps))}
 
 
@@ -202,8 +203,8 @@ def _final_scores(c: dict) -> list[tuple[float, str]]:
 
 
 def plot_comparison(comp: dict, wdail_table: dict, gail_table: dict, out: str) -> str:
-    """``comparison.png``: per cell, each method's final-score IQM with its interval (left) and its
-    env steps to 0.9 (right; ``time_to_expert.plot_times``)."""
+    """``comparison.png``: per cell, each method's final score (the table's: IQM with its interval,
+    every seed; left) and its env steps to 0.9 (right; ``time_to_expert.plot_times``)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -218,6 +219,7 @@ def plot_comparison(comp: dict, wdail_table: dict, gail_table: dict, out: str) -
             lo, hi = s["iqm_ci95"]
             a1.bar(i + off, s["iqm"], width=0.35, color=color, alpha=0.4, label=name.upper() if first else None)
             a1.errorbar(i + off, s["iqm"], yerr=[[s["iqm"] - lo], [hi - s["iqm"]]], color=color, capsize=3)
+            a1.scatter(i + off + np.linspace(-0.08, 0.08, len(s["scores"])), s["scores"], color="k", s=8, zorder=3)
             first = False
         plot_times(wdail_table if name == "wdail" else gail_table, a2, None, color=color, offset=off, width=0.35,
                    label=name.upper())
@@ -228,7 +230,7 @@ def plot_comparison(comp: dict, wdail_table: dict, gail_table: dict, out: str) -
     a1.set_ylim(0, 1.1)
     a1.axhline(1.0, color="0.5", lw=0.8, ls=":")
     a1.set_ylabel("final normalised score (IQM)")
-    a1.set_title("final score, IQM with 95 % CI (cells with runs of both)", fontsize=10)
+    a1.set_title("final score: IQM with 95 % CI, seeds (cells with runs of both)", fontsize=10)
     a2.set_ylim(0, 1100)
     a2.set_ylabel("thousand env steps")
     a2.set_title(f"env steps to ≥ {EXPERT_TAU}: IQM with 95 % CI, seeds (red x: never)", fontsize=10)
