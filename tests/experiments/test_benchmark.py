@@ -315,3 +315,14 @@ def test_wdail_and_gail_side_by_side_and_the_claims_read_from_the_table(root):
     comp = B.compare(cells[B.FOLDER], recs[B.FOLDER], cells[B.GAIL_FOLDER], recs[B.GAIL_FOLDER], 30, reps=200)
     hop = next(r for r in comp["cells"] if (r["env"], r["num_trajs"]) == ("Hopper-v5", 4))
     assert hop["score"] == "100 episodes" and hop["verdict"] == "GAIL higher" and np.isclose(hop["diff"], -0.4)
+
+
+def test_the_benchmark_command_passes_reevaluate_and_jobs(monkeypatch):
+    from wdail_np import cli
+    seen = {}
+    monkeypatch.setattr(cli, "benchmark_main", lambda **kw: seen.update(kw) or 0)
+    args = cli.build_parser().parse_args(["benchmark", "--algo", "gail", "--reevaluate", "--jobs", "2"])
+    assert args.func(args) == 0
+    assert seen == {"readme": None, "candidate": None, "algo": "gail", "reevaluate": True, "jobs": 2}
+    args = cli.build_parser().parse_args(["benchmark"])
+    assert args.func(args) == 0 and seen["reevaluate"] is False and seen["jobs"] == 1  # reads only: trains and scores nothing
