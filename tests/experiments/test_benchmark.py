@@ -279,6 +279,7 @@ def test_the_100_episode_scores_stand_beside_the_runs_own_and_make_the_robustnes
     md = open(os.path.join(root, B.FOLDER, "benchmark.md")).read()
     assert "| Hopper-v5 | 4 | 3 of 3 | 0.99 → 0.99 (0 %), 0.97 → 0.98 (0 %), 0.95 → 0.75 (20 %) | **" in md
     assert "| 2 of 3 | 0.97 (0 %), – (–), – (–) |" in md and "| Walker2d-v5 | 1 | 0 of 1 | not scored yet |" in md
+    assert "| HalfCheetah-v5 | 4 | 0 of 0 | not run yet |" in md
     assert ("2 of 3 re-scored runs have a final policy scoring ≥ 0.8; below 0.8: Hopper-v5 4 traj seed 2 (0.75). "
             "Failure rate (episodes below 0.5 normalised): above 0 in 1 run(s), at most 20 % (Hopper-v5 4 traj seed 2). "
             "1 of the 4 runs are not re-scored yet.") in md
@@ -303,6 +304,7 @@ def test_wdail_and_gail_side_by_side_and_the_claims_read_from_the_table(root):
     assert "## WDAIL and GAIL side by side" in md and "GAIL 5 of 30" in md
     assert "| Hopper-v5 | 4 | 3 / 3 | own 10 episodes | **0.97** [" in md and "(WDAIL higher) |" in md
     assert "the data contradict it where GAIL's IQM is higher beyond the 95 % interval of the difference: Walker2d-v5 1" in md
+    assert "(GAIL ahead by at most 0.285 of the expert's normalised score)" in md
     assert "GAIL's grid is partial (5 of 30 runs)" in md
     assert "WDAIL: 3 of 4 runs reach ≥ 0.9 within the budget (never: Walker2d-v5 1 traj seed 0)" in md
     assert "GAIL: 2 of 5 runs reach ≥ 0.9 within the budget (never: Hopper-v5 4 traj seed 0; " in md

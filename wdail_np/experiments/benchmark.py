@@ -211,7 +211,7 @@ def fresh_table(table: dict) -> list[str]:
     for c in table["cells"]:
         f = c["fresh"]
         if not f["n"]:
-            lines.append(f"| {c['env']} | {c['num_trajs']} | 0 of {c['n']} | not scored yet | | | |")
+            lines.append(f"| {c['env']} | {c['num_trajs']} | 0 of {c['n']} | {'not scored yet' if c['n'] else 'not run yet'} | | | |")
             continue
         lo, hi = f["iqm_ci95"]
         lines.append(f"| {c['env']} | {c['num_trajs']} | {f['n']} of {c['n']} | " + ", ".join(
