@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .stats import iqm, stratified_bootstrap_ci
-from .time_to_expert import EXPERT_TAU, iqm_text, summarize_times, time_to_expert
+from .time_to_expert import EXPERT_TAU, iqm_text, plot_times, summarize_times, time_to_expert
 
 FRESH, OWN = "100 episodes", "own 10 episodes"
 
@@ -209,7 +209,6 @@ def plot_comparison(comp: dict, wdail_table: dict, gail_table: dict, out: str) -
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from .time_to_expert import plot_times
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 3.8))
     for off, name, color in ((-0.2, "wdail", "tab:blue"), (0.2, "gail", "tab:orange")):
         first = True
