@@ -121,8 +121,12 @@ def table_lines(md: str) -> list[str]:
 
 
 def committed_benchmark_table() -> list[str]:
-    md = text(ROOT / "wdail_np" / "results" / B.FOLDER / "benchmark.md")
-    return table_lines(md.split("`python -m wdail_np demo --seed S`")[0])
+    """benchmark.md's first table: the cells' final scores (the fresh-episode, time-to-0.9 and
+    comparison tables follow it)."""
+    lines = text(ROOT / "wdail_np" / "results" / B.FOLDER / "benchmark.md").splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith("|"))
+    end = next((i for i in range(start, len(lines)) if not lines[i].startswith("|")), len(lines))
+    return lines[start:end]
 
 
 def test_the_headline_table_is_the_committed_benchmark():
