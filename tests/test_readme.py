@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import re
 import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -88,6 +90,11 @@ def test_every_readme_command_parses_as_written(command):
             cli.build_parser().parse_args(argv[3:])
         except SystemExit as e:  # --help exits 0
             assert e.code == 0, f"{command!r} does not parse (exit {e.code})"
+        return
+    if argv[2].startswith("wdail_np."):  # a module of the package with a command line of its own: --help runs
+        r = subprocess.run([sys.executable, "-m", argv[2], *argv[3:], "--help"], capture_output=True, text=True,
+                           cwd=ROOT, timeout=120)
+        assert r.returncode == 0 and "usage:" in r.stdout, f"{command!r}: {r.stderr[-500:]}"
         return
     assert argv[2] == "pytest", command
     markers = set(re.findall(r'^\s*"(\w+):', text(ROOT / "pyproject.toml"), flags=re.M))
