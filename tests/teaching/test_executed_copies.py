@@ -72,3 +72,26 @@ def test_an_unknown_chapter_is_refused(capsys):
     with pytest.raises(SystemExit):
         main(["--fast", "--chapters", "42"])
     assert "no chapter 42" in capsys.readouterr().err
+
+
+MACHINE_PATH = r"(?<![\w.<])/(?:work|home|root|Users|tmp|var/folders)/[\w.-]"
+"""An absolute path of the machine that made a copy (its checkout, a home, the temporary folder)."""
+
+
+@pytest.mark.parametrize("copy", COPIES, ids=[p.name for p in COPIES])
+def test_an_executed_copy_names_no_folder_of_the_machine_that_made_it(copy):
+    import re
+    leaks = [(where, m) for where, kind, text in _with_outputs(copy) if kind == "code"
+             for m in re.findall(MACHINE_PATH + r"\S*", text)]
+    assert not leaks, f"{copy.name}: absolute paths in its outputs (execute_chapters.portable_outputs): {leaks[:3]}"
+
+
+def test_portable_outputs_makes_paths_relative_to_the_repository_and_hides_the_temporary_folder(tmp_path):
+    from wdail_np.teaching.execute_chapters import portable_outputs
+    nb = {"cells": [{"cell_type": "code", "source": "", "outputs": [
+        {"output_type": "stream", "text": ["read /repo/wdail_np/data/Hopper-v5.npz\n", "wrote /scratch/wdail_np_ch07_x1/run\n"]},
+        {"output_type": "execute_result", "data": {"text/plain": "'/repo/wdail_np/results'", "image/png": "/repo/x"}}]}]}
+    portable_outputs(nb, Path("/repo"), "/scratch")
+    out = nb["cells"][0]["outputs"]
+    assert out[0]["text"] == ["read wdail_np/data/Hopper-v5.npz\n", "wrote <temporary folder>/run\n"]
+    assert out[1]["data"] == {"text/plain": "'wdail_np/results'", "image/png": "/repo/x"}  # images untouched

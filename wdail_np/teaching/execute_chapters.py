@@ -12,13 +12,14 @@ without it each chapter runs at its full budget, about half an hour of CPU for a
 Resumable: a copy whose cells equal its chapter's (code and text) and that was executed in the same
 mode is kept (delete it to run it again), so an interrupted run continues with the next chapter. Each
 copy records in its metadata (``wdail_np``) the mode, the CPU and wall seconds and the machine's
-load when it started.
+load when it started. Outputs name no folder of the machine that made them (``portable_outputs``).
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
+import re
 import sys
 import tempfile
 import time
@@ -54,6 +55,32 @@ def is_current(copy: Path, chapter: Path, mode: str) -> bool:
     return done.get("metadata", {}).get("wdail_np", {}).get("mode") == mode and cells(done) == cells(src)
 
 
+TEXT_OUTPUTS = ("text/plain", "text/html", "text/markdown")
+
+
+def portable_outputs(nb, root: Path, temp: str = tempfile.gettempdir()) -> None:
+    """Outputs that name no folder of the machine that made them: a path inside the repository
+    ``root`` becomes relative to it, a path inside the temporary folder ``temp`` becomes
+    ``<temporary folder>/...`` (in place; images are left alone)."""
+    prefix = re.compile(re.escape(str(root).rstrip(os.sep) + os.sep))
+    scratch = re.compile(re.escape(temp.rstrip(os.sep) + os.sep) + r"[^/\s'\"]+")
+
+    def clean(s):
+        if isinstance(s, list):
+            return [clean(x) for x in s]
+        return scratch.sub("<temporary folder>", prefix.sub("", s)) if isinstance(s, str) else s
+
+    for c in nb["cells"]:
+        for o in c.get("outputs", []):
+            if "text" in o:
+                o["text"] = clean(o["text"])
+            for key in TEXT_OUTPUTS:
+                if key in o.get("data", {}):
+                    o["data"][key] = clean(o["data"][key])
+            if "traceback" in o:
+                o["traceback"] = clean(o["traceback"])
+
+
 def execute_chapter(chapter: Path, out: Path, kernels: Path, mode: str, timeout: int = 7200) -> dict:
     """Run ``chapter`` and write its executed copy to ``out``; returns what its metadata records."""
     import nbformat
@@ -68,6 +95,7 @@ def execute_chapter(chapter: Path, out: Path, kernels: Path, mode: str, timeout:
     cpu = float("".join(o.get("text", "") for o in usage.outputs if o.get("output_type") == "stream").split()[-1])
     record = {"mode": mode, "cpu_seconds": round(cpu, 1), "wall_seconds": round(wall, 1), "load_before": round(load, 2)}
     nb.metadata["wdail_np"] = record
+    portable_outputs(nb, NOTEBOOKS.parent)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
     os.close(fd)
