@@ -208,3 +208,35 @@ def test_the_troubleshooting_document_groups_the_messages_by_command():
         assert any(f"`{command}" in s for s in sections), command
     assert len(re.findall(r"^\| `", t, flags=re.M)) >= 70  # every message, each with what to do
     assert "pip install 'wdail_np[notebooks]'" in t and "could not put the new run in place" in t
+
+
+CHAPTER_TIMES = ROOT / "wdail_np" / "results" / "chapter_times.json"
+CHAPTER_ROW = re.compile(r"^\| \[(\d\d) [^]]*\]\(notebooks/(\d\d_\w+\.ipynb)\)[^|]*\| ([^|]+) \|", re.M)
+
+
+def wait_text(cpu_seconds: float) -> str:
+    """How the README's chapter table shows a chapter's CPU time: seconds below a minute, else
+    minutes to one decimal."""
+    return f"{cpu_seconds:.0f} s" if cpu_seconds < 60 else f"{cpu_seconds / 60:.1f} min"
+
+
+def chapter_waits(readme: str) -> dict[str, str]:
+    return {name: wait.strip() for _, name, wait in CHAPTER_ROW.findall(readme)}
+
+
+def test_the_chapter_waits_are_the_measured_ones():
+    """The "wait" column is each chapter's CPU time in ``chapter_times.json`` (written by
+    ``python -m wdail_np.teaching.chapter_times``), for every chapter notebook."""
+    import json
+    measured = json.loads(CHAPTER_TIMES.read_text(encoding="utf-8"))["chapters"]
+    shown = chapter_waits(text(README))
+    chapters = sorted(p.name for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+    assert sorted(shown) == chapters and sorted(measured) == chapters
+    assert shown == {name: wait_text(measured[name]["cpu_seconds"]) for name in chapters}
+
+
+def test_the_chapter_wait_check_can_fail():
+    row = ("| [07 WDAIL](notebooks/07_wdail.ipynb): Algorithm 1 line by line | 4.5 min | available |\n"
+           "| [05 Experts](notebooks/05_experts.ipynb): data | 42 s | available |\n")
+    assert chapter_waits(row) == {"07_wdail.ipynb": "4.5 min", "05_experts.ipynb": "42 s"}
+    assert wait_text(267.0) == "4.5 min" != wait_text(381.0) and wait_text(42.3) == "42 s"
