@@ -9,7 +9,7 @@ import os
 import sys
 
 from .experiments.bench import bench_main
-from .experiments.evaluate_plot_demo import demo_main, DEMO_STEPS, evaluate_main, missing_part, plot_main
+from .experiments.evaluate_plot_demo import demo_main, DEMO_STEPS, DEMO_WORKERS, evaluate_main, missing_part, plot_main
 from .experiments.gradchecks import gradcheck_main
 from .experiments.grids import grids_main
 from .experiments.horizons import horizons_main
@@ -259,7 +259,9 @@ def _add_run_tools(sub) -> None:
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--overwrite", action="store_true",
                    help="replace a train run already in --out (an earlier demo is always replaced)")
-    d.add_argument("--workers", type=int, default=1, metavar="N", help="rollout worker processes (see train --workers)")
+    d.add_argument("--workers", type=int, default=DEMO_WORKERS, metavar="N",
+                   help=f"rollout worker processes (see train --workers; default {DEMO_WORKERS} on every machine, "
+                        "so the result is the same everywhere)")
     d.set_defaults(func=_demo)
 
 

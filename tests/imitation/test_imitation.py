@@ -145,12 +145,14 @@ def test_demo_writes_curve_gif_and_summary(tmp_path):
     from wdail_np.experiments.evaluate_plot_demo import demo_main
     from wdail_np.rl.render import rendering_available
     lines = []
-    s = demo_main(out=str(tmp_path / "demo"), steps=4096, log=lines.append, gif_steps=20)
+    s = demo_main(out=str(tmp_path / "demo"), steps=4096, log=lines.append, gif_steps=20)  # two workers (DEMO_WORKERS)
     for f in ("learning_curve.png", "policy.npz", "progress.csv", "summary.json", "config.json"):
         assert (tmp_path / "demo" / f).exists(), f
     if rendering_available()[0]:
         assert (tmp_path / "demo" / "policy.gif").stat().st_size > 0
     assert "normalised score" in lines[-1] and s["env"] == "Hopper-v5" and s["num_trajs"] == 4
+    config = json.loads((tmp_path / "demo" / "config.json").read_text())
+    assert config["workers"] == 2  # the demo's default: the same result on every machine
 
 
 @pytest.mark.slow

@@ -19,6 +19,10 @@ from .validate import check_path, FIGURE_SUFFIXES
 # The README's main job: WDAIL, shape exp, 4 shipped Hopper-v5 trajectories (every 20th pair).
 DEMO_ENV = "Hopper-v5"
 DEMO_STEPS = 600_000
+DEMO_WORKERS = 2
+"""The demo's rollout worker processes: two streams on every machine, so that the demo's result
+(``wdail_np/results/demo_seeds/``) is the same on one core as on eight; on two cores the
+rollout is faster (the results book's "Speed"), on one the two processes share it."""
 NOTEBOOKS_EXTRA = "pip install 'wdail_np[notebooks]'"
 OPTIONAL_MODULES = {"matplotlib": "matplotlib (figures)", "PIL": "Pillow (GIFs)", "nbformat": "nbformat (notebooks)",
                     "nbclient": "nbclient (notebooks)", "jupyter_client": "jupyter (notebooks)",
@@ -102,11 +106,11 @@ def plot_main(run_dirs: list[str], out: str) -> dict:
 
 
 def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, overwrite: bool = False, log=print,
-              gif_steps: int = 300, workers: int = 1) -> dict:
+              gif_steps: int = 300, workers: int = DEMO_WORKERS) -> dict:
     """WDAIL (exp) from 4 shipped Hopper-v5 trajectories; then a learning-curve PNG and a GIF.
     An earlier demo in ``out`` is replaced; any other run there is refused unless ``overwrite``
     (``runfolder.new_run``), as ``train`` refuses it. ``workers``: rollout worker processes
-    (``ImitationConfig.workers``)."""
+    (``ImitationConfig.workers``, ``DEMO_WORKERS`` by default)."""
     summary = train_main("wdail", DEMO_ENV, out, reward_shape="exp", num_trajs=4, subsample=20, steps=steps,
                          seed=seed, overwrite=overwrite, log=log, eval_every=50_000, command="demo", workers=workers)
     png = os.path.join(out, "learning_curve.png")
