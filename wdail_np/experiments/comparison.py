@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .stats import iqm, stratified_bootstrap_ci
-from .time_to_expert import EXPERT_TAU, iqm_text, plot_times, summarize_times, time_to_expert
+from .stats import iqm, stratified_bootstrap_ci, summarize
+from .time_to_expert import EXPERT_TAU, iqm_text, kilo_steps, plot_times, summarize_times, time_to_expert
 
 FRESH, OWN = "100 episodes", "own 10 episodes"
 
@@ -25,12 +25,6 @@ def cell_scores(runs: list, fresh: dict) -> tuple[list[float], list[float] | Non
     own = [r.final_score for r in runs]
     recs = [fresh.get(r.path, {}).get("policy.npz") for r in runs]
     return own, ([x["normalized_score"] for x in recs] if recs and all(recs) else None)
-
-
-def _iqm_ci(groups: dict, reps: int) -> dict:
-    pooled = np.concatenate([np.asarray(v, float) for v in groups.values()])
-    return {"scores": [float(x) for x in pooled], "iqm": iqm(pooled),
-            "iqm_ci95": list(stratified_bootstrap_ci(groups, iqm, reps=reps))}
 
 
 def difference(wdail: dict, gail: dict, reps: int = 5000) -> dict:
@@ -65,14 +59,14 @@ def compare(wdail_cells: dict, wdail_fresh: dict, gail_cells: dict, gail_fresh: 
             kind = FRESH if wf is not None and gf is not None else OWN
             ws, gs = (wf, gf) if kind == FRESH else (wo, go)
             both[key] = {"wdail": (wo, wf), "gail": (go, gf)}
-            row.update(score=kind, wdail=_iqm_ci({key[0]: ws}, reps), gail=_iqm_ci({key[0]: gs}, reps),
+            row.update(score=kind, wdail=summarize({key[0]: ws}, reps=reps), gail=summarize({key[0]: gs}, reps=reps),
                        **difference({key[0]: ws}, {key[0]: gs}, reps))
             row["verdict"] = verdict(row)
         else:  # one method only: its own best score, not compared
             for name, runs in (("wdail", w), ("gail", g)):
                 if runs:
                     own, f = cell_scores(runs, wdail_fresh if name == "wdail" else gail_fresh)
-                    row[name] = {**_iqm_ci({key[0]: own if f is None else f}, reps), "score": OWN if f is None else FRESH}
+                    row[name] = {**summarize({key[0]: own if f is None else f}, reps=reps), "score": OWN if f is None else FRESH}
         for name, runs in (("wdail", w), ("gail", g)):
             row[f"{name}_time"] = summarize_times([time_to_expert(r) for r in runs], reps=reps) if runs else None
         rows.append(row)
@@ -85,7 +79,7 @@ def compare(wdail_cells: dict, wdail_fresh: dict, gail_cells: dict, gail_fresh: 
         pick = lambda m: {k[0]: both[k][m][1] if kind == FRESH else both[k][m][0] for k in keys}
         row = {"num_trajs": n, "tasks": sorted(k[0] for k in keys), "score": kind,
                "n_wdail": sum(len(wdail_cells[k]) for k in keys), "n_gail": sum(len(gail_cells[k]) for k in keys),
-               "wdail": _iqm_ci(pick("wdail"), reps), "gail": _iqm_ci(pick("gail"), reps),
+               "wdail": summarize(pick("wdail"), reps=reps), "gail": summarize(pick("gail"), reps=reps),
                **difference(pick("wdail"), pick("gail"), reps)}
         row["verdict"] = verdict(row)
         for name, cells in (("wdail", wdail_cells), ("gail", gail_cells)):
@@ -107,14 +101,10 @@ def _diff(r: dict) -> str:
     return f"{r['diff']:+.3f} [{lo:+.3f}, {hi:+.3f}]"
 
 
-def _k(x) -> str:
-    return f"{x / 1000:.0f}k"
-
-
 def _time(t: dict | None) -> str:
     if t is None:
         return "–"
-    return f"{iqm_text(t, 'steps', _k)} ({t['never']} never)"
+    return f"{iqm_text(t, 'steps', kilo_steps)} ({t['never']} never)"
 
 
 def comparison_table(comp: dict) -> list[str]:

@@ -67,7 +67,8 @@ def summarize_times(times: Mapping[str, Sequence[dict]] | Sequence[dict], reps: 
     return out
 
 
-def _k(steps) -> str:
+def kilo_steps(steps) -> str:
+    """'300k' for 300_000 env steps, 'never' for None."""
     return "never" if steps is None else f"{steps / 1000:.0f}k"
 
 
@@ -92,14 +93,14 @@ def time_table(table: dict) -> list[str]:
         if not t:
             lines.append(f"| {c['env']} | {c['num_trajs']} | 0 | not run yet | | | | |")
             continue
-        lines.append(f"| {c['env']} | {c['num_trajs']} | {t['n']} | {', '.join(_k(x) for x in t['steps'])} | "
-                     f"{iqm_text(t, 'steps', _k)} | {t['never']} of {t['n']} | "
+        lines.append(f"| {c['env']} | {c['num_trajs']} | {t['n']} | {', '.join(kilo_steps(x) for x in t['steps'])} | "
+                     f"{iqm_text(t, 'steps', kilo_steps)} | {t['never']} of {t['n']} | "
                      f"{', '.join(_min(x) if s is not None else 'never' for x, s in zip(t['wall_seconds'], t['steps']))} | "
                      f"{iqm_text(t, 'wall_seconds', _min)} |")
     for p in table["pooled"]:
         t = p["time_to_expert"]
         lines.append(f"| all ({', '.join(p['tasks'])}) | {p['num_trajs']} | {t['n']} runs | | "
-                     f"{iqm_text(t, 'steps', _k)} | {t['never']} of {t['n']} | | {iqm_text(t, 'wall_seconds', _min)} |")
+                     f"{iqm_text(t, 'steps', kilo_steps)} | {t['never']} of {t['n']} | | {iqm_text(t, 'wall_seconds', _min)} |")
     return lines
 
 

@@ -79,21 +79,27 @@ def stream_seeds(seed: int, n: int) -> list[tuple[int, np.random.SeedSequence]]:
     return out
 
 
-def _layout(buf, T: int, obs_dim: int, act_dim: int) -> dict[str, np.ndarray]:
-    """The Rollout arrays as views into one buffer (shapes and dtypes of ``Runner.collect``'s)."""
+def _fields(T: int, obs_dim: int, act_dim: int) -> tuple[list[tuple], int]:
+    """((name, shape, dtype, offset) of each Rollout array in the shared block, with the shapes and
+    dtypes of ``Runner.collect``'s, each 8-byte aligned; the block's size in bytes)."""
     specs = {"obs": ((T, obs_dim), np.float64), "next_obs": ((T, obs_dim), np.float64),
              "actions": ((T, act_dim), np.float64), "env_rewards": ((T,), np.float64),
              "terminated": ((T,), np.bool_), "truncated": ((T,), np.bool_)}
-    out, offset = {}, 0
+    out, offset = [], 0
     for name, (shape, dtype) in specs.items():
-        n = int(np.prod(shape)) * np.dtype(dtype).itemsize
-        out[name] = np.ndarray(shape, dtype=dtype, buffer=buf, offset=offset)
-        offset += -(-n // 8) * 8  # 8-byte aligned
-    return out
+        out.append((name, shape, dtype, offset))
+        offset += -(-int(np.prod(shape)) * np.dtype(dtype).itemsize // 8) * 8  # 8-byte aligned
+    return out, offset
+
+
+def _layout(buf, T: int, obs_dim: int, act_dim: int) -> dict[str, np.ndarray]:
+    """The Rollout arrays as views into one buffer (``_fields``)."""
+    return {name: np.ndarray(shape, dtype=dtype, buffer=buf, offset=offset)
+            for name, shape, dtype, offset in _fields(T, obs_dim, act_dim)[0]}
 
 
 def _nbytes(T: int, obs_dim: int, act_dim: int) -> int:
-    return 8 * (T * (2 * obs_dim + act_dim + 1)) + 2 * (-(-T // 8) * 8)
+    return _fields(T, obs_dim, act_dim)[1]
 
 
 def _worker_main(index: int, conn, env_id: str, fixed_horizon: bool, env_seed: int, noise_ss, policy_spec: dict,
