@@ -9,7 +9,7 @@ import sys
 from ..imitation.demos import DemoError, load_demos, shipped_demos_path
 from ..rl.envs import make_env
 from ..rl.limits import check_int, check_seed, MAX_EPISODES
-from ..rl.evaluation import evaluate_policy, normalized_score
+from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score
 from ..rl.policy import check_policy_dims, load_policy, policy_from_arrays, read_npz
 from .plotting import plot_runs
 from .results import curve, load_run
@@ -125,7 +125,7 @@ def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, ov
     try:
         from ..rl.render import rollout_frames, save_gif
         pol, _ = load_policy(os.path.join(out, "policy.npz"))
-        frames, _ = rollout_frames(DEMO_ENV, pol, steps=gif_steps, seed=seed + 10_000)
+        frames, _ = rollout_frames(DEMO_ENV, pol, steps=gif_steps, seed=seed + EVAL_SEED_OFFSET)
         save_gif(frames, gif)
     except ImportError as e:
         log(f"(no GIF: {missing_part(e) or f'rendering failed with {type(e).__name__}: {e}'})")

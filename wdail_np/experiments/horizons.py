@@ -33,7 +33,7 @@ import numpy as np
 
 from ..imitation.demos import load_demos, shipped_demos_path
 from ..rl.envs import clip_action, make_env
-from ..rl.evaluation import normalized_score
+from ..rl.evaluation import EVAL_SEED_OFFSET, normalized_score
 from ..rl.files import read_csv, write_csv
 from ..rl.policy import load_policy
 from . import grids as G, results as R
@@ -87,7 +87,7 @@ def evaluate_runs(runs: list, log=print) -> list[dict]:
         if not (r.finished and os.path.exists(path)):
             continue
         pol, _ = load_policy(path)
-        term, fh = rollouts(pol, False, r.seed + 10_000), rollouts(pol, True, r.seed + 10_000)
+        term, fh = rollouts(pol, False, r.seed + EVAL_SEED_OFFSET), rollouts(pol, True, r.seed + EVAL_SEED_OFFSET)
         rows.append({"run": os.path.relpath(r.path, G.RESULTS_DIR), "algo": r.algo, "reward_shape": r.reward_shape,
                      "trained_fixed_horizon": int(r.fixed_horizon), "critic_loss": r.critic_loss, "seed": r.seed,
                      **_both(term, fh, rand_fh, demos), "train_final_score": r.final_score})

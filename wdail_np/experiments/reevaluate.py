@@ -38,7 +38,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 import numpy as np
 
 from ..imitation.experts import RECORD_SEED_OFFSET
-from ..rl.evaluation import evaluate_policy, normalized_score, RANDOM_BASELINE_SEED
+from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score, RANDOM_BASELINE_SEED
 from ..rl.files import portable_path, read_json, write_json
 from ..rl.policy import load_policy, read_npz
 from .provenance import file_sha256
@@ -47,7 +47,6 @@ from .weak_pick import WEAK_SEED_OFFSET
 
 EPISODES = 100
 FRESH_SEED = 1_000_000  # episode k of a re-evaluation runs on an env seeded FRESH_SEED + k
-EVAL_SEED_OFFSET = 10_000  # a run with seed S evaluates on an env seeded S + 10_000 (imitation.wdail, experiments.train)
 FAIL_BELOW = 0.5  # an episode fails below half the expert's normalised return
 POLICIES = ("policy.npz", BEST_POLICY)
 FOLDER = "reevaluation"

@@ -47,7 +47,7 @@ from ..imitation.rewards import SHAPES
 from ..imitation.config import ALGOS, check_leave_out_weak, default_subsample, imitation_ppo, ImitationConfig
 from ..imitation.wdail import AdversarialImitation, demos_from_state
 from ..rl.envs import env_dims, make_env
-from ..rl.evaluation import evaluate_policy, normalized_score
+from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score
 from ..rl.files import fmt_line, write_csv, write_json
 from ..rl.files import remove_stale_temporaries
 from ..rl.limits import check_choice
@@ -200,7 +200,7 @@ def _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cf
     def on_log(u, policy):
         row = {"env_steps": 0, "wall_seconds": time.time() - t0, "steps_per_second": 0.0}
         if u % eval_every == 0 or u == cfg.updates:
-            ev = evaluate_policy(env_id, policy, eval_episodes, seed=seed + 10_000)
+            ev = evaluate_policy(env_id, policy, eval_episodes, seed=seed + EVAL_SEED_OFFSET)
             row.update(eval_return=ev["mean_return"],
                        normalized_score=normalized_score(ev["mean_return"], d.random_return, d.expert_return)
                        if d.random_return is not None else float("nan"))
@@ -220,7 +220,7 @@ def _train_behavioral_cloning(env_id, num_trajs, subsample, seed, out, demos, cf
     except KeyboardInterrupt:
         raise TrainingInterrupted(f"interrupted; bc keeps no checkpoint (a run is short): start it again, with "
                                   f"the same settings and the same result, with: {resume_command(out)}") from None
-    ev = evaluate_policy(env_id, policy, eval_episodes, seed=seed + 10_000)  # the kept (best-val) policy
+    ev = evaluate_policy(env_id, policy, eval_episodes, seed=seed + EVAL_SEED_OFFSET)  # the kept (best-val) policy
     final = {"updates": cfg.updates, "env_steps": 0, "wall_seconds": time.time() - t0, "steps_per_second": 0.0,
              "eval_return": ev["mean_return"], "train_loss": float("nan"), "val_loss": float("nan"),
              "normalized_score": normalized_score(ev["mean_return"], d.random_return, d.expert_return)

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..nn.optim import linear_schedule
 from ..rl.envs import clip_action, env_dims, make_env
-from ..rl.evaluation import evaluate_policy, normalized_score
+from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score
 from ..rl.files import rng_state, set_rng_state
 from ..rl.ppo import PPO
 from ..rl.rollout import Runner
@@ -126,10 +126,6 @@ def progress_row(iteration: int, env_steps: int, ro, rewards: np.ndarray, critic
     row.update({k: pm[k] for k in ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac",
                                    "explained_variance", "lr", "log_std_mean")})
     return row
-
-
-EVAL_SEED_OFFSET = 10_000
-"""The evaluation env is seeded ``seed + EVAL_SEED_OFFSET``, apart from the training env."""
 
 
 def train(cfg: ImitationConfig, demos=None, overrides: dict | None = None, run=None):

@@ -14,7 +14,7 @@ import os
 import numpy as np
 
 from .envs import env_dims, make_env
-from .evaluation import evaluate_policy
+from .evaluation import EVAL_SEED_OFFSET, evaluate_policy
 from .files import fmt_line, rng_state, set_rng_state
 from .limits import check_int, MAX_ENV_STEPS
 from .ppo import PPO, PPOConfig
@@ -58,7 +58,7 @@ class EnvRewardPPO:
                "eval_return": float("nan")}
         if self.env_steps >= self.next_eval or self.agent.iteration == self.iterations:
             self.next_eval += self.eval_every
-            ev = evaluate_policy(self.env_id, self.agent.policy, self.eval_episodes, seed=self.seed + 10_000)
+            ev = evaluate_policy(self.env_id, self.agent.policy, self.eval_episodes, seed=self.seed + EVAL_SEED_OFFSET)
             row["eval_return"] = ev["mean_return"]
             if ev["mean_return"] >= self.best_return:
                 self.best_return, self.best = ev["mean_return"], self.agent.policy.state_dict()

@@ -10,6 +10,10 @@ import numpy as np
 from .envs import clip_action, make_env
 
 
+EVAL_SEED_OFFSET = 10_000
+"""A run with seed S evaluates on a fresh env seeded S + EVAL_SEED_OFFSET, apart from its training env."""
+
+
 def run_episodes(env, policy, episodes: int, deterministic: bool = True, rng=None, record=False):
     """Run whole episodes; returns (returns, lengths[, trajectories]). ``policy=None`` acts
     uniformly at random from the (seeded) action space."""
