@@ -73,7 +73,7 @@ def test_the_fresh_seeds_avoid_every_seed_a_run_is_made_with():
     assert not set(seeds) & RV.training_seeds(4) and {4, 10_004, 20_004, 20_005, 20_001, 30_004} == RV.training_seeds(4)
     with pytest.raises(ValueError, match="meet seeds run seed 990000 trained or evaluated on"):
         RV.fresh_seeds(990_000)
-    with pytest.raises(ValueError, match="--jobs 0"):
+    with pytest.raises(ValueError, match="--jobs must be a positive integer; got 0"):
         RV.reevaluate("x", [], jobs=0, log=lambda *a: None)
 
 

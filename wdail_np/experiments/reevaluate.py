@@ -40,6 +40,7 @@ import numpy as np
 from ..imitation.experts import RECORD_SEED_OFFSET
 from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score, RANDOM_BASELINE_SEED
 from ..rl.files import portable_path, read_json, write_json
+from ..rl.limits import check_int
 from ..rl.policy import load_policy, read_npz
 from .provenance import file_sha256
 from .run_files import BEST_POLICY
@@ -164,8 +165,7 @@ def reevaluate(bench_folder: str, run_folders: list[str], jobs: int = 1, episode
     """Score every policy of ``policies`` of ``run_folders`` that has no current record, ``jobs`` at a
     time (worker processes), logging each as it finishes; returns the records written. Every run's
     final policy comes first (the claims read those), then the best ones."""
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ValueError(f"--jobs {jobs!r}: must be a whole number of at least 1")
+    jobs = check_int("--jobs", jobs)
     have = [(f, p) for p in policies for f in run_folders if os.path.exists(os.path.join(f, p))]
     todo = [(bench_folder, f, (p,), episodes, first) for f, p in have
             if current_record(bench_folder, f, p, episodes, first) is None]
