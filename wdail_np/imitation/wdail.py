@@ -161,7 +161,6 @@ def train(cfg: ImitationConfig, demos=None, overrides: dict | None = None, run=N
                          cfg.fixed_horizon)
     run.cfg, run.rng, run.env, run.demos, run.agent, run.adversary, run.runner = (
         cfg, rng, env, demos, agent, adversary, runner)
-    run.low, run.high = env.action_space.low, env.action_space.high
     run.next_eval, run.timing = cfg.eval_every, {"rollout": 0.0, "critic": 0.0, "ppo": 0.0, "eval": 0.0}
     yield run  # built: a checkpoint is saved or loaded here, and between any two iterations below
 
