@@ -185,7 +185,7 @@ def test_runtime_code_leaves_global_random_state_untouched():
     noisy_sine(10, rng)
     assert _same_global_state(before, np.random.get_state())
     # the comparison itself can fail:
-    np.random.random()  # noqa: deliberately advances the global state, restored below
+    np.random.random()  # deliberately advances the global state, restored below
     changed = np.random.get_state()
     np.random.set_state(before)
     assert not _same_global_state(before, changed)

@@ -1,7 +1,6 @@
 """Results: finding and reading run folders (finished, unfinished, just started, broken), grouping
 seeds, the aggregates and curves checked against numpy by hand, the figures with and without runs,
 the experiments' commands against the sweep's own parser and grid, and the claims' verdicts."""
-import json
 import os
 import shlex
 

@@ -7,7 +7,7 @@ import pytest
 
 from wdail_np.experiments.provenance import shipped_sha256
 from wdail_np.experiments import sweep as S
-from wdail_np.experiments.sweep import grid, is_done, stale, summarize, sweep_main
+from wdail_np.experiments.sweep import grid, is_done, stale, sweep_main
 
 
 def test_grid_names_and_arguments(tmp_path):

@@ -1,7 +1,6 @@
 """WDAIL, GAIL and BC end to end: learning on InvertedPendulum, output files, the CLI, and the
 expert states going through the learner's normaliser."""
 import json
-import os
 import subprocess
 import sys
 
@@ -41,7 +40,7 @@ def test_gail_and_bc_run_end_to_end(tmp_path, algo):
     out = tmp_path / algo
     kw = dict(steps=4096, warmup_iters=1, warmup_epochs=2, eval_every=2048, eval_episodes=2) if algo == "gail" \
         else dict(steps=400, eval_episodes=3)
-    s = train_main(algo, ENV, str(out), num_trajs=2, **kw, **quiet)
+    train_main(algo, ENV, str(out), num_trajs=2, **kw, **quiet)
     for f in ("config.json", "progress.csv", "policy.npz", "summary.json"):
         assert (out / f).exists(), f
     summary = json.loads((out / "summary.json").read_text())

@@ -31,7 +31,7 @@ from .reevaluate import current_record, EPISODES, FAIL_BELOW, FRESH_SEED, POLICI
 from .run_files import BEST_POLICY
 from .results import load_run, on_shipped_data
 from .resume import config_from_record
-from .stats import share_at_least, summarize
+from .stats import summarize
 from .sweep import grid, is_done
 from .time_to_expert import EXPERT_TAU, plot_time_to_expert, summarize_times, time_table, time_to_expert, TIME_NOTE
 

@@ -152,7 +152,7 @@ def claims_text(comp: dict, wdail_table: dict, gail_table: dict) -> str:
         kinds = sorted({r["score"] for r in cells})
         first = (f"**WDAIL ≥ GAIL with few trajectories (1 and 4):** over the {len(cells)} cells with runs of both "
                  f"(score: {', '.join(kinds)}), " + (
-                     f"the data contradict it where GAIL's IQM is higher beyond the 95 % interval of the difference: "
+                     "the data contradict it where GAIL's IQM is higher beyond the 95 % interval of the difference: "
                      + "; ".join(f"{r.get('env', 'pooled')} {r['num_trajs']} traj ({_diff(r)})" for r in worse)
                      + f" (GAIL ahead by at most {max(-r['diff'] for r in worse):.3f} of the expert's normalised score)."
                      if worse else

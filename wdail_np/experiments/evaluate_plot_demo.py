@@ -2,7 +2,6 @@
 run folders, and the README's main job (a WDAIL run with its curve and a GIF)."""
 from __future__ import annotations
 
-import json
 import os
 import sys
 

@@ -14,7 +14,6 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from .results import curve
 from .stats import iqm, stratified_bootstrap_ci
 
 EXPERT_TAU = 0.9

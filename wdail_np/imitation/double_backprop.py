@@ -15,7 +15,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..nn.layers import Activation
 from ..nn.mlp import MLP
 
 # ---------------------------------------------------------------------------------------------
@@ -115,7 +114,6 @@ def input_gradient_backward(dg: np.ndarray, cache: InputGradCache):
     dz_direct = [None] * L
     du = dg  # ū_0 = ∂P/∂g                                             (N, n_0)
     for l in range(L):
-        act: Activation = acts[l]
         W = params[f"W{l}"]
         ds = du @ W  # s̄ = ū W                                         (N, n_ℓ₊₁)
         grads[f"W{l}"] += du.T @ ss[l]  # W̄ += ūᵀ s                      (n_ℓ, n_ℓ₊₁)

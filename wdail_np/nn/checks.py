@@ -12,7 +12,7 @@ from typing import Callable
 import numpy as np
 
 from . import distributions as dist
-from .gradcheck import check_gradients, numerical_gradient, numerical_vjp, rel_error, TOLERANCE
+from .gradcheck import check_gradients, numerical_gradient, numerical_vjp, rel_error
 from .layers import activation_backward, activation_forward, ACTIVATIONS, linear_backward, linear_forward
 from .losses import bce_with_logits, mse_loss
 from .mlp import MLP

@@ -19,7 +19,7 @@ from .files import fmt_line, rng_state, set_rng_state
 from .limits import check_int, MAX_ENV_STEPS
 from .ppo import PPO, PPOConfig
 from .rollout import Runner
-from .training import load_checkpoint, restore, rounded_steps_note, run_loop, save_checkpoint
+from .training import load_checkpoint, restore, rounded_steps_note, run_loop
 
 
 class EnvRewardPPO:

@@ -27,7 +27,7 @@ from .homework.workspace import check
 
 
 def _suspect_01(net, dy, cache, need_dx=True):
-    hs, zs = cache.hs, cache.zs
+    hs = cache.hs
     grads, dh = {}, dy
     for i, act in reversed(list(enumerate(net.activations()))):
         dz = dh

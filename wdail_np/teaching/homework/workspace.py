@@ -30,6 +30,12 @@ from .reference import TRAINING_FUNCTIONS, StudentExit, TimeLimitExceeded, exit_
 from .sandbox import DEFAULT_TIMEOUT, describe, exec_file, grade_file
 from .tasks import TASKS
 
+__all__ = ["CHAPTERS", "DEFAULT_TIMEOUT", "DEFAULT_WORKSPACE", "TASKS", "TEMPLATES", "TRAINING_FUNCTIONS",
+           "HomeworkError", "chapter_file", "chapter_id", "check", "check_timeout", "grade", "init", "load_module",
+           "load_workspace", "workspace_files"]
+"""The workspace's interface; TRAINING_FUNCTIONS, TASKS and DEFAULT_TIMEOUT are passed on from
+``reference``, ``tasks`` and ``sandbox`` for the command line and the notebooks."""
+
 DEFAULT_WORKSPACE = os.path.join("notebooks", "homework")
 """Where ``homework init`` puts the workspace, relative to the current folder."""
 TEMPLATES = Path(__file__).resolve().parent / "templates"
