@@ -49,10 +49,9 @@ CANDIDATES = {"robust_frozen": {"obs_norm": "frozen"},
 """Other settings measured with the same grid, each in its own folder ({folder: the options its
 sweep adds to today's defaults}); ``benchmark --candidate FOLDER`` reads one. An option of
 ``GRID_OPTIONS`` changes the grid instead: ``gail_default`` is the same grid with GAIL for WDAIL,
-today's defaults otherwise (``benchmark --algo gail``). ``robust_frozen`` is
-the previous default (``--obs-norm frozen``, the authors' statistics); the candidates were
-measured against it, so their options pin it. Today's default, ``frozen_critic_expert``, was
-measured as a candidate in ``robust_candidate_criticexpert`` and its runs became ``robust_default``."""
+today's defaults otherwise (``benchmark --algo gail``). ``robust_frozen`` runs ``--obs-norm frozen``
+(the authors' statistics), the setting the candidates are compared with, so their options pin it
+(how the default was chosen: ``wdail_np/results/default_history.md``)."""
 ROLES = {"robust_frozen": "the previous default", GAIL_FOLDER: "GAIL with today's defaults"}
 """What a folder of ``CANDIDATES`` is when it is not a candidate for the default."""
 

@@ -16,14 +16,14 @@ finished). The folders of the paper's experiments and the benchmark:
     exp3_survival_bias/       Experiment 3: Hopper, linear / log_sigmoid / neg_exp /   beyond the paper
                               exp, with and without --fixed-horizon (no termination)
     exp3_survival_bias_wd/    Exp. 3's first 6 runs, made with the paper's loss ``wd``  (supplementary)
-                              before the grids moved to tanh_wd
     bc_every_pair/            Exp. 2's BC with --subsample 1 (every expert pair)      (supplementary)
 
 Which critic loss: the WDAIL runs of Exp. 1-3 use ``--critic-loss tanh_wd``, the loss of the
 authors' code, which produced the paper's figures. With the loss as the paper writes it (``wd``)
-Hopper learns in 1 of 3 seeds whatever the shape (wdail_exp: 0.98, 0.02, 0.03; the critic's gap
-grows until e^D is a sparse reward), so a shape comparison on 2 seeds would measure that failure,
-not the shapes. ``wdail_exp`` vs ``wdail_exp_tanh`` keeps the comparison of the two losses.
+Hopper fails on most seeds whatever the shape (the critic's gap grows until e^D is a sparse
+reward; the scores are in the results book's "Before the default: the raw D"), so a shape
+comparison on 2 seeds would measure that failure, not the shapes. ``wdail_exp`` vs
+``wdail_exp_tanh`` keeps the comparison of the two losses.
 
 The paper's figures, counted in the order of ``paper/wdail-paper.tex``: Fig. 1 the reward shapes,
 Fig. 2 / Fig. 4 the normalised score against the number of trajectories (Exp. 1 / Exp. 2),

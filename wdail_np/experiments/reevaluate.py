@@ -25,7 +25,7 @@ run whose last evaluation was its best) shares the final policy's episodes (``sa
 The policy acts on one observation at a time, as in training's evaluation: a batched forward pass
 over envs stepping in lockstep gives other last bits than the one-row pass (measured on the
 benchmark's policies), which a long episode can grow into another return, and the policy costs
-about 1/8 of an env step, so the two cores are used by running two (run, policy) jobs at once
+a fraction of an env step, so the two cores are used by running two (run, policy) jobs at once
 (``jobs=2``) instead.
 """
 from __future__ import annotations

@@ -71,7 +71,8 @@ def consistent_episodes(returns: np.ndarray, frac: float = QUALITY_FRAC) -> np.n
     """Mask of the episodes kept: those with return ≥ frac × the mean return of the kept ones,
     iterated from 'all' to a fixed point (each pass drops episodes below the bar, which raises
     the mean; it stops when nothing changes). An episode of a HalfCheetah expert that flipped
-    onto its back (return −60 among 5,300s) or of a Walker2d expert that fell is dropped."""
+    onto its back or of a Walker2d expert that fell is dropped (the results book's "The shipped
+    experts")."""
     r = np.asarray(returns, dtype=np.float64)
     keep = np.ones(r.size, dtype=bool)
     while True:

@@ -9,9 +9,9 @@ notebook can fall back to a still plot and a test can skip.
 
 A GIF is the lightest animation a notebook can show (``IPython.display.Image``): Pillow, a
 matplotlib dependency, writes it; no ffmpeg is needed. Locomotion tasks are filmed through their
-XML's "track" camera, which follows the robot (gymnasium's default camera does not). Rendering
-costs ~65 ms a frame at 160×120 on an idle CPU (more on a loaded one), so keep animations to a few
-hundred frames and render every k-th step (``every``) rather than every step.
+XML's "track" camera, which follows the robot (gymnasium's default camera does not). A frame
+costs far more than an env step (more on a loaded CPU), so keep animations to a few hundred
+frames and render every k-th step (``every``) rather than every step.
 """
 from __future__ import annotations
 

@@ -7,7 +7,7 @@ Each chapter ``notebooks/NN_*.ipynb`` runs top to bottom in a fresh kernel of th
 ``notebooks/executed/NN_*.ipynb`` (atomically); the source chapter is never written. The copies
 are made with the package's own functions, whatever homework workspace exists (a reader sees
 the course as it is shipped). ``--fast`` sets ``WDAIL_FAST=1`` (the mechanics, in minutes);
-without it each chapter runs at its full budget, about half an hour of CPU for all ten.
+without it each chapter runs at its full budget (``wdail_np/results/chapter_times.json``: how long).
 
 Resumable: a copy whose cells equal its chapter's (code and text) and that was executed in the same
 mode is kept (delete it to run it again), so an interrupted run continues with the next chapter. Each
