@@ -269,6 +269,21 @@ def test_the_chapter_waits_are_the_measured_ones():
     assert shown == {name: wait_text(measured[name]["cpu_seconds"]) for name in chapters}
 
 
+def test_the_chapters_total_in_the_teaching_guide_is_the_measured_one():
+    """teaching.md's total ("All ten take N min in all") is the sum of the chapters' CPU times in
+    ``chapter_times.json``, and its range of how much longer the wall times are is theirs."""
+    import json
+    measured = json.loads(CHAPTER_TIMES.read_text(encoding="utf-8"))["chapters"].values()
+    guide = " ".join(text(TEACHING).split())
+    total = re.search(r"All (\w+) take ([\d.]+) min in all", guide)
+    assert total, "teaching.md states the chapters' total"
+    assert total.group(1) == "ten" and len(measured) == 10
+    assert total.group(2) == f"{sum(c['cpu_seconds'] for c in measured) / 60:.1f}", total.group(0)
+    longer = re.search(r"are (\d+)–(\d+) % longer", guide)
+    extra = [round(100 * (c["wall_seconds"] / c["cpu_seconds"] - 1)) for c in measured]
+    assert longer and (int(longer.group(1)), int(longer.group(2))) == (min(extra), max(extra)), (longer, extra)
+
+
 def test_the_chapter_wait_check_can_fail():
     row = ("| [07 WDAIL](notebooks/07_wdail.ipynb): Algorithm 1 line by line | 4.5 min | available |\n"
            "| [05 Experts](notebooks/05_experts.ipynb): data | 42 s | available |\n")
