@@ -19,7 +19,7 @@ from .experiments.sweep import grid_runs, summarize, sweep_main
 from .experiments.validate import validate_args
 from .experiments.resume import resume_run
 from .experiments.train import DEFAULT_CHECKPOINT_EVERY, train_main, TrainingInterrupted
-from .imitation.config import ALGOS, DEFAULT_OBS_NORM, OBS_NORMS
+from .imitation.config import ALGOS, DEFAULT_OBS_NORM, ImitationConfig, OBS_NORMS
 from .imitation.adversary_losses import CRITIC_LOSSES
 from .imitation.rewards import REWARD_INPUTS
 from .imitation.experts import expert_main
@@ -43,7 +43,7 @@ def _expert(args) -> int:
 # train options that a resumed run must not contradict (argparse dest names)
 _RUN_OPTIONS = ("algo", "env", "reward_shape", "num_trajs", "subsample", "steps", "seed", "demos", "eval_every",
                 "eval_episodes", "fixed_horizon", "critic_lr", "lr", "critic_loss", "reward_input", "gp_lambda",
-                "critic_epochs", "leave_out_weak", "obs_norm", "workers")
+                "critic_epochs", "leave_out_weak", "obs_norm", "num_envs", "workers")
 
 
 def _train(args) -> int:
@@ -226,8 +226,12 @@ def _add_train(sub) -> None:
     t.add_argument("--checkpoint-every", type=int, default=None, metavar="N",
                    help=f"iterations between checkpoints (default {DEFAULT_CHECKPOINT_EVERY}; "
                         "0: only at the start, on Ctrl-C and at the end)")
+    t.add_argument("--num-envs", type=int, default=None, metavar="N",
+                   help=f"rollout streams: each rollout of T steps is N streams of T/N steps, each an env with its own "
+                        f"action noise (default {ImitationConfig.num_envs}; another N is another run)")
     t.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="rollout worker processes: each rollout is split into N streams of T/N steps, one env and one process each (default 1: one env, no worker process; another N gives another run, the same for the same seed and N)")
+                   help="processes that step the rollout streams, from 1 (default: the main process) to --num-envs; "
+                        "execution only: any N gives the same numbers")
     t.add_argument("--homework", default=None, metavar="DIR",
                    help="use the functions implemented in the homework workspace DIR (double backprop, critic loss, "
                         "GAE, PPO's surrogate and log-prob backward; BC's loss) in place of the package's; refused if "
@@ -260,8 +264,8 @@ def _add_run_tools(sub) -> None:
     d.add_argument("--overwrite", action="store_true",
                    help="replace a train run already in --out (an earlier demo is always replaced)")
     d.add_argument("--workers", type=int, default=DEMO_WORKERS, metavar="N",
-                   help=f"rollout worker processes (see train --workers; default {DEMO_WORKERS} on every machine, "
-                        "so the result is the same everywhere)")
+                   help=f"processes that step the rollout streams (see train --workers; default {DEMO_WORKERS}); "
+                        "execution only: any N gives the same numbers")
     d.set_defaults(func=_demo)
 
 

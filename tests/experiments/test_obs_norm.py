@@ -8,7 +8,8 @@ import pytest
 
 from wdail_np.cli import main as cli_main
 from wdail_np.experiments.grids import EXPERIMENTS
-from wdail_np.experiments.resume import config_from_record, LEGACY, recorded_obs_norm, saved_setting
+from wdail_np.experiments.records import config_from_record, LEGACY, recorded_obs_norm
+from wdail_np.experiments.resume import saved_setting
 from wdail_np.experiments.results import observation_views
 from wdail_np.experiments.sweep import command_line, grid, grid_settings, sweep_main
 from wdail_np.experiments.train import train_main

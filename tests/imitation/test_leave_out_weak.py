@@ -9,7 +9,7 @@ import pytest
 from wdail_np import cli
 from wdail_np.experiments.train import train_main
 from wdail_np.experiments.weak_pick import baselines_arrays, shipped_episodes
-from wdail_np.experiments.resume import config_from_record, LEGACY
+from wdail_np.experiments.records import config_from_record, LEGACY
 from wdail_np.imitation.config import ImitationConfig
 from wdail_np.imitation.demos import (Demos, LEAVE_OUT_WEAK, leave_out_weak, load_demos, read_demo_file,
                                       shipped_demos_path, spread_warning, weak_picks, with_random_return)

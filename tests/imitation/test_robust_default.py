@@ -11,7 +11,7 @@ from wdail_np.experiments.weak_pick import baselines_arrays, shipped_episodes
 from wdail_np.imitation.demos import load_demos, shipped_demos_path, spread_warning
 from wdail_np.imitation.experts import QUALITY_FRAC, consistent_episodes, expert_main, expert_quality
 from wdail_np.imitation.rewards import compute_reward, REWARD_INPUTS, reward_input
-from wdail_np.experiments.resume import config_from_record, LEGACY
+from wdail_np.experiments.records import config_from_record, LEGACY
 from wdail_np.imitation.config import ImitationConfig
 from wdail_np.rl.policy import load_policy, read_npz
 

@@ -574,21 +574,6 @@ def test_a_batch_weighed_as_count_samples_equals_it_repeated():
     assert frozen.rms.count == 1e-4 and np.all(frozen.rms.mean == 0)
 
 
-def test_step_normalizer_is_the_normaliser_one_observation_at_a_time():
-    """The rollout's per-step normalisation: __call__'s values to the last bit or so, the same
-    clipping, and the statistics of the moment it was made (later updates do not leak in)."""
-    rng = rng_for(28)
-    norm = ObsNormalizer(5, clip=2.0)
-    norm.update(rng.normal(1.0, 3.0, (300, 5)))
-    step = norm.step_normalizer()
-    obs = rng.normal(1.0, 4.0, (200, 5))  # some beyond ±2 std: clipped
-    one_at_a_time = np.array([step(o) for o in obs])
-    np.testing.assert_allclose(one_at_a_time, norm(obs), rtol=1e-15, atol=1e-15)
-    assert np.array_equal(one_at_a_time == 2.0, norm(obs) == 2.0) and (one_at_a_time == -2.0).any()
-    norm.update(rng.normal(-5.0, 1.0, (300, 5)))
-    np.testing.assert_array_equal(np.array([step(o) for o in obs]), one_at_a_time)
-
-
 @pytest.mark.parametrize("name", sorted(ACTIVATIONS))
 def test_df_from_output_matches_df(name):
     """MLP.backward reads f'(z) from the output y = f(z); it must equal f'(z) itself."""

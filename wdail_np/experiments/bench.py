@@ -6,7 +6,8 @@
 2. WDAIL: full iterations of Algorithm 1 (rollout with the policy, critic updates, reward
    relabelling, GAE, PPO epochs) with the authors' settings, after the critic warm-up (the warm-up
    is a one-off cost of the first 10 iterations, reported separately), with 1, 2, ... N rollout
-   worker processes (``--workers N``, default the machine's cores; ``rl.workers``).
+   worker processes (``--workers N``, default the machine's cores, at most the run's rollout
+   streams ``num_envs``; ``rl.workers``): the same run, stepped by more processes.
 
 Prints every rate, its ratio to the raw rate measured in the same run, where the loop's time
 goes, and the machine's load average before and after.
@@ -18,11 +19,11 @@ import time
 
 import numpy as np
 
-from ..imitation.config import ImitationConfig
-from ..imitation.wdail import AdversarialImitation
+from ..imitation.config import imitation_ppo, ImitationConfig
+from ..imitation.wdail import Hooks, train
 from ..rl.envs import env_dims, make_env
 from ..rl.ppo import PPO, PPOConfig
-from ..rl.rollout import Runner
+from ..rl.rollout import Streams
 
 
 def raw_step_rate(env_id: str, steps: int, seed: int = 0) -> float:
@@ -44,36 +45,44 @@ def ppo_step_rate(env_id: str, iterations: int, seed: int = 0) -> float:
     env = make_env(env_id, seed=seed)
     rng = np.random.default_rng(seed)
     agent = PPO(*env_dims(env), cfg, rng, total_iters=iterations + 1)
-    runner = Runner(env)
-    ro = agent.collect(runner, rng)
+    env.close()
+    runner = Streams(env_id, 1, seed, cfg.rollout_steps)
+    ro = agent.collect(runner)
     agent.update(ro, ro.env_rewards, rng)
     t = time.perf_counter()
     for _ in range(iterations):
-        ro = agent.collect(runner, rng)
+        ro = agent.collect(runner)
         agent.update(ro, ro.env_rewards, rng)
+    runner.close()
     return iterations * cfg.rollout_steps / (time.perf_counter() - t)
+
+
+class _Marks(Hooks):
+    """The time at the end of every iteration; the run's timing totals restart after the first."""
+
+    def __init__(self):
+        self.marks = []
+
+    def iteration(self, run, row):
+        if not self.marks:
+            run.timing = dict.fromkeys(run.timing, 0.0)
+        self.marks.append(time.perf_counter())
 
 
 def wdail_step_rate(env_id: str, iterations: int, seed: int = 0, warmup: bool = False, workers: int = 1) -> dict:
     """Env steps/s of full WDAIL iterations (the authors' settings) with ``workers`` rollout
     processes, after one iteration left out (imports, allocation, the workers' start), and
     where the time goes."""
-    cfg = ImitationConfig(env_id=env_id, seed=seed, steps=10**9, eval_every=10**9,
+    T = imitation_ppo().rollout_steps
+    cfg = ImitationConfig(env_id=env_id, seed=seed, steps=(iterations + 1) * T, eval_every=10**9, eval_episodes=1,
                           warmup_iters=10 if warmup else 0, workers=workers)
-    tr = AdversarialImitation(cfg)
-    try:
-        tr.iteration()
-        for k in tr.timing:
-            tr.timing[k] = 0.0
-        t = time.perf_counter()
-        for _ in range(iterations):
-            tr.iteration()
-        wall = time.perf_counter() - t
-    finally:
-        tr.close()
+    marks = _Marks()
+    run = train(cfg, hooks=marks)
+    parts = {k: v for k, v in run.timing.items() if k != "eval"}
+    wall = marks.marks[-1] - marks.marks[0] - run.timing["eval"]  # the end's evaluation left out
     steps = iterations * cfg.ppo.rollout_steps
-    parts = {k: v for k, v in tr.timing.items() if k != "eval"}
-    return {"workers": workers, "env_steps_per_second": steps / wall, "wall_seconds": wall, "steps": steps,
+    return {"workers": workers, "num_envs": cfg.num_envs, "env_steps_per_second": steps / wall, "wall_seconds": wall,
+            "steps": steps,
             "breakdown_seconds": parts, "breakdown_share": {k: v / wall for k, v in parts.items()},
             "us_per_env_step": {k: 1e6 * v / steps for k, v in parts.items()}}
 
@@ -91,7 +100,7 @@ def bench(env_id: str = "Hopper-v5", iterations: int = 5, raw_steps: int = 20_00
           warmup: bool = False, workers: int | None = 1) -> dict:
     """The raw env rate, PPO's and the WDAIL loop's with 1 ... ``workers`` rollout processes
     (None: ``os.cpu_count()``), each also as a ratio to the raw rate of the same run."""
-    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    workers = min((os.cpu_count() or 1) if workers is None else int(workers), ImitationConfig.num_envs)
     load_before = load_average()
     raw = raw_step_rate(env_id, raw_steps, seed)
     ppo = ppo_step_rate(env_id, iterations, seed)

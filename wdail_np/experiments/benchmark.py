@@ -30,7 +30,7 @@ from .report import fill_readme
 from .reevaluate import current_record, EPISODES, FAIL_BELOW, FRESH_SEED, POLICIES, reevaluate as reevaluate_runs
 from .run_files import BEST_POLICY
 from .results import load_run, on_shipped_data
-from .resume import config_from_record
+from .records import config_from_record
 from .stats import summarize
 from .sweep import grid, is_done
 from .time_to_expert import EXPERT_TAU, plot_time_to_expert, summarize_times, time_table, time_to_expert, TIME_NOTE

@@ -19,9 +19,9 @@ from .validate import check_path, FIGURE_SUFFIXES
 DEMO_ENV = "Hopper-v5"
 DEMO_STEPS = 600_000
 DEMO_WORKERS = 2
-"""The demo's rollout worker processes: two streams on every machine, so that the demo's result
-(``wdail_np/results/demo_seeds/``) is the same on one core as on eight; on two cores the
-rollout is faster (the results book's "Speed"), on one the two processes share it."""
+"""The demo's rollout worker processes, one per rollout stream of ``train``'s default: execution
+only (any number gives the same run); on two cores the rollout is faster, on one the two
+processes share it."""
 NOTEBOOKS_EXTRA = "pip install 'wdail_np[notebooks]'"
 OPTIONAL_MODULES = {"matplotlib": "matplotlib (figures)", "PIL": "Pillow (GIFs)", "nbformat": "nbformat (notebooks)",
                     "nbclient": "nbclient (notebooks)", "jupyter_client": "jupyter (notebooks)",
@@ -106,12 +106,13 @@ def plot_main(run_dirs: list[str], out: str) -> dict:
 
 def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, overwrite: bool = False, log=print,
               gif_steps: int = 300, workers: int = DEMO_WORKERS) -> dict:
-    """WDAIL (exp) from 4 shipped Hopper-v5 trajectories; then a learning-curve PNG and a GIF.
-    An earlier demo in ``out`` is replaced; any other run there is refused unless ``overwrite``
+    """``train``'s default run (WDAIL, exp, 4 shipped Hopper-v5 trajectories: ``ImitationConfig``)
+    with only ``steps``, ``seed`` and ``out`` its own; then a learning-curve PNG and a GIF. An
+    earlier demo in ``out`` is replaced; any other run there is refused unless ``overwrite``
     (``runfolder.new_run``), as ``train`` refuses it. ``workers``: rollout worker processes
-    (``ImitationConfig.workers``, ``DEMO_WORKERS`` by default)."""
-    summary = train_main("wdail", DEMO_ENV, out, reward_shape="exp", num_trajs=4, subsample=20, steps=steps,
-                         seed=seed, overwrite=overwrite, log=log, eval_every=50_000, command="demo", workers=workers)
+    (``ImitationConfig.workers``; execution only, ``DEMO_WORKERS`` by default)."""
+    summary = train_main("wdail", DEMO_ENV, out, steps=steps, seed=seed, overwrite=overwrite, log=log, command="demo",
+                         workers=workers)
     png = os.path.join(out, "learning_curve.png")
     try:
         plot_main([out], png)

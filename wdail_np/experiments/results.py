@@ -31,7 +31,7 @@ from ..rl.files import read_csv, read_json
 from ..rl.policy import load_policy
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS
 from .provenance import recorded_demo_file, shipped_sha256
-from .resume import config_from_record, LEGACY
+from .records import config_from_record, LEGACY
 from .stats import iqm, stratified_bootstrap_ci
 
 ALGO_ORDER = ALGOS
@@ -148,6 +148,7 @@ def observation_views(folder: str) -> tuple:
         raise FileNotFoundError(f"{folder!r}: the run's demo file {saved.get('demos')!r} is not in the repository "
                                 "with the bytes the run recorded, so its critic's view cannot be rebuilt")
     run = AdversarialImitation(config_from_record({**saved, "demos": demos}))  # the same seed: the same picks
+    run.close()
     policy, _ = load_policy(os.path.join(folder, "policy.npz"))
     return policy.obs_norm, critic_normalizer(policy, run.demos, run.critic_expert_count)
 

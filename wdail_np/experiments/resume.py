@@ -12,64 +12,17 @@ import dataclasses
 import os
 
 from ..imitation.bc import BCConfig
-from ..imitation.config import FREEZE_AFTER, ImitationConfig, OBS_NORMS
+from ..imitation.config import ImitationConfig
 from ..rl.files import read_json
 from ..rl.training import load_checkpoint
 from .provenance import file_sha256, recorded_demo_file
+from .records import config_from_record, LEGACY, recorded_obs_norm
 from .runfolder import existing_run, RunExistsError
 from .overrides import homework_used
 from .run_files import CHECKPOINT, RUN_FILES
 from .train import (DEFAULT_CHECKPOINT_EVERY, train_adversarial,
                     train_behavioral_cloning)
 from .validate import check_run_record
-
-
-LEGACY = {"reward_input": "raw", "leave_out_weak": 0.0}
-"""Settings added after runs were recorded -> the value those runs used (not today's default)."""
-REMOVED = {"critic_dtype": "float32", "ppo": {"adam_eps": 1e-5, "pi_out_gain": 1.0, "obs_clip": 10.0}}
-"""Settings that runs recorded and this version no longer has -> the one value it runs with
-(``config.CRITIC_DTYPE``, ``ppo.ADAM_EPS``, the policy's head gain and observation clip)."""
-OBS_NORM_FIELDS = {(None, False, False): "running", (FREEZE_AFTER, False, False): "frozen",
-                   (FREEZE_AFTER, True, False): "frozen_expert", (FREEZE_AFTER, False, True): "frozen_critic_expert"}
-"""A record made before ``obs_norm`` existed said it in three fields: (``ppo.freeze_obs_norm_after``,
-``obs_norm_expert``, ``critic_norm_expert``; the last two False where absent) -> the name."""
-
-
-def recorded_obs_norm(record: dict) -> str:
-    """The ``--obs-norm`` of a run record: its ``obs_norm``, or for a record made before that field,
-    the name its three fields stand for (``OBS_NORM_FIELDS``); a setting no name stands for is
-    described as such ("frozen after 200 iterations")."""
-    if "obs_norm" in record:
-        return record["obs_norm"]
-    ppo = record.get("ppo")  # a record without it had the imitation runs' PPO, whose statistics froze
-    after = ppo.get("freeze_obs_norm_after") if isinstance(ppo, dict) else FREEZE_AFTER
-    expert, critic = bool(record.get("obs_norm_expert", False)), bool(record.get("critic_norm_expert", False))
-    return OBS_NORM_FIELDS.get((after, expert, critic), f"frozen after {after} iterations"
-                               + (" with the expert's states" if expert else "")
-                               + (" with the expert's states in the critic's" if critic else ""))
-
-
-def config_from_record(record: dict) -> ImitationConfig:
-    """The config of a saved run (``config.json`` or a checkpoint's copy of it). Settings added
-    since a run was saved take the value that reproduces that run (``LEGACY``), not today's
-    default: a run recorded before ``reward_input`` existed read the raw D. Settings removed since
-    (``REMOVED``) must hold the value this version runs with; another is refused (ValueError), as
-    this version cannot make that run, as is a record of observation statistics no ``--obs-norm``
-    stands for (``recorded_obs_norm``). Fields nobody knows are left out."""
-    def kept(rec: dict, removed: dict, where: str) -> dict:
-        for k, v in removed.items():
-            if not isinstance(v, dict) and k in rec and rec[k] != v:
-                raise ValueError(f"the run has {where}{k} = {rec[k]!r}; this version runs only with {v!r}")
-        return {k: v for k, v in rec.items() if k not in removed or isinstance(removed[k], dict)}
-
-    names = {f.name for f in dataclasses.fields(ImitationConfig)}
-    rec = kept({k: v for k, v in record.items() if k in names or k in REMOVED}, REMOVED, "")
-    rec["obs_norm"] = recorded_obs_norm(record)
-    if rec["obs_norm"] not in OBS_NORMS:
-        raise ValueError(f"the run's observation statistics were {rec['obs_norm']}: no --obs-norm of this version")
-    if isinstance(rec.get("ppo"), dict):
-        rec["ppo"] = {k: v for k, v in kept(rec["ppo"], REMOVED["ppo"], "ppo.").items() if k != "freeze_obs_norm_after"}
-    return ImitationConfig(**{**LEGACY, **rec})
 
 
 def _saved_demo_file(out: str, saved: dict, given: str | None) -> str | None:
@@ -163,8 +116,10 @@ def _resume_run(out: str, log, checkpoint_every, overrides, given: dict) -> dict
     except (TypeError, ValueError) as e:
         raise ValueError(f"--resume {out!r}: config.json or {CHECKPOINT} does not describe a WDAIL/GAIL run "
                          f"({e})") from None
-    if cfg.to_dict() != ckpt_cfg.to_dict():
+    if {**cfg.to_dict(), "workers": 1} != {**ckpt_cfg.to_dict(), "workers": 1}:
         raise ValueError(f"--resume {out!r}: {CHECKPOINT} and config.json belong to different runs")
+    if given.get("workers") is not None:  # execution only: the same numbers with any number of workers
+        cfg = dataclasses.replace(cfg, workers=int(given["workers"]))
     every = saved.get("checkpoint_every", DEFAULT_CHECKPOINT_EVERY) if checkpoint_every is None else checkpoint_every
     return train_adversarial(cfg, out, log=log, checkpoint_every=every, resume=(state, meta, rows),
                              overrides=overrides)
@@ -183,7 +138,7 @@ def _check_given(out: str, saved: dict, given: dict) -> None:
             continue
         if option == "demos":  # recorded before the sha256 was: by its absolute path
             value = os.path.abspath(value)
-        if option == "fixed_horizon" and not value:
+        if (option == "fixed_horizon" and not value) or option == "workers":  # workers: execution only
             continue
         if have != value:
             clashes.append(f"--{option.replace('_', '-')} {value} (the run has {have})")

@@ -9,16 +9,16 @@ the repository, or its name alone when outside it), ``demos_sha256`` and ``code_
 
 Reliability rules:
 
-- **validate, then touch DIR.** The trainer (env, demo file, every setting) is built first; only
-  then is DIR checked and written. A folder that already holds a run is refused unless
+- **validate, then touch DIR.** ``imitation.wdail.train`` builds the run (env, demo file, every
+  setting) first; only then (its ``started`` hook, ``rl.training.Checkpoints``) is DIR checked and written. A folder that already holds a run is refused unless
   ``overwrite=True`` (its files are removed only once the new run's inputs have passed) or the
   run is continued with ``resume.resume_run``.
 - **checkpoints.** ``checkpoint.npz`` is written atomically (temporary file, then rename) at
   iteration 0, every ``checkpoint_every`` iterations, on Ctrl-C and at the end. It holds the
-  whole trainer state (``AdversarialImitation.state_dict``: networks, optimisers, normalisers,
-  Generator, simulator and env RNG states, the episode in progress, the expert pairs) and the
+  whole run's state (``AdversarialImitation.state_dict``: networks, optimisers, normalisers,
+  Generators, simulator and env RNG states, the episode in progress, the expert pairs) and the
   progress rows so far. ``resume.resume_run`` (``train --resume DIR``) continues from it with
-  ``config.json``'s settings and gives bit-for-bit the parameters, ``progress.csv`` (apart from
+  ``config.json``'s settings and gives, on the same machine, bit for bit the parameters, ``progress.csv`` (apart from
   the wall-clock columns) and ``policy.npz`` of an uninterrupted run. A checkpoint with a
   non-finite number is never written.
 - **Ctrl-C** (SIGINT, and SIGTERM) during training finishes the current iteration, saves a
@@ -45,13 +45,13 @@ from ..imitation.bc import BCConfig, train_bc
 from ..imitation.demos import LEAVE_OUT_WEAK, leave_out_weak, load_demos, shipped_demos_path, with_random_return
 from ..imitation.rewards import SHAPES
 from ..imitation.config import ALGOS, check_leave_out_weak, default_subsample, imitation_ppo, ImitationConfig
-from ..imitation.wdail import AdversarialImitation, demos_from_state
+from ..imitation.wdail import demos_from_state, train
 from ..rl.envs import env_dims, make_env
 from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score
 from ..rl.files import fmt_line, write_csv, write_json
 from ..rl.files import remove_stale_temporaries
 from ..rl.limits import check_choice
-from ..rl.training import TrainingInterrupted, restore, rounded_steps_note, run_loop, save_checkpoint
+from ..rl.training import Checkpoints, TrainingInterrupted, restore, rounded_steps_note, save_checkpoint
 from ..rl.ppo import PPOConfig
 from .overrides import HomeworkFunctionError, homework_suspects, homework_used, log_homework
 from .provenance import run_origin
@@ -82,71 +82,79 @@ def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overr
                          f"got {checkpoint_every}")
     checkpoint_every = int(checkpoint_every)
     config = cfg.to_dict()  # the settings as config.json and the checkpoints record them
+    ckpt = os.path.join(out, CHECKPOINT)
     if resume is None:
-        trainer = AdversarialImitation(cfg, overrides=overrides)  # validates env, demos, settings: before DIR
-        hold.callback(trainer.close)  # its rollout workers, if any, stop on every exit path
-        origin = run_origin(cfg.demos, cfg.env_id)
-        config["demos"] = origin.pop("demos")
-        setup = hold.enter_context(new_run(out, RUN_FILES, describe_existing, overwrite, command, log))
-        steps_used = cfg.iterations * cfg.ppo.rollout_steps  # whole iterations: said once, both recorded
-        write_json(setup.path("config.json"),
-                   {"command": command, "homework": homework, **config, "steps_used": steps_used,
-                    "num_expert_pairs": len(trainer.demos), **origin, "checkpoint_every": checkpoint_every})
-        rows, wall0 = [], 0.0
-        log(f"{cfg.algo} on {cfg.env_id}: shape {cfg.reward_shape} of the {cfg.reward_input} D, {cfg.num_trajs} "
-            f"trajectories ({len(trainer.demos)} pairs, {_every(cfg.subsample)}), {cfg.steps} steps -> {out}")
-        log_demo_notes(trainer.demos, log)
-        if rounded_steps_note(cfg.steps, cfg.ppo.rollout_steps, cfg.iterations):
-            log(rounded_steps_note(cfg.steps, cfg.ppo.rollout_steps, cfg.iterations))
-        save_checkpoint(setup.path(CHECKPOINT), trainer, rows, 0.0, config)
-        setup.commit()
+        rows, wall0, demos = [], 0.0, None
+
+        def started(run):  # the run is built (env, demos, every setting checked): only now is DIR touched
+            origin = run_origin(cfg.demos, cfg.env_id)
+            config["demos"] = origin.pop("demos")
+            setup = hold.enter_context(new_run(out, RUN_FILES, describe_existing, overwrite, command, log))
+            steps_used = cfg.iterations * cfg.ppo.rollout_steps  # whole iterations: said once, both recorded
+            write_json(setup.path("config.json"),
+                       {"command": command, "homework": homework, **config, "steps_used": steps_used,
+                        "num_expert_pairs": len(run.demos), **origin, "checkpoint_every": checkpoint_every})
+            log(f"{cfg.algo} on {cfg.env_id}: shape {cfg.reward_shape} of the {cfg.reward_input} D, {cfg.num_trajs} "
+                f"trajectories ({len(run.demos)} pairs, {_every(cfg.subsample)}), {cfg.steps} steps, {cfg.num_envs} "
+                f"rollout stream{'s' if cfg.num_envs != 1 else ''} -> {out}")
+            log(f"every setting: {os.path.join(out, 'config.json')}")
+            log_demo_notes(run.demos, log)
+            if rounded_steps_note(cfg.steps, cfg.ppo.rollout_steps, cfg.iterations):
+                log(rounded_steps_note(cfg.steps, cfg.ppo.rollout_steps, cfg.iterations))
+            save_checkpoint(setup.path(CHECKPOINT), run, rows, 0.0, config)
+            setup.commit()
+            log_homework(homework, log)
     else:  # cfg comes from config.json: its demos is the recorded name already
         state, meta, rows = resume
-        ckpt = os.path.join(out, CHECKPOINT)
         hold.enter_context(existing_run(out, RUN_FILES, log))
         try:
             demos = _restored_demos(state, cfg, ckpt)
         except (KeyError, TypeError, IndexError) as e:
             raise ValueError(f"checkpoint {ckpt!r} does not fit this run ({type(e).__name__}: {e})") from None
-        try:
-            trainer = AdversarialImitation(cfg, demos=demos, overrides=overrides)
-        except (KeyError, ValueError, TypeError) as e:
-            raise ValueError(f"--resume {out!r}: the run config.json describes cannot be rebuilt "
-                             f"({type(e).__name__}: {e}); start it again with --overwrite") from None
-        hold.callback(trainer.close)
-        restore(trainer, resume, ckpt)
         wall0 = float(meta["wall_seconds"])
-        remove_stale_temporaries(out, log)
-        write_csv(os.path.join(out, "progress.csv"), rows)  # drop rows written after the checkpoint
-        log(f"resuming {cfg.algo} on {cfg.env_id} in {out} from iteration {trainer.iterations_done}/{cfg.iterations} "
-            f"({trainer.env_steps} env steps)")
-    log_homework(homework, log)
+
+        def started(run):
+            restore(run, resume, ckpt)
+            remove_stale_temporaries(out, log)
+            write_csv(os.path.join(out, "progress.csv"), rows)  # drop rows written after the checkpoint
+            log(f"resuming {cfg.algo} on {cfg.env_id} in {out} from iteration {run.iterations_done}/{cfg.iterations} "
+                f"({run.env_steps} env steps); every setting: {os.path.join(out, 'config.json')}")
+            log_homework(homework, log)
 
     def on_row(row):  # progress.csv after every iteration, policy.npz (and policy_best.npz) after evaluations
         write_csv(os.path.join(out, "progress.csv"), rows)
         if np.isfinite(row["eval_return"]):
-            trainer.agent.policy.save(os.path.join(out, "policy.npz"), env_id=cfg.env_id, algo=cfg.algo)
+            policy = hooks.run.agent.policy
+            policy.save(os.path.join(out, "policy.npz"), env_id=cfg.env_id, algo=cfg.algo)
             if is_new_best(rows):
-                trainer.agent.policy.save(os.path.join(out, BEST_POLICY), env_id=cfg.env_id, algo=cfg.algo,
-                                          env_steps=int(row["env_steps"]))
+                policy.save(os.path.join(out, BEST_POLICY), env_id=cfg.env_id, algo=cfg.algo,
+                            env_steps=int(row["env_steps"]))
 
+    hooks = Checkpoints(ckpt, config, cfg.iterations, checkpoint_every, resume_command(out), rows, wall0,
+                        on_started=started, on_row=on_row,
+                        line=lambda row: progress_line(row, cfg.iterations * cfg.ppo.rollout_steps), log=log)
     try:
-        run_loop(trainer, cfg.iterations, rows, wall0, os.path.join(out, CHECKPOINT), config, checkpoint_every,
-                 resume_command(out), on_row=on_row,
-                 line=lambda row: progress_line(row, cfg.iterations * cfg.ppo.rollout_steps), log=log)
+        run = hooks.wrap(lambda: train(cfg, demos, overrides, hooks))
     except HomeworkFunctionError as e:  # a student's function raised or hung: the checkpoint is between iterations
         again = f"{resume_command(out)}" + (f" --homework {shlex.quote(e.workspace)}" if e.workspace else "")
         raise HomeworkFunctionError(f"{e}; the run stops, its last checkpoint is kept in "
-                                    f"{os.path.join(out, CHECKPOINT)}: fix the function, then resume with: {again}",
+                                    f"{ckpt}: fix the function, then resume with: {again}",
                                     e.name, e.workspace) from None
-    except (FloatingPointError, ValueError, TypeError, IndexError, KeyError, AttributeError) as e:
-        if not homework:
+    except (KeyError, ValueError, TypeError) as e:
+        if resume is not None and hooks.run is None:  # the recorded settings no longer build a run
+            raise ValueError(f"--resume {out!r}: the run config.json describes cannot be rebuilt "
+                             f"({type(e).__name__}: {e}); start it again with --overwrite") from None
+        if not homework or hooks.run is None:
             raise
-        raise homework_suspects(e, homework, f"the last checkpoint is kept in {os.path.join(out, CHECKPOINT)}") from None
+        raise homework_suspects(e, homework, f"the last checkpoint is kept in {ckpt}") from None
+    except (FloatingPointError, IndexError, AttributeError) as e:
+        if not homework or hooks.run is None:
+            raise
+        raise homework_suspects(e, homework, f"the last checkpoint is kept in {ckpt}") from None
     return write_summary(out, rows, cfg.algo, cfg.env_id, cfg.reward_shape, cfg.num_trajs, cfg.seed,
-                   {"homework": homework, **{f"time_{k}": v for k, v in trainer.timing.items()}, "subsample": cfg.subsample,
+                   {"homework": homework, **{f"time_{k}": v for k, v in run.timing.items()}, "subsample": cfg.subsample,
                     "fixed_horizon": cfg.fixed_horizon, "critic_loss": cfg.critic_loss,
-                    "reward_input": cfg.reward_input, **demo_summary(trainer.demos)}, log)
+                    "reward_input": cfg.reward_input, **demo_summary(run.demos)}, log)
 
 
 def _restored_demos(state: dict, cfg: ImitationConfig, path: str):
@@ -261,7 +269,7 @@ def train_main(algo: str, env_id: str, out: str, reward_shape: str = "exp", num_
         algo=algo, env=env_id, out=out, resume=None, demos=demos, reward_shape=None, steps=steps,
         num_trajs=num_trajs, subsample=subsample, seed=seed, checkpoint_every=checkpoint_every, lr=lr,
         **{k: kw.get(k) for k in ("critic_loss", "reward_input", "eval_every", "eval_episodes", "critic_lr",
-                                  "gp_lambda", "critic_epochs", "leave_out_weak", "workers")}))
+                                  "gp_lambda", "critic_epochs", "leave_out_weak", "num_envs", "workers")}))
     subsample = default_subsample(env_id) if subsample is None else subsample
     if algo == "bc":
         eval_episodes = kw.pop("eval_episodes", None)

@@ -113,6 +113,8 @@ def check_train(a) -> None:
         check_int("--critic-epochs", a.critic_epochs, 0, MAX_COUNT)
     if getattr(a, "leave_out_weak", None) is not None:
         check_leave_out_weak(a.leave_out_weak, "--leave-out-weak")
+    if getattr(a, "num_envs", None) is not None:
+        check_int("--num-envs", a.num_envs, 1, MAX_COUNT)
     check_workers(a)
 
 

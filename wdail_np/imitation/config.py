@@ -9,14 +9,12 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from ..rl.evaluation import EVAL_SEED_OFFSET
 from ..rl.limits import check_choice, check_float
 from ..rl.ppo import PPOConfig
 from .adversary_losses import CRITIC_LOSSES
 from .demos import LEAVE_OUT_WEAK
 
-CRITIC_DTYPE = "float32"
-"""Arithmetic of the critic (and GAIL's discriminator) during training: float32 makes its matrix
-products 2.3x and tanh 5x faster on our CPU (notes §2.3); every gradient check of it runs in float64."""
 from .rewards import REWARD_INPUTS, SHAPES
 
 ALGOS = ("wdail", "gail", "bc")
@@ -28,8 +26,8 @@ DEFAULT_SUBSAMPLE = 20
 Hopper and HalfCheetah)."""
 TASK_SUBSAMPLE = {"Walker2d-v5": 1}
 """Tasks whose default keeps another share of the pairs. Walker2d: every pair, as the authors'
-data for it. With every 20th pair, 1 Walker2d trajectory is 50 pairs, and one seed of five ended
-at 0.31 (wdail_np/results/README.md, "The default")."""
+data for it: with every 20th pair, 1 Walker2d trajectory is 50 pairs, fewer than a critic batch
+(notes §2.3)."""
 
 
 def default_subsample(env_id: str) -> int:
@@ -40,37 +38,26 @@ def default_subsample(env_id: str) -> int:
 OBS_NORMS = ("running", "frozen", "frozen_expert", "frozen_critic_expert")
 """``--obs-norm`` (``ImitationConfig.obs_norm``): the observation statistics
 (``rl.normalizers.ObsNormalizer``) the policy, the value net and the critic read.
-'running': they take in every rollout; 'frozen': the first ``FREEZE_AFTER`` rollouts only, as the
+'running': they take in every rollout; 'frozen': the first ``freeze_obs_after`` rollouts only, as the
 authors' code; 'frozen_expert': those, and before the first the expert's states, weighed as many
 as the learner's states those rollouts bring (equal shares); 'frozen_critic_expert' (the default):
 the policy and the value net read the 'frozen' statistics, the critic those statistics with the
 expert's states merged in at that same share (``wdail.critic_normalizer``)."""
-FREEZE_AFTER = 10
-"""Iterations whose rollouts the statistics of the 'frozen…' settings take in (the authors' 10)."""
 DEFAULT_OBS_NORM = "frozen_critic_expert"
 """The policy and the value net read the authors' statistics, frozen after 10 iterations; the
 critic (GAIL's discriminator too) reads them with the expert's states merged in at an equal share.
 Frozen after 10 iterations, the statistics are those of a policy that barely moves: HalfCheetah's
 forward velocity in the expert's states lies 6-7 of their standard deviations from their mean (up
 to 11, beyond the ±10 clip), where the critic's first-layer tanh is flat on the one feature the
-task is about; with the expert's states merged in it lies about 1 out. Over the 30-run benchmark
-(wdail_np/results/README.md, "The default") every seed ends at 0.85 or more and HalfCheetah with
-4 trajectories rises from IQM 0.898 (under 'frozen', the authors' statistics for every network) to
-0.97; the cost is Walker2d, IQM 0.92 and 0.91 against 0.96 and 0.93. Putting the expert's states in what the policy reads as well
-('frozen_expert') or updating the statistics all run long ('running') also lifts HalfCheetah but
-drops a Walker2d seed below 0.8 (0.74, 0.77), so the policy keeps the frozen view."""
-
-
-def freeze_after(obs_norm: str) -> int | None:
-    """The iterations whose rollouts the statistics of ``obs_norm`` take in (None: every one)."""
-    return None if obs_norm == "running" else FREEZE_AFTER
+task is about; with the expert's states merged in it lies about 1 out (notes §2.3; the benchmark
+of each choice is in the results book)."""
 
 
 def expert_obs_count(cfg: "ImitationConfig") -> int:
     """How many learner states the expert's states count as, in statistics that take them in
     ('frozen_expert', 'frozen_critic_expert'): those of the rollouts before the freeze; 0 otherwise."""
     expert = cfg.obs_norm in ("frozen_expert", "frozen_critic_expert")
-    return FREEZE_AFTER * cfg.ppo.rollout_steps if expert else 0
+    return cfg.freeze_obs_after * cfg.ppo.rollout_steps if expert else 0
 
 
 def imitation_ppo() -> PPOConfig:
@@ -102,8 +89,7 @@ class ImitationConfig:
     """WDAIL's f in r = f(x): one of rewards.PAPER_SHAPES. GAIL always uses 'gail'."""
     reward_input: str = "standardized"
     """What f reads (``rewards.reward_input``): 'standardized', x = (D − μ)/σ over the rollout
-    (the default: it makes WDAIL learn on every seed we tried; wdail_np/results/README.md, "The
-    default"), or 'raw', x = D as the paper writes it. GAIL always uses 'raw'."""
+    (the default, notes §2.3), or 'raw', x = D as the paper writes it. GAIL always uses 'raw'."""
     num_trajs: int = 4
     """Expert trajectories used (picked at random from the demo file)."""
     subsample: int | None = None
@@ -131,6 +117,9 @@ class ImitationConfig:
     anneal_critic_lr: bool = False
     """Decay the critic's learning rate linearly to 0 over the run, as PPO's is. Off: screened
     against HalfCheetah's late swings and not taken (``robust_default_investigation/NOTES.md``)."""
+    critic_dtype: str = "float32"
+    """Arithmetic of the critic (and GAIL's discriminator) during training: float32 makes its matrix
+    products and tanh several times faster on a CPU (notes §2.3); every gradient check runs in float64."""
     critic_batch: int = 128
     """Policy pairs (and as many expert pairs) per critic step."""
     critic_epochs: int = 5
@@ -150,12 +139,20 @@ class ImitationConfig:
     """Episodes per evaluation."""
     fixed_horizon: bool = False
     """Train without termination (terminate_when_unhealthy=False); evaluation keeps it."""
+    num_envs: int = 2
+    """Rollout streams: each rollout of T steps is num_envs streams of about T / num_envs steps,
+    each an env of its own with its own action noise, seeded from ``seed`` (``rl.rollout.Streams``).
+    An algorithm setting: another number is another run."""
     workers: int = 1
-    """Rollout streams, each an env stepped by a worker process of its own (``rl.workers``); 1:
-    one env in the main process. The streams' seeds come from ``seed``, so a run is the same for
-    the same seed and number of workers (another number gives another run)."""
+    """Processes that step the streams (``rl.workers``), from 1 (the main process alone) to
+    ``num_envs``. Execution only: for a given ``num_envs`` every number of workers gives the same
+    numbers."""
     obs_norm: str = DEFAULT_OBS_NORM
     """The observation statistics the networks read: one of ``OBS_NORMS``."""
+    freeze_obs_after: int = 10
+    """Iterations whose rollouts the statistics of the 'frozen…' settings take in (the authors' 10)."""
+    eval_seed_offset: int = EVAL_SEED_OFFSET
+    """The evaluation env is seeded ``seed + eval_seed_offset``, apart from every training stream."""
     ppo: PPOConfig = field(default_factory=imitation_ppo)
     """The policy step's settings."""
 
@@ -172,13 +169,22 @@ class ImitationConfig:
         check_choice("reward input", self.reward_input, REWARD_INPUTS)
         check_choice("critic loss", self.critic_loss, CRITIC_LOSSES)
         check_choice("reward shape", self.reward_shape, SHAPES)
-        for name in ("steps", "num_trajs", "subsample", "critic_batch", "eval_every", "eval_episodes", "workers"):
+        for name in ("steps", "num_trajs", "subsample", "critic_batch", "eval_every", "eval_episodes", "num_envs",
+                     "workers"):
             if int(getattr(self, name)) <= 0:
                 raise ValueError(f"{name} must be positive; got {getattr(self, name)}")
         if self.critic_epochs < 0 or self.warmup_epochs < 0 or self.warmup_iters < 0:
             raise ValueError("critic_epochs, warmup_epochs and warmup_iters must be >= 0")
         check_leave_out_weak(self.leave_out_weak)
         check_choice("--obs-norm", self.obs_norm, OBS_NORMS)
+        check_choice("critic dtype", self.critic_dtype, ("float32", "float64"))
+        if self.workers > self.num_envs:
+            raise ValueError(f"--workers {self.workers} is more than the {self.num_envs} rollout streams (--num-envs): "
+                             "each worker steps whole streams")
+        if self.num_envs > self.ppo.rollout_steps:
+            raise ValueError(f"--num-envs {self.num_envs} is more than the rollout's {self.ppo.rollout_steps} steps")
+        if self.freeze_obs_after < 0:
+            raise ValueError(f"freeze_obs_after must be >= 0; got {self.freeze_obs_after}")
         if not (np.isfinite(self.gp_lambda) and self.gp_lambda >= 0):
             raise ValueError(f"gp_lambda must be a finite number >= 0; got {self.gp_lambda}")
         for name, lr in (("critic_lr", self.critic_lr), ("ppo.lr", self.ppo.lr)):

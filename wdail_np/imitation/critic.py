@@ -84,7 +84,6 @@ class _Adversary:
             self.params[f"W{last}"][...] = 0.0
             self.params[f"b{last}"][...] = 0.0
         self.adam = Adam(self.params, lr=lr)
-        self.adam.bind(self.params)  # the parameters as views into its flat vector
         self.batch_size = int(batch_size)
         self.gp_lambda = float(gp_lambda)
 
@@ -122,11 +121,7 @@ class _Adversary:
         """``epochs`` passes over the policy buffer in shuffled minibatches of ``batch_size``, each
         paired with as many expert rows drawn afresh: one Adam step per minibatch, so
         J = epochs · ⌈T / batch_size⌉ steps (Algorithm 1's J critic updates, lines 7–13). Returns
-        the metrics averaged over all steps.
-
-        Both minibatches are shuffled once more (``sample_rows`` of all their n rows, a
-        permutation) before their rows are paired for the interpolates: it changes which expert
-        row meets which policy row, not what either side holds, and the recorded runs drew it."""
+        the metrics averaged over all steps."""
         bs = self.batch_size if batch_size is None else int(batch_size)
         x_expert = np.asarray(x_expert, dtype=self.dtype)
         x_policy = np.asarray(x_policy, dtype=self.dtype)
@@ -136,9 +131,7 @@ class _Adversary:
             for start in range(0, len(perm), bs):
                 xp = x_policy[perm[start:start + bs]]
                 n = xp.shape[0]
-                xe = sample_rows(x_expert, n, rng)
-                xe, xp = sample_rows(xe, n, rng), sample_rows(xp, n, rng)  # the shuffle once more
-                history.append(self.step(xe, xp, rng))
+                history.append(self.step(sample_rows(x_expert, n, rng), xp, rng))
         return {k: float(np.mean([h[k] for h in history])) for k in history[0]} if history else {}
 
     # -- inference --------------------------------------------------------------------------

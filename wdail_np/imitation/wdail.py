@@ -1,4 +1,5 @@
-"""WDAIL (paper Algorithm 1) and GAIL: one iteration as the default run makes it (``algorithm_1``).
+"""WDAIL (paper Algorithm 1) and GAIL: one iteration as the default run makes it (``algorithm_1``)
+and the whole run (``train``).
 
 One iteration::
 
@@ -8,18 +9,17 @@ One iteration::
     relabel every stored reward r_t = f(D(s_t, a_t))            (lines 14–18)
     GAE, then K PPO epochs (``ppo.PPO``)                        (lines 19–24, Eq. 10)
 
-and every step of the default run that the paper does not have, each marked in ``algorithm_1``
-with a comment "not in the paper: …" and the section of ``notebooks/00_notes_on_the_paper.md``
-that explains it. The env's reward is never used for learning, only reported. GAIL swaps the
-critic for a BCE discriminator and the shape for −log(1 − D).
+Every step of the default run that the paper does not have is a comment "departure <key>: …" in
+``algorithm_1``, ``train`` or ``AdversarialImitation`` (the run's parts); notes §2.4 of
+``notebooks/00_notes_on_the_paper.md`` lists the same keys with the reasons (a test keeps the two
+lists equal). The env's reward is never used for learning, only reported. GAIL swaps the critic
+for a BCE discriminator and the shape for −log(1 − D).
 
-The whole run is one function, ``train``, in CleanRL's order: seed → env → demonstrations → PPO →
-critic → for each iteration: ``algorithm_1``, evaluate, log. It is a generator: it yields the run
-(an ``AdversarialImitation``, which holds the parts and the checkpoint) once it is built, then each
-iteration's progress row. What wraps a run, the run folder, ``progress.csv``, ``checkpoint.npz``,
-Ctrl-C and ``--resume`` (``experiments.train``, ``rl.training.run_loop``), drives
-``AdversarialImitation.iteration``, one turn of that loop, and loads a checkpoint between turns; it
-never changes the loop.
+``train`` is the run in CleanRL's order: seed → env → demonstrations → PPO → adversary (built by
+``AdversarialImitation``), then a ``for`` loop of ``algorithm_1``, the progress row and the
+evaluation. What wraps a run (the run folder, ``progress.csv``, ``checkpoint.npz``, Ctrl-C,
+``--resume``) is ``hooks`` (``rl.training.Checkpoints``), called once the run is built and after
+each iteration; it never changes the loop.
 """
 from __future__ import annotations
 
@@ -31,12 +31,11 @@ import numpy as np
 
 from ..nn.optim import linear_schedule
 from ..rl.envs import clip_action, env_dims, make_env
-from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score
+from ..rl.evaluation import evaluate_policy, normalized_score
 from ..rl.files import rng_state, set_rng_state
 from ..rl.ppo import PPO
-from ..rl.rollout import Runner
-from ..rl.workers import make_runner
-from .config import CRITIC_DTYPE, expert_obs_count, freeze_after, ImitationConfig
+from ..rl.workers import make_streams
+from .config import expert_obs_count, ImitationConfig
 from .critic import Critic, Discriminator
 from .demos import Demos, leave_out_weak, load_demos, shipped_demos_path, with_random_return
 from .rewards import compute_reward, reward_input
@@ -63,43 +62,68 @@ def critic_epochs(cfg: ImitationConfig, iteration: int) -> int:
     return cfg.warmup_epochs if iteration < cfg.warmup_iters else cfg.critic_epochs
 
 
-def algorithm_1(agent: PPO, adversary, runner: Runner, demos: Demos, cfg: ImitationConfig,
+def algorithm_1(agent: PPO, adversary, runner, demos: Demos, cfg: ImitationConfig,
                 rng: np.random.Generator, clock=None):
     """One pass of the paper's Algorithm 1 with the settings ``cfg``: WDAIL with ``adversary`` a
     ``Critic``, GAIL with a ``Discriminator`` (``cfg.reward_shape`` 'gail'). Returns (rollout,
     rewards f(x) before their return normalisation, critic epochs, critic metrics, PPO metrics).
     ``clock(part)``, if given, is a context manager timing the 'rollout', 'critic' and 'ppo' parts.
+
+    Every way the default run departs from the listing is a comment "departure <key>: ..." here or
+    in ``train``; notes §2.4 is the same list, key by key, with the reasons.
     """
     clock = clock or (lambda part: nullcontext())
     iteration = agent.iteration                                 # 0-based: the iterations done before this one
     with clock("rollout"):
-        # lines 2-6: T steps with π_θold; not in the paper: π reads s normalised by running
-        # statistics of the learner's states, clipped to ±10 (notes §3.4)
-        ro = runner.collect(agent.policy, cfg.ppo.rollout_steps, rng)
-        # not in the paper: the statistics take the rollout in only during the first 10 iterations (notes §3.4)
-        after = freeze_after(cfg.obs_norm)
-        agent.update_obs_statistics(ro.obs, freeze=after is not None and iteration >= after)
+        # lines 2-6: T steps with π_θold
+        # departure streams: T is cfg.num_envs streams of T / num_envs steps, each an env with its own action
+        #   noise; each stream's last step is marked truncated, so GAE bootstraps V(s') there and the return
+        #   scaler restarts there
+        # departure obs-norm: π reads s normalised by running statistics of the learner's states, clipped to
+        #   ±cfg.ppo.obs_clip
+        ro = runner.collect(agent.policy, cfg.ppo.rollout_steps)
+        # departure obs-freeze: the statistics take the rollout in (after it: every action of it saw the same
+        #   statistics) only during the first cfg.freeze_obs_after iterations
+        agent.update_obs_statistics(ro.obs, freeze=cfg.obs_norm != "running" and iteration >= cfg.freeze_obs_after)
     old = agent.theta_old(ro)  # θ_old ← θ: log π_θold(a_t|s_t), V(s_t), V(s'_t) fixed for the K epochs below
     with clock("critic"):
-        # not in the paper: the critic's statistics hold the expert's states as well (notes §2.3)
+        # departure critic-expert-states: the critic reads a copy of those statistics (which now include this
+        #   rollout, while π acted on the older ones) with the expert's states merged in, weighed as the
+        #   learner states of the first freeze_obs_after rollouts: 10 · T = 20,480 states, against 2,048 at
+        #   iteration 0 and an equal share from the freeze on
         norm = critic_normalizer(agent.policy, demos, critic_expert_count(cfg))
-        # x = (norm(s), a), a as the env executed it: clipped to the action bounds (notes §2.1)
+        # departure action-clip: x = (norm(s), a) with a as the env executed it, clipped to the action bounds
+        #   (the expert's actions were clipped so when loaded)
         x_pi = critic_inputs(norm, ro.obs, clip_action(runner.env, ro.actions))
         x_E = critic_inputs(norm, demos.obs, demos.actions)
         # lines 7-13: J steps of L = −L_wd (Eq. 11) + λ L_gp (Eq. 12), the inner max of Eq. 13, each on a
-        # minibatch of policy and expert pairs with fresh interpolates; not in the paper: J counts passes
-        # over the rollout, 5 (J = 5 · T/128 steps), 100 during the first 10 iterations (notes §2.1)
+        # minibatch of policy and expert pairs with fresh interpolates
+        # departure critic-epochs: J counts passes over the rollout: cfg.critic_epochs (J = 5 · T/128 = 80
+        #   steps), cfg.warmup_epochs during the first cfg.warmup_iters iterations
+        # departure means: L_wd and L_gp are means over the minibatch (the paper writes sums)
+        # departure one-eps-per-row: one ε ~ U[0, 1] per pair (Algorithm 1 reads one per minibatch)
+        # departure critic-float32: the critic trains in cfg.critic_dtype (float32)
+        # departure gail-penalty: GAIL's discriminator carries the same penalty, λ = cfg.gp_lambda
         epochs = critic_epochs(cfg, iteration)
         cm = adversary.fit(x_E, x_pi, rng, epochs=epochs) if epochs > 0 else {}
-        # lines 14-18: r_t = f(x_t) at every step; not in the paper: x_t = D(s_t, a_t) standardised over
-        # the rollout (notes §2.3; cfg.reward_input 'raw' is the paper's x_t = D)
+        # lines 14-18: r_t = f(x_t) at every step
+        # departure reward-standardized: x_t = D(s_t, a_t) standardised over the rollout (cfg.reward_input
+        #   'raw' is the paper's x_t = D)
         rewards = compute_reward(cfg.reward_shape, reward_input(adversary.values(x_pi), cfg.reward_input))
     with clock("ppo"):
-        # not in the paper: r_t divided by a running std of its discounted return (notes §2.3)
+        # departure reward-scale: r_t divided by a running std of its discounted return, clipped to
+        #   ±cfg.ppo.return_clip
         scaled = agent.scale_rewards(rewards, ro.dones)
-        adv, returns = agent.advantages(ro, scaled, old)          # line 19: GAE (Â standardised over the rollout)
-        # lines 20-24: K epochs of L^CLIP (Eq. 10) against θ_old; not in the paper: the authors' PPO adds the
-        # clipped value loss, the gradient-norm clip and a learning rate annealed to 0 (notes §2.1)
+        # line 19: GAE
+        # departure truncation-bootstrap: at a truncation GAE bootstraps V(s') from the true last state
+        # departure adv-norm: Â standardised over the rollout
+        adv, returns = agent.advantages(ro, scaled, old)
+        # lines 20-24: K steps of L^CLIP (Eq. 10) against θ_old
+        # departure ppo-epochs: K is cfg.ppo.epochs (10) passes of rollout_steps / minibatch_size (32) shuffled
+        #   minibatches, θ_old fixed throughout (line 23 would refresh it inside the loop)
+        # departure ppo-details: a clipped value loss (coefficient 0.5); one Adam (ε = cfg.ppo.adam_eps) and one
+        #   global gradient-norm clip (0.5) over the policy and the value net together; the learning rate
+        #   annealed linearly to 0; orthogonal initialisation
         pm = agent.optimise(ro, old, adv, returns, rng)
     return ro, rewards, epochs, cm, pm
 
@@ -128,56 +152,50 @@ def progress_row(iteration: int, env_steps: int, ro, rewards: np.ndarray, critic
     return row
 
 
-def train(cfg: ImitationConfig, demos=None, overrides: dict | None = None, run=None):
-    """The run of ``cfg``: yields the run once built (``run``, an ``AdversarialImitation`` to fill,
-    or a new one), then the progress row of every iteration until ``cfg.iterations`` are done.
-    ``demos`` (a checkpoint's expert pairs) replaces the picks from the demo file; ``overrides``
-    ({name: function}, e.g. a student's homework) replace the package's functions in PPO and the
-    critic (``ppo.OVERRIDABLE``, ``critic.OVERRIDABLE``)."""
-    run = run if run is not None else AdversarialImitation.__new__(AdversarialImitation)
-    # seed: one Generator draws every random number of the run, in this order
-    rng = np.random.default_rng(cfg.seed)
-    # env: one plain env, seeded once (training episodes; the evaluation env is another)
-    env = make_env(cfg.env_id, seed=cfg.seed, fixed_horizon=cfg.fixed_horizon)
-    obs_dim, act_dim = env_dims(env)
-    # demonstrations: num_trajs trajectories picked at random, every subsample-th pair; not in the
-    # paper: a pick far weaker than the others is left out (notes §2.3)
-    if demos is None:
-        picked = load_demos(cfg.demos or shipped_demos_path(cfg.env_id), cfg.num_trajs, cfg.subsample, rng, env=env)
-        demos = leave_out_weak(with_random_return(picked, cfg.env_id), cfg.leave_out_weak)
-    # PPO: policy π_θ, value net, one Adam
-    agent = PPO(obs_dim, act_dim, cfg.ppo, rng, cfg.iterations, overrides)
-    if cfg.obs_norm == "frozen_expert":  # the expert's states first, as many as the learner's before the freeze
-        agent.policy.obs_norm.update(demos.obs, count=expert_obs_count(cfg))
-    # the adversary: WDAIL's critic D_w (WGAN-GP) or GAIL's discriminator, on x = (norm(s), a); not in
-    # the paper: trained in float32, and GAIL's discriminator penalised as the critic is (notes §2.3)
-    kw = dict(hidden=cfg.critic_hidden, lr=cfg.critic_lr, batch_size=cfg.critic_batch, dtype=CRITIC_DTYPE,
-              gp_lambda=cfg.gp_lambda, overrides=overrides)
-    adversary = (Critic(obs_dim + act_dim, rng, wd_loss=cfg.critic_loss, **kw) if cfg.algo == "wdail"
-                 else Discriminator(obs_dim + act_dim, rng, **kw))
-    # the episode in progress, kept between iterations: one env here, or cfg.workers streams of
-    # about T / workers steps, each stepped by a worker process of its own (rl.workers)
-    runner = make_runner(env, cfg.workers, cfg.env_id, cfg.seed, cfg.ppo.rollout_steps, agent.policy,
-                         cfg.fixed_horizon)
-    run.cfg, run.rng, run.env, run.demos, run.agent, run.adversary, run.runner = (
-        cfg, rng, env, demos, agent, adversary, runner)
-    run.next_eval, run.timing = cfg.eval_every, {"rollout": 0.0, "critic": 0.0, "ppo": 0.0, "eval": 0.0}
-    yield run  # built: a checkpoint is saved or loaded here, and between any two iterations below
+class Hooks:
+    """What wraps a run from outside, called by ``train``: ``started(run)`` once the run is built
+    (a resumed run's checkpoint is loaded into it here), ``iteration(run, row)`` after each
+    iteration (progress.csv, policy.npz, checkpoints, Ctrl-C: ``rl.training.Checkpoints``).
+    These do nothing."""
 
-    while agent.iteration < cfg.iterations:
-        if cfg.anneal_critic_lr:  # off by default; from the iteration count, so a resumed run agrees
-            adversary.adam.lr = linear_schedule(cfg.critic_lr, agent.iteration / cfg.iterations)
-        ro, rewards, epochs, cm, pm = algorithm_1(agent, adversary, runner, demos, cfg, rng, run.clock)
-        env_steps = agent.iteration * cfg.ppo.rollout_steps
-        row = progress_row(agent.iteration, env_steps, ro, rewards, epochs, cm, pm)
-        check_finite(run, row, rewards)
-        # evaluate: the deterministic policy (the Gaussian's mean) every eval_every steps and at the
-        # end, on its own env; not in the paper, which reports training returns (notes §2.2)
-        if env_steps >= run.next_eval or agent.iteration >= cfg.iterations:
-            while run.next_eval <= env_steps:
-                run.next_eval += cfg.eval_every
-            row.update(run.evaluate())
-        yield row  # log: the caller writes the row (progress.csv), the policy, a checkpoint
+    def started(self, run) -> None:
+        pass
+
+    def iteration(self, run, row: dict) -> None:
+        pass
+
+
+def train(cfg: ImitationConfig, demos: Demos | None = None, overrides: dict | None = None,
+          hooks: Hooks | None = None) -> "AdversarialImitation":
+    """The run of ``cfg``: builds it (``AdversarialImitation``: seed, env, demonstrations, PPO, the
+    adversary, the rollout streams), then ``cfg.iterations`` times ``algorithm_1``, the progress row
+    and, when due, the evaluation. ``demos`` (a checkpoint's expert pairs) replaces the picks from
+    the demo file; ``overrides`` ({name: function}, e.g. a student's homework) replace the package's
+    functions in PPO and the critic; ``hooks`` wrap it (``Hooks``). Returns the run."""
+    hooks = hooks or Hooks()
+    run = AdversarialImitation(cfg, demos, overrides)
+    try:
+        hooks.started(run)
+        # departure errstate: the loop runs under np.errstate(all="ignore"); a non-finite number stops the
+        #   run in check_finite, which names the network it came from
+        with np.errstate(all="ignore"):
+            for _ in range(run.iterations_done, cfg.iterations):
+                if cfg.anneal_critic_lr:  # off by default; from the iteration count, so a resumed run agrees
+                    run.adversary.adam.lr = linear_schedule(cfg.critic_lr, run.iterations_done / cfg.iterations)
+                ro, rewards, epochs, cm, pm = algorithm_1(run.agent, run.adversary, run.runner, run.demos, cfg,
+                                                          run.rng, run.clock)
+                row = progress_row(run.iterations_done, run.env_steps, ro, rewards, epochs, cm, pm)
+                check_finite(run, row, rewards)
+                # departure evaluation: the deterministic policy (the Gaussian's mean) every cfg.eval_every
+                #   steps and at the end, on its own env (the paper reports training returns)
+                if run.env_steps >= run.next_eval or run.iterations_done >= cfg.iterations:
+                    while run.next_eval <= run.env_steps:
+                        run.next_eval += cfg.eval_every
+                    row.update(run.evaluate())
+                hooks.iteration(run, row)
+    finally:
+        run.close()
+    return run
 
 
 def check_finite(run, row: dict, rewards: np.ndarray) -> None:
@@ -198,28 +216,47 @@ def check_finite(run, row: dict, rewards: np.ndarray) -> None:
 
 
 class AdversarialImitation:
-    """A WDAIL / GAIL run as ``train`` builds it: ``cfg``, ``rng``, ``env``, ``demos``, ``agent``
-    (PPO), ``adversary``, ``runner``, the evaluation schedule and the timing; ``iteration()`` is one
-    more turn of ``train``'s loop (``rl.training.run_loop`` drives it), ``state_dict`` /
-    ``load_state_dict`` the checkpoint."""
+    """A WDAIL / GAIL run, built in CleanRL's order: ``cfg``, ``rng``, ``env`` (read for its spaces
+    and action bounds), ``demos``, ``agent`` (PPO), ``adversary``, ``runner`` (the rollout streams),
+    the evaluation schedule and the timing; ``state_dict`` / ``load_state_dict`` are the checkpoint.
+    ``train`` runs it."""
 
-    def __init__(self, cfg: ImitationConfig, demos=None, overrides: dict | None = None):
-        self._turns = train(cfg, demos, overrides, run=self)
-        next(self._turns)  # builds the parts into self
-
-    def iteration(self) -> dict:
-        """One iteration of the run (``algorithm_1``, then its progress row and, when due, an
-        evaluation); returns the row (without wall time)."""
-        try:
-            return next(self._turns)
-        except StopIteration:
-            raise RuntimeError(f"the run has done its {self.cfg.iterations} iterations") from None
+    def __init__(self, cfg: ImitationConfig, demos: Demos | None = None, overrides: dict | None = None):
+        self.cfg = cfg
+        # seed: one Generator draws the run's random numbers but the rollout's action noise (each
+        # rollout stream has its own, from the same seed)
+        self.rng = rng = np.random.default_rng(cfg.seed)
+        # env: its spaces; the rollout streams step envs of their own
+        self.env = make_env(cfg.env_id, seed=cfg.seed, fixed_horizon=cfg.fixed_horizon)
+        obs_dim, act_dim = env_dims(self.env)
+        # demonstrations: num_trajs trajectories picked at random, every subsample-th pair
+        # departure subsample: every 20th pair, every pair on Walker2d (cfg.subsample)
+        # departure leave-out-weak: a pick far weaker than the others is left out (cfg.leave_out_weak)
+        if demos is None:
+            picked = load_demos(cfg.demos or shipped_demos_path(cfg.env_id), cfg.num_trajs, cfg.subsample, rng,
+                                env=self.env)
+            demos = leave_out_weak(with_random_return(picked, cfg.env_id), cfg.leave_out_weak)
+        self.demos = demos
+        # PPO: policy π_θ, value net, one Adam
+        self.agent = PPO(obs_dim, act_dim, cfg.ppo, rng, cfg.iterations, overrides)
+        if cfg.obs_norm == "frozen_expert":  # the expert's states first, as many as the learner's before the freeze
+            self.agent.policy.obs_norm.update(demos.obs, count=expert_obs_count(cfg))
+        # the adversary: WDAIL's critic D_w (WGAN-GP) or GAIL's discriminator, on x = (norm(s), a)
+        kw = dict(hidden=cfg.critic_hidden, lr=cfg.critic_lr, batch_size=cfg.critic_batch, dtype=cfg.critic_dtype,
+                  gp_lambda=cfg.gp_lambda, overrides=overrides)
+        self.adversary = (Critic(obs_dim + act_dim, rng, wd_loss=cfg.critic_loss, **kw) if cfg.algo == "wdail"
+                          else Discriminator(obs_dim + act_dim, rng, **kw))
+        # the rollout streams and their episodes in progress, kept between iterations; cfg.workers processes
+        # step them (execution only: the same numbers for any number of workers)
+        self.runner = make_streams(cfg.env_id, cfg.num_envs, cfg.workers, cfg.seed, cfg.ppo.rollout_steps,
+                                   self.agent.policy, cfg.fixed_horizon, bounds_env=self.env)
+        self.next_eval = cfg.eval_every
+        self.timing = {"rollout": 0.0, "critic": 0.0, "ppo": 0.0, "eval": 0.0}
 
     def close(self) -> None:
-        """Stop the rollout workers, if any (``rl.workers``)."""
-        close = getattr(self.runner, "close", None)
-        if close is not None:
-            close()
+        """Stop the rollout workers, if any, and close the envs (``rl.workers``)."""
+        self.runner.close()
+        self.env.close()
 
     @property
     def env_steps(self) -> int:
@@ -254,7 +291,7 @@ class AdversarialImitation:
         progress row's evaluation columns (and the normalised score, when the demos have both returns)."""
         with self.clock("eval"):
             ev = evaluate_policy(self.cfg.env_id, self.agent.policy, self.cfg.eval_episodes,
-                                 seed=self.cfg.seed + EVAL_SEED_OFFSET)
+                                 seed=self.cfg.seed + self.cfg.eval_seed_offset)
         out = {"eval_return": ev["mean_return"], "eval_return_std": ev["std_return"],
                "eval_episode_length": ev["mean_length"]}
         if self.demos.expert_return is not None and self.demos.random_return is not None:

@@ -32,19 +32,14 @@ def linear_forward(x: np.ndarray, W: np.ndarray, b: np.ndarray):
     return z, (x, W)
 
 
-def linear_backward(dz: np.ndarray, cache, need_dx: bool = True, out: dict | None = None):
+def linear_backward(dz: np.ndarray, cache, need_dx: bool = True):
     """Adjoints of z = x W + b:  dx = dz Wᵀ,  dW = xᵀ dz,  db = Σ_n dz.
 
     ``need_dx=False`` skips the product dz Wᵀ (dx is then None): the first layer of a network
-    whose input is data, not a parameter, needs only dW and db. ``out`` ({"W", "b"} arrays of
-    the gradients' shapes and dtype, e.g. parts of an optimiser's flat gradient): dW and db are
-    written there (the same numbers) instead of into new arrays."""
+    whose input is data, not a parameter, needs only dW and db."""
     x, W = cache
     assert dz.shape == (x.shape[0], W.shape[1]), f"dz {dz.shape} vs z {(x.shape[0], W.shape[1])}"
-    if out is not None and out["W"].dtype == np.result_type(x, dz) == out["b"].dtype:
-        grads = {"W": np.matmul(x.T, dz, out=out["W"]), "b": dz.sum(axis=0, out=out["b"])}
-    else:
-        grads = {"W": x.T @ dz, "b": dz.sum(axis=0)}
+    grads = {"W": x.T @ dz, "b": dz.sum(axis=0)}
     dx = dz @ W.T if need_dx else None
     return dx, grads
 

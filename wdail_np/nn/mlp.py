@@ -36,7 +36,7 @@ def orthogonal(shape: tuple[int, int], gain: float, rng: np.random.Generator, dt
     q = q * np.sign(np.diag(r))
     if rows < cols:
         q = q.T
-    return (gain * q).astype(dtype)
+    return np.ascontiguousarray(gain * q, dtype=dtype)
 
 
 class MLPCache(NamedTuple):
@@ -119,20 +119,18 @@ class MLP:
             h = act.f(z)
         return h
 
-    def backward(self, dy: np.ndarray, cache: MLPCache, need_dx: bool = True, out: dict | None = None):
+    def backward(self, dy: np.ndarray, cache: MLPCache, need_dx: bool = True):
         """The layers' backward functions in reverse order: dz = dh ⊙ f'(z), then dW = hᵀ dz,
         db = Σ dz, dh_below = dz Wᵀ.
 
         ``need_dx=False`` skips the last product dx = dz_0 W_0ᵀ (returns None for dx) when only
-        the parameter gradients are wanted, as in every training step. ``out`` (arrays keyed like
-        params, e.g. ``Adam.grad_views``): the gradients are written there (``linear_backward``)."""
+        the parameter gradients are wanted, as in every training step."""
         assert dy.shape == cache.zs[-1].shape, f"dy {dy.shape} vs output {cache.zs[-1].shape}"
         grads = {}
         dh = dy
         for i in reversed(range(self.num_layers)):
             linear_cache, activation_cache = cache.layers[i]
             dz, _ = activation_backward(dh, activation_cache)  # (N, size[i+1])
-            where = None if out is None else {"W": out[f"W{i}"], "b": out[f"b{i}"]}
-            dh, layer_grads = linear_backward(dz, linear_cache, need_dx=i > 0 or need_dx, out=where)
+            dh, layer_grads = linear_backward(dz, linear_cache, need_dx=i > 0 or need_dx)
             grads[f"W{i}"], grads[f"b{i}"] = layer_grads["W"], layer_grads["b"]
         return dh, grads

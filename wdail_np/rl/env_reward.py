@@ -1,10 +1,10 @@
-"""PPO on the environment's own reward (how the experts are trained), driven by the one training
-loop (``training.run_loop``) and resumable exactly through its checkpoint, the simulator state
-included.
+"""PPO on the environment's own reward (how the experts are trained): a plain loop of
+``EnvRewardPPO.iteration``, wrapped by ``training.Checkpoints`` and resumable exactly through its
+checkpoint, the simulator state included.
 
-Order (Spinning Up): seed → env → networks and optimiser (``PPO``) → Runner → loop. Every
-``eval_every`` env steps (and at the end) the deterministic policy is evaluated on a separately
-seeded env (seed + 10 000); the best evaluated policy is kept.
+Order (Spinning Up): seed → env → networks and optimiser (``PPO``) → one rollout stream → loop.
+Every ``eval_every`` env steps (and at the end) the deterministic policy is evaluated on a
+separately seeded env (``EVAL_SEED_OFFSET``); the best evaluated policy is kept.
 """
 from __future__ import annotations
 
@@ -18,8 +18,8 @@ from .evaluation import EVAL_SEED_OFFSET, evaluate_policy
 from .files import fmt_line, rng_state, set_rng_state
 from .limits import check_int, MAX_ENV_STEPS
 from .ppo import PPO, PPOConfig
-from .rollout import Runner
-from .training import load_checkpoint, restore, rounded_steps_note, run_loop
+from .rollout import Streams
+from .training import Checkpoints, load_checkpoint, restore, rounded_steps_note
 
 
 class EnvRewardPPO:
@@ -35,7 +35,7 @@ class EnvRewardPPO:
         od, ad = env_dims(self.env)
         self.iterations = max(steps // cfg.rollout_steps, 1)
         self.agent = PPO(od, ad, cfg, self.rng, self.iterations, overrides=overrides)  # e.g. a student's gae
-        self.runner = Runner(self.env)
+        self.runner = Streams(env_id, 1, seed, cfg.rollout_steps)  # one stream, its own action noise
         self.next_eval = eval_every
         self.best, self.best_return = None, -np.inf
         self.recent: list[float] = []  # the last 10 training episodes' returns
@@ -50,7 +50,7 @@ class EnvRewardPPO:
 
     def iteration(self) -> dict:
         """Collect T steps with the current policy, then PPO on the env's reward."""
-        ro = self.agent.collect(self.runner, self.rng)
+        ro = self.agent.collect(self.runner)
         m = self.agent.update(ro, ro.env_rewards, self.rng)
         self.recent = (self.recent + ro.episode_returns)[-10:]
         row = {"iteration": self.agent.iteration, "env_steps": self.env_steps, "wall_seconds": float("nan"),
@@ -126,9 +126,20 @@ def train_ppo(env_id: str, steps: int, seed: int, cfg: PPOConfig, ckpt_path: str
         log(f"resuming {env_id} from iteration {trainer.iterations_done}/{trainer.iterations} ({ckpt_path})")
     elif rounded_steps_note(steps, cfg.rollout_steps, trainer.iterations):
         log(rounded_steps_note(steps, cfg.rollout_steps, trainer.iterations))
-    run_loop(trainer, trainer.iterations, rows, wall0, ckpt_path, config, checkpoint_every, resume_command,
-             line=trainer.progress_line, log=log)
-    trainer.env.close()
+    hooks = Checkpoints(ckpt_path, config, trainer.iterations, checkpoint_every, resume_command, rows, wall0,
+                        line=trainer.progress_line, log=log)
+
+    def loop():
+        hooks.started(trainer)
+        with np.errstate(all="ignore"):  # a non-finite number is reported by the checkpoint, in one line
+            while trainer.iterations_done < trainer.iterations:
+                hooks.iteration(trainer, trainer.iteration())
+
+    try:
+        hooks.wrap(loop)
+    finally:
+        trainer.runner.close()
+        trainer.env.close()
     return trainer.agent, trainer.best, rows, {"best_eval_return": trainer.best_return,
                                                "iterations": trainer.iterations,
                                                "wall_seconds": rows[-1]["wall_seconds"] if rows else 0.0}

@@ -85,23 +85,6 @@ class ObsNormalizer:
         out.frozen = True
         return out
 
-    def step_normalizer(self):
-        """A function o ↦ normalised o for one observation at a time, with the statistics as they
-        are now (a rollout acts on fixed statistics; it updates them only once it is done).
-
-        The same z, clipped, as ``__call__``, computed for the env-step loop: the reciprocal
-        1/√(var + eps) taken once, and min/max in place of np.clip (about half the cost per
-        step). Multiplying by the reciprocal can differ from the division in the last bit (a
-        relative 1e-16); the actions have always been sampled this way, so it is kept.
-        """
-        mean, clip = self.rms.mean.copy(), self.clip
-        inv_std = 1.0 / np.sqrt(self.rms.var + self.eps)
-
-        def normalize(o: np.ndarray) -> np.ndarray:
-            return np.minimum(np.maximum((o - mean) * inv_std, -clip), clip)
-
-        return normalize
-
     def state_dict(self, prefix: str = "obs_norm/") -> dict[str, np.ndarray]:
         return {f"{prefix}mean": self.rms.mean.copy(), f"{prefix}var": self.rms.var.copy(),
                 f"{prefix}count": np.array(self.rms.count), f"{prefix}clip": np.array(self.clip),

@@ -64,10 +64,7 @@ class GaussianPolicy:
                 "activation": self.net.activation, "init": self.init, **extra}
 
     def state_dict(self, prefix: str = "pi/") -> dict[str, np.ndarray]:
-        # copies keep each array's memory order (npz records it): the orthogonal init leaves a
-        # wide W0 Fortran-ordered, and BLAS computes a one-row x @ W0 with a different kernel,
-        # different in the last bit, for a C-ordered copy; a resumed run would drift from there
-        out = {f"{prefix}{k}": v.copy(order="K") for k, v in self.params.items()}
+        out = {f"{prefix}{k}": v.copy() for k, v in self.params.items()}
         out.update(self.obs_norm.state_dict())
         return out
 
@@ -87,7 +84,7 @@ class GaussianPolicy:
                 raise ValueError(f"policy checkpoint {key!r} contains NaN or inf values (the run that saved it "
                                  "diverged, or the file is damaged)")
         for k in self.params:
-            self.params[k] = np.array(state[f"{prefix}{k}"], dtype=self.params[k].dtype, order="K")  # order kept
+            self.params[k][...] = state[f"{prefix}{k}"]
         self.obs_norm.load_state_dict(state)
 
     def save(self, path: str, env_id: str | None = None, **extra_meta) -> None:

@@ -27,11 +27,7 @@ from ..nn.mlp import MLP
 from ..nn.optim import Adam, linear_schedule
 from .normalizers import ReturnNormalizer
 from .policy import GaussianPolicy
-from .rollout import gae, Rollout, Runner
-
-
-ADAM_EPS = 1e-5
-"""Adam's epsilon (the authors' and CleanRL's PPO, not the 1e-8 default)."""
+from .rollout import gae, Rollout, Streams
 
 
 @dataclass
@@ -41,13 +37,15 @@ class PPOConfig:
     (``imitation.config.imitation_ppo``)."""
 
     rollout_steps: int = 2048
-    """T: environment steps collected per iteration (one env)."""
+    """T: environment steps collected per iteration (over all rollout streams)."""
     epochs: int = 10
     """K: passes over the rollout per iteration."""
     minibatch_size: int = 64
     """Samples per gradient step; the rollout is split into rollout_steps // minibatch_size."""
     lr: float = 3e-4
-    """Adam learning rate (policy, log-std and value net share one optimiser; epsilon ``ADAM_EPS``)."""
+    """Adam learning rate (policy, log-std and value net share one optimiser)."""
+    adam_eps: float = 1e-5
+    """Adam's ε (the authors' and CleanRL's PPO, not Adam's 1e-8 default)."""
     anneal_lr: bool = True
     """Decay the learning rate linearly to 0 over the whole run."""
     clip: float = 0.2
@@ -76,6 +74,10 @@ class PPOConfig:
     """Initial state-independent log-std ℓ."""
     norm_reward: bool = False
     """Divide rewards by a running std of the discounted return (VecNormalize-style)."""
+    return_clip: float = 10.0
+    """With ``norm_reward``: the scaled reward is clipped to ±return_clip."""
+    obs_clip: float = 10.0
+    """Normalised observations are clipped to ±obs_clip (the policy's, the value net's, the critic's)."""
 
     def __post_init__(self):
         self.hidden = tuple(int(h) for h in self.hidden)
@@ -116,13 +118,11 @@ def clipped_surrogate(ratio: np.ndarray, adv: np.ndarray, clip: float):
 
 
 def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dict, cfg: PPOConfig,
-                       surrogate=clipped_surrogate, log_prob_backward=gaussian_log_prob_backward, out=None):
+                       surrogate=clipped_surrogate, log_prob_backward=gaussian_log_prob_backward):
     """Loss L = −L^CLIP + c_v L^V − c_H H on one minibatch, and its gradient.
 
     ``mb`` holds obs_n (n, D), actions (n, A), logp_old (n,), adv (n,), returns (n,),
-    values_old (n,). Returns (metrics, grads) with grads keyed "pi/<k>" and "vf/<k>"; ``out``
-    (a pair of dicts of arrays keyed like the policy's and the value net's parameters, e.g.
-    ``Adam.grad_views``) receives the networks' gradients in place of new arrays.
+    values_old (n,). Returns (metrics, grads) with grads keyed "pi/<k>" and "vf/<k>".
     ``surrogate`` and ``log_prob_backward`` may replace ``clipped_surrogate`` and
     ``gaussian_log_prob_backward`` (same signatures).
     """
@@ -156,9 +156,9 @@ def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dic
     # backward: surrogate -> ratio -> log π -> (μ, ℓ)
     dlogp = dratio * ratio
     dmu, dlog_std = log_prob_backward(dlogp, actions, mu, log_std)
-    _, gpi = policy.net.backward(dmu, pcache, need_dx=False, out=out and out[0])
+    _, gpi = policy.net.backward(dmu, pcache, need_dx=False)
     gpi["log_std"] = dlog_std + gaussian_entropy_backward(-cfg.ent_coef, log_std)  # ∂(−c_H H)/∂ℓ = −c_H
-    _, gvf = vnet.backward((cfg.vf_coef * dv)[:, None], vcache, need_dx=False, out=out and out[1])
+    _, gvf = vnet.backward((cfg.vf_coef * dv)[:, None], vcache, need_dx=False)
     grads = {f"pi/{k}": g for k, g in gpi.items()}
     grads.update({f"vf/{k}": g for k, g in gvf.items()})
     metrics = {
@@ -193,12 +193,11 @@ class PPO:
         self.cfg = cfg
         self.overrides = dict(overrides or {})  # {name of OVERRIDABLE: function}: used in place of ours
         self.policy = GaussianPolicy(obs_dim, act_dim, cfg.hidden, cfg.activation, rng, init=cfg.init,
-                                     log_std_init=cfg.log_std_init)  # observations clipped to ±10
+                                     log_std_init=cfg.log_std_init, obs_clip=cfg.obs_clip)
         self.vnet = MLP((obs_dim, *cfg.hidden, 1), activation=cfg.activation)
         self.vparams = self.vnet.init(rng, init=cfg.init, out_gain=1.0)
-        self.opt = Adam(self.all_params(), lr=cfg.lr, eps=ADAM_EPS)
-        self.bind_params()
-        self.ret_norm = ReturnNormalizer(cfg.gamma) if cfg.norm_reward else None
+        self.opt = Adam(self.all_params(), lr=cfg.lr, eps=cfg.adam_eps)
+        self.ret_norm = ReturnNormalizer(cfg.gamma, clip=cfg.return_clip) if cfg.norm_reward else None
         self.total_iters = max(int(total_iters), 1)
         self.iteration = 0
 
@@ -208,14 +207,9 @@ class PPO:
         d.update({f"vf/{k}": v for k, v in self.vparams.items()})
         return d
 
-    def bind_params(self) -> None:
-        """The parameter arrays as views into the optimiser's flat vector (``Adam.bind``)."""
-        self.opt.bind(self.policy.params, "pi/")
-        self.opt.bind(self.vparams, "vf/")
-
-    def collect(self, runner: Runner, rng: np.random.Generator) -> Rollout:
+    def collect(self, runner: Streams) -> Rollout:
         """Roll out T steps with the current policy, then ``update_obs_statistics``."""
-        ro = runner.collect(self.policy, self.cfg.rollout_steps, rng)
+        ro = runner.collect(self.policy, self.cfg.rollout_steps)
         self.update_obs_statistics(ro.obs)
         return ro
 
@@ -267,7 +261,6 @@ class PPO:
         lr = linear_schedule(cfg.lr, self.iteration / self.total_iters) if cfg.anneal_lr else cfg.lr
         T, mbs = cfg.rollout_steps, cfg.minibatch_size
         params = self.all_params()
-        grad_out = (self.opt.grad_views("pi/"), self.opt.grad_views("vf/"))  # gradients written in place
         sums: dict[str, float] = {}
         count = 0
         for _ in range(cfg.epochs):
@@ -282,8 +275,7 @@ class PPO:
                 m, grads = ppo_loss_and_grads(self.policy, self.vnet, self.vparams, mb, cfg,
                                               self.overrides.get("clipped_surrogate", clipped_surrogate),
                                               self.overrides.get("gaussian_log_prob_backward",
-                                                                 gaussian_log_prob_backward),
-                                              grad_out)
+                                                                 gaussian_log_prob_backward))
                 m["grad_norm"] = self.opt.step(params, grads, lr=lr, max_grad_norm=cfg.max_grad_norm)
                 for k, val in m.items():
                     sums[k] = sums.get(k, 0.0) + val
@@ -298,7 +290,7 @@ class PPO:
     # -- checkpoint --------------------------------------------------------------------------
     def state_dict(self) -> dict[str, np.ndarray]:
         out = self.policy.state_dict()
-        out.update({f"vf/{k}": v.copy(order="K") for k, v in self.vparams.items()})  # memory order kept (policy.py)
+        out.update({f"vf/{k}": v.copy() for k, v in self.vparams.items()})
         out.update(self.opt.state_dict(prefix="ppo_adam/"))
         if self.ret_norm is not None:
             out.update(self.ret_norm.state_dict())
@@ -308,9 +300,8 @@ class PPO:
     def load_state_dict(self, state: dict) -> None:
         self.policy.load_state_dict(state)
         for k in self.vparams:
-            self.vparams[k] = np.array(state[f"vf/{k}"], order="K")
+            self.vparams[k][...] = state[f"vf/{k}"]
         self.opt.load_state_dict(state, prefix="ppo_adam/")
-        self.bind_params()
         if self.ret_norm is not None:
             self.ret_norm.load_state_dict(state)
         self.iteration = int(state["ppo/iteration"])

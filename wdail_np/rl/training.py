@@ -1,20 +1,18 @@
 """The one PPO training loop, shared by the experts (true reward) and the imitation runs (WDAIL,
 GAIL), and its one checkpoint mechanism.
 
-A *trainer* is an object with
+A *run* is an object with ``iterations_done``, ``env_steps``, and ``state_dict() -> {name: array}``
+/ ``load_state_dict(state)``: everything the next iteration reads (networks, optimisers,
+normalisers, the Generators, the rollout streams with the simulator state and the episodes in
+progress), so that a resumed run continues exactly (bit for bit on the same machine).
 
-- ``iteration() -> dict``: one pass of its algorithm (PPO on the env's reward, or Algorithm 1),
-  returning the progress row without wall-clock columns;
-- ``iterations_done`` and ``env_steps``;
-- ``state_dict() -> {name: array}`` and ``load_state_dict(state)``: everything the next
-  ``iteration`` reads (networks, optimisers, normalisers, the Generator, the Runner with the
-  simulator state and the episode in progress), so that a resumed run continues bit for bit.
-
-``run_loop`` drives it: wall-clock columns, the caller's per-row hook (progress.csv, policy.npz),
-a checkpoint every ``checkpoint_every`` iterations and at the end, and Ctrl-C / SIGTERM, which
-finish the current iteration, save a checkpoint and raise ``TrainingInterrupted`` (a second Ctrl-C
-stops at once; the last checkpoint stays valid). A checkpoint with a non-finite number is never
-written. Checkpoints are one npz (no pickles), written atomically (temporary file, then rename).
+The loop itself belongs to the algorithm (``imitation.wdail.train``, ``env_reward.train_ppo``);
+``Checkpoints`` is the hooks it calls: wall-clock columns, the caller's per-row hook
+(progress.csv, policy.npz), a checkpoint every ``checkpoint_every`` iterations and at the end, and
+Ctrl-C / SIGTERM, which finish the current iteration, save a checkpoint and raise
+``TrainingInterrupted`` (a second Ctrl-C stops at once; the last checkpoint stays valid). A
+checkpoint with a non-finite number is never written. Checkpoints are one npz (no pickles),
+written atomically (temporary file, then rename).
 """
 from __future__ import annotations
 
@@ -136,7 +134,7 @@ VARIABLE_SHAPE = ("trainer/recent", "demos/")
 
 
 def restore(trainer, loaded: tuple, path: str) -> None:
-    """Load ``loaded`` (``load_checkpoint(path)``) into ``trainer``, a fresh trainer built from the
+    """Load ``loaded`` (``load_checkpoint(path)``) into ``trainer``, a fresh run built from the
     run's settings: every array the trainer has must be in the checkpoint with its dtype kind and
     shape (``best/…`` those of the policy) and values that its dtype holds (no float64 beyond
     float32's range, which would load as inf), and the restored trainer must be at the checkpoint's
@@ -207,65 +205,82 @@ class StopOnSignal:
         return False
 
 
-def run_loop(trainer, iterations: int, rows: list[dict], wall0: float, ckpt_path: str | None, config: dict,
-             checkpoint_every: int, resume_command: str, on_row: Callable[[dict], None] = lambda row: None,
-             line: Callable[[dict], str] = str, log=print) -> list[dict]:
-    """Run ``trainer.iteration()`` until ``iterations`` are done, appending to ``rows``.
+class Checkpoints:
+    """The hooks that wrap a run from outside (``imitation.wdail.Hooks``' interface: ``started(run)``,
+    ``iteration(run, row)``); ``wrap(loop)`` runs the loop with Ctrl-C / SIGTERM caught.
 
-    The trainer is saved to ``ckpt_path`` (with ``config``; None: never) every ``checkpoint_every`` iterations
-    (0: never on the way), at the end and on a stop signal. ``on_row(row)`` runs after each row is
-    added; ``line(row)`` is the progress line logged; ``resume_command`` is what
-    ``TrainingInterrupted`` tells the user to run."""
-    t0 = time.time() - wall0
-    last = trainer.iterations_done
-    stop = StopOnSignal()
+    ``started`` calls ``on_started(run)`` (the caller sets up the run folder, or restores a
+    checkpoint into the run). ``iteration`` adds the wall-clock columns, appends the row to ``rows``,
+    calls ``on_row(row)`` (progress.csv, policy.npz), saves the run to ``path`` (with ``config``;
+    None: never) every ``checkpoint_every`` iterations (0: never on the way), at the end
+    (``iterations``) and on a stop signal, and logs ``line(row)``. The first Ctrl-C or SIGTERM
+    finishes the current iteration, saves and raises ``TrainingInterrupted``; a second Ctrl-C stops
+    at once (the last checkpoint stays valid). ``resume_command`` is what the messages tell the user
+    to run. None of it changes a number of the run."""
 
-    def save(row):
-        nonlocal last
-        if ckpt_path is None:
-            return
+    def __init__(self, path: str | None, config: dict, iterations: int, checkpoint_every: int,
+                 resume_command: str, rows: list[dict] | None = None, wall0: float = 0.0,
+                 on_started: Callable | None = None, on_row: Callable[[dict], None] = lambda row: None,
+                 line: Callable[[dict], str] = str, log=print):
+        self.path, self.config, self.iterations = path, config, int(iterations)
+        self.checkpoint_every, self.resume_command = int(checkpoint_every), resume_command
+        self.rows = [] if rows is None else rows
+        self.wall0, self.on_started, self.on_row, self.line, self.log = wall0, on_started, on_row, line, log
+        self.run, self.last = None, None  # the run once built; the iteration of the last checkpoint
+        self.stop = StopOnSignal()
+
+    def started(self, run) -> None:
+        self.run = run
+        if self.on_started is not None:
+            self.on_started(run)
+        self.last = run.iterations_done
+        self.t0 = time.time() - self.wall0
+
+    def save(self, row: dict) -> None:
+        if self.path is not None:
+            save_checkpoint(self.path, self.run, self.rows, row["wall_seconds"], self.config)
+            self.last = self.run.iterations_done
+
+    def iteration(self, run, row: dict) -> None:
+        row["wall_seconds"] = time.time() - self.t0
+        row["steps_per_second"] = row["env_steps"] / max(row["wall_seconds"], 1e-9)
+        self.rows.append(row)
+        self.on_row(row)
+        it, stop = run.iterations_done, self.stop
+        done = it >= self.iterations
+        if done or stop.signum is not None or (self.checkpoint_every and it % self.checkpoint_every == 0):
+            self.save(row)
+        self.log(self.line(row))
+        if stop.signum is not None and not done:
+            if self.last != it:  # the signal came after the checkpoint decision (e.g. during log)
+                self.save(row)
+            raise TrainingInterrupted(f"interrupted after iteration {it}/{self.iterations} ({run.env_steps} env "
+                                      f"steps); checkpoint saved to {self.path}; resume with: {self.resume_command}",
+                                      stop.signum)
+
+    def wrap(self, loop: Callable[[], object]):
+        """``loop()`` (e.g. ``lambda: train(cfg, hooks=self)``) with the stop signals caught; a
+        non-finite number, a lost rollout worker or a second Ctrl-C becomes one message naming the
+        last checkpoint and the command that resumes."""
+        def kept() -> str:
+            if self.last is None:
+                return "no checkpoint was written"
+            return f"the last good checkpoint (iteration {self.last}) is kept in {self.path}"
+
         try:
-            save_checkpoint(ckpt_path, trainer, rows, row["wall_seconds"], config)
+            with self.stop:
+                return loop()
+        except TrainingInterrupted:
+            raise
         except FloatingPointError as e:
-            raise FloatingPointError(f"{e}; the last good checkpoint (iteration {last}) is kept in {ckpt_path}") from None
-        except WorkerError as e:
-            raise worker_lost(e) from None
-        last = trainer.iterations_done
-
-    def worker_lost(e: WorkerError) -> WorkerError:  # a rollout worker died: the run stops, the checkpoint resumes
-        return WorkerError(f"{e}; the run stops: the last checkpoint (iteration {last}) is {ckpt_path}; "
-                           f"resume with: {resume_command}")
-
-    try:
-        # non-finite values are detected explicitly by the trainers and reported in one line
-        with stop, np.errstate(all="ignore"):
-            while trainer.iterations_done < iterations:
-                try:
-                    row = trainer.iteration()
-                except FloatingPointError as e:
-                    raise FloatingPointError(f"{e}; the last good checkpoint (iteration {last}) is kept "
-                                             f"in {ckpt_path}") from None
-                except WorkerError as e:
-                    raise worker_lost(e) from None
-                row["wall_seconds"] = time.time() - t0
-                row["steps_per_second"] = row["env_steps"] / max(row["wall_seconds"], 1e-9)
-                rows.append(row)
-                on_row(row)
-                it = trainer.iterations_done
-                done = it >= iterations
-                if done or stop.signum is not None or (checkpoint_every and it % checkpoint_every == 0):
-                    save(row)
-                log(line(row))
-                if stop.signum is not None and not done:
-                    if last != it:  # the signal came after the checkpoint decision (e.g. during log)
-                        save(row)
-                    raise TrainingInterrupted(
-                        f"interrupted after iteration {it}/{iterations} ({trainer.env_steps} env steps); "
-                        f"checkpoint saved to {ckpt_path}; resume with: {resume_command}", stop.signum)
-    except TrainingInterrupted:
-        raise
-    except KeyboardInterrupt:
-        raise TrainingInterrupted(
-            f"stopped at once ({trainer.iterations_done} of {iterations} iterations done); the last checkpoint "
-            f"(iteration {last}) is {ckpt_path}; resume with: {resume_command}") from None
-    return rows
+            if self.run is None:
+                raise
+            raise FloatingPointError(f"{e}; {kept()}") from None
+        except WorkerError as e:  # a rollout worker died: the run stops, the checkpoint resumes
+            if self.run is None:
+                raise
+            raise WorkerError(f"{e}; the run stops: {kept()}; resume with: {self.resume_command}") from None
+        except KeyboardInterrupt:
+            done = self.run.iterations_done if self.run is not None else 0
+            raise TrainingInterrupted(f"stopped at once ({done} of {self.iterations} iterations done); {kept()}; "
+                                      f"resume with: {self.resume_command}") from None

@@ -1,42 +1,30 @@
-"""Whole-rollout worker processes (``--workers N``): one rollout of T steps as N streams of about
-T/N steps, each stream an env of its own stepped by a process of its own with the current policy.
+"""Rollout worker processes (``--workers W``): the run's ``num_envs`` streams (``rollout.Streams``)
+stepped by W processes at once, each process stepping a contiguous block of the streams.
+
+Execution only: a stream's env, its seed and its action noise are those of ``rollout.Streams``
+(``stream_seeds`` of the run's seed and the stream's index), and a worker steps it with the same
+``Runner.collect``, so for a given ``num_envs`` every number of workers gives the same rollout, to
+the bit, on the same machine.
 
 Why whole rollouts: a MuJoCo step takes ~0.2 ms, and a message between processes costs about
 as much, so a vector env that sends one message per step per env (gymnasium's
 ``AsyncVectorEnv``) is slower than one env. Here a worker gets one message per rollout (the
-policy's parameters and the observation statistics) and runs its whole stream with
-``rollout.Runner.collect``, the loop of a one-env run; the transitions come back through one
-block of shared memory (``multiprocessing.shared_memory``), and only the finished episodes'
-returns and lengths go through the pipe.
-
-What a run with N streams is:
-
-- **streams**: stream i holds rows [o_i, o_i + T_i) of the rollout, T_i = T // N, one more for
-  the first T mod N streams; the rollout is the streams concatenated in stream order (the
-  observation statistics are updated over it in that order, as one batch);
-- **stream ends**: the last step of every stream that did not terminate is marked ``truncated``
-  (it ends that stream's part of the rollout: GAE bootstraps V(s') there and does not run on
-  into the next stream's first step; the reward scaler's running return restarts there too);
-- **seeds**: ``SeedSequence(seed).spawn(N)`` gives stream i its child, which seeds the stream's
-  env (its first reset and its action space) and its own action-noise Generator; the run's
-  Generator is not drawn from by the rollout. A run is the same for the same seed and N;
-- **checkpoints**: every stream's ``Runner`` state (the observation and episode in progress,
-  the simulator and env RNG states) and its noise Generator, under ``runner/streams/<i>/``,
-  so a resumed run continues bit for bit.
-
-``--workers 1`` uses no worker process at all: the run is the one-env ``Runner``.
+policy's parameters and the observation statistics) and runs its streams; the transitions come
+back through one block of shared memory (``multiprocessing.shared_memory``), and only the
+finished episodes' returns and lengths go through the pipe. Checkpoints hold every stream's
+``Runner`` state under ``runner/streams/<i>/``, as ``rollout.Streams`` writes them.
 
 A script of one's own that trains with workers needs the ``if __name__ == "__main__":`` guard of
 every multiprocessing program with 'spawn' (each worker imports the script that started it);
 the command line and notebooks need nothing.
 
 Processes are started with 'spawn' (MuJoCo and EGL contexts do not survive ``fork``); each worker
-makes its env itself and ignores SIGINT and SIGTERM, so Ctrl-C (sent to the whole process group)
+makes its envs itself and ignores SIGINT and SIGTERM, so Ctrl-C (sent to the whole process group)
 is the main process's to handle: it finishes the iteration with the workers and saves a
-checkpoint. A worker that dies or fails raises ``WorkerError`` in the
-main process at once (``training.run_loop`` adds the last checkpoint and the resume command); the
-workers are closed on every exit path (``close``, also at interpreter exit), and a worker whose
-main process is gone finds its pipe closed and exits.
+checkpoint. A worker that dies or fails raises ``WorkerError`` in the main process at once (the
+training loop adds the last checkpoint and the resume command); the workers are closed on every
+exit path (``close``, also at interpreter exit), and a worker whose main process is gone finds
+its pipe closed and exits.
 """
 from __future__ import annotations
 
@@ -48,11 +36,9 @@ from multiprocessing.connection import wait
 
 import numpy as np
 
-from .envs import make_env
-from .files import rng_state, set_rng_state
 from .limits import MAX_WORKERS
 from .policy import GaussianPolicy
-from .rollout import Rollout, Runner
+from .rollout import check_stream_state, make_runners, normalized, Rollout, stream_lengths, Streams
 
 START_METHOD = "spawn"
 FIELDS = ("obs", "next_obs", "actions", "env_rewards", "terminated", "truncated")
@@ -63,20 +49,14 @@ class WorkerError(RuntimeError):
     """A rollout worker died or failed; the run cannot go on (its stream's state is lost)."""
 
 
-def stream_lengths(T: int, n: int) -> list[int]:
-    """T_i of the n streams: T // n each, one more for the first T mod n."""
-    if not 1 <= n <= min(T, MAX_WORKERS):
-        raise ValueError(f"--workers must be from 1 to {min(T, MAX_WORKERS)} (at most one per rollout step); got {n}")
-    return [T // n + (1 if i < T % n else 0) for i in range(n)]
-
-
-def stream_seeds(seed: int, n: int) -> list[tuple[int, np.random.SeedSequence]]:
-    """(env seed, noise SeedSequence) of each of the n streams, from ``SeedSequence(seed).spawn(n)``."""
-    out = []
-    for child in np.random.SeedSequence(seed).spawn(n):
-        env_ss, noise_ss = child.spawn(2)
-        out.append((int(env_ss.generate_state(1)[0] % (2**31 - 1)), noise_ss))
-    return out
+def worker_blocks(num_envs: int, workers: int) -> list[list[int]]:
+    """The stream indices each of ``workers`` processes steps: contiguous blocks, as equal as can be."""
+    if not 1 <= workers <= min(num_envs, MAX_WORKERS):
+        raise ValueError(f"--workers must be from 1 to num_envs = {num_envs} (each worker steps whole streams); "
+                         f"got {workers}")
+    sizes = stream_lengths(num_envs, workers)
+    starts = np.cumsum([0] + sizes[:-1]).tolist()
+    return [list(range(s0, s0 + n)) for s0, n in zip(starts, sizes)]
 
 
 def _fields(T: int, obs_dim: int, act_dim: int) -> tuple[list[tuple], int]:
@@ -102,37 +82,40 @@ def _nbytes(T: int, obs_dim: int, act_dim: int) -> int:
     return _fields(T, obs_dim, act_dim)[1]
 
 
-def _worker_main(index: int, conn, env_id: str, fixed_horizon: bool, env_seed: int, noise_ss, policy_spec: dict,
-                 shm_name: str, T: int, offset: int, length: int) -> None:
-    """A worker: make the stream's env, then answer the main process's messages until 'close'
+def _worker_main(conn, env_id: str, fixed_horizon: bool, seed: int, streams: list[int], policy_spec: dict,
+                 shm_name: str, T: int, offsets: list[int], lengths: list[int]) -> None:
+    """A worker: make its streams' envs, then answer the main process's messages until 'close'
     (or until its pipe closes: the main process is gone)."""
     for s in (signal.SIGINT, signal.SIGTERM):  # the main process's to handle (it finishes the iteration with us)
         signal.signal(s, signal.SIG_IGN)
-    shm = env = None
+    shm = runners = None
     try:
-        env = make_env(env_id, seed=env_seed, fixed_horizon=fixed_horizon)
-        runner = Runner(env)
-        rng = np.random.default_rng(noise_ss)
+        runners = make_runners(env_id, seed, streams, fixed_horizon)
         policy = GaussianPolicy(**policy_spec)
         shm = shared_memory.SharedMemory(name=shm_name)
-        arrays = _layout(shm.buf, T, runner.obs_dim, runner.act_dim)
-        rows = slice(offset, offset + length)
+        arrays = _layout(shm.buf, T, runners[0].obs_dim, runners[0].act_dim)
         conn.send(("ready", None))
         while True:
             what, payload = conn.recv()
             if what == "collect":
                 params, norm = payload
-                policy.params = params  # unpickled in their memory order (the one-row products' kernels)
+                policy.params = params
                 policy.obs_norm.load_state_dict(norm)
-                ro = runner.collect(policy, length, rng)
-                for name in FIELDS:
-                    arrays[name][rows] = getattr(ro, name)
-                conn.send(("done", (ro.episode_returns, ro.episode_lengths)))
+                episodes = []
+                for runner, o, n in zip(runners, offsets, lengths):
+                    ro = runner.collect(policy, n)
+                    for name in FIELDS:
+                        arrays[name][o:o + n] = getattr(ro, name)
+                    episodes.append((ro.episode_returns, ro.episode_lengths))
+                conn.send(("done", episodes))
             elif what == "state":
-                conn.send(("state", {**runner.state_dict(prefix=""), "rng": rng_state(rng)}))
+                out = {}
+                for i, runner in zip(streams, runners):
+                    out.update(runner.state_dict(prefix=f"streams/{i}/"))
+                conn.send(("state", out))
             elif what == "load":
-                runner.load_state_dict(payload, prefix="")
-                set_rng_state(rng, payload["rng"])
+                for i, runner in zip(streams, runners):
+                    runner.load_state_dict(payload, prefix=f"streams/{i}/")
                 conn.send(("loaded", None))
             elif what == "close":
                 break
@@ -147,8 +130,8 @@ def _worker_main(index: int, conn, env_id: str, fixed_horizon: bool, env_seed: i
         arrays = None
         if shm is not None:
             shm.close()
-        if env is not None:
-            env.close()
+        for runner in runners or []:
+            runner.env.close()
 
 
 def _shutdown(procs: list, conns: list, shm) -> None:
@@ -177,18 +160,18 @@ def _shutdown(procs: list, conns: list, shm) -> None:
             pass
 
 
-class WorkerRunner:
-    """``Runner``'s interface (``collect``, ``state_dict``, ``load_state_dict``, ``env``) over N
-    worker processes, one stream each (see the module's docstring); ``close`` stops them. ``env``,
-    if given, is the main process's env: read for its spaces (the action bounds), never stepped."""
+class WorkerStreams:
+    """``rollout.Streams``' interface (``collect``, ``state_dict``, ``load_state_dict``, ``close``)
+    over ``workers`` processes, each stepping a block of the ``num_envs`` streams (``worker_blocks``)."""
 
-    def __init__(self, env_id: str, workers: int, seed: int, rollout_steps: int, policy,
-                 fixed_horizon: bool = False, env=None):
-        self.env = env
+    def __init__(self, env_id: str, num_envs: int, workers: int, seed: int, rollout_steps: int, policy,
+                 fixed_horizon: bool = False):
         self.n = int(workers)
         self.T = int(rollout_steps)
-        self.lengths = stream_lengths(self.T, self.n)
-        self.offsets = np.cumsum([0] + self.lengths[:-1]).tolist()
+        self.lengths = stream_lengths(self.T, int(num_envs))
+        offsets = np.cumsum([0] + self.lengths[:-1]).tolist()
+        self.blocks = worker_blocks(int(num_envs), self.n)
+        self.num_envs = int(num_envs)
         self.obs_dim, self.act_dim = policy.obs_dim, policy.act_dim
         spec = {"obs_dim": policy.obs_dim, "act_dim": policy.act_dim, "hidden": policy.hidden,
                 "activation": policy.net.activation, "obs_clip": policy.obs_norm.clip}
@@ -198,11 +181,11 @@ class WorkerRunner:
         self._arrays = _layout(self._shm.buf, self.T, self.obs_dim, self.act_dim)
         self._finalizer = weakref.finalize(self, _shutdown, self._procs, self._conns, self._shm)
         try:
-            for i, (env_seed, noise_ss) in enumerate(stream_seeds(seed, self.n)):
+            for w, block in enumerate(self.blocks):
                 here, there = ctx.Pipe()
-                p = ctx.Process(target=_worker_main, name=f"wdail_np rollout worker {i}", daemon=True,
-                                args=(i, there, env_id, fixed_horizon, env_seed, noise_ss, spec, self._shm.name,
-                                      self.T, self.offsets[i], self.lengths[i]))
+                p = ctx.Process(target=_worker_main, name=f"wdail_np rollout worker {w}", daemon=True,
+                                args=(there, env_id, fixed_horizon, seed, block, spec, self._shm.name, self.T,
+                                      [offsets[i] for i in block], [self.lengths[i] for i in block]))
                 p.start()
                 there.close()  # the worker holds the other end: its death closes the pipe
                 self._procs.append(p)
@@ -253,43 +236,31 @@ class WorkerRunner:
                 self._receive(i, doing)  # raises: it died or failed
                 raise
 
-    def collect(self, policy, T: int, rng: np.random.Generator | None = None) -> Rollout:
-        """T transitions from π, every stream at once; ``rng`` is not drawn from (each stream has
-        its own Generator). The normaliser is not updated here (the caller does it after)."""
+    def collect(self, policy, T: int) -> Rollout:
+        """T transitions from π, every stream at once (the same rollout as ``rollout.Streams``)."""
         if T != self.T:
             raise ValueError(f"these workers collect rollouts of {self.T} steps, not {T}")
-        payload = (dict(policy.params), policy.obs_norm.state_dict())
-        self._send([("collect", payload)] * self.n, "collecting a rollout")
-        done = self._gather("done", "collecting a rollout")
+        self._send([("collect", (dict(policy.params), policy.obs_norm.state_dict()))] * self.n, "collecting a rollout")
+        episodes = [e for done in self._gather("done", "collecting a rollout") for e in done]  # in stream order
         a = {name: self._arrays[name].copy() for name in FIELDS}
-        ends = np.array(self.offsets) + np.array(self.lengths) - 1
-        a["truncated"][ends] |= ~a["terminated"][ends]  # a stream's end is the end of its rollout
-        ro = Rollout(a["obs"], a["next_obs"], a["actions"], a["env_rewards"], a["terminated"], a["truncated"],
-                     episode_returns=[r for rets, _ in done for r in rets],
-                     episode_lengths=[n for _, lens in done for n in lens])
-        ro.obs_n = policy.obs_norm(ro.obs)
-        ro.next_obs_n = policy.obs_norm(ro.next_obs)
-        return ro
+        ro = Rollout(**a, episode_returns=[r for rets, _ in episodes for r in rets],
+                     episode_lengths=[n for _, lens in episodes for n in lens])
+        return normalized(ro, policy)
 
     # -- checkpoint --------------------------------------------------------------------------
     def state_dict(self, prefix: str = "runner/") -> dict[str, np.ndarray]:
-        """Every stream's ``Runner.state_dict`` and noise Generator, under ``<prefix>streams/<i>/``."""
+        """Every stream's ``Runner.state_dict``, under ``<prefix>streams/<i>/``."""
         self._send([("state", None)] * self.n, "saving its state")
         out = {}
-        for i, st in enumerate(self._gather("state", "saving its state")):
-            out.update({f"{prefix}streams/{i}/{k}": v for k, v in st.items()})
+        for st in self._gather("state", "saving its state"):
+            out.update({f"{prefix}{k}": v for k, v in st.items()})
         return out
 
     def load_state_dict(self, state: dict, prefix: str = "runner/") -> None:
-        subs = []
-        for i in range(self.n):
-            p = f"{prefix}streams/{i}/"
-            sub = {k[len(p):]: v for k, v in state.items() if k.startswith(p)}
-            if not sub:
-                raise ValueError(f"the checkpoint holds no state of rollout stream {i} ({p}...): it was written by a "
-                                 f"run with another number of workers than {self.n}")
-            subs.append(sub)
-        self._send([("load", s) for s in subs], "loading its state")
+        for i in range(self.num_envs + 1):
+            check_stream_state(state, f"{prefix}streams/{i}/", i if i < self.num_envs else None, self.num_envs)
+        sub = {k[len(prefix):]: v for k, v in state.items() if k.startswith(f"{prefix}streams/")}
+        self._send([("load", sub)] * self.n, "loading its state")
         try:
             self._gather("loaded", "loading its state")
         except WorkerError as e:
@@ -301,9 +272,14 @@ class WorkerRunner:
         self._finalizer()
 
 
-def make_runner(env, workers: int, env_id: str, seed: int, rollout_steps: int, policy, fixed_horizon: bool = False):
-    """The rollout collector of a run: ``Runner(env)`` for one worker (no process), else a
-    ``WorkerRunner`` over ``workers`` processes (``env`` is then not stepped)."""
+def make_streams(env_id: str, num_envs: int, workers: int, seed: int, rollout_steps: int, policy,
+                 fixed_horizon: bool = False, bounds_env=None):
+    """The rollout collector of a run: ``rollout.Streams`` for one worker (no process), else
+    ``WorkerStreams`` over ``workers`` processes; the same rollouts either way. ``bounds_env``
+    becomes its ``env``: an env of the task, read for its spaces (the action bounds), never stepped."""
     if int(workers) == 1:
-        return Runner(env)
-    return WorkerRunner(env_id, workers, seed, rollout_steps, policy, fixed_horizon, env=env)
+        streams = Streams(env_id, num_envs, seed, rollout_steps, fixed_horizon)
+    else:
+        streams = WorkerStreams(env_id, num_envs, workers, seed, rollout_steps, policy, fixed_horizon)
+    streams.env = bounds_env
+    return streams

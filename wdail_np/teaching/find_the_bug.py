@@ -21,7 +21,7 @@ import numpy as np
 from ..imitation.adversary_losses import wgan_gp_loss
 from ..rl.envs import env_dims, make_env
 from ..rl.ppo import PPO, PPOConfig, clipped_surrogate
-from ..rl.rollout import Runner
+from ..rl.rollout import Streams
 from .homework.mistakes import without_second_derivative
 from .homework.workspace import check
 
@@ -92,13 +92,14 @@ def ppo_iterations(env_id: str, iterations: int, seed: int, overrides: dict | No
     cfg = cfg or PPOConfig()
     rng = np.random.default_rng(seed)
     env = make_env(env_id, seed=seed)
+    agent = PPO(*env_dims(env), cfg, rng, total_iters=iterations, overrides=overrides)
+    env.close()
+    runner, returns = Streams(env_id, 1, seed, cfg.rollout_steps), []
     try:
-        agent = PPO(*env_dims(env), cfg, rng, total_iters=iterations, overrides=overrides)
-        runner, returns = Runner(env), []
         for _ in range(iterations):
-            ro = agent.collect(runner, rng)
+            ro = agent.collect(runner)
             returns.append(float(np.mean(ro.episode_returns)) if len(ro.episode_returns) else float("nan"))
             agent.update(ro, ro.env_rewards, rng)
     finally:
-        env.close()
+        runner.close()
     return returns

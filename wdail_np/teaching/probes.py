@@ -33,7 +33,7 @@ import numpy as np
 from ..imitation.critic import Discriminator
 from ..imitation.double_backprop import input_gradient
 from ..imitation.rewards import STD_EPS, compute_reward, reward_input
-from ..imitation.wdail import AdversarialImitation, critic_inputs
+from ..imitation.wdail import critic_inputs, Hooks, train
 from ..nn.layers import _sigmoid
 from ..rl.envs import clip_action
 from ..rl.files import fmt_line
@@ -192,22 +192,28 @@ def preview_advantages(agent, ro, rewards: np.ndarray) -> dict:
             "adv_normalised": adv_n}
 
 
-class LoopProbe:
-    """Watches an ``AdversarialImitation`` without changing what it computes.
+class LoopProbe(Hooks):
+    """Watches a run of ``imitation.wdail.train`` (its hooks) without changing what it computes.
 
-    It wraps the trainer's ``runner.collect`` and ``adversary.fit`` (on the instance) to keep the
-    last rollout and the full dict of fit metrics (for GAIL this includes the minibatch
-    accuracies, which the progress row leaves out). No random numbers are drawn, so a probed run
-    is identical to an unprobed one. After ``trainer.iteration()``, ``inputs()`` returns the
-    (x_E, x_π) the adversary was fitted on and that produced the rewards, and ``signals()``
-    the ``adversary_signals`` of them.
+    Once the run is built it wraps the run's ``runner.collect`` and ``adversary.fit`` (on the
+    instance) to keep the last rollout and the full dict of fit metrics (for GAIL this includes
+    the minibatch accuracies, which the progress row leaves out). No random numbers are drawn, so
+    a probed run is identical to an unprobed one. After each iteration it keeps the row (with
+    "wall_seconds"), ``signals()`` (the ``adversary_signals`` of the (x_E, x_π) the adversary was
+    fitted on and that produced the rewards) and, after the iterations listed in ``snapshots``, the
+    adversary's outputs {"D_E", "D_pi"}; ``log(line)`` gets a progress line every ``log_every``
+    iterations.
     """
 
-    def __init__(self, trainer):
-        self.trainer = trainer
-        self.rollout = None
-        self.fit_metrics: dict = {}
-        collect, fit = trainer.runner.collect, trainer.adversary.fit
+    def __init__(self, snapshots=(), log=None, log_every: int = 10):
+        self.snapshots, self.log, self.log_every = set(snapshots), log, log_every
+        self.trainer, self.rollout, self.fit_metrics = None, None, {}
+        self.rows, self.signals_seen, self.snaps = [], [], {}
+        self.t0 = time.time()
+
+    def started(self, run) -> None:
+        self.trainer = run
+        collect, fit = run.runner.collect, run.adversary.fit
 
         def _collect(*args, **kwargs):
             self.rollout = collect(*args, **kwargs)
@@ -217,8 +223,26 @@ class LoopProbe:
             self.fit_metrics = fit(*args, **kwargs)
             return self.fit_metrics
 
-        trainer.runner.collect = _collect
-        trainer.adversary.fit = _fit
+        run.runner.collect = _collect
+        run.adversary.fit = _fit
+
+    def iteration(self, run, row: dict) -> None:
+        cfg = run.cfg
+        row["wall_seconds"] = time.time() - self.t0
+        sig = self.signals()
+        for k in ("expert_acc", "policy_acc"):
+            if k in self.fit_metrics:
+                sig[f"fit_{k}"] = self.fit_metrics[k]
+        self.rows.append(row)
+        self.signals_seen.append(sig)
+        it = row["iteration"]
+        if it in self.snapshots:
+            x_e, x_pi = self.inputs()
+            self.snaps[it] = {"D_E": run.adversary.values(x_e), "D_pi": run.adversary.values(x_pi)}
+        if self.log is not None and (it % self.log_every == 0 or it == cfg.iterations):
+            self.log(fmt_line({cfg.algo: f"it {it}/{cfg.iterations}", "steps": row["env_steps"],
+                               "train": row["train_return"], "eval": row["eval_return"], "AUC": sig["auc"],
+                               "gap": sig["gap"], "s": round(row["wall_seconds"])}))
 
     def inputs(self) -> tuple[np.ndarray, np.ndarray]:
         """(x_E, x_π) through the critic's current normaliser (unchanged since the rollout:
@@ -236,50 +260,15 @@ class LoopProbe:
 
 
 def run_with_probe(cfg, snapshots=(), log=None, log_every: int = 10) -> dict:
-    """Run ``AdversarialImitation(cfg)`` to the end of its budget under a ``LoopProbe``.
+    """``imitation.wdail.train(cfg)`` to the end of its budget under a ``LoopProbe``.
 
-    Returns {"trainer", "rows" (the progress rows, with "wall_seconds"), "signals" (one
+    Returns {"trainer" (the run), "rows" (the progress rows, with "wall_seconds"), "signals" (one
     ``adversary_signals`` dict per iteration, plus the fit's minibatch "fit_expert_acc" /
     "fit_policy_acc" for a discriminator), "snapshots" ({iteration: {"D_E", "D_pi"}}, the
     adversary's outputs on the expert and policy pairs after the iterations listed in
-    ``snapshots``), "seconds"}. ``log(line)`` gets a progress line every ``log_every`` iterations.
-    The run itself is the one ``train_main`` would do (no files are written).
+    ``snapshots``), "seconds"}. The run itself is the one ``train_main`` would do (no files are written).
     """
-
-    trainer = AdversarialImitation(cfg)
-    probe = LoopProbe(trainer)
-    rows, signals, snaps = [], [], {}
-    t0 = time.time()
-    while trainer.agent.iteration < cfg.iterations:
-        row = trainer.iteration()
-        row["wall_seconds"] = time.time() - t0
-        sig = probe.signals()
-        for k in ("expert_acc", "policy_acc"):
-            if k in probe.fit_metrics:
-                sig[f"fit_{k}"] = probe.fit_metrics[k]
-        rows.append(row)
-        signals.append(sig)
-        it = row["iteration"]
-        if it in snapshots:
-            x_e, x_pi = probe.inputs()
-            snaps[it] = {"D_E": trainer.adversary.values(x_e), "D_pi": trainer.adversary.values(x_pi)}
-        if log is not None and (it % log_every == 0 or it == cfg.iterations):
-            log(fmt_line({cfg.algo: f"it {it}/{cfg.iterations}", "steps": row["env_steps"],
-                          "train": row["train_return"], "eval": row["eval_return"], "AUC": sig["auc"],
-                          "gap": sig["gap"], "s": round(row["wall_seconds"])}))
-    return {"trainer": trainer, "rows": rows, "signals": signals, "snapshots": snaps, "seconds": time.time() - t0}
-
-
-def thinned_log(every: int = 10, log=print):
-    """A ``log`` for ``train_main``: prints every line except the per-iteration progress lines
-    (those starting with "it "), of which it prints the first and every ``every``-th."""
-    count = {"n": 0}
-
-    def _log(line: str) -> None:
-        if line.startswith("it "):
-            count["n"] += 1
-            if count["n"] != 1 and count["n"] % every:
-                return
-        log(line)
-
-    return _log
+    probe = LoopProbe(snapshots, log, log_every)
+    run = train(cfg, hooks=probe)
+    return {"trainer": run, "rows": probe.rows, "signals": probe.signals_seen, "snapshots": probe.snaps,
+            "seconds": time.time() - probe.t0}
