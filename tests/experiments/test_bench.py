@@ -17,4 +17,6 @@ def test_bench_reports_rates_and_breakdown():
         assert w["env_steps_per_second"] > 0 and w["ratio"] == w["env_steps_per_second"] / r["raw_env_steps_per_second"]
         assert set(w["breakdown_seconds"]) == {"rollout", "critic", "ppo"}
     assert r["by_workers"][0]["ratio"] == r["ratio"]
+    assert set(r["ppo_update_us_per_env_step"]) == {"float64", "float32"}  # the learner's precision, measured
+    assert all(v > 0 for v in r["ppo_update_us_per_env_step"].values())
     assert r["load_average_before"] is None or len(r["load_average_before"]) == 3

@@ -13,19 +13,18 @@ from wdail_np.experiments.resume import saved_setting
 from wdail_np.experiments.results import observation_views
 from wdail_np.experiments.sweep import command_line, grid, grid_settings, sweep_main
 from wdail_np.experiments.train import train_main
-from wdail_np.imitation.config import DEFAULT_OBS_NORM, expert_obs_count, FREEZE_AFTER, freeze_after, ImitationConfig, OBS_NORMS
-from wdail_np.imitation.wdail import AdversarialImitation
+from wdail_np.imitation.config import DEFAULT_OBS_NORM, expert_obs_count, ImitationConfig, OBS_NORMS
+from wdail_np.imitation.wdail import Hooks, train
 from wdail_np.rl.ppo import PPOConfig
 from wdail_np.rl.training import load_checkpoint
 
 
 def test_each_name_is_one_field_that_reads_back_from_a_record_old_or_new():
-    assert OBS_NORMS == ("running", "frozen", "frozen_expert", "frozen_critic_expert") and FREEZE_AFTER == 10
+    assert OBS_NORMS == ("running", "frozen", "frozen_expert", "frozen_critic_expert") and ImitationConfig().freeze_obs_after == 10
     for name in OBS_NORMS:
         record = ImitationConfig(obs_norm=name).to_dict()
         assert record["obs_norm"] == name and saved_setting(record, "obs_norm") == name
         assert config_from_record(record).obs_norm == name
-        assert freeze_after(name) == (None if name == "running" else 10)
     # a record from before obs_norm said it in three fields (absent flags: False)
     old = {(None, False, False): "running", (10, False, False): "frozen", (10, True, False): "frozen_expert",
            (10, False, True): "frozen_critic_expert"}
@@ -55,21 +54,26 @@ def test_each_name_is_one_field_that_reads_back_from_a_record_old_or_new():
 @pytest.mark.parametrize("expert", [False, True])
 def test_frozen_expert_statistics_hold_the_expert_and_the_learner_at_equal_shares(expert):
     ppo = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, norm_reward=True)
-    run = AdversarialImitation(ImitationConfig(env_id="InvertedPendulum-v5", num_trajs=2, steps=12 * 64, warmup_iters=0,
-                                               critic_epochs=1, eval_every=10 ** 6,
-                                               obs_norm="frozen_expert" if expert else "frozen", ppo=ppo))
+    cfg = ImitationConfig(env_id="InvertedPendulum-v5", num_trajs=2, steps=12 * 64, warmup_iters=0, critic_epochs=1,
+                          eval_every=10 ** 6, eval_episodes=1, obs_norm="frozen_expert" if expert else "frozen", ppo=ppo)
+    n = cfg.freeze_obs_after * 64  # the learner's states the statistics take in: those of the first 10 rollouts
+    taken = []
+
+    def started(run):  # before any rollout
+        norm, expert_obs = run.agent.policy.obs_norm, run.demos.obs
+        if expert:  # the expert's states alone, counted as the 10 rollouts to come
+            c, mu = 1e-4 + n, expert_obs.mean(axis=0)  # merged with the prior: count 1e-4 at mean 0, variance 1
+            assert np.isclose(norm.rms.count, c) and np.allclose(norm.rms.mean, n * mu / c, rtol=1e-12)
+            assert np.allclose(norm.rms.var, (1e-4 + n * expert_obs.var(axis=0) + 1e-4 * n / c * mu ** 2) / c,
+                               rtol=1e-12)
+        else:
+            assert norm.rms.count < 1e-3 and np.all(norm.rms.mean == 0)
+        update = norm.update
+        norm.update = lambda obs, count=None: (taken.append(np.array(obs)) if not norm.frozen else None,
+                                               update(obs, count))
+
+    run = train(cfg, hooks=Hooks(started=started))
     norm, expert_obs = run.agent.policy.obs_norm, run.demos.obs
-    n = FREEZE_AFTER * 64  # the learner's states the statistics take in: those of the first 10 rollouts
-    if expert:  # before any rollout: the expert's states alone, counted as the 10 rollouts to come
-        c, mu = 1e-4 + n, expert_obs.mean(axis=0)  # merged with the prior: count 1e-4 at mean 0, variance 1
-        assert np.isclose(norm.rms.count, c) and np.allclose(norm.rms.mean, n * mu / c, rtol=1e-12)
-        assert np.allclose(norm.rms.var, (1e-4 + n * expert_obs.var(axis=0) + 1e-4 * n / c * mu ** 2) / c, rtol=1e-12)
-    else:
-        assert norm.rms.count < 1e-3 and np.all(norm.rms.mean == 0)
-    taken, update = [], norm.update
-    norm.update = lambda obs, count=None: (taken.append(np.array(obs)) if not norm.frozen else None, update(obs, count))
-    for _ in range(12):
-        run.iteration()
     learner = np.concatenate(taken)
     assert norm.frozen and len(learner) == n  # 10 rollouts taken in, then frozen
     # the moments of every state taken in, the expert's counted n times their mean and variance
@@ -86,18 +90,24 @@ def test_frozen_expert_statistics_hold_the_expert_and_the_learner_at_equal_share
 def test_frozen_critic_expert_gives_the_critic_the_expert_share_and_leaves_the_policy_frozen():
     ppo = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, norm_reward=True)
     common = dict(env_id="InvertedPendulum-v5", num_trajs=2, steps=12 * 64, warmup_iters=0, critic_epochs=1,
-                  eval_every=10 ** 6, ppo=ppo)
-    plain, run = (AdversarialImitation(ImitationConfig(**common, obs_norm=name)) for name in ("frozen", "frozen_critic_expert"))
+                  eval_every=10 ** 6, eval_episodes=1, ppo=ppo)
+    first = []  # the plain run's statistics after its first rollout
+    plain = train(ImitationConfig(**common, obs_norm="frozen"),
+          hooks=Hooks(iteration=lambda run, row: first.append((run.agent.policy.obs_norm.rms.mean.copy(), run.agent.policy.obs_norm.rms.var.copy())) if not first else None))
     seen = []  # the critic's inputs, each iteration
-    fit = run.adversary.fit
-    run.adversary.fit = lambda x_E, x_pi, *a, **k: (seen.append((x_E, x_pi)), fit(x_E, x_pi, *a, **k))[1]
-    mu_E, var_E, w = run.demos.obs.mean(axis=0), run.demos.obs.var(axis=0), FREEZE_AFTER * 64
-    for i in range(12):
-        plain.iteration(), run.iteration()
+
+    def started(run):
+        fit = run.adversary.fit
+        run.adversary.fit = lambda x_E, x_pi, *a, **k: (seen.append((x_E, x_pi)), fit(x_E, x_pi, *a, **k))[1]
+
+    def iteration(run, row):
+        i = row["iteration"] - 1
+        w = run.cfg.freeze_obs_after * 64
+        mu_E, var_E = run.demos.obs.mean(axis=0), run.demos.obs.var(axis=0)
         p, c = run.agent.policy.obs_norm.rms, run.critic_norm().rms
         if i == 0:  # the same first rollout: the policy's statistics are the plain run's, no expert in them
-            assert np.array_equal(p.mean, plain.agent.policy.obs_norm.rms.mean) and np.array_equal(p.var, plain.agent.policy.obs_norm.rms.var)
-        assert np.isclose(p.count, 1e-4 + 64 * min(i + 1, FREEZE_AFTER))  # the learner's states only, frozen after 10
+            assert np.array_equal(p.mean, first[0][0]) and np.array_equal(p.var, first[0][1])
+        assert np.isclose(p.count, 1e-4 + 64 * min(i + 1, run.cfg.freeze_obs_after))  # the learner's only, frozen after 10
         # the critic's: the policy's moments and the expert's, counted w times
         count = p.count + w
         mean = (p.count * p.mean + w * mu_E) / count
@@ -107,8 +117,11 @@ def test_frozen_critic_expert_gives_the_critic_the_expert_share_and_leaves_the_p
         x_E, x_pi = seen[-1]
         assert np.array_equal(x_E[:, :4], run.critic_norm()(run.demos.obs)) and x_pi.shape[1] == x_E.shape[1]
         assert np.array_equal(run.expert_inputs(), x_E)
+
+    run = train(ImitationConfig(**common, obs_norm="frozen_critic_expert"), hooks=Hooks(started, iteration))
+    assert len(seen) == 12
     assert run.critic_norm().frozen and run.agent.policy.obs_norm.frozen
-    assert run.critic_expert_count == w and plain.critic_expert_count == 0
+    assert run.critic_expert_count == run.cfg.freeze_obs_after * 64 and plain.critic_expert_count == 0
     assert plain.critic_norm() is plain.agent.policy.obs_norm
 
 

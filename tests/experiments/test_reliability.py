@@ -32,7 +32,7 @@ from wdail_np.experiments.run_files import CHECKPOINT
 from wdail_np.experiments.train import train_main
 from wdail_np.rl.training import WALL_CLOCK_COLUMNS, TrainingInterrupted, load_checkpoint, save_checkpoint
 from wdail_np.imitation.config import ImitationConfig
-from wdail_np.imitation.wdail import AdversarialImitation
+from wdail_np.imitation.wdail import AdversarialImitation, Hooks, train
 
 # one pytest-xdist worker runs this whole file, so its module-scoped runs are made once
 pytestmark = pytest.mark.xdist_group("test_reliability")
@@ -610,9 +610,10 @@ def test_divergence_after_progress_keeps_the_last_good_checkpoint(tmp_path, monk
 def test_never_writes_a_non_finite_checkpoint(tmp_path):
     cfg = ImitationConfig(env_id=ENV, ppo=PPOConfig(**SMALL_PPO), **SMALL)
     tr = AdversarialImitation(cfg)
+    tr.close()
     save_checkpoint(str(tmp_path / CHECKPOINT), tr, [], 0.0, tr.cfg.to_dict())
     before = snapshot(tmp_path)
-    tr.agent.opt._m[5] = np.nan  # an optimiser moment, parameters still finite
+    tr.agent.opt.m["pi/W0"][0, 0] = np.nan  # an optimiser moment, parameters still finite
     with pytest.raises(FloatingPointError, match=r"non-finite values in ppo_adam/m/pi/W0 at iteration 0; "
                                                  r"not writing a checkpoint"):
         save_checkpoint(str(tmp_path / CHECKPOINT), tr, [], 0.0, tr.cfg.to_dict())
@@ -625,11 +626,15 @@ def test_extreme_critic_outputs_give_finite_rewards_in_the_loop(shape, bias):
     """A critic whose outputs are huge but finite (|D| = 1e6): every reward shape, through the
     return normaliser, GAE and a PPO update, stays finite; the iteration completes."""
     cfg = ImitationConfig(env_id=ENV, reward_shape=shape, warmup_iters=0, critic_epochs=0, eval_every=10**9,
-                          steps=4 * T, ppo=PPOConfig(**{**SMALL_PPO, "epochs": 1}))
-    tr = AdversarialImitation(cfg)
-    last = tr.adversary.net.num_layers - 1
-    tr.adversary.params[f"W{last}"][...] = 0.0
-    tr.adversary.params[f"b{last}"][...] = bias
-    assert np.all(tr.adversary.values(tr.expert_inputs()) == bias)
-    row = tr.iteration()  # check_finite would raise on any non-finite value
+                          steps=T, eval_episodes=1, ppo=PPOConfig(**{**SMALL_PPO, "epochs": 1}))
+
+    def started(tr):
+        last = tr.adversary.net.num_layers - 1
+        tr.adversary.params[f"W{last}"][...] = 0.0
+        tr.adversary.params[f"b{last}"][...] = bias
+        assert np.all(tr.adversary.values(tr.expert_inputs()) == bias)
+
+    rows = []
+    train(cfg, hooks=Hooks(started, lambda tr, row: rows.append(row)))  # check_finite would raise on a non-finite value
+    row, = rows
     assert np.isfinite(row["reward_mean"]) and np.isfinite(row["policy_loss"]) and np.isfinite(row["value_loss"])

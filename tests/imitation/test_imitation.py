@@ -9,7 +9,7 @@ import pytest
 
 from wdail_np.experiments.train import train_main
 from wdail_np.imitation.config import expert_obs_count, ImitationConfig
-from wdail_np.imitation.wdail import AdversarialImitation
+from wdail_np.imitation.wdail import AdversarialImitation, Hooks, train
 
 ENV = "InvertedPendulum-v5"
 SUMMARY_KEYS = {"algo", "env", "reward_shape", "num_trajs", "seed", "env_steps", "wall_seconds", "steps_per_second",
@@ -100,6 +100,7 @@ def test_gail_discriminator_gets_the_penalty_it_is_given(tmp_path, gp_lambda):
     gp = float(rows[0]["gp"])
     assert (gp > 0) if gp_lambda else (gp == 0.0)
     tr = AdversarialImitation(ImitationConfig(algo="gail", env_id=ENV, gp_lambda=gp_lambda))
+    tr.close()
     assert tr.adversary.gp_lambda == gp_lambda
     with pytest.raises(ValueError, match="gp_lambda"):
         ImitationConfig(algo="gail", env_id=ENV, gp_lambda=-1.0)
@@ -109,19 +110,21 @@ def test_gail_discriminator_gets_the_penalty_it_is_given(tmp_path, gp_lambda):
 def test_expert_states_go_through_the_learners_normaliser(critic_expert):
     """The critic must see norm(s_E) with the *learner's* statistics (with 'frozen_critic_expert', the
     default: those statistics with the expert's states merged in), never raw expert states."""
-    cfg = ImitationConfig(env_id=ENV, steps=4096, warmup_iters=0, critic_epochs=1, eval_every=10**9,
+    cfg = ImitationConfig(env_id=ENV, steps=2048, warmup_iters=0, critic_epochs=1, eval_every=10**9, eval_episodes=1,
                           obs_norm="frozen_critic_expert" if critic_expert else "frozen")
-    tr = AdversarialImitation(cfg)
     assert ImitationConfig(env_id=ENV).obs_norm == "frozen_critic_expert"  # the default
     seen = {}
-    fit = tr.adversary.fit
 
-    def spy(x_expert, x_policy, rng, epochs=1, batch_size=None):
-        seen["x_expert"], seen["x_policy"] = x_expert.copy(), x_policy.copy()
-        return fit(x_expert, x_policy, rng, epochs=epochs, batch_size=batch_size)
+    def started(run):  # a spy on the critic's inputs of the one iteration
+        fit = run.adversary.fit
 
-    tr.adversary.fit = spy
-    tr.iteration()
+        def spy(x_expert, x_policy, rng, epochs=1, batch_size=None):
+            seen["x_expert"], seen["x_policy"] = x_expert.copy(), x_policy.copy()
+            return fit(x_expert, x_policy, rng, epochs=epochs, batch_size=batch_size)
+
+        run.adversary.fit = spy
+
+    tr = train(cfg, hooks=Hooks(started=started))
     od = tr.demos.obs.shape[1]
     norm = tr.agent.policy.obs_norm
     assert norm.rms.count > 1000  # the statistics were updated from the learner's rollout

@@ -93,12 +93,14 @@ def test_the_trainer_and_its_checkpoint_keep_what_was_left_out(tmp_path):
     path = _weak_file(tmp_path / "weak.npz")
     cfg = ImitationConfig(env_id="InvertedPendulum-v5", demos=path, num_trajs=4, subsample=20, steps=2048)
     t = AdversarialImitation(cfg)
+    t.close()
     assert t.demos.left_out == (1,) and t.demos.num_trajs == 3 and set(t.demos.traj_ids) == {0, 1, 2}
     back = demos_from_state(t.state_dict())
     assert back.left_out == (1,) and back.left_out_returns == pytest.approx([100.0])
     np.testing.assert_array_equal(back.obs, t.demos.obs)
     t0 = AdversarialImitation(ImitationConfig(env_id="InvertedPendulum-v5", demos=path, num_trajs=4, subsample=20,
                                               steps=2048, leave_out_weak=0.0))
+    t0.close()
     assert t0.demos.left_out == () and len(t0.demos) > len(t.demos)
     # the same picks and offsets: the kept pairs are the full run's pairs without trajectory 1's
     np.testing.assert_array_equal(t.demos.obs, t0.demos.obs[t0.demos.traj_ids != 1])

@@ -3,7 +3,7 @@ short learning test on InvertedPendulum-v5."""
 import numpy as np
 import pytest
 
-from wdail_np.rl.rollout import Runner, gae
+from wdail_np.rl.rollout import Runner, Streams, gae
 from wdail_np.rl.envs import make_env
 from wdail_np.nn.gradcheck import TOLERANCE
 from wdail_np.rl.ppo import PPO, PPOConfig, ppo_loss_and_grads
@@ -43,7 +43,7 @@ def test_ppo_update_moves_every_parameter():
     cfg = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=1, hidden=(8, 8))
     rng = np.random.default_rng(0)
     agent = PPO(4, 1, cfg, rng, total_iters=10)
-    ro = agent.collect(Runner(make_env("InvertedPendulum-v5", seed=0)), rng)
+    ro = agent.collect(Streams("InvertedPendulum-v5", 1, 0, cfg.rollout_steps))
     before = {k: v.copy() for k, v in agent.all_params().items()}
     agent.update(ro, rng.standard_normal(cfg.rollout_steps), rng)
     assert {"pi/log_std", "vf/W0", "pi/W0"} <= set(before)
@@ -107,8 +107,9 @@ def test_runner_keeps_true_final_observation_on_truncation():
     env = make_env("InvertedPendulum-v5", seed=0, max_episode_steps=5)
     from wdail_np.rl.policy import GaussianPolicy
     pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0), log_std_init=-5.0)
-    ro = Runner(env).collect(pol, 12, np.random.default_rng(0))
+    ro = Runner(env, np.random.default_rng(0)).collect(pol, 12)
     assert ro.truncated[4] and ro.truncated[9] and not ro.terminated[:10].any()
+    assert ro.truncated[11] and not ro.truncated[10]  # the rollout's end: bootstrapped there too
     assert not np.allclose(ro.next_obs[4], ro.obs[5]), "next_obs at a truncation must be the final obs"
     np.testing.assert_allclose(ro.next_obs[:4], ro.obs[1:5])
     assert ro.episode_lengths == [5, 5]
@@ -118,8 +119,9 @@ def test_runner_marks_termination():
     env = make_env("InvertedPendulum-v5", seed=0)
     from wdail_np.rl.policy import GaussianPolicy
     pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0), log_std_init=1.0)
-    ro = Runner(env).collect(pol, 200, np.random.default_rng(0))
-    assert ro.terminated.any() and not ro.truncated.any()
+    ro = Runner(env, np.random.default_rng(0)).collect(pol, 200)
+    assert ro.terminated.any() and not ro.truncated[:-1].any()
+    assert ro.truncated[-1] != ro.terminated[-1]  # the last step ends the rollout: one or the other
     assert not (ro.terminated & ro.truncated).any()
 
 
@@ -127,7 +129,7 @@ def test_actions_are_clipped_for_the_env_but_stored_unclipped():
     env = make_env("InvertedPendulum-v5", seed=0)
     from wdail_np.rl.policy import GaussianPolicy
     pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0), log_std_init=2.0)  # σ ≈ 7.4 > bound 3
-    ro = Runner(env).collect(pol, 100, np.random.default_rng(0))
+    ro = Runner(env, np.random.default_rng(0)).collect(pol, 100)
     assert np.abs(ro.actions).max() > env.action_space.high[0]
 
 
@@ -148,17 +150,26 @@ def test_expert_run_resumed_from_its_checkpoint_equals_the_uninterrupted_run(tmp
     """The expert's PPO loop is the imitation runs' loop: stopped after a checkpoint and run again,
     it continues exactly (simulator state included): same curve, same parameters."""
     from wdail_np.rl import env_reward
-    from wdail_np.rl.training import run_loop
+    from wdail_np.rl.training import Checkpoints
 
     cfg = PPOConfig(rollout_steps=256, minibatch_size=64, epochs=2)
     args = ("InvertedPendulum-v5", 256 * 6, 0, cfg)
     kw = dict(eval_every=512, eval_episodes=2, checkpoint_every=2, log=lambda *_: None)
     agent_a, best_a, rows_a, _ = env_reward.train_ppo(*args, ckpt_path=str(tmp_path / "a.npz"), **kw)
 
-    def stop_after_4(trainer, iterations, *a, **k):  # an interruption right after iteration 4's checkpoint
-        return run_loop(trainer, min(iterations, 4), *a, **k)
-    monkeypatch.setattr(env_reward, "run_loop", stop_after_4)
-    env_reward.train_ppo(*args, ckpt_path=str(tmp_path / "b.npz"), **kw)
+    class Killed(Exception):
+        pass
+
+    after = Checkpoints.iteration
+
+    def stop_after_4(self, run, row):  # the process dies right after iteration 4's checkpoint
+        after(self, run, row)
+        if run.iterations_done == 4:
+            raise Killed
+
+    monkeypatch.setattr(Checkpoints, "iteration", stop_after_4)
+    with pytest.raises(Killed):
+        env_reward.train_ppo(*args, ckpt_path=str(tmp_path / "b.npz"), **kw)
     monkeypatch.undo()
     agent_b, best_b, rows_b, _ = env_reward.train_ppo(*args, ckpt_path=str(tmp_path / "b.npz"), **kw)
 

@@ -1,8 +1,9 @@
-"""``--workers N``: rollouts in worker processes (``wdail_np.rl.workers``).
+"""``--workers N``: the rollout streams stepped in worker processes (``wdail_np.rl.workers``).
 
 Tiny WDAIL runs on InvertedPendulum-v5 (512-step rollouts, 4 iterations, a one-epoch critic
-warm-up): with 2 workers a run is the same for the same seed, resumes exactly after Ctrl-C and
-after a worker died, and leaves no process behind; ``--workers 1`` is the run without the flag.
+warm-up): for a given ``num_envs`` any number of workers gives the same run (execution only);
+with 2 workers a run resumes exactly after Ctrl-C and after a worker died, and leaves no process
+behind; another ``num_envs`` is another run.
 """
 import json
 import os
@@ -21,7 +22,8 @@ from wdail_np.imitation import wdail as wdail_module
 from wdail_np.rl.files import read_csv
 from wdail_np.rl.ppo import PPOConfig
 from wdail_np.rl.training import load_checkpoint, TrainingInterrupted, WALL_CLOCK_COLUMNS
-from wdail_np.rl.workers import stream_lengths, WorkerError
+from wdail_np.rl.rollout import stream_lengths
+from wdail_np.rl.workers import worker_blocks, WorkerError
 
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("test_workers")]
 
@@ -88,8 +90,8 @@ def runners(monkeypatch):
         made.append(make(*args, **kw))
         return made[-1]
 
-    make = wdail_module.make_runner
-    monkeypatch.setattr(wdail_module, "make_runner", recording)
+    make = wdail_module.make_streams
+    monkeypatch.setattr(wdail_module, "make_streams", recording)
     return made
 
 
@@ -100,28 +102,38 @@ def two_workers(tmp_path_factory):
     return out
 
 
-def test_stream_lengths_cover_the_rollout():
+def test_stream_lengths_cover_the_rollout_and_workers_take_whole_streams():
     assert stream_lengths(2048, 2) == [1024, 1024]
     assert stream_lengths(10, 3) == [4, 3, 3]
-    with pytest.raises(ValueError, match="--workers must be from 1 to 10"):
+    with pytest.raises(ValueError, match="num_envs must be from 1 to the rollout length 10; got 11"):
         stream_lengths(10, 11)
+    assert worker_blocks(2, 2) == [[0], [1]] and worker_blocks(5, 2) == [[0, 1, 2], [3, 4]]
+    assert worker_blocks(3, 1) == [[0, 1, 2]]
 
 
-def test_two_workers_same_seed_same_run_and_not_the_one_worker_run(tmp_path, two_workers, runners):
-    small_run(tmp_path / "again", workers=2)
-    assert_same(two_workers, tmp_path / "again")
-    assert len(runners) == 1 and len(runners[0].pids) == 2
-    assert not any(alive(p) for p in runners[0].pids)  # closed at the end of the run
-    small_run(tmp_path / "one")
-    assert numbers(tmp_path / "one")[0] != numbers(two_workers)[0]
-    assert json.loads((tmp_path / "again" / "config.json").read_text())["workers"] == 2
-
-
-def test_workers_1_is_the_run_without_the_flag(tmp_path, runners):
-    small_run(tmp_path / "flag", workers=1)
+def test_workers_never_change_the_numbers(tmp_path, two_workers, runners):
+    """For num_envs = 2 (the default): one worker process, two, or none (the main process) give the
+    same run; the processes are gone at the end."""
+    small_run(tmp_path / "one", workers=1)
     small_run(tmp_path / "none")
-    assert_same(tmp_path / "flag", tmp_path / "none")
-    assert all(not hasattr(r, "pids") for r in runners)  # no worker process at all
+    assert_same(two_workers, tmp_path / "one")
+    assert_same(tmp_path / "one", tmp_path / "none")
+    assert not hasattr(runners[0], "pids") and not hasattr(runners[1], "pids")  # no worker process at all
+    small_run(tmp_path / "again", workers=2)
+    assert len(runners) == 3 and len(runners[2].pids) == 2
+    assert not any(alive(p) for p in runners[2].pids)  # closed at the end of the run
+    recorded = json.loads((tmp_path / "again" / "config.json").read_text())
+    assert recorded["workers"] == 2 and recorded["num_envs"] == 2
+
+
+def test_another_num_envs_is_another_run(tmp_path, two_workers):
+    small_run(tmp_path / "single", num_envs=1)
+    assert numbers(tmp_path / "single")[0] != numbers(two_workers)[0]
+    small_run(tmp_path / "three", num_envs=3, workers=2)  # 3 streams over 2 processes
+    small_run(tmp_path / "three_here", num_envs=3)
+    assert_same(tmp_path / "three", tmp_path / "three_here")
+    with pytest.raises(ValueError, match="--workers 3 is more than the 2 rollout streams"):
+        small_run(tmp_path / "refused", workers=3)
 
 
 def test_ctrl_c_then_resume_with_two_workers_is_exact(tmp_path, two_workers, runners):

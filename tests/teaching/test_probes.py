@@ -7,7 +7,7 @@ from wdail_np.teaching.probes import (LoopProbe, action_error, adversary_signals
 from wdail_np.imitation.critic import Critic, Discriminator
 from wdail_np.rl.policy import GaussianPolicy
 from wdail_np.imitation.config import ImitationConfig
-from wdail_np.imitation.wdail import AdversarialImitation
+from wdail_np.imitation.wdail import AdversarialImitation, Hooks, train
 
 ENV = "InvertedPendulum-v5"
 
@@ -98,15 +98,22 @@ def _tiny_cfg(**kw):
                            ppo=dict(rollout_steps=256, minibatch_size=64, epochs=2, norm_reward=True), **kw)
 
 
+def _plain_rows(cfg):
+    """The progress rows and the run of ``train(cfg)`` without a probe."""
+    rows = []
+    return rows, train(cfg, hooks=Hooks(iteration=lambda run, row: rows.append(dict(row))))
+
+
 @pytest.mark.parametrize("algo", ["wdail", "gail"])
 def test_probe_does_not_change_the_run(algo):
-    plain, probed = AdversarialImitation(_tiny_cfg(algo=algo)), AdversarialImitation(_tiny_cfg(algo=algo))
-    probe = LoopProbe(probed)
-    for _ in range(2):
-        r1, r2 = plain.iteration(), probed.iteration()
+    rows, plain = _plain_rows(_tiny_cfg(algo=algo))
+    probe = LoopProbe()
+    probed = train(_tiny_cfg(algo=algo), hooks=probe)
+    assert len(probe.rows) == len(rows) == 3
+    for r1, r2 in zip(rows, probe.rows):
         assert r1["w_estimate"] == r2["w_estimate"] and r1["policy_loss"] == r2["policy_loss"]
-        assert probe.rollout is not None and probe.rollout.obs.shape == (256, 4)
-        assert probe.fit_metrics["w_estimate"] == r2["w_estimate"]
+    assert probe.rollout is not None and probe.rollout.obs.shape == (256, 4)
+    assert probe.fit_metrics["w_estimate"] == probe.rows[-1]["w_estimate"]
     for k, v in plain.agent.policy.params.items():
         np.testing.assert_array_equal(v, probed.agent.policy.params[k])
     for k, v in plain.adversary.params.items():
@@ -122,8 +129,8 @@ def test_probe_does_not_change_the_run(algo):
 def test_run_with_probe_is_the_plain_run():
     cfg = _tiny_cfg(algo="gail")
     out = run_with_probe(cfg, snapshots=(2,), log=None)
-    plain = AdversarialImitation(_tiny_cfg(algo="gail"))
-    rows = [plain.iteration() for _ in range(cfg.iterations)]
+    rows, _ = _plain_rows(_tiny_cfg(algo="gail"))
+    assert len(rows) == cfg.iterations
     assert [r["w_estimate"] for r in out["rows"]] == [r["w_estimate"] for r in rows]
     assert len(out["signals"]) == cfg.iterations and "fit_expert_acc" in out["signals"][0]
     assert set(out["snapshots"]) == {2} and out["snapshots"][2]["D_pi"].shape == (256,)
@@ -132,8 +139,8 @@ def test_run_with_probe_is_the_plain_run():
 
 def test_preview_advantages_matches_what_update_uses():
     tr = AdversarialImitation(_tiny_cfg())
-    rng = tr.rng
-    ro = tr.agent.collect(tr.runner, rng)
+    ro = tr.agent.collect(tr.runner)
+    tr.close()
     rewards = np.linspace(0.0, 2.0, ro.obs.shape[0])
     state = tr.agent.ret_norm.state_dict()
     pv = preview_advantages(tr.agent, ro, rewards)

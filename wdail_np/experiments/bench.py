@@ -9,6 +9,9 @@
    worker processes (``--workers N``, default the machine's cores, at most the run's rollout
    streams ``num_envs``; ``rl.workers``): the same run, stepped by more processes.
 
+3. precision: PPO's learning step with the policy and value nets in float64 (how they train) and in
+   float32, per env step, next to the whole loop's cost per env step.
+
 Prints every rate, its ratio to the raw rate measured in the same run, where the loop's time
 goes, and the machine's load average before and after.
 """
@@ -23,7 +26,8 @@ from ..imitation.config import imitation_ppo, ImitationConfig
 from ..imitation.wdail import Hooks, train
 from ..rl.envs import env_dims, make_env
 from ..rl.ppo import PPO, PPOConfig
-from ..rl.rollout import Streams
+from ..nn.optim import Adam
+from ..rl.rollout import Rollout, Streams
 
 
 def raw_step_rate(env_id: str, steps: int, seed: int = 0) -> float:
@@ -55,6 +59,32 @@ def ppo_step_rate(env_id: str, iterations: int, seed: int = 0) -> float:
         agent.update(ro, ro.env_rewards, rng)
     runner.close()
     return iterations * cfg.rollout_steps / (time.perf_counter() - t)
+
+
+def ppo_update_cost(env_id: str, dtype: str, repeats: int = 3, seed: int = 0) -> float:
+    """Microseconds per env step of PPO's learning step (``PPO.optimise``: K epochs of minibatch
+    Adam steps on one rollout of the authors' size) with the policy and value nets, their Adam
+    and the rollout in ``dtype``: the measurement behind training the policy in float64."""
+    cfg = imitation_ppo()
+    env = make_env(env_id, seed=seed)
+    obs_dim, act_dim = env_dims(env)
+    env.close()
+    rng = np.random.default_rng(seed)
+    agent = PPO(obs_dim, act_dim, cfg, rng, total_iters=repeats + 1)
+    for params in (agent.policy.params, agent.vparams):
+        for k in params:
+            params[k] = params[k].astype(dtype)
+    agent.opt = Adam(agent.all_params(), lr=cfg.lr, eps=cfg.adam_eps)
+    T = cfg.rollout_steps
+    obs = rng.standard_normal((T, obs_dim)).astype(dtype)
+    ro = Rollout(obs, obs, rng.standard_normal((T, act_dim)).astype(dtype), np.zeros(T), np.zeros(T, bool),
+                 np.zeros(T, bool), obs_n=obs, next_obs_n=obs)
+    old = agent.theta_old(ro)
+    adv, returns = rng.standard_normal(T).astype(dtype), rng.standard_normal(T).astype(dtype)
+    t = time.perf_counter()
+    for _ in range(repeats):
+        agent.optimise(ro, old, adv, returns, rng)
+    return 1e6 * (time.perf_counter() - t) / (repeats * T)
 
 
 class _Marks(Hooks):
@@ -105,6 +135,7 @@ def bench(env_id: str = "Hopper-v5", iterations: int = 5, raw_steps: int = 20_00
     raw = raw_step_rate(env_id, raw_steps, seed)
     ppo = ppo_step_rate(env_id, iterations, seed)
     loops = [wdail_step_rate(env_id, iterations, seed, warmup, n) for n in range(1, workers + 1)]
+    precision = {dtype: ppo_update_cost(env_id, dtype) for dtype in ("float64", "float32")}
     raw_after = raw_step_rate(env_id, raw_steps, seed)  # the machine's load can change: measure twice
     raw = max(raw, raw_after)
     for r in loops:
@@ -114,7 +145,8 @@ def bench(env_id: str = "Hopper-v5", iterations: int = 5, raw_steps: int = 20_00
            "ppo_ratio": ppo / raw, "wdail_env_steps_per_second": one["env_steps_per_second"],
            "ratio": one["ratio"], "iterations": iterations, "steps": one["steps"], "wall_seconds": one["wall_seconds"],
            "breakdown_seconds": one["breakdown_seconds"], "breakdown_share": one["breakdown_share"],
-           "us_per_env_step": one["us_per_env_step"], "by_workers": loops, "cpu_count": os.cpu_count(),
+           "us_per_env_step": one["us_per_env_step"], "by_workers": loops,
+           "ppo_update_us_per_env_step": precision, "cpu_count": os.cpu_count(),
            "load_average_before": load_before, "load_average_after": load_average()}
     return out
 
@@ -130,6 +162,9 @@ def bench_main(env_id: str = "Hopper-v5", iterations: int = 5, log=print, worker
             f"(ratio {loop['ratio']:.2f})")
         for k, v in loop["breakdown_seconds"].items():
             log(f"  {k:8s} {v:6.2f} s  {100 * loop['breakdown_share'][k]:5.1f} %  {loop['us_per_env_step'][k]:6.1f} us/step")
+    p = r["ppo_update_us_per_env_step"]
+    log(f"{env_id}: PPO's learning step, policy and value nets in float64 {p['float64']:.1f} us/env step, in float32 "
+        f"{p['float32']:.1f} (the loop: {1e6 / r['wdail_env_steps_per_second']:.0f} us/env step)")
     log(f"load average (1, 5, 15 min) before {r['load_average_before']}, after {r['load_average_after']} "
         f"on {r['cpu_count']} cores: other work on the machine slows every rate")
     return r

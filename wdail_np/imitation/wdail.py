@@ -156,7 +156,13 @@ class Hooks:
     """What wraps a run from outside, called by ``train``: ``started(run)`` once the run is built
     (a resumed run's checkpoint is loaded into it here), ``iteration(run, row)`` after each
     iteration (progress.csv, policy.npz, checkpoints, Ctrl-C: ``rl.training.Checkpoints``).
-    These do nothing."""
+    ``Hooks(started=f, iteration=g)`` calls the functions given; the others do nothing."""
+
+    def __init__(self, started=None, iteration=None):
+        if started is not None:
+            self.started = started
+        if iteration is not None:
+            self.iteration = iteration
 
     def started(self, run) -> None:
         pass

@@ -279,7 +279,8 @@ class Checkpoints:
         except WorkerError as e:  # a rollout worker died: the run stops, the checkpoint resumes
             if self.run is None:
                 raise
-            raise WorkerError(f"{e}; the run stops: {kept()}; resume with: {self.resume_command}") from None
+            raise WorkerError(f"{e}; the run stops: the last checkpoint (iteration {self.last}) is {self.path}; "
+                              f"resume with: {self.resume_command}") from None
         except KeyboardInterrupt:
             done = self.run.iterations_done if self.run is not None else 0
             raise TrainingInterrupted(f"stopped at once ({done} of {self.iterations} iterations done); {kept()}; "

@@ -272,3 +272,18 @@ def run_with_probe(cfg, snapshots=(), log=None, log_every: int = 10) -> dict:
     run = train(cfg, hooks=probe)
     return {"trainer": run, "rows": probe.rows, "signals": probe.signals_seen, "snapshots": probe.snaps,
             "seconds": time.time() - probe.t0}
+
+
+def thinned_log(every: int = 10, log=print):
+    """A ``log`` for ``train_main``: prints every line except the per-iteration progress lines
+    (those starting with "it "), of which it prints the first and every ``every``-th."""
+    count = {"n": 0}
+
+    def _log(line: str) -> None:
+        if line.startswith("it "):
+            count["n"] += 1
+            if count["n"] != 1 and count["n"] % every:
+                return
+        log(line)
+
+    return _log
