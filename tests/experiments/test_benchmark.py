@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 
 from wdail_np.experiments import benchmark as B
-from wdail_np.imitation.config import DEFAULT_OBS_NORM
+from wdail_np.imitation.config import DEFAULT_OBS_NORM, ImitationConfig
 from wdail_np.rl.files import read_csv, write_csv, write_json
 
 from test_results_io import fake_run as _fake_run  # the results tests' fake run folders (same folder, on sys.path)
 
 
-TODAY = {"reward_input": "standardized", "leave_out_weak": 0.5, "obs_norm": DEFAULT_OBS_NORM}
+TODAY = {"reward_input": "standardized", "leave_out_weak": 0.5, "obs_norm": DEFAULT_OBS_NORM,
+         "num_envs": ImitationConfig().num_envs}
 FROZEN = {"obs_norm": "frozen"}  # --obs-norm frozen, the previous default (the candidates pin it)
 LEGACY_FROZEN = {"obs_norm": None, "critic_norm_expert": False}  # the same, recorded before obs_norm existed
 
@@ -185,7 +186,8 @@ def test_the_former_default_is_read_from_its_own_folder_and_leaves_the_default(r
 def test_a_run_from_before_leave_out_weak_counts_where_the_rule_keeps_the_same_picks(tmp_path, picked, counts):
     out = os.path.join(str(tmp_path / "results"), B.FOLDER)
     folder = _fake_run(out, "Hopper-v5", "wdail", "exp", 4, 0, [0.5, 0.9],
-                       settings={"reward_input": "standardized", "critic_norm_expert": True})  # before obs_norm
+                       settings={"reward_input": "standardized", "critic_norm_expert": True,  # before obs_norm
+                                 "num_envs": ImitationConfig().num_envs})
     if picked is not None:
         with open(os.path.join(folder, "summary.json")) as f:
             s = json.load(f)

@@ -283,5 +283,7 @@ class Checkpoints:
                               f"resume with: {self.resume_command}") from None
         except KeyboardInterrupt:
             done = self.run.iterations_done if self.run is not None else 0
-            raise TrainingInterrupted(f"stopped at once ({done} of {self.iterations} iterations done); {kept()}; "
+            where = (f"the last checkpoint (iteration {self.last}) is {self.path}" if self.last is not None
+                     else "no checkpoint was written")
+            raise TrainingInterrupted(f"stopped at once ({done} of {self.iterations} iterations done); {where}; "
                                       f"resume with: {self.resume_command}") from None
