@@ -1,8 +1,8 @@
 """The package's layers, read from the source with ``ast``: imports point one way, no cycles, and
 imports inside functions only for the optional heavy libraries.
 
-    nn  <-  rl  <-  imitation  <-  experiments  <-  cli  <-  __main__
-                      teaching (may use every layer but cli)
+    io  <-  nn  <-  rl  <-  imitation  <-  checks  <-  experiments  <-  cli  <-  __main__
+                                  teaching (may use every layer but cli)
 
 ``nn`` knows nothing of environments (no gymnasium, no mujoco); nothing imports ``cli``.
 """
@@ -15,9 +15,10 @@ ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "wdail_np"
 
 # rank of each layer: a module may import modules of its own rank or lower
-RANK = {"nn": 0, "rl": 1, "imitation": 2, "experiments": 3, "teaching": 4, "cli": 5, "__main__": 6}
+RANK = {"io": 0, "nn": 1, "rl": 2, "imitation": 3, "checks": 4, "experiments": 5, "teaching": 6, "cli": 7,
+        "__main__": 8}
 # imports allowed inside functions: optional or heavy, loaded only when a figure or a frame is made
-LAZY_OK = ("matplotlib", "mujoco", "PIL", "gymnasium", "wdail_np.rl.render",
+LAZY_OK = ("matplotlib", "mujoco", "PIL", "gymnasium", "wdail_np.experiments.render",
            "nbformat", "nbclient", "jupyter_client")  # the notebook machinery: only the chapter timer runs kernels
 
 
@@ -220,3 +221,14 @@ def test_pyproject_installs_every_subpackage():
     # the check fails on the old configuration
     old = '[tool.setuptools]\npackages = ["wdail_np"]\n'
     assert [s for s in subpackages if not _packaged(old, s)] == subpackages[1:]
+
+
+def test_the_learning_core_is_small_enough_to_read():
+    """The learning core (``nn``, ``rl``, ``imitation``) is at most 4,000 lines and no module of it
+    over 300: what does not learn (files, gradient checks, renders, the experts' recorder, the
+    commands) lives in the layers around it."""
+    sizes = {str(p.relative_to(ROOT)): len(p.read_text(encoding="utf-8").splitlines())
+             for layer in ("nn", "rl", "imitation") for p in (PKG / layer).glob("*.py")}
+    assert sum(sizes.values()) <= 4000, f"the learning core has {sum(sizes.values())} lines"
+    big = {k: v for k, v in sizes.items() if v > 300}
+    assert not big, f"modules of the learning core over 300 lines: {big}"

@@ -215,7 +215,7 @@ def test_the_demo_without_matplotlib_and_pillow_says_what_to_install(tmp_path, w
     monkeypatch.setattr(E, "plot_main", lambda *a: __import__("matplotlib"))
     monkeypatch.setattr(E, "load_policy", lambda *a: (None, {}))
     import numpy as np
-    from wdail_np.rl import render
+    from wdail_np.experiments import render
     monkeypatch.setattr(render, "rollout_frames", lambda *a, **kw: (np.zeros((2, 4, 4, 3), np.uint8), None))
     without("matplotlib", "PIL")
     lines = []

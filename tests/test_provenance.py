@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 
 from wdail_np.experiments.provenance import code_commit, demo_record, file_sha256
-from wdail_np.rl.files import PACKAGE_DIR, portable_path
+from wdail_np.io.files import PACKAGE_DIR, portable_path
 
 ROOT = Path(__file__).resolve().parents[1]
 HAS_GIT = shutil.which("git") is not None
@@ -305,7 +305,7 @@ def test_a_wdail_run_records_the_shipped_file_and_its_checkpoint_agrees(tmp_path
 
 @pytest.mark.slow
 def test_an_expert_file_records_its_command_without_a_machine_path(tmp_path):
-    from wdail_np.imitation.experts import expert_main
+    from wdail_np.experiments.experts import expert_main
     out = tmp_path / "deep" / "pendulum.npz"
     out.parent.mkdir()
     expert_main("InvertedPendulum-v5", 512, 0, str(out), episodes=1, log=lambda *_: None,

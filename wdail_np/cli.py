@@ -1,5 +1,5 @@
 """Command line: ``python -m wdail_np <command> ...``. Each command lives in its own module
-(``experiments`` and ``imitation.experts``); this file only parses arguments and dispatches."""
+(``experiments`` and ``experiments.experts``); this file only parses arguments and dispatches."""
 from __future__ import annotations
 
 import argparse
@@ -22,8 +22,8 @@ from .experiments.train import DEFAULT_CHECKPOINT_EVERY, train_main, TrainingInt
 from .imitation.config import ALGOS, DEFAULT_OBS_NORM, ImitationConfig, OBS_NORMS
 from .imitation.adversary_losses import CRITIC_LOSSES
 from .imitation.rewards import REWARD_INPUTS
-from .imitation.experts import expert_main
-from .rl.files import write_json
+from .experiments.experts import expert_main
+from .io.files import write_json
 from .experiments.overrides import guarded
 from .teaching.homework.gradebook import grade_class
 from .teaching.homework.sandbox import DEFAULT_TIMEOUT

@@ -10,7 +10,7 @@ import pytest
 
 from wdail_np.experiments import benchmark as B
 from wdail_np.imitation.config import DEFAULT_OBS_NORM, ImitationConfig
-from wdail_np.rl.files import read_csv, write_csv, write_json
+from wdail_np.io.files import read_csv, write_csv, write_json
 
 from test_results_io import fake_run as _fake_run  # the results tests' fake run folders (same folder, on sys.path)
 

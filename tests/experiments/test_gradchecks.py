@@ -3,7 +3,7 @@ registered check (numerical core, critic, PPO) passes, and a check's rows name e
 import numpy as np
 
 from wdail_np.experiments.gradchecks import CHECKS, run_all
-from wdail_np.nn.gradcheck import TOLERANCE
+from wdail_np.checks.gradcheck import TOLERANCE
 
 
 def test_every_registered_gradient_check_passes():
@@ -19,7 +19,7 @@ def test_every_registered_gradient_check_passes():
 
 def test_a_check_that_forgets_a_parameter_fails():
     """check_gradients compares every parameter it is given: a gradient left out is inf, a FAIL."""
-    from wdail_np.nn.gradcheck import check_gradients
+    from wdail_np.checks.gradcheck import check_gradients
     x = np.array([1.0, 2.0])
     y = np.array([0.5])
     errs = check_gradients(lambda: float(np.sum(x ** 2) + 3 * y[0]), {"x": x, "y": y}, {"x": 2 * x})

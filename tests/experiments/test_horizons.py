@@ -43,7 +43,7 @@ def test_evaluate_runs_reproduces_the_training_evaluation(tmp_path):
 
 
 def test_summary_and_figure_from_the_csv_round_trip(tmp_path):
-    from wdail_np.rl.files import read_csv, write_csv
+    from wdail_np.io.files import read_csv, write_csv
     rows = [{"run": "random policy", "algo": "random", "reward_shape": None, "trained_fixed_horizon": None,
              "critic_loss": None, "seed": None, "score_term": 0.0, "score_fh": 0.0, "healthy_fraction": 0.02,
              "first_unhealthy": 17.0}]

@@ -14,9 +14,10 @@ from wdail_np.experiments.results import observation_views
 from wdail_np.experiments.sweep import command_line, grid, grid_settings, sweep_main
 from wdail_np.experiments.train import train_main
 from wdail_np.imitation.config import DEFAULT_OBS_NORM, expert_obs_count, ImitationConfig, OBS_NORMS
-from wdail_np.imitation.wdail import Hooks, train
+from wdail_np.imitation.wdail import train
+from wdail_np.rl.training import Hooks
 from wdail_np.rl.ppo import PPOConfig
-from wdail_np.rl.training import load_checkpoint
+from wdail_np.io.checkpoint import load_checkpoint
 
 
 def test_each_name_is_one_field_that_reads_back_from_a_record_old_or_new():

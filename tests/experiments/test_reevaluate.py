@@ -10,8 +10,9 @@ import pytest
 from wdail_np.experiments import reevaluate as RV
 from wdail_np.imitation.demos import load_demos, shipped_demos_path
 from wdail_np.rl.evaluation import evaluate_policy, normalized_score
-from wdail_np.rl.files import read_json, write_json
-from wdail_np.rl.policy import GaussianPolicy, policy_from_arrays, read_npz
+from wdail_np.io.files import read_json, write_json
+from wdail_np.rl.policy import GaussianPolicy, policy_from_arrays
+from wdail_np.io.files import read_npz
 
 ENV = "InvertedPendulum-v5"
 

@@ -26,13 +26,15 @@ from wdail_np.imitation.demos import DATA_DIR, DemoError, Demos, load_demos, rea
 from wdail_np.rl.envs import make_env
 from wdail_np.rl.ppo import PPO, PPOConfig
 from wdail_np.imitation.rewards import SHAPES
-from wdail_np.rl.files import read_csv
+from wdail_np.io.files import read_csv
 from wdail_np.experiments.resume import resume_run
 from wdail_np.experiments.run_files import CHECKPOINT
 from wdail_np.experiments.train import train_main
-from wdail_np.rl.training import WALL_CLOCK_COLUMNS, TrainingInterrupted, load_checkpoint, save_checkpoint
+from wdail_np.rl.training import WALL_CLOCK_COLUMNS, TrainingInterrupted
+from wdail_np.io.checkpoint import load_checkpoint, save_checkpoint
 from wdail_np.imitation.config import ImitationConfig
-from wdail_np.imitation.wdail import AdversarialImitation, Hooks, train
+from wdail_np.imitation.wdail import AdversarialImitation, train
+from wdail_np.rl.training import Hooks
 
 # one pytest-xdist worker runs this whole file, so its module-scoped runs are made once
 pytestmark = pytest.mark.xdist_group("test_reliability")

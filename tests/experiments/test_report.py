@@ -35,7 +35,7 @@ def test_report_splits_the_two_losses(tmp_path):
         fake_run(e3, "Hopper-v5", "wdail", "linear", 4, s, [0.0], critic_loss="tanh_wd")
         fake_run(e3, "Hopper-v5", "wdail", "linear", 4, s, [0.7], fh=True, critic_loss="tanh_wd")
     from test_results_io import horizon_row
-    from wdail_np.rl.files import write_csv
+    from wdail_np.io.files import write_csv
     write_csv(os.path.join(e3, "horizons.csv"), [horizon_row("linear", fh, s, 0.0 + 0.02 * fh, 0.1 + 0.6 * fh)
                                                  for s in (0, 1) for fh in (0, 1)])
     # the paper's loss, in its own folder: exp fails on Hopper

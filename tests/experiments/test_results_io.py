@@ -16,7 +16,7 @@ from wdail_np.experiments import results as R  # noqa: E402
 from wdail_np.experiments import grids as G  # noqa: E402
 from wdail_np.experiments import figures as F  # noqa: E402
 from wdail_np.cli import build_parser  # noqa: E402
-from wdail_np.rl.files import write_csv, write_json  # noqa: E402
+from wdail_np.io.files import write_csv, write_json  # noqa: E402
 from wdail_np.experiments.provenance import shipped_sha256  # noqa: E402
 from wdail_np.experiments.sweep import grid, run_name  # noqa: E402
 

@@ -6,7 +6,7 @@ import pytest
 
 from wdail_np.experiments.weak_pick import baselines_arrays, main, weak_pick_file
 from wdail_np.imitation.demos import load_demos
-from wdail_np.rl.policy import read_npz
+from wdail_np.io.files import read_npz
 
 
 def test_weak_pick_file_holds_three_expert_episodes_and_one_weak_one(tmp_path):

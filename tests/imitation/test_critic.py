@@ -6,11 +6,11 @@ Every gradient test runs in float64 with tanh at random non-trivial parameters
 import numpy as np
 import pytest
 
-from wdail_np.nn.checks import random_params
+from wdail_np.checks.nn import random_params
 from wdail_np.imitation.adversary_losses import gail_loss, wgan_gp_loss
 from wdail_np.imitation.critic import Critic, Discriminator, interpolate, pair_batches, sample_rows
 from wdail_np.imitation.double_backprop import gradient_penalty, input_gradient, input_gradient_backward
-from wdail_np.nn.gradcheck import TOLERANCE, check_gradients, numerical_gradient, rel_error
+from wdail_np.checks.gradcheck import TOLERANCE, check_gradients, numerical_gradient, rel_error
 from wdail_np.nn.mlp import MLP
 from wdail_np.teaching.toy import sample_gaussian, train_steps, wasserstein1_1d
 from wdail_np.teaching.homework.mistakes import without_second_derivative
@@ -316,8 +316,8 @@ def test_float32_critic_stays_float32_and_matches_float64():
 def test_tanh_wd_loss_matches_finite_differences_and_is_bounded():
     """The authors' variant: tanh(D) in the Wasserstein term; penalty and reward on raw D."""
     from wdail_np.imitation.critic import Critic
-    from wdail_np.imitation.critic_checks import check_critic_loss_tanh_wd
-    from wdail_np.nn.gradcheck import TOLERANCE
+    from wdail_np.checks.critic import check_critic_loss_tanh_wd
+    from wdail_np.checks.gradcheck import TOLERANCE
     errs = check_critic_loss_tanh_wd(np.random.default_rng(0))
     assert max(errs.values()) <= TOLERANCE, errs
     rng = np.random.default_rng(1)

@@ -3,7 +3,8 @@ the iteration count; off by default (the critic keeps ``critic_lr``)."""
 import pytest
 
 from wdail_np.imitation.config import ImitationConfig
-from wdail_np.imitation.wdail import Hooks, train
+from wdail_np.imitation.wdail import train
+from wdail_np.rl.training import Hooks
 
 SMALL = dict(env_id="InvertedPendulum-v5", steps=4 * 256, warmup_iters=1, warmup_epochs=1, critic_epochs=1,
              eval_every=10**6, eval_episodes=1, ppo=dict(rollout_steps=256, minibatch_size=64, epochs=1, norm_reward=True))

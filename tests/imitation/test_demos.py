@@ -4,7 +4,7 @@ import os
 
 import numpy as np
 
-from wdail_np.imitation.experts import RECORD_SEED_OFFSET
+from wdail_np.experiments.experts import RECORD_SEED_OFFSET
 import pytest
 
 from wdail_np.imitation.demo_file import save_demos

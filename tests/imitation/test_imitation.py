@@ -9,7 +9,8 @@ import pytest
 
 from wdail_np.experiments.train import train_main
 from wdail_np.imitation.config import expert_obs_count, ImitationConfig
-from wdail_np.imitation.wdail import AdversarialImitation, Hooks, train
+from wdail_np.imitation.wdail import AdversarialImitation, train
+from wdail_np.rl.training import Hooks
 
 ENV = "InvertedPendulum-v5"
 SUMMARY_KEYS = {"algo", "env", "reward_shape", "num_trajs", "seed", "env_steps", "wall_seconds", "steps_per_second",
@@ -145,7 +146,7 @@ def test_expert_states_go_through_the_learners_normaliser(critic_expert):
 def test_demo_writes_curve_gif_and_summary(tmp_path):
     """The README's main job, at a tiny budget: every output it promises."""
     from wdail_np.experiments.evaluate_plot_demo import demo_main
-    from wdail_np.rl.render import rendering_available
+    from wdail_np.experiments.render import rendering_available
     lines = []
     s = demo_main(out=str(tmp_path / "demo"), steps=4096, log=lines.append, gif_steps=20)  # two workers (DEMO_WORKERS)
     for f in ("learning_curve.png", "policy.npz", "progress.csv", "summary.json", "config.json"):
@@ -161,7 +162,7 @@ def test_demo_writes_curve_gif_and_summary(tmp_path):
 def test_evaluate_gif(tmp_path):
     from wdail_np.experiments.evaluate_plot_demo import evaluate_main
     from wdail_np.rl.policy import GaussianPolicy
-    from wdail_np.rl.render import rendering_available
+    from wdail_np.experiments.render import rendering_available
     if not rendering_available()[0]:
         pytest.skip(f"no renderer: {rendering_available()[1]}")
     pol = GaussianPolicy(4, 1, (8,), rng=np.random.default_rng(0))

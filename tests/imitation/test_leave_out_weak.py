@@ -13,7 +13,8 @@ from wdail_np.experiments.records import config_from_record, LEGACY
 from wdail_np.imitation.config import ImitationConfig
 from wdail_np.imitation.demos import (Demos, LEAVE_OUT_WEAK, leave_out_weak, load_demos, read_demo_file,
                                       shipped_demos_path, spread_warning, weak_picks, with_random_return)
-from wdail_np.imitation.wdail import AdversarialImitation, demos_from_state
+from wdail_np.imitation.wdail import AdversarialImitation
+from wdail_np.imitation.demos import demos_from_state
 
 
 @pytest.mark.parametrize("returns, random, ratio, weak", [

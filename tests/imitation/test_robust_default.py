@@ -9,11 +9,12 @@ from wdail_np.experiments.run_files import is_new_best
 from wdail_np.experiments.train import train_main
 from wdail_np.experiments.weak_pick import baselines_arrays, shipped_episodes
 from wdail_np.imitation.demos import load_demos, shipped_demos_path, spread_warning
-from wdail_np.imitation.experts import QUALITY_FRAC, consistent_episodes, expert_main, expert_quality
+from wdail_np.experiments.experts import QUALITY_FRAC, consistent_episodes, expert_main, expert_quality
 from wdail_np.imitation.rewards import compute_reward, REWARD_INPUTS, reward_input
 from wdail_np.experiments.records import config_from_record, LEGACY
 from wdail_np.imitation.config import ImitationConfig
-from wdail_np.rl.policy import load_policy, read_npz
+from wdail_np.rl.policy import load_policy
+from wdail_np.io.files import read_npz
 
 quiet = dict(log=lambda s: None)
 

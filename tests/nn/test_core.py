@@ -9,10 +9,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from wdail_np.nn import checks
+from wdail_np.checks import nn as checks
 from wdail_np.experiments.gradchecks import gradcheck_main
 from wdail_np.nn import distributions as dist
-from wdail_np.nn.gradcheck import TOLERANCE, check_gradients, numerical_gradient, numerical_vjp, rel_error
+from wdail_np.checks.gradcheck import TOLERANCE, check_gradients, numerical_gradient, numerical_vjp, rel_error
 from wdail_np.nn.layers import ACTIVATIONS, activation_backward, activation_forward, linear_backward, linear_forward
 from wdail_np.nn.losses import bce_with_logits, mse_loss
 from wdail_np.nn.mlp import MLP, orthogonal

@@ -5,9 +5,9 @@ import pytest
 
 from wdail_np.rl.rollout import Runner, Streams, gae
 from wdail_np.rl.envs import make_env
-from wdail_np.nn.gradcheck import TOLERANCE
+from wdail_np.checks.gradcheck import TOLERANCE
 from wdail_np.rl.ppo import PPO, PPOConfig, ppo_loss_and_grads
-from wdail_np.rl.ppo_checks import _check, ppo_problem
+from wdail_np.checks.ppo import _check, ppo_problem
 
 
 @pytest.mark.parametrize("clip_value_loss", [True, False])

@@ -19,9 +19,10 @@ from wdail_np.experiments.resume import resume_run
 from wdail_np.experiments.run_files import CHECKPOINT
 from wdail_np.experiments.train import train_main
 from wdail_np.imitation import wdail as wdail_module
-from wdail_np.rl.files import read_csv
+from wdail_np.io.files import read_csv
 from wdail_np.rl.ppo import PPOConfig
-from wdail_np.rl.training import load_checkpoint, TrainingInterrupted, WALL_CLOCK_COLUMNS
+from wdail_np.rl.training import TrainingInterrupted, WALL_CLOCK_COLUMNS
+from wdail_np.io.checkpoint import load_checkpoint
 from wdail_np.rl.rollout import stream_lengths
 from wdail_np.rl.workers import worker_blocks, WorkerError
 

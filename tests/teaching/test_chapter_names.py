@@ -114,10 +114,10 @@ def test_every_wdail_np_name_in_the_course_exists(path):
 def test_the_check_catches_a_stale_name():
     assert unknown_names("see `analysis.nearest_distances` and `runlog.read_csv`") == [
         "analysis.nearest_distances", "runlog.read_csv"]
-    assert unknown_names("`probes.no_such_thing`, wdail_np.rl.files.nope, python -m wdail_np fly") == [
-        "probes.no_such_thing", "python -m wdail_np fly", "wdail_np.rl.files.nope"]
+    assert unknown_names("`probes.no_such_thing`, wdail_np.io.files.nope, python -m wdail_np fly") == [
+        "probes.no_such_thing", "python -m wdail_np fly", "wdail_np.io.files.nope"]
     assert unknown_names("from wdail_np.teaching.probes import auc, nearest\n") == ["from wdail_np.teaching.probes import nearest"]
-    assert not unknown_names("`probes.auc`, wdail_np.rl.files.read_csv, `imitation.demos.leave_out_weak`, "
+    assert not unknown_names("`probes.auc`, wdail_np.io.files.read_csv, `imitation.demos.leave_out_weak`, "
                              "python -m wdail_np grade, python -m wdail_np.teaching.chapter_times")
 
 

@@ -12,7 +12,7 @@ import pytest
 
 from wdail_np.imitation.bc import bc_loss_and_grads
 from wdail_np.imitation.demos import shipped_demos_path
-from wdail_np.nn.checks import random_params
+from wdail_np.checks.nn import random_params
 from wdail_np.nn.mlp import MLP
 from wdail_np.rl.policy import GaussianPolicy
 from wdail_np.teaching.exercises import EXERCISES, ExerciseError, exercise_report, grade_exercise

@@ -237,7 +237,7 @@ def _spies(names):
 
 
 def _rows(out):
-    from wdail_np.rl.files import read_csv
+    from wdail_np.io.files import read_csv
     from wdail_np.rl.training import WALL_CLOCK_COLUMNS
     return [{k: repr(v) for k, v in r.items() if k not in WALL_CLOCK_COLUMNS}  # repr: nan equals nan
             for r in read_csv(str(out / "progress.csv"))]

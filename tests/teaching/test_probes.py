@@ -7,7 +7,8 @@ from wdail_np.teaching.probes import (LoopProbe, action_error, adversary_signals
 from wdail_np.imitation.critic import Critic, Discriminator
 from wdail_np.rl.policy import GaussianPolicy
 from wdail_np.imitation.config import ImitationConfig
-from wdail_np.imitation.wdail import AdversarialImitation, Hooks, train
+from wdail_np.imitation.wdail import AdversarialImitation, train
+from wdail_np.rl.training import Hooks
 
 ENV = "InvertedPendulum-v5"
 

@@ -23,7 +23,8 @@ import time
 import numpy as np
 
 from ..imitation.config import imitation_ppo, ImitationConfig
-from ..imitation.wdail import Hooks, train
+from ..imitation.wdail import train
+from ..rl.training import Hooks
 from ..rl.envs import env_dims, make_env
 from ..rl.ppo import PPO, PPOConfig
 from ..nn.optim import Adam

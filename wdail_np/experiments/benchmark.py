@@ -22,7 +22,7 @@ import numpy as np
 
 from ..imitation.config import ImitationConfig
 from ..imitation.demos import weak_picks
-from ..rl.files import portable_path, read_json, write_json
+from ..io.files import portable_path, read_json, write_json
 from .comparison import claims_text, compare, comparison_table, plot_comparison
 from .grids import RESULTS_DIR, sweep_command, TASKS
 from .provenance import check_report_target

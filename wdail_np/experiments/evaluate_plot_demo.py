@@ -7,9 +7,10 @@ import sys
 
 from ..imitation.demos import DemoError, load_demos, shipped_demos_path
 from ..rl.envs import make_env
-from ..rl.limits import check_int, check_seed, MAX_EPISODES
+from ..io.limits import check_int, check_seed, MAX_EPISODES
 from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score
-from ..rl.policy import check_policy_dims, load_policy, policy_from_arrays, read_npz
+from ..rl.policy import check_policy_dims, load_policy, policy_from_arrays
+from ..io.files import read_npz
 from .plotting import plot_runs
 from .results import curve, load_run
 from .train import train_main
@@ -85,7 +86,7 @@ def evaluate_main(policy_path: str, episodes: int = 10, seed: int = 10_000, gif:
     except (FileNotFoundError, DemoError):
         pass
     if gif:
-        from ..rl.render import rollout_frames, save_gif
+        from .render import rollout_frames, save_gif
         frames, _ = rollout_frames(env_id, pol, steps=300, seed=seed)
         save_gif(frames, gif)
         out["gif"] = gif
@@ -123,7 +124,7 @@ def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, ov
         png = None
     gif = os.path.join(out, "policy.gif")
     try:
-        from ..rl.render import rollout_frames, save_gif
+        from .render import rollout_frames, save_gif
         pol, _ = load_policy(os.path.join(out, "policy.npz"))
         frames, _ = rollout_frames(DEMO_ENV, pol, steps=gif_steps, seed=seed + EVAL_SEED_OFFSET)
         save_gif(frames, gif)

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..imitation import critic_checks
-from ..nn import checks as nn_checks
-from ..nn.gradcheck import TOLERANCE
-from ..rl import ppo_checks
+from ..checks import critic as critic_checks
+from ..checks import nn as nn_checks
+from ..checks.gradcheck import TOLERANCE
+from ..checks import ppo as ppo_checks
 
 CHECKS = nn_checks.CHECKS + critic_checks.CHECKS + ppo_checks.CHECKS
 

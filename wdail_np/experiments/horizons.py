@@ -34,7 +34,7 @@ import numpy as np
 from ..imitation.demos import load_demos, shipped_demos_path
 from ..rl.envs import clip_action, make_env
 from ..rl.evaluation import EVAL_SEED_OFFSET, normalized_score
-from ..rl.files import read_csv, write_csv
+from ..io.files import read_csv, write_csv
 from ..rl.policy import load_policy
 from . import grids as G, results as R
 from .provenance import check_report_target

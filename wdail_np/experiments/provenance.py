@@ -3,7 +3,7 @@
 A run record (``config.json``, ``sweep_commands.json``, a demo file's ``meta``) must mean the same
 on any machine, so it never holds an absolute path:
 
-- ``portable_path(path)`` (from ``rl.files``, so the expert's recorder can use it too): a path
+- ``portable_path(path)`` (from ``io.files``, so the expert's recorder can use it too): a path
   inside the repository, relative to its root
   (``wdail_np/data/Hopper-v5.npz``, the shipped file of a task); any other path by its file name
   only (``my_expert.npz``), since the folder it sat in exists only on that machine.
@@ -38,7 +38,7 @@ import subprocess
 from pathlib import Path
 
 from ..imitation.demos import shipped_demos_path
-from ..rl.files import PACKAGE_DIR, portable_path, REPO_ROOT
+from ..io.files import PACKAGE_DIR, portable_path, REPO_ROOT
 
 DIRTY = "-dirty"
 _ARCHIVED_COMMIT = "$Format:%H$"  # git archive replaces this with the commit (export-subst)

@@ -37,11 +37,12 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from ..imitation.experts import RECORD_SEED_OFFSET
+from .experts import RECORD_SEED_OFFSET
 from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score, RANDOM_BASELINE_SEED
-from ..rl.files import portable_path, read_json, write_json
-from ..rl.limits import check_int
-from ..rl.policy import load_policy, read_npz
+from ..io.files import portable_path, read_json, write_json
+from ..io.limits import check_int
+from ..rl.policy import load_policy
+from ..io.files import read_npz
 from .provenance import file_sha256
 from .run_files import BEST_POLICY
 from .weak_pick import WEAK_SEED_OFFSET

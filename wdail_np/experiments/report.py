@@ -31,7 +31,7 @@ from __future__ import annotations
 import os
 import re
 
-from ..rl.files import write_text_atomic
+from ..io.files import write_text_atomic
 from . import claims as C, figures as F, grids as G, horizons as H, results as R
 from .plotting import plot_runs
 from .provenance import check_report_target

@@ -26,8 +26,9 @@ import numpy as np
 
 from ..imitation.rewards import PAPER_SHAPES, SHAPES
 from ..imitation.config import ALGOS
-from ..imitation.wdail import AdversarialImitation, critic_normalizer
-from ..rl.files import read_csv, read_json
+from ..imitation.wdail import AdversarialImitation
+from ..imitation.critic import critic_normalizer
+from ..io.files import read_csv, read_json
 from ..rl.policy import load_policy
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS
 from .provenance import recorded_demo_file, shipped_sha256

@@ -13,8 +13,8 @@ import os
 
 from ..imitation.bc import BCConfig
 from ..imitation.config import ImitationConfig
-from ..rl.files import read_json
-from ..rl.training import load_checkpoint
+from ..io.files import read_json
+from ..io.checkpoint import load_checkpoint
 from .provenance import file_sha256, recorded_demo_file
 from .records import config_from_record, LEGACY, recorded_obs_norm
 from .runfolder import existing_run, RunExistsError

@@ -11,8 +11,8 @@ import shlex
 import numpy as np
 
 from ..imitation.demos import spread_warning
-from ..rl.files import fmt_line, write_json
-from ..rl.policy import read_npz
+from ..io.files import fmt_line, write_json
+from ..io.files import read_npz
 
 CHECKPOINT = "checkpoint.npz"
 BEST_POLICY = "policy_best.npz"

@@ -29,7 +29,7 @@ import tempfile
 import time
 from contextlib import contextmanager
 
-from ..rl.files import read_json, remove_stale_temporaries, write_json
+from ..io.files import read_json, remove_stale_temporaries, write_json
 
 LOCK = ".wdail_np.lock"
 STAGE_PREFIX = ".wdail_np.new-"

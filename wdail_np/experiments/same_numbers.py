@@ -40,8 +40,8 @@ import tempfile
 
 import numpy as np
 
-from ..rl.files import read_csv
-from ..rl.policy import save_npz_atomic
+from ..io.files import read_csv
+from ..io.files import save_npz_atomic
 from .train import train_main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

@@ -32,8 +32,8 @@ import time
 
 from .. import __version__
 from ..imitation.config import default_subsample, OBS_NORMS
-from ..rl.limits import check_choice, check_int, MAX_WORKERS
-from ..rl.files import portable_path, read_json, write_csv, write_json
+from ..io.limits import check_choice, check_int, MAX_WORKERS
+from ..io.files import portable_path, read_json, write_csv, write_json
 from .provenance import code_commit, shipped_sha256
 from .resume import saved_setting
 from .run_files import CHECKPOINT

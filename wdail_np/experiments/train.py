@@ -45,13 +45,15 @@ from ..imitation.bc import BCConfig, train_bc
 from ..imitation.demos import LEAVE_OUT_WEAK, leave_out_weak, load_demos, shipped_demos_path, with_random_return
 from ..imitation.rewards import SHAPES
 from ..imitation.config import ALGOS, check_leave_out_weak, default_subsample, imitation_ppo, ImitationConfig
-from ..imitation.wdail import demos_from_state, train
+from ..imitation.wdail import train
+from ..imitation.demos import demos_from_state
 from ..rl.envs import env_dims, make_env
 from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score
-from ..rl.files import fmt_line, write_csv, write_json
-from ..rl.files import remove_stale_temporaries
-from ..rl.limits import check_choice
-from ..rl.training import Checkpoints, TrainingInterrupted, restore, rounded_steps_note, save_checkpoint
+from ..io.files import fmt_line, write_csv, write_json
+from ..io.files import remove_stale_temporaries
+from ..io.limits import check_choice
+from ..rl.training import Checkpoints, TrainingInterrupted, restore, rounded_steps_note
+from ..io.checkpoint import save_checkpoint
 from ..rl.ppo import PPOConfig
 from .overrides import HomeworkFunctionError, homework_suspects, homework_used, log_homework
 from .provenance import run_origin

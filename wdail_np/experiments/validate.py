@@ -9,7 +9,7 @@ API's arguments (``train_main``, ``sweep_main``, ``evaluate_main``), so a rule l
 
 What needs a file's content is checked next to the format's reader: demo files in
 ``imitation.demos.load_demos``, policies in ``rl.policy.policy_from_arrays``, checkpoints in
-``rl.training.load_checkpoint`` / ``restore``, records in ``rl.files.read_json`` / ``read_csv``;
+``io.checkpoint.load_checkpoint`` / ``restore``, records in ``io.files.read_json`` / ``read_csv``;
 run folders (locks, another run inside, all-or-nothing replacement) in ``experiments.runfolder``.
 """
 from __future__ import annotations
@@ -24,7 +24,7 @@ from ..imitation.demos import shipped_demos_path
 from ..imitation.rewards import SHAPES
 from ..imitation.config import ALGOS, check_leave_out_weak, ImitationConfig
 from ..rl.envs import check_env_id
-from ..rl.limits import (check_choice, check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
+from ..io.limits import (check_choice, check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
                          MAX_GP_LAMBDA, MAX_ITERATIONS, MAX_JOBS, MAX_WORKERS)
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")

@@ -32,8 +32,9 @@ from ..imitation.demo_file import read_demo_file
 from ..imitation.demos import shipped_demos_path
 from ..rl.envs import clip_action, make_env
 from ..rl.evaluation import normalized_score
-from ..rl.files import read_json, write_json, write_text_atomic
-from ..rl.policy import policy_from_arrays, save_npz_atomic
+from ..io.files import read_json, write_json, write_text_atomic
+from ..rl.policy import policy_from_arrays
+from ..io.files import save_npz_atomic
 
 WEAK_SEED_OFFSET = 30_000
 """The env seed of the weak episode is ``seed + WEAK_SEED_OFFSET`` (apart from every other seed)."""

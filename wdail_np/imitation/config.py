@@ -10,7 +10,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..rl.evaluation import EVAL_SEED_OFFSET
-from ..rl.limits import check_choice, check_float
+from ..io.limits import check_choice, check_float
 from ..rl.ppo import PPOConfig
 from .adversary_losses import CRITIC_LOSSES
 from .demos import LEAVE_OUT_WEAK
@@ -58,6 +58,12 @@ def expert_obs_count(cfg: "ImitationConfig") -> int:
     ('frozen_expert', 'frozen_critic_expert'): those of the rollouts before the freeze; 0 otherwise."""
     expert = cfg.obs_norm in ("frozen_expert", "frozen_critic_expert")
     return cfg.freeze_obs_after * cfg.ppo.rollout_steps if expert else 0
+
+
+def critic_expert_count(cfg: "ImitationConfig") -> float:
+    """The weight of the expert's states in the critic's own copy of the statistics: the learner
+    states up to the freeze with ``obs_norm`` 'frozen_critic_expert', else 0 (the critic reads the policy's)."""
+    return expert_obs_count(cfg) if cfg.obs_norm == "frozen_critic_expert" else 0
 
 
 def imitation_ppo() -> PPOConfig:

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..nn.mlp import MLP
 from ..nn.optim import Adam, global_norm
-from ..rl.limits import check_choice
+from ..io.limits import check_choice
 from .adversary_losses import clip_weights, CRITIC_LOSSES, gail_loss, wgan_gp_loss
 from .rewards import compute_reward
 
@@ -229,3 +229,18 @@ class Discriminator(_Adversary):
         if self.gp_lambda > 0.0:
             x_hat, _ = interpolate(*pair_batches(x_expert, x_policy, rng), rng)
         return gail_loss(self.net, self.params, x_expert, x_policy, x_hat, self.gp_lambda, self.overrides)
+
+
+def critic_inputs(norm, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """x = (norm(s), a) through the normaliser ``norm`` (``critic_normalizer``). (N, obs_dim + act_dim)."""
+    return np.concatenate([norm(obs), actions], axis=1)
+
+
+def critic_normalizer(policy, demos, expert_count: float = 0):
+    """The normaliser the critic reads: the policy's, or, when ``expert_count`` > 0, a frozen copy
+    of its current statistics with the expert's states merged in, weighed as ``expert_count``
+    states (``--obs-norm frozen_critic_expert``). Rebuilt from the policy's statistics each time,
+    so it follows them until they freeze and nothing more needs saving."""
+    if expert_count <= 0:
+        return policy.obs_norm
+    return policy.obs_norm.with_states(demos.obs, count=expert_count)

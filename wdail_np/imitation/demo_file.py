@@ -27,7 +27,7 @@ import json
 import numpy as np
 
 from ..rl.envs import env_dims, make_env
-from ..rl.policy import read_npz, save_npz_atomic
+from ..io.files import read_npz, save_npz_atomic
 
 
 class DemoError(ValueError):

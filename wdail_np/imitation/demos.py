@@ -5,6 +5,7 @@ normalised score needs, the rule that leaves out a picked trajectory far weaker 
 """
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass, replace
 
@@ -167,3 +168,24 @@ def spread_warning(demos: Demos, ratio: float = 0.8) -> str | None:
         return (f"note: the {r.size} picked expert trajectories differ a lot in return: "
                 f"{', '.join(f'{x:.0f}' for x in r)} (mean {r.mean():.0f}): the learner is shown all of them")
     return None
+
+
+def demos_state(d: Demos) -> dict[str, np.ndarray]:
+    """The expert pairs a run picked, as arrays for its checkpoint (``demos_from_state`` reads them)."""
+    meta = {"num_trajs": d.num_trajs, "env_id": d.env_id, "expert_return": d.expert_return,
+            "random_return": d.random_return, "random_return_measured": d.random_return_measured,
+            "left_out": list(d.left_out)}
+    return {"demos/obs": d.obs, "demos/actions": d.actions, "demos/traj_ids": d.traj_ids, "demos/picked": d.picked,
+            "demos/picked_returns": d.picked_returns, "demos/meta": np.array(json.dumps(meta))}
+
+
+def demos_from_state(state: dict) -> Demos:
+    """The expert pairs stored in a checkpoint (``demos_state``)."""
+    meta = json.loads(str(state["demos/meta"]))
+    return Demos(obs=np.array(state["demos/obs"]), actions=np.array(state["demos/actions"]),
+                 traj_ids=np.array(state["demos/traj_ids"]), num_trajs=int(meta["num_trajs"]),
+                 env_id=meta["env_id"], expert_return=meta["expert_return"], random_return=meta["random_return"],
+                 picked=np.array(state["demos/picked"]), picked_returns=np.array(state["demos/picked_returns"]),
+                 random_return_measured=bool(meta.get("random_return_measured", False)),
+                 left_out=tuple(int(j) for j in meta.get("left_out", ())))
+

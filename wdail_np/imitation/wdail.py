@@ -32,28 +32,14 @@ import numpy as np
 from ..nn.optim import linear_schedule
 from ..rl.envs import clip_action, env_dims, make_env
 from ..rl.evaluation import evaluate_policy, normalized_score
-from ..rl.files import rng_state, set_rng_state
+from ..io.files import rng_state, set_rng_state
 from ..rl.ppo import PPO
+from ..rl.training import Hooks
 from ..rl.workers import make_streams
-from .config import expert_obs_count, ImitationConfig
-from .critic import Critic, Discriminator
-from .demos import Demos, leave_out_weak, load_demos, shipped_demos_path, with_random_return
+from .config import critic_expert_count, expert_obs_count, ImitationConfig
+from .critic import Critic, critic_inputs, critic_normalizer, Discriminator
+from .demos import Demos, demos_state, leave_out_weak, load_demos, shipped_demos_path, with_random_return
 from .rewards import compute_reward, reward_input
-
-
-def critic_inputs(norm, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
-    """x = (norm(s), a) through the normaliser ``norm`` (``critic_normalizer``). (N, obs_dim + act_dim)."""
-    return np.concatenate([norm(obs), actions], axis=1)
-
-
-def critic_normalizer(policy, demos: Demos, expert_count: float = 0):
-    """The normaliser the critic reads: the policy's, or, when ``expert_count`` > 0, a frozen copy
-    of its current statistics with the expert's states merged in, weighed as ``expert_count``
-    states (``--obs-norm frozen_critic_expert``). Rebuilt from the policy's statistics each time,
-    so it follows them until they freeze and nothing more needs saving."""
-    if expert_count <= 0:
-        return policy.obs_norm
-    return policy.obs_norm.with_states(demos.obs, count=expert_count)
 
 
 def critic_epochs(cfg: ImitationConfig, iteration: int) -> int:
@@ -128,12 +114,6 @@ def algorithm_1(agent: PPO, adversary, runner, demos: Demos, cfg: ImitationConfi
     return ro, rewards, epochs, cm, pm
 
 
-def critic_expert_count(cfg: ImitationConfig) -> float:
-    """The weight of the expert's states in the critic's own copy of the statistics: the learner
-    states up to the freeze with ``obs_norm`` 'frozen_critic_expert', else 0 (the critic reads the policy's)."""
-    return expert_obs_count(cfg) if cfg.obs_norm == "frozen_critic_expert" else 0
-
-
 def progress_row(iteration: int, env_steps: int, ro, rewards: np.ndarray, critic_epochs: int, cm: dict,
                  pm: dict) -> dict:
     """The progress.csv row of one iteration (evaluation columns NaN until an evaluation fills them)."""
@@ -150,25 +130,6 @@ def progress_row(iteration: int, env_steps: int, ro, rewards: np.ndarray, critic
     row.update({k: pm[k] for k in ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac",
                                    "explained_variance", "lr", "log_std_mean")})
     return row
-
-
-class Hooks:
-    """What wraps a run from outside, called by ``train``: ``started(run)`` once the run is built
-    (a resumed run's checkpoint is loaded into it here), ``iteration(run, row)`` after each
-    iteration (progress.csv, policy.npz, checkpoints, Ctrl-C: ``rl.training.Checkpoints``).
-    ``Hooks(started=f, iteration=g)`` calls the functions given; the others do nothing."""
-
-    def __init__(self, started=None, iteration=None):
-        if started is not None:
-            self.started = started
-        if iteration is not None:
-            self.iteration = iteration
-
-    def started(self, run) -> None:
-        pass
-
-    def iteration(self, run, row: dict) -> None:
-        pass
 
 
 def train(cfg: ImitationConfig, demos: Demos | None = None, overrides: dict | None = None,
@@ -317,16 +278,8 @@ class AdversarialImitation:
         out = self.agent.state_dict()
         out.update(self.adversary.state_dict())
         out.update(self.runner.state_dict())
-        d = self.demos
         out.update({"rng": rng_state(self.rng), "trainer/next_eval": np.array(self.next_eval),
-                    "trainer/timing": np.array(json.dumps(self.timing)),
-                    "demos/obs": d.obs, "demos/actions": d.actions, "demos/traj_ids": d.traj_ids,
-                    "demos/picked": d.picked, "demos/picked_returns": d.picked_returns,
-                    "demos/meta": np.array(json.dumps({"num_trajs": d.num_trajs, "env_id": d.env_id,
-                                                       "expert_return": d.expert_return,
-                                                       "random_return": d.random_return,
-                                                       "random_return_measured": d.random_return_measured,
-                                                       "left_out": list(d.left_out)}))})
+                    "trainer/timing": np.array(json.dumps(self.timing)), **demos_state(self.demos)})
         return out
 
     def load_state_dict(self, state: dict) -> None:
@@ -339,15 +292,3 @@ class AdversarialImitation:
         set_rng_state(self.rng, state["rng"])
         self.next_eval = int(state["trainer/next_eval"])
         self.timing = {k: float(v) for k, v in json.loads(str(state["trainer/timing"])).items()}
-
-
-def demos_from_state(state: dict) -> Demos:
-    """The expert pairs stored in a checkpoint (``AdversarialImitation.state_dict``)."""
-    meta = json.loads(str(state["demos/meta"]))
-    return Demos(obs=np.array(state["demos/obs"]), actions=np.array(state["demos/actions"]),
-                 traj_ids=np.array(state["demos/traj_ids"]), num_trajs=int(meta["num_trajs"]),
-                 env_id=meta["env_id"], expert_return=meta["expert_return"], random_return=meta["random_return"],
-                 picked=np.array(state["demos/picked"]), picked_returns=np.array(state["demos/picked_returns"]),
-                 random_return_measured=bool(meta.get("random_return_measured", False)),
-                 left_out=tuple(int(j) for j in meta.get("left_out", ())))
-

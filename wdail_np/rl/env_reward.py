@@ -15,11 +15,12 @@ import numpy as np
 
 from .envs import env_dims, make_env
 from .evaluation import EVAL_SEED_OFFSET, evaluate_policy
-from .files import fmt_line, rng_state, set_rng_state
-from .limits import check_int, MAX_ENV_STEPS
+from ..io.files import fmt_line, rng_state, set_rng_state
+from ..io.limits import check_int, MAX_ENV_STEPS
 from .ppo import PPO, PPOConfig
 from .rollout import Streams
-from .training import Checkpoints, load_checkpoint, restore, rounded_steps_note
+from .training import Checkpoints, restore, rounded_steps_note
+from ..io.checkpoint import load_checkpoint
 
 
 class EnvRewardPPO:

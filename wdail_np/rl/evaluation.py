@@ -1,4 +1,4 @@
-"""Deterministic evaluation and the normalised score.
+"""Deterministic evaluation, the normalised score, and how much of the returns the value net explains.
 
 normalised score = (R − R_random) / (R_expert − R_random): 0 is the uniform-random policy,
 1 the expert, using the returns stored in the demonstration file.
@@ -79,3 +79,9 @@ def random_returns(env_id: str, episodes: int, seed: int) -> np.ndarray:
         return run_episodes(env, None, episodes)[0]
     finally:
         env.close()
+
+
+def explained_variance(pred: np.ndarray, target: np.ndarray) -> float:
+    """1 − Var[target − pred] / Var[target]: 1 is perfect, 0 is no better than a constant."""
+    var = np.var(target)
+    return float("nan") if var == 0 else float(1.0 - np.var(target - pred) / var)

@@ -16,7 +16,7 @@ from ..nn.distributions import gaussian_log_prob, gaussian_sample
 from ..nn.layers import ACTIVATIONS
 from ..nn.mlp import MLP
 from .envs import env_dims
-from .files import atomic_file, check_file
+from ..io.files import read_npz, save_npz_atomic
 from .normalizers import ObsNormalizer
 
 
@@ -92,35 +92,6 @@ class GaussianPolicy:
         arrays = self.state_dict()
         arrays["meta"] = np.array(json.dumps(self.metadata(env_id, **extra_meta)))
         save_npz_atomic(path, arrays)
-
-
-def save_npz_atomic(path: str, arrays: dict, compress: bool = False) -> None:
-    """np.savez to a temporary file in the same folder, then rename: a crash never leaves a
-    half-written file under ``path``."""
-    with atomic_file(path, "wb", suffix=".tmp.npz") as f:
-        (np.savez_compressed if compress else np.savez)(f, **arrays)
-
-
-def read_npz(path: str, what: str = "file") -> dict[str, np.ndarray]:
-    """Load every array of an npz without pickle, with errors that name the problem (a missing
-    path, a folder, a FIFO or a device is refused by ``check_file`` before anything is opened)."""
-    check_file(path, what)
-    with open(path, "rb") as f:
-        magic = f.read(4)
-    if magic != b"PK\x03\x04":
-        raise ValueError(f"{what} {path!r} is not a valid npz file (it does not start like a zip archive)")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
-    except ValueError as e:
-        if "pickle" in str(e).lower():
-            raise ValueError(f"{what} {path!r} contains pickled objects; refusing to load it "
-                             "(only plain numeric/string arrays are allowed)") from None
-        raise ValueError(f"{what} {path!r} is not a valid npz file: {e}") from None
-    except (OSError, EOFError) as e:
-        raise ValueError(f"{what} {path!r} is not a valid npz file ({type(e).__name__}: {e})") from None
-    except Exception as e:  # zipfile.BadZipFile and friends
-        raise ValueError(f"{what} {path!r} is not a valid npz file ({type(e).__name__}: {e})") from None
 
 
 MAX_DIM = 100_000

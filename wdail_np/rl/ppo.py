@@ -26,6 +26,7 @@ from ..nn.distributions import gaussian_entropy, gaussian_entropy_backward, gaus
 from ..nn.mlp import MLP
 from ..nn.optim import Adam, linear_schedule
 from .normalizers import ReturnNormalizer
+from .evaluation import explained_variance
 from .policy import GaussianPolicy
 from .rollout import gae, Rollout, Streams
 
@@ -161,21 +162,10 @@ def ppo_loss_and_grads(policy: GaussianPolicy, vnet: MLP, vparams: dict, mb: dic
     _, gvf = vnet.backward((cfg.vf_coef * dv)[:, None], vcache, need_dx=False)
     grads = {f"pi/{k}": g for k, g in gpi.items()}
     grads.update({f"vf/{k}": g for k, g in gvf.items()})
-    metrics = {
-        "loss": float(loss),
-        "policy_loss": float(policy_loss),
-        "value_loss": float(value_loss),
-        "entropy": float(entropy),
-        "approx_kl": float(np.mean((ratio - 1.0) - log_ratio)),        # k3 estimator
-        "clip_frac": float(np.mean(np.abs(ratio - 1.0) > eps)),
-    }
+    metrics = {"loss": float(loss), "policy_loss": float(policy_loss), "value_loss": float(value_loss),
+               "entropy": float(entropy), "approx_kl": float(np.mean((ratio - 1.0) - log_ratio)),  # k3 estimator
+               "clip_frac": float(np.mean(np.abs(ratio - 1.0) > eps))}
     return metrics, grads
-
-
-def explained_variance(pred: np.ndarray, target: np.ndarray) -> float:
-    """1 − Var[target − pred] / Var[target]: 1 is perfect, 0 is no better than a constant."""
-    var = np.var(target)
-    return float("nan") if var == 0 else float(1.0 - np.var(target - pred) / var)
 
 
 class PPO:

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .envs import clip_action, env_dims, env_state, make_env, set_env_state
-from .files import rng_state, set_rng_state
+from ..io.files import rng_state, set_rng_state
 
 
 @dataclass

@@ -36,7 +36,7 @@ from multiprocessing.connection import wait
 
 import numpy as np
 
-from .limits import MAX_WORKERS
+from ..io.limits import MAX_WORKERS
 from .policy import GaussianPolicy
 from .rollout import check_stream_state, make_runners, normalized, Rollout, stream_lengths, Streams
 

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from ..experiments.provenance import code_commit
-from ..rl.files import write_json
+from ..io.files import write_json
 
 ROOT = Path(__file__).resolve().parents[2]
 NOTEBOOKS = ROOT / "notebooks"

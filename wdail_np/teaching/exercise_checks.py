@@ -17,7 +17,7 @@ import numpy as np
 from ..imitation.demos import load_demos
 from ..imitation.double_backprop import input_gradient
 from ..imitation.rewards import compute_reward
-from ..nn.gradcheck import TOLERANCE, numerical_gradient, numerical_vjp
+from ..checks.gradcheck import TOLERANCE, numerical_gradient, numerical_vjp
 from ..nn.layers import ACTIVATIONS
 from ..experiments.stats import iqm, stratified_bootstrap_ci
 from ..rl.evaluation import normalized_score

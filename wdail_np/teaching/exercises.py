@@ -18,7 +18,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..nn.gradcheck import rel_error
+from ..checks.gradcheck import rel_error
 from .exercise_checks import EXERCISES, Exercise
 from .homework.engine import FLOOR, Mistake, Result
 

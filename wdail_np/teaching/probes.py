@@ -33,10 +33,12 @@ import numpy as np
 from ..imitation.critic import Discriminator
 from ..imitation.double_backprop import input_gradient
 from ..imitation.rewards import STD_EPS, compute_reward, reward_input
-from ..imitation.wdail import critic_inputs, Hooks, train
+from ..imitation.wdail import train
+from ..imitation.critic import critic_inputs
+from ..rl.training import Hooks
 from ..nn.layers import _sigmoid
 from ..rl.envs import clip_action
-from ..rl.files import fmt_line
+from ..io.files import fmt_line
 from ..rl.rollout import gae
 
 

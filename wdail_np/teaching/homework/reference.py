@@ -15,13 +15,13 @@ from wdail_np.imitation import rewards
 from wdail_np.imitation.bc import bc_loss_and_grads
 from wdail_np.imitation.adversary_losses import wgan_gp_loss
 from wdail_np.imitation.double_backprop import InputGradCache, gradient_penalty, input_gradient, input_gradient_backward
-from wdail_np.nn.checks import random_params
+from wdail_np.checks.nn import random_params
 from wdail_np.nn.distributions import gaussian_log_prob, gaussian_log_prob_backward
-from wdail_np.nn.gradcheck import TOLERANCE, numerical_gradient, numerical_vjp, rel_error
+from wdail_np.checks.gradcheck import TOLERANCE, numerical_gradient, numerical_vjp, rel_error
 from wdail_np.nn.layers import activation_backward, activation_forward, linear_backward, linear_forward
 from wdail_np.nn.mlp import MLP
 from wdail_np.rl.policy import GaussianPolicy
-from wdail_np.rl.files import write_csv
+from wdail_np.io.files import write_csv
 from wdail_np.rl.ppo import clipped_surrogate
 from wdail_np.rl.rollout import gae
 

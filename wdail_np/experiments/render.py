@@ -21,7 +21,7 @@ import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # must precede mujoco's import (envs._gym does the same)
 
-from .envs import clip_action, make_env  # noqa: E402
+from ..rl.envs import clip_action, make_env  # noqa: E402
 
 
 def rollout_frames(env_id: str, policy, steps: int, seed: int, width: int = 160, height: int = 120,

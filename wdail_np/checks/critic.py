@@ -9,11 +9,11 @@ from typing import Callable
 
 import numpy as np
 
-from ..nn.checks import random_params
-from ..nn.gradcheck import check_gradients, numerical_gradient, rel_error
+from .nn import random_params
+from .gradcheck import check_gradients, numerical_gradient, rel_error
 from ..nn.mlp import MLP
-from .adversary_losses import gail_loss, wgan_gp_loss
-from .double_backprop import gradient_penalty, input_gradient, input_gradient_backward
+from ..imitation.adversary_losses import gail_loss, wgan_gp_loss
+from ..imitation.double_backprop import gradient_penalty, input_gradient, input_gradient_backward
 
 CRITIC_SIZES = (5, 8, 6, 1)  # (s, a) of size 5, two tanh hidden layers, scalar output
 

@@ -3,7 +3,7 @@
 Each check takes a ``np.random.Generator`` and returns ``{parameter: relative error}``; it uses
 float64, tanh and random non-trivial parameters (never zeros: a zero initialisation could hide a
 wrong backward pass). ``CHECKS`` lists them; ``python -m wdail_np gradcheck`` runs this list with
-those of PPO (``rl.ppo_checks``) and of the critic (``imitation.critic_checks``).
+those of PPO (``checks.ppo``) and of the critic (``checks.critic``).
 """
 from __future__ import annotations
 
@@ -11,11 +11,11 @@ from typing import Callable
 
 import numpy as np
 
-from . import distributions as dist
+from ..nn import distributions as dist
 from .gradcheck import check_gradients, numerical_gradient, numerical_vjp, rel_error
-from .layers import activation_backward, activation_forward, ACTIVATIONS, linear_backward, linear_forward
-from .losses import bce_with_logits, mse_loss
-from .mlp import MLP
+from ..nn.layers import activation_backward, activation_forward, ACTIVATIONS, linear_backward, linear_forward
+from ..nn.losses import bce_with_logits, mse_loss
+from ..nn.mlp import MLP
 
 def random_params(net: MLP, rng: np.random.Generator, scale: float = 0.7) -> dict:
     """Non-trivial parameters: random weights *and* biases, large enough to bend tanh."""

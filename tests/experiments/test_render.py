@@ -1,4 +1,4 @@
-"""Rendering a rollout and writing it as a GIF (wdail_np.rl.render).
+"""Rendering a rollout and writing it as a GIF (wdail_np.experiments.render).
 
 The GIF writer needs no OpenGL and is always tested. The rendering tests need a headless MuJoCo
 renderer (MUJOCO_GL=egl, or osmesa); without one they are skipped, with the reason.
@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from wdail_np.imitation.experts import RECORD_SEED_OFFSET
+from wdail_np.experiments.experts import RECORD_SEED_OFFSET
 import pytest
 from PIL import Image
 
@@ -15,7 +15,7 @@ from wdail_np.imitation.demos import read_demo_file, shipped_demos_path
 from wdail_np.rl.envs import make_env
 from wdail_np.rl.evaluation import run_episodes
 from wdail_np.rl.policy import GaussianPolicy, policy_from_arrays
-from wdail_np.rl.render import rendering_available, rollout_frames, save_gif
+from wdail_np.experiments.render import rendering_available, rollout_frames, save_gif
 
 
 @pytest.fixture(scope="module")

@@ -31,11 +31,12 @@ from .. import __version__
 from ..rl.env_reward import train_ppo
 from ..rl.envs import make_env
 from ..rl.evaluation import random_returns, run_episodes
-from ..rl.files import portable_path, write_csv
-from ..rl.limits import check_int, check_seed, MAX_EPISODES
-from ..rl.policy import policy_from_arrays, read_npz
+from ..io.files import portable_path, write_csv
+from ..io.limits import check_int, check_seed, MAX_EPISODES
+from ..rl.policy import policy_from_arrays
+from ..io.files import read_npz
 from ..rl.ppo import PPOConfig
-from .demo_file import save_demos
+from ..imitation.demo_file import save_demos
 
 # rl-baselines3-zoo's tuned PPO settings for the MuJoCo tasks (256-256 ReLU, fan-in init,
 # log-std −2, 512-step rollouts, observation and reward normalisation, constant lr).

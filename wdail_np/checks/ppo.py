@@ -5,11 +5,11 @@ from typing import Callable
 
 import numpy as np
 
-from ..nn.checks import random_params
-from ..nn.gradcheck import check_gradients
+from .nn import random_params
+from .gradcheck import check_gradients
 from ..nn.mlp import MLP
-from .policy import GaussianPolicy
-from .ppo import ppo_loss_and_grads, PPOConfig
+from ..rl.policy import GaussianPolicy
+from ..rl.ppo import ppo_loss_and_grads, PPOConfig
 
 
 def ppo_problem(rng: np.random.Generator, n: int = 12, obs_dim: int = 4, act_dim: int = 2, clip_value_loss=True):
