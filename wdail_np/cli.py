@@ -200,11 +200,11 @@ def _add_train(sub) -> None:
     t.add_argument("--critic-lr", type=float, default=None, help="critic / discriminator learning rate (default 1e-3)")
     t.add_argument("--fixed-horizon", action="store_true", help="train without termination (survival-bias study)")
     t.add_argument("--critic-loss", choices=CRITIC_LOSSES, default=None,
-                   help="WDAIL critic: 'wd' = Eq. 11 as written (default); 'tanh_wd' = tanh(D) in the Wasserstein "
+                   help="WDAIL critic: 'wd' = Eq. 11 with means for its sums (default); 'tanh_wd' = tanh(D) in the Wasserstein "
                         "term only, as the authors' code")
     t.add_argument("--reward-input", choices=REWARD_INPUTS, default=None,
                    help="what the WDAIL reward shape reads: 'standardized' = D standardised over each rollout "
-                        "(default; robust on every seed we tried), 'raw' = D itself, as the paper")
+                        "(default), 'raw' = D itself, as the paper")
     t.add_argument("--gp-lambda", type=float, default=None,
                    help="gradient-penalty weight of the WDAIL critic and the GAIL discriminator (Eq. 13; default 10; "
                         "0 for classic GAIL without a penalty)")

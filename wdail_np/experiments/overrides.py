@@ -23,7 +23,7 @@ def homework_used(overrides: dict | None, algo: str, critic_loss: str = "wd", gp
     summary.json list under "homework". The double backprop (``input_gradient``,
     ``input_gradient_backward``, ``gradient_penalty``) is used only when there is a penalty, and
     not at all next to a replaced ``wgan_gp_loss``, which brings its own; a replaced
-    ``wgan_gp_loss`` implements Eq. 11 as written, so it refuses ``critic_loss='tanh_wd'``."""
+    ``wgan_gp_loss`` implements Eq. 11 (means for its sums), so it refuses ``critic_loss='tanh_wd'``."""
     overrides = overrides or {}
     unknown = sorted(set(overrides) - set(HOMEWORK_FUNCTIONS))
     if unknown:

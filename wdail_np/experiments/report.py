@@ -13,7 +13,7 @@ Reads every run folder under ``wdail_np/results/`` (trains nothing) and writes
 - ``--claims`` (default ``wdail_np/results/claims.md``): how far each grid has got, and each of the
   paper's claims (``claims.CLAIMS``) with its verdict and every cell's numbers, read twice: on the runs
   with the authors' critic loss (``tanh_wd``: the three grids and ``wdail_exp_tanh``), and on the runs with
-  the paper's loss as written (``wd``: ``wdail_exp`` and ``exp3_survival_bias_wd``). GAIL and BC runs
+  the paper's loss without tanh (``wd``: ``wdail_exp`` and ``exp3_survival_bias_wd``). GAIL and BC runs
   (no critic loss) count in both; then, apart from the claims, the raw-D table of ``wdail_exp/`` and
   ``wdail_exp_tanh/``.
 
@@ -245,7 +245,7 @@ def claims_markdown(root: str | None = None) -> str:
              "## The grids", "", *_status_lines(status), "", R.left_out_summary(left), "",
              "## Summary", "",
              "`tanh_wd`: the authors' critic loss, used by the three grids (and `wdail_exp_tanh`). `wd`: the "
-             "paper's Eq. 11 as written, measured only by `wdail_exp` (exp, 1 and 4 trajectories) and "
+             "paper's Eq. 11 (means for its sums), measured only by `wdail_exp` (exp, 1 and 4 trajectories) and "
              "`exp3_survival_bias_wd` (6 runs). GAIL and BC count under both.", "",
              "| | claim | paper | verdict, `tanh_wd` runs | measured (mean final score per cell; ✗ disagrees) "
              "| verdict, `wd` runs |", "|---|---|---|---|---|---|"]

@@ -56,7 +56,7 @@ def wgan_gp_loss(net: MLP, params: dict, x_expert: np.ndarray, x_policy: np.ndar
     (notes §2.2 lists it among their code's inconsistencies). The term saturates once the two
     sides are separated by a few units, so it stops pushing D_E and D_π apart; the penalty
     still keeps |∇D| near 1 between them. ``w_estimate`` is then that tanh gap (at most 2), not
-    a W1 estimate. "wd" (default) is the paper's Eq. 11 as written.
+    a W1 estimate. "wd" (default) is the paper's Eq. 11, with means for its sums.
 
     ``overrides`` ({name: function}) may replace the double backprop's ``input_gradient``,
     ``input_gradient_backward`` and ``gradient_penalty`` (same signatures). ``wd_loss`` is checked

@@ -137,7 +137,7 @@ class ImitationConfig:
     warmup_epochs: int = 100
     """Critic passes per iteration during warm-up (the authors' 100 "epochs", steps there: notes §2.1)."""
     critic_loss: str = "wd"
-    """'wd': the Wasserstein term of Eq. 11 as written; 'tanh_wd': on tanh(D), as the authors'
+    """'wd': the Wasserstein term of Eq. 11 (means for its sums); 'tanh_wd': on tanh(D), as the authors'
     code does (the penalty and the reward keep the raw D; see ``adversary_losses.wgan_gp_loss``)."""
     eval_every: int = 50_000
     """Evaluate the deterministic policy every this many env steps (and at the end)."""

@@ -25,7 +25,8 @@ from .rewards import compute_reward
 # The interpolates (paper Eq. 12) and the minibatches
 # ---------------------------------------------------------------------------------------------
 def interpolate(x_expert: np.ndarray, x_policy: np.ndarray, rng: np.random.Generator):
-    """x̂ = ε x_π + (1 − ε) x_E, one ε ~ U[0, 1] per row (paper Eq. 12, Algorithm 1).
+    """x̂ = ε x_π + (1 − ε) x_E, one ε ~ U[0, 1] per row (paper Eq. 12; Algorithm 1
+    draws one ε per minibatch, one per row is WGAN-GP's and the authors' code: departure one-eps-per-row).
 
     Rows are paired in order, so both batches must have the same shape (``pair_batches``).
     Returns (x̂, ε) with ε shaped (N, 1).
@@ -211,7 +212,8 @@ class Critic(_Adversary):
 class Discriminator(_Adversary):
     """The GAIL discriminator: the same MLP as the critic, read as a logit z(s, a) with
     σ(z) = P(expert | s, a) (label expert = 1, policy = 0; see ``gail_loss``). Trained with
-    BCE; ``gp_lambda`` > 0 adds the critic's gradient penalty on the logit (default off).
+    BCE, with the critic's gradient penalty on the logit, weighted by ``gp_lambda`` (10 in every
+    run, ``ImitationConfig.gp_lambda``; 0 is classic GAIL: departure gail-penalty).
     ``values`` returns the logit; ``reward(x, "gail")`` = −log(1 − σ(z))."""
 
     kind = "discriminator"

@@ -5,9 +5,10 @@ checks that the task has a Box action space. ``fixed_horizon=True`` passes
 ``terminate_when_unhealthy=False`` (Hopper, Walker2d, Ant, Humanoid…): episodes then always last
 their full 1000 steps, which removes the survival bias that notes §3.3 describes.
 
-We step a single, plain (non-vector) env: no autoreset happens behind our back, so there are no
-fake "reset" transitions to filter (notes §3.2); the loop calls ``reset()`` itself after
-``terminated or truncated`` and keeps the true final observation for bootstrapping.
+Each rollout stream (``rollout.Streams``) steps its own single, plain (non-vector) env: no
+autoreset happens behind our back, so there are no fake "reset" transitions to filter (notes
+§3.2); the stream calls ``reset()`` itself after ``terminated or truncated`` and keeps the true
+final observation for bootstrapping.
 
 ``env_state`` / ``set_env_state`` snapshot and restore everything a later ``step`` or ``reset``
 reads, for exact resumption from a checkpoint: MuJoCo's full integration state (qpos, qvel, act,
