@@ -16,7 +16,7 @@ from wdail_np.experiments.train import train_main
 from wdail_np.imitation.config import DEFAULT_OBS_NORM, expert_obs_count, ImitationConfig, OBS_NORMS
 from wdail_np.imitation.wdail import train
 from wdail_np.rl.training import Hooks
-from wdail_np.rl.ppo import PPOConfig
+from wdail_np.rl.config import PPOConfig
 from wdail_np.io.checkpoint import load_checkpoint
 
 

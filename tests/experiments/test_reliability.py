@@ -24,7 +24,8 @@ from wdail_np import cli
 from wdail_np.imitation.bc import BCConfig
 from wdail_np.imitation.demos import DATA_DIR, DemoError, Demos, load_demos, read_demo_file
 from wdail_np.rl.envs import make_env
-from wdail_np.rl.ppo import PPO, PPOConfig
+from wdail_np.rl.ppo import PPO
+from wdail_np.rl.config import PPOConfig
 from wdail_np.imitation.rewards import SHAPES
 from wdail_np.io.files import read_csv
 from wdail_np.experiments.resume import resume_run
@@ -103,7 +104,8 @@ def assert_same_final_state(a, b):
 # --------------------------------------------------------------------------------------------
 DRIVER = """
 import json, sys, time
-from wdail_np.rl.ppo import PPO, PPOConfig
+from wdail_np.rl.ppo import PPO
+from wdail_np.rl.config import PPOConfig
 from wdail_np.experiments.train import train_main
 out, small, ppo, stop_at = sys.argv[1], json.loads(sys.argv[2]), json.loads(sys.argv[3]), sys.argv[4]
 def log(line):

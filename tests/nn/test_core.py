@@ -536,14 +536,14 @@ def test_running_mean_std_batches_equal_numpy_moments():
     rng = rng_for(27)
     batches = [rng.normal(3.0, 2.0, (n, 4)) for n in (1, 7, 64, 3, 200)]
     data = np.concatenate(batches)
-    rms = RunningMeanStd((4,), epsilon=0.0)
+    rms = RunningMeanStd((4,), count_init=0.0)
     for b in batches:
         rms.update(b)
     assert rms.count == len(data)
     np.testing.assert_allclose(rms.mean, data.mean(axis=0), rtol=1e-12)
     np.testing.assert_allclose(rms.var, data.var(axis=0), rtol=1e-12)
     # one sample at a time gives the same as one batch
-    one = RunningMeanStd((4,), epsilon=0.0)
+    one = RunningMeanStd((4,), count_init=0.0)
     for row in data:
         one.update(row)
     np.testing.assert_allclose(one.mean, rms.mean, rtol=1e-10)
@@ -561,7 +561,7 @@ def test_a_batch_weighed_as_count_samples_equals_it_repeated():
     ``--obs-norm frozen_expert``), before and after other batches."""
     rng = rng_for(28)
     first, x, last = rng.normal(1.0, 2.0, (30, 3)), rng.normal(-2.0, 0.5, (8, 3)), rng.normal(0.0, 1.0, (5, 3))
-    weighed, repeated = RunningMeanStd((3,), epsilon=0.0), RunningMeanStd((3,), epsilon=0.0)
+    weighed, repeated = RunningMeanStd((3,), count_init=0.0), RunningMeanStd((3,), count_init=0.0)
     weighed.update(first), repeated.update(first)
     weighed.update(x, count=3 * len(x)), repeated.update(np.repeat(x, 3, axis=0))
     weighed.update(last), repeated.update(last)

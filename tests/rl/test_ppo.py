@@ -6,7 +6,8 @@ import pytest
 from wdail_np.rl.rollout import Runner, Streams, gae
 from wdail_np.rl.envs import make_env
 from wdail_np.checks.gradcheck import TOLERANCE
-from wdail_np.rl.ppo import PPO, PPOConfig, ppo_loss_and_grads
+from wdail_np.rl.ppo import PPO, ppo_loss_and_grads
+from wdail_np.rl.config import PPOConfig
 from wdail_np.checks.ppo import _check, ppo_problem
 
 

@@ -20,7 +20,7 @@ from wdail_np.experiments.run_files import CHECKPOINT
 from wdail_np.experiments.train import train_main
 from wdail_np.imitation import wdail as wdail_module
 from wdail_np.io.files import read_csv
-from wdail_np.rl.ppo import PPOConfig
+from wdail_np.rl.config import PPOConfig
 from wdail_np.rl.training import TrainingInterrupted, WALL_CLOCK_COLUMNS
 from wdail_np.io.checkpoint import load_checkpoint
 from wdail_np.rl.rollout import stream_lengths

@@ -218,7 +218,7 @@ TINY = dict(steps=1024, warmup_iters=1, warmup_epochs=1, critic_epochs=1, eval_e
 
 
 def _tiny(out, algo="wdail", **kw):
-    from wdail_np.rl.ppo import PPOConfig
+    from wdail_np.rl.config import PPOConfig
     if algo == "bc":
         return train_main("bc", ENV, str(out), steps=300, eval_episodes=1, log=lambda s: None, **kw)
     return train_main(algo, ENV, str(out), log=lambda s: None, ppo=PPOConfig(rollout_steps=512), **TINY, **kw)

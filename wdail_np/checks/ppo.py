@@ -9,7 +9,8 @@ from .nn import random_params
 from .gradcheck import check_gradients
 from ..nn.mlp import MLP
 from ..rl.policy import GaussianPolicy
-from ..rl.ppo import ppo_loss_and_grads, PPOConfig
+from ..rl.ppo import ppo_loss_and_grads
+from ..rl.config import PPOConfig
 
 
 def ppo_problem(rng: np.random.Generator, n: int = 12, obs_dim: int = 4, act_dim: int = 2, clip_value_loss=True):

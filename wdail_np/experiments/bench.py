@@ -26,7 +26,8 @@ from ..imitation.config import imitation_ppo, ImitationConfig
 from ..imitation.wdail import train
 from ..rl.training import Hooks
 from ..rl.envs import env_dims, make_env
-from ..rl.ppo import PPO, PPOConfig
+from ..rl.ppo import PPO
+from ..rl.config import PPOConfig
 from ..nn.optim import Adam
 from ..rl.rollout import Rollout, Streams
 

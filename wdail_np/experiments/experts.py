@@ -35,7 +35,7 @@ from ..io.files import portable_path, write_csv
 from ..io.limits import check_int, check_seed, MAX_EPISODES
 from ..rl.policy import policy_from_arrays
 from ..io.files import read_npz
-from ..rl.ppo import PPOConfig
+from ..rl.config import PPOConfig
 from ..imitation.demo_file import save_demos
 
 # rl-baselines3-zoo's tuned PPO settings for the MuJoCo tasks (256-256 ReLU, fan-in init,

@@ -54,7 +54,7 @@ from ..io.files import remove_stale_temporaries
 from ..io.limits import check_choice
 from ..rl.training import Checkpoints, TrainingInterrupted, restore, rounded_steps_note
 from ..io.checkpoint import save_checkpoint
-from ..rl.ppo import PPOConfig
+from ..rl.config import PPOConfig
 from .overrides import HomeworkFunctionError, homework_suspects, homework_used, log_homework
 from .provenance import run_origin
 from .run_files import (BEST_POLICY, CHECKPOINT, demo_summary, describe_existing, is_new_best, log_demo_notes,

@@ -11,11 +11,11 @@ import numpy as np
 
 from ..rl.evaluation import EVAL_SEED_OFFSET
 from ..io.limits import check_choice, check_float
-from ..rl.ppo import PPOConfig
+from ..rl.config import PPOConfig
 from .adversary_losses import CRITIC_LOSSES
 from .demos import LEAVE_OUT_WEAK
 
-from .rewards import REWARD_INPUTS, SHAPES
+from .rewards import REWARD_INPUTS, SHAPES, STD_EPS
 
 ALGOS = ("wdail", "gail", "bc")
 """Every algorithm a run can be (the one list: the command line, the run records and the tables read it)."""
@@ -96,6 +96,9 @@ class ImitationConfig:
     reward_input: str = "standardized"
     """What f reads (``rewards.reward_input``): 'standardized', x = (D − μ)/σ over the rollout
     (the default, notes §2.3), or 'raw', x = D as the paper writes it. GAIL always uses 'raw'."""
+    reward_std_eps: float = STD_EPS
+    """Added to σ in the standardised x, a guard against a constant D. (The shapes ``exp`` and
+    ``neg_exp`` cap their exponent at ``rewards.EXP_CAP`` = 50, part of their definition.)"""
     num_trajs: int = 4
     """Expert trajectories used (picked at random from the demo file)."""
     subsample: int | None = None
@@ -163,6 +166,8 @@ class ImitationConfig:
     """The policy step's settings."""
 
     def __post_init__(self):
+        if not float(self.reward_std_eps) > 0:  # NaN refused too
+            raise ValueError(f"ImitationConfig.reward_std_eps must be positive; got {self.reward_std_eps}")
         if isinstance(self.ppo, dict):
             self.ppo = PPOConfig(**self.ppo)
         self.critic_hidden = tuple(int(h) for h in self.critic_hidden)

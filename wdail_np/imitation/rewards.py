@@ -131,14 +131,14 @@ def list_shapes(include_gail: bool = True) -> list[tuple[str, str]]:
 # What the shape is applied to. "standardized" is this project's default for WDAIL, "raw" the
 # paper's r = f(D). GAIL always uses "raw" (its reward −log(1 − D) reads a probability).
 REWARD_INPUTS = ("standardized", "raw")
-STD_EPS = 1e-8
+STD_EPS = 1e-8  # the default of ImitationConfig.reward_std_eps: a guard against a constant D (σ = 0)
 
 
-def reward_input(d: np.ndarray, how: str) -> np.ndarray:
+def reward_input(d: np.ndarray, how: str, eps: float = STD_EPS) -> np.ndarray:
     """The x that the shape reads, from the critic's outputs D on the rollout's T pairs (N,):
 
     - ``"raw"``: x = D, the paper's r = f(D(s, a)).
-    - ``"standardized"``: x = (D − μ) / (σ + 1e-8), μ and σ the mean and standard deviation of D
+    - ``"standardized"``: x = (D − μ) / (σ + eps), μ and σ the mean and standard deviation of D
       over the rollout. A WGAN critic is defined only up to an additive constant, and its scale
       is the Wasserstein distance between the policy's pairs and the expert's, which on Hopper
       grows to ~20 when the policy is poor: then e^D is ~1e-7 on almost every step with rare
@@ -150,5 +150,5 @@ def reward_input(d: np.ndarray, how: str) -> np.ndarray:
     if how == "raw":
         return d.copy()
     if how == "standardized":
-        return (d - d.mean()) / (d.std() + STD_EPS)
+        return (d - d.mean()) / (d.std() + eps)
     raise ValueError(f"unknown reward input {how!r}; valid: {list(REWARD_INPUTS)}")

@@ -95,7 +95,8 @@ def algorithm_1(agent: PPO, adversary, runner, demos: Demos, cfg: ImitationConfi
         # lines 14-18: r_t = f(x_t) at every step
         # departure reward-standardized: x_t = D(s_t, a_t) standardised over the rollout (cfg.reward_input
         #   'raw' is the paper's x_t = D)
-        rewards = compute_reward(cfg.reward_shape, reward_input(adversary.values(x_pi), cfg.reward_input))
+        rewards = compute_reward(cfg.reward_shape, reward_input(adversary.values(x_pi), cfg.reward_input,
+                                                             cfg.reward_std_eps))
     with clock("ppo"):
         # departure reward-scale: r_t divided by a running std of its discounted return, clipped to
         #   ±cfg.ppo.return_clip

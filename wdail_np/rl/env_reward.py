@@ -17,7 +17,8 @@ from .envs import env_dims, make_env
 from .evaluation import EVAL_SEED_OFFSET, evaluate_policy
 from ..io.files import fmt_line, rng_state, set_rng_state
 from ..io.limits import check_int, MAX_ENV_STEPS
-from .ppo import PPO, PPOConfig
+from .ppo import PPO
+from .config import PPOConfig
 from .rollout import Streams
 from .training import Checkpoints, restore, rounded_steps_note
 from ..io.checkpoint import load_checkpoint

@@ -10,7 +10,7 @@ import numpy as np
 
 def check_statistics(state: dict, prefix: str, shapes: dict) -> dict:
     """The saved statistics ``prefix + name`` for each of ``shapes`` ({name: shape}), checked:
-    present, numbers of that shape, finite; variance >= 0, count and clip > 0. A ValueError
+    present, numbers of that shape, finite; variance >= 0, count, clip and eps > 0. A ValueError
     names the first array that is not (the caller adds the file)."""
     out = {}
     for name, shape in shapes.items():
@@ -26,7 +26,7 @@ def check_statistics(state: dict, prefix: str, shapes: dict) -> dict:
             raise ValueError(f"{key!r} contains NaN or inf values")
         if name == "var" and np.any(v < 0):
             raise ValueError(f"{key!r} holds a negative variance")
-        if name in ("count", "clip") and not v > 0:
+        if name in ("count", "clip", "eps") and not v > 0:
             raise ValueError(f"{key!r} must be positive; got {v}")
         out[name] = v
     return out
@@ -35,10 +35,10 @@ def check_statistics(state: dict, prefix: str, shapes: dict) -> dict:
 class RunningMeanStd:
     """Running mean and variance of a stream of vectors shaped ``shape``."""
 
-    def __init__(self, shape=(), epsilon: float = 1e-4):
+    def __init__(self, shape=(), count_init: float = 1e-4):
         self.mean = np.zeros(shape, dtype=np.float64)
         self.var = np.ones(shape, dtype=np.float64)
-        self.count = float(epsilon)
+        self.count = float(count_init)  # as if count_init samples of mean 0 and variance 1 came first
 
     def update(self, x: np.ndarray, count: float | None = None) -> None:
         """Merge the batch ``x``; ``count``, if given, weighs it as that many samples (its mean and
@@ -61,8 +61,8 @@ class ObsNormalizer:
     the expert must be seen through the learner's statistics). Saved with the policy.
     """
 
-    def __init__(self, obs_dim: int, clip: float = 10.0, eps: float = 1e-8):
-        self.rms = RunningMeanStd((obs_dim,))
+    def __init__(self, obs_dim: int, clip: float = 10.0, eps: float = 1e-8, count_init: float = 1e-4):
+        self.rms = RunningMeanStd((obs_dim,), count_init)
         self.clip = float(clip)
         self.eps = float(eps)
         self.frozen = False
@@ -88,7 +88,7 @@ class ObsNormalizer:
     def state_dict(self, prefix: str = "obs_norm/") -> dict[str, np.ndarray]:
         return {f"{prefix}mean": self.rms.mean.copy(), f"{prefix}var": self.rms.var.copy(),
                 f"{prefix}count": np.array(self.rms.count), f"{prefix}clip": np.array(self.clip),
-                f"{prefix}frozen": np.array(self.frozen)}
+                f"{prefix}frozen": np.array(self.frozen), f"{prefix}eps": np.array(self.eps)}
 
     def load_state_dict(self, state: dict, prefix: str = "obs_norm/") -> None:
         """Restore the statistics, checked first (``check_statistics``): a normaliser with a
@@ -100,6 +100,8 @@ class ObsNormalizer:
         self.rms.count = float(s["count"])
         self.clip = float(s["clip"])
         self.frozen = bool(s["frozen"])
+        if f"{prefix}eps" in state:  # files written before the ε was saved hold the default
+            self.eps = float(check_statistics(state, prefix, {"eps": ()})["eps"])
 
 
 class ReturnNormalizer:
@@ -110,8 +112,8 @@ class ReturnNormalizer:
     ended after this step) resets the running return.
     """
 
-    def __init__(self, gamma: float = 0.99, clip: float = 10.0, eps: float = 1e-8):
-        self.rms = RunningMeanStd(())
+    def __init__(self, gamma: float = 0.99, clip: float = 10.0, eps: float = 1e-8, count_init: float = 1e-4):
+        self.rms = RunningMeanStd((), count_init)
         self.gamma = float(gamma)
         self.clip = float(clip)
         self.eps = float(eps)

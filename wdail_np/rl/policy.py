@@ -26,7 +26,8 @@ class GaussianPolicy:
 
     def __init__(self, obs_dim: int, act_dim: int, hidden=(64, 64), activation: str = "tanh",
                  rng: np.random.Generator | None = None, init: str = "orthogonal", log_std_init: float = 0.0,
-                 out_gain: float = 1.0, obs_clip: float = 10.0, dtype=np.float64):
+                 out_gain: float = 1.0, obs_clip: float = 10.0, obs_eps: float = 1e-8,
+                 count_init: float = 1e-4, dtype=np.float64):
         self.obs_dim, self.act_dim = int(obs_dim), int(act_dim)
         self.hidden = tuple(int(h) for h in hidden)
         self.net = MLP((self.obs_dim, *self.hidden, self.act_dim), activation=activation)
@@ -34,7 +35,7 @@ class GaussianPolicy:
         self.params = self.net.init(rng, init=init, out_gain=out_gain, dtype=dtype)
         self.params["log_std"] = np.full(self.act_dim, log_std_init, dtype=dtype)
         self.init = init
-        self.obs_norm = ObsNormalizer(self.obs_dim, clip=obs_clip)
+        self.obs_norm = ObsNormalizer(self.obs_dim, clip=obs_clip, eps=obs_eps, count_init=count_init)
 
     # -- acting -----------------------------------------------------------------------------
     def mean(self, obs_n: np.ndarray) -> np.ndarray:

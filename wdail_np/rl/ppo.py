@@ -18,8 +18,6 @@ Backward, per sample (n = minibatch size):
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import numpy as np
 
 from ..nn.distributions import gaussian_entropy, gaussian_entropy_backward, gaussian_log_prob, gaussian_log_prob_backward
@@ -27,77 +25,9 @@ from ..nn.mlp import MLP
 from ..nn.optim import Adam, linear_schedule
 from .normalizers import ReturnNormalizer
 from .evaluation import explained_variance
+from .config import PPOConfig
 from .policy import GaussianPolicy
 from .rollout import gae, Rollout, Streams
-
-
-@dataclass
-class PPOConfig:
-    """PPO settings. Defaults are the WDAIL authors' PPO (notes §2.1); the reward normalisation
-    (``norm_reward``) is their option, off by default there and here, on in every imitation run
-    (``imitation.config.imitation_ppo``)."""
-
-    rollout_steps: int = 2048
-    """T: environment steps collected per iteration (over all rollout streams)."""
-    epochs: int = 10
-    """K: passes over the rollout per iteration."""
-    minibatch_size: int = 64
-    """Samples per gradient step; the rollout is split into rollout_steps // minibatch_size."""
-    lr: float = 3e-4
-    """Adam learning rate (policy, log-std and value net share one optimiser)."""
-    adam_eps: float = 1e-5
-    """Adam's ε (the authors' and CleanRL's PPO, not Adam's 1e-8 default)."""
-    anneal_lr: bool = True
-    """Decay the learning rate linearly to 0 over the whole run."""
-    clip: float = 0.2
-    """ε of the clipped surrogate (Eq. 10), also the value-clipping range."""
-    clip_value_loss: bool = True
-    """Use the clipped value loss max((V−R)², (V_clip−R)²)."""
-    vf_coef: float = 0.5
-    """c_v: weight of the value loss."""
-    ent_coef: float = 0.0
-    """c_H: weight of the entropy bonus."""
-    max_grad_norm: float = 0.5
-    """Global gradient-norm clip over all parameters."""
-    gamma: float = 0.99
-    """Discount γ."""
-    gae_lambda: float = 0.95
-    """GAE λ."""
-    norm_adv: str = "batch"
-    """Advantage normalisation: 'batch' (whole rollout, the authors'), 'minibatch' (CleanRL) or 'none'."""
-    hidden: tuple = (64, 64)
-    """Hidden widths of the policy mean network and of the value network."""
-    activation: str = "tanh"
-    """Hidden activation of both networks."""
-    init: str = "orthogonal"
-    """'orthogonal' (gain √2 hidden, 1 on the heads) or 'uniform' fan-in."""
-    log_std_init: float = 0.0
-    """Initial state-independent log-std ℓ."""
-    norm_reward: bool = False
-    """Divide rewards by a running std of the discounted return (VecNormalize-style)."""
-    return_clip: float = 10.0
-    """With ``norm_reward``: the scaled reward is clipped to ±return_clip."""
-    obs_clip: float = 10.0
-    """Normalised observations are clipped to ±obs_clip (the policy's, the value net's, the critic's)."""
-
-    def __post_init__(self):
-        self.hidden = tuple(int(h) for h in self.hidden)
-        for name in ("rollout_steps", "epochs", "minibatch_size"):
-            if int(getattr(self, name)) <= 0:
-                raise ValueError(f"PPOConfig.{name} must be positive; got {getattr(self, name)}")
-        if self.minibatch_size > self.rollout_steps:
-            raise ValueError(f"minibatch_size {self.minibatch_size} > rollout_steps {self.rollout_steps}")
-        if self.norm_adv not in ("batch", "minibatch", "none"):
-            raise ValueError(f"norm_adv must be 'batch', 'minibatch' or 'none'; got {self.norm_adv!r}")
-
-    @property
-    def num_minibatches(self) -> int:
-        return self.rollout_steps // self.minibatch_size
-
-    def to_dict(self) -> dict:
-        d = asdict(self)
-        d["hidden"] = list(self.hidden)
-        return d
 
 
 OVERRIDABLE = ("gae", "clipped_surrogate", "gaussian_log_prob_backward")
@@ -183,11 +113,13 @@ class PPO:
         self.cfg = cfg
         self.overrides = dict(overrides or {})  # {name of OVERRIDABLE: function}: used in place of ours
         self.policy = GaussianPolicy(obs_dim, act_dim, cfg.hidden, cfg.activation, rng, init=cfg.init,
-                                     log_std_init=cfg.log_std_init, obs_clip=cfg.obs_clip)
+                                     log_std_init=cfg.log_std_init, obs_clip=cfg.obs_clip,
+                                     obs_eps=cfg.norm_eps, count_init=cfg.norm_count_init)
         self.vnet = MLP((obs_dim, *cfg.hidden, 1), activation=cfg.activation)
         self.vparams = self.vnet.init(rng, init=cfg.init, out_gain=1.0)
         self.opt = Adam(self.all_params(), lr=cfg.lr, eps=cfg.adam_eps)
-        self.ret_norm = ReturnNormalizer(cfg.gamma, clip=cfg.return_clip) if cfg.norm_reward else None
+        self.ret_norm = ReturnNormalizer(cfg.gamma, clip=cfg.return_clip, eps=cfg.norm_eps,
+                                         count_init=cfg.norm_count_init) if cfg.norm_reward else None
         self.total_iters = max(int(total_iters), 1)
         self.iteration = 0
 
@@ -239,7 +171,7 @@ class PPO:
         adv, returns = self.overrides.get("gae", gae)(rewards, old["values"], old["next_values"], ro.terminated,
                                                       ro.truncated, cfg.gamma, cfg.gae_lambda)
         if cfg.norm_adv == "batch":
-            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+            adv = (adv - adv.mean()) / (adv.std() + cfg.adv_eps)
         return adv, returns
 
     def optimise(self, ro: Rollout, old: dict, adv: np.ndarray, returns: np.ndarray, rng: np.random.Generator) -> dict:
@@ -259,7 +191,7 @@ class PPO:
                 idx = perm[start:start + mbs]
                 a = adv[idx]
                 if cfg.norm_adv == "minibatch":
-                    a = (a - a.mean()) / (a.std() + 1e-8)
+                    a = (a - a.mean()) / (a.std() + cfg.adv_eps)
                 mb = {"obs_n": ro.obs_n[idx], "actions": ro.actions[idx], "logp_old": logp_old[idx],
                       "adv": a, "returns": returns[idx], "values_old": values[idx]}
                 m, grads = ppo_loss_and_grads(self.policy, self.vnet, self.vparams, mb, cfg,

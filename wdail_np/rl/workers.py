@@ -174,7 +174,7 @@ class WorkerStreams:
         self.num_envs = int(num_envs)
         self.obs_dim, self.act_dim = policy.obs_dim, policy.act_dim
         spec = {"obs_dim": policy.obs_dim, "act_dim": policy.act_dim, "hidden": policy.hidden,
-                "activation": policy.net.activation, "obs_clip": policy.obs_norm.clip}
+                "activation": policy.net.activation, "obs_clip": policy.obs_norm.clip, "obs_eps": policy.obs_norm.eps}
         ctx = mp.get_context(START_METHOD)
         self._procs, self._conns = [], []
         self._shm = shared_memory.SharedMemory(create=True, size=_nbytes(self.T, self.obs_dim, self.act_dim))

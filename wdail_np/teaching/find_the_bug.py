@@ -20,7 +20,8 @@ import numpy as np
 
 from ..imitation.adversary_losses import wgan_gp_loss
 from ..rl.envs import env_dims, make_env
-from ..rl.ppo import PPO, PPOConfig, clipped_surrogate
+from ..rl.ppo import PPO, clipped_surrogate
+from ..rl.config import PPOConfig
 from ..rl.rollout import Streams
 from .homework.mistakes import without_second_derivative
 from .homework.workspace import check
