@@ -192,7 +192,7 @@ def _one_error_line(capsys, code) -> str:
 
 
 def test_plot_without_matplotlib_names_the_extra(tmp_path, capsys, without):
-    run = ROOT / "wdail_np" / "results" / "demo_seeds" / "seed-0"  # a committed run
+    run = ROOT / "wdail_np" / "results" / "robust_default" / "demo_seeds" / "seed-0"  # a committed run
     without("matplotlib")
     line = _one_error_line(capsys, cli.main(["plot", str(run), "--out", str(tmp_path / "f.png")]))
     assert line == f"error: plot: matplotlib (figures) is not installed: {EXTRA}"

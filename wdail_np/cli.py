@@ -119,7 +119,7 @@ def _sweep(args) -> int:
     return sweep_main(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.jobs, args.out,
                       subsample=args.subsample, fixed_horizon=args.fixed_horizon, print_commands=args.print_commands,
                       critic_loss=args.critic_loss, reward_input=args.reward_input, critic_epochs=args.critic_epochs,
-                      obs_norm=args.obs_norm, workers=args.workers)
+                      obs_norm=args.obs_norm, num_envs=args.num_envs, workers=args.workers)
 
 
 def _report(args) -> int:
@@ -296,6 +296,8 @@ def _add_sweep(sub) -> None:
     sw.add_argument("--reward-input", choices=REWARD_INPUTS, default=None, help="passed to train (wdail runs)")
     sw.add_argument("--critic-epochs", type=int, default=None, help="passed to train (wdail and gail runs)")
     sw.add_argument("--obs-norm", choices=tuple(OBS_NORMS), default=None, help="passed to train (wdail and gail runs)")
+    sw.add_argument("--num-envs", type=int, default=None, metavar="N",
+                    help="passed to train (wdail and gail runs): rollout streams per run (an algorithm setting)")
     sw.add_argument("--jobs", type=int, default=2)
     sw.add_argument("--workers", type=int, default=None, metavar="N",
                     help="passed to train (wdail and gail runs): rollout worker processes per run")
@@ -326,7 +328,7 @@ def _add_results(sub) -> None:
     bm.add_argument("--candidate", default=None, metavar="FOLDER",
                     help="read a candidate's benchmark (wdail_np/results/FOLDER, e.g. robust_candidate_ce1) instead")
     bm.add_argument("--algo", choices=tuple(ALGO_FOLDERS), default="wdail",
-                    help="the method: gail reads GAIL's benchmark with today's defaults (wdail_np/results/gail_default)")
+                    help="the method: gail reads GAIL's benchmark with today's defaults (wdail_np/results/default_gail)")
     bm.add_argument("--reevaluate", action="store_true",
                     help="first score every finished run's policy.npz and policy_best.npz over 100 episodes on fresh "
                          "seeds (trains nothing; resumable: skips the policies already scored)")

@@ -17,8 +17,9 @@ from test_results_io import fake_run as _fake_run  # the results tests' fake run
 
 TODAY = {"reward_input": "standardized", "leave_out_weak": 0.5, "obs_norm": DEFAULT_OBS_NORM,
          "num_envs": ImitationConfig().num_envs}
-FROZEN = {"obs_norm": "frozen"}  # --obs-norm frozen, the previous default (the candidates pin it)
-LEGACY_FROZEN = {"obs_norm": None, "critic_norm_expert": False}  # the same, recorded before obs_norm existed
+# the candidates' runs: one rollout stream, recorded before num_envs existed (None: the field is left out)
+FROZEN = {"obs_norm": "frozen", "num_envs": None}  # --obs-norm frozen, the default before (the candidates pin it)
+LEGACY_FROZEN = {"obs_norm": None, "critic_norm_expert": False, "num_envs": None}  # the same, recorded before obs_norm
 
 
 def fake_run(*args, settings=None, **kw):
@@ -39,7 +40,7 @@ def root(tmp_path):
     fake_run(out, "Hopper-v5", "wdail", "exp", 4, 4, [0.5, 0.1], demos_sha256="0" * 64)          # another demo file
     fake_run(out, "Walker2d-v5", "wdail", "exp", 1, 0, [0.3, 0.7])
     fake_run(out, "Walker2d-v5", "wdail", "exp", 1, 1, [0.9, 0.9], settings={"critic_epochs": 7})  # not the default
-    demo = os.path.join(r, "demo_seeds", "seed-0")
+    demo = os.path.join(r, B.FOLDER, "demo_seeds", "seed-0")
     os.makedirs(demo)
     write_json(os.path.join(demo, "summary.json"), {"seed": 0, "final_normalized_score": 0.96, "best_normalized_score": 1.0,
                                                     "env_steps": 598016, "wall_seconds": 600.0, "steps_per_second": 996.0})
@@ -111,17 +112,18 @@ def test_a_candidate_is_read_from_its_own_folder_with_its_own_command(root):
     lines = []
     assert B.benchmark_main(root, log=lines.append, candidate=name, reps=200) == 0
     saved = json.load(open(os.path.join(root, name, "benchmark.json")))
-    assert saved["command"].endswith("--out wdail_np/results/robust_candidate_ce1 --critic-epochs 1 --obs-norm frozen")
-    assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 5 (want 1)", "obs_norm frozen_critic_expert (want frozen)"]
+    assert saved["command"].endswith("--out wdail_np/results/robust_candidate_ce1 --critic-epochs 1 --obs-norm frozen --num-envs 1")
+    assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 5 (want 1)",
+                                                               "num_envs 2 (want 1); obs_norm frozen_critic_expert (want frozen)"]
     hc = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("HalfCheetah-v5", 4))
     assert hc["scores"] == [0.88] and saved["demo_seeds"] == []  # the demo seeds belong to the default
     md = open(os.path.join(root, name, "benchmark.md")).read()
-    assert md.startswith("# The candidate's benchmark") and "--critic-epochs 1, --obs-norm frozen (a candidate)" in md
+    assert md.startswith("# The candidate's benchmark") and "--critic-epochs 1, --obs-norm frozen, --num-envs 1 (a candidate)" in md
     assert "read by `python -m wdail_np benchmark --candidate robust_candidate_ce1`" in md
     assert "every 20th expert pair (Walker2d every pair)" in md
     assert B.benchmark_main(root, log=lines.append, candidate="robust_candidate_sub1", reps=200) == 0
     md = open(os.path.join(root, "robust_candidate_sub1", "benchmark.md")).read()
-    assert "--subsample 1, --obs-norm frozen (a candidate)" in md and "every expert pair;" in md
+    assert "--subsample 1, --obs-norm frozen, --num-envs 1 (a candidate)" in md and "every expert pair;" in md
     assert B.benchmark_command() == B.BENCHMARK["command"] and "--critic-epochs" not in B.BENCHMARK["command"]
     with pytest.raises(ValueError, match="not a candidate"):
         B.benchmark_main(root, log=lambda *a: None, candidate="robust_default_typo", reps=200)
@@ -141,7 +143,7 @@ def test_the_observation_statistics_candidate_counts_only_runs_with_running_stat
     ce1 = B.candidate_config("robust_candidate_ce1")
     assert B.candidate_config(name)["obs_norm"] == "running" and ce1["critic_epochs"] == 1
     assert ce1["obs_norm"] == "frozen"
-    assert B.benchmark_command(name).endswith("--out wdail_np/results/robust_candidate_obsnorm --obs-norm running")
+    assert B.benchmark_command(name).endswith("--out wdail_np/results/robust_candidate_obsnorm --obs-norm running --num-envs 1")
     assert B.off_default(os.path.join(root, B.FOLDER, "Hopper-v5", "wdail-exp-n4-s0")) == []  # today's default
 
 
@@ -154,8 +156,7 @@ def test_the_expert_statistics_candidate_counts_only_runs_that_took_in_the_exper
     assert [r.final_score for r in cells[("Hopper-v5", 4)]] == [0.99]
     assert [why for _, why in left_out] == ["obs_norm frozen (want frozen_expert)"]
     assert B.candidate_config(name)["obs_norm"] == "frozen_expert"
-    assert B.benchmark_command(name).endswith("--out wdail_np/results/robust_candidate_obsexpert --obs-norm frozen_expert")
-    assert B.benchmark_command(name).endswith("--obs-norm frozen_expert")
+    assert B.benchmark_command(name).endswith("--out wdail_np/results/robust_candidate_obsexpert --obs-norm frozen_expert --num-envs 1")
 
 
 def test_the_former_default_is_read_from_its_own_folder_and_leaves_the_default(root):
@@ -163,19 +164,19 @@ def test_the_former_default_is_read_from_its_own_folder_and_leaves_the_default(r
     until 2026-12-21) is not a run of it, and counts in ``robust_frozen`` only."""
     assert DEFAULT_OBS_NORM == "frozen_critic_expert" and B.candidate_config(B.FOLDER) == {}
     old = fake_run(os.path.join(root, B.FOLDER), "HalfCheetah-v5", "wdail", "exp", 1, 0, [0.4, 0.9], settings=FROZEN)
-    assert B.off_default(old) == ["obs_norm frozen (want frozen_critic_expert)"]
+    assert B.off_default(old) == ["num_envs 1 (want 2)", "obs_norm frozen (want frozen_critic_expert)"]
     fake_run(os.path.join(root, "robust_frozen"), "HalfCheetah-v5", "wdail", "exp", 1, 0, [0.4, 0.9], settings=FROZEN)
     fake_run(os.path.join(root, "robust_frozen"), "HalfCheetah-v5", "wdail", "exp", 1, 1, [0.4, 0.7])  # today's: out
     os.makedirs(os.path.join(root, "robust_frozen", "demo_seeds"))
-    os.rename(os.path.join(root, "demo_seeds", "seed-0"), os.path.join(root, "robust_frozen", "demo_seeds", "seed-0"))
+    os.rename(os.path.join(root, B.FOLDER, "demo_seeds", "seed-0"), os.path.join(root, "robust_frozen", "demo_seeds", "seed-0"))
     assert B.benchmark_main(root, log=lambda *a: None, candidate="robust_frozen", reps=200) == 0
     saved = json.load(open(os.path.join(root, "robust_frozen", "benchmark.json")))
     hc = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("HalfCheetah-v5", 1))
-    assert hc["scores"] == [0.9] and [x["why"] for x in saved["left_out"]] == ["obs_norm frozen_critic_expert (want frozen)"]
-    assert saved["command"].endswith("--out wdail_np/results/robust_frozen --obs-norm frozen")
+    assert hc["scores"] == [0.9] and [x["why"] for x in saved["left_out"]] == ["num_envs 2 (want 1); obs_norm frozen_critic_expert (want frozen)"]
+    assert saved["command"].endswith("--out wdail_np/results/robust_frozen --obs-norm frozen --num-envs 1")
     assert saved["demo_seeds"][0]["final"] == 0.96  # its own demo seeds
     md = open(os.path.join(root, "robust_frozen", "benchmark.md")).read()
-    assert md.startswith("# The benchmark of the previous default")
+    assert md.startswith("# The benchmark of the default before that")
 
 
 @pytest.mark.parametrize("picked, counts", [
@@ -210,13 +211,14 @@ def test_gails_benchmark_is_the_same_grid_with_gail_and_todays_defaults(root):
     assert B.benchmark_main(root, log=lines.append, algo="gail", reps=200) == 0
     saved = json.load(open(os.path.join(out, "benchmark.json")))
     assert saved["command"] == B.BENCHMARK["command"].replace("--algos wdail", "--algos gail").replace(B.FOLDER, name)
-    assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 7 (want 5)", "obs_norm frozen (want frozen_critic_expert)"]
+    assert sorted(x["why"] for x in saved["left_out"]) == ["critic_epochs 7 (want 5)",
+                                                               "num_envs 1 (want 2); obs_norm frozen (want frozen_critic_expert)"]
     hop = next(c for c in saved["cells"] if (c["env"], c["num_trajs"]) == ("Hopper-v5", 4))
     assert hop["scores"] == [0.98, 0.91] and saved["demo_seeds"] == []
     md = open(os.path.join(out, "benchmark.md")).read()
     assert md.startswith("# The benchmark of GAIL with today's defaults\n") and "\nGAIL, default settings (" in md
     assert md.count("WDAIL") == 1 and "read by `python -m wdail_np benchmark --algo gail`" in md
-    assert "WDAIL and GAIL side by side, with the paper's claims about them: `wdail_np/results/robust_default/benchmark.md`" in md
+    assert f"WDAIL and GAIL side by side, with the paper's claims about them: `wdail_np/results/{B.FOLDER}/benchmark.md`" in md
     assert "2 of 30 runs finished" in lines[-1] and os.path.getsize(os.path.join(out, "benchmark.png")) > 0
     assert B.plot_title(name) == "GAIL default" and B.plot_title(B.FOLDER) == "WDAIL default"
     assert B.candidate_config(name) == {} and B.benchmark_runs(root)[("Hopper-v5", 4)] != []  # the default's own, untouched

@@ -3,7 +3,7 @@ for a claim about every seed.
 
 ``python -m wdail_np benchmark`` (trains nothing) reads the runs of ``BENCHMARK``'s grid
 (5 seeds x 3 tasks x 1 and 4 trajectories, 1M env steps, default settings; made by
-``BENCHMARK["command"]``, resumable) and writes ``wdail_np/results/robust_default/benchmark.json``,
+``BENCHMARK["command"]``, resumable) and writes ``wdail_np/results/default_wdail/benchmark.json``,
 ``benchmark.md`` and ``benchmark.png``: per cell the final score of every seed, the mean, the
 interquartile mean with its 95 % stratified-bootstrap interval (``stats``), the share of seeds
 ≥ 0.8, and the same pooled over the three tasks; the same for every run's final policy scored
@@ -11,7 +11,7 @@ over 100 fresh episodes, with its failure rate (``reevaluate``: ``benchmark --re
 the records, the robustness statement reads them); the env steps and wall time to the first
 evaluation ≥ 0.9 (``time_to_expert``; ``time_to_expert.png``); for the default, WDAIL and GAIL side
 by side with the paper's claims about them (``comparison``; ``comparison.png``). Also the ``demo``
-seeds (``DEMO_DIR``; for another setting's folder, its own ``demo_seeds/`` if it has one).
+seeds (each folder's own ``demo_seeds/``; the default's is ``DEMO_DIR``).
 """
 from __future__ import annotations
 
@@ -38,21 +38,25 @@ from .time_to_expert import EXPERT_TAU, plot_time_to_expert, summarize_times, ti
 TAU = 0.8  # a seed "works" at a final normalised score of at least this
 BENCHMARK = dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(4, 1), seeds=(0, 1, 2, 3, 4),
                  steps=1_000_000)
-FOLDER = "robust_default"
+FOLDER = "default_wdail"
 BENCHMARK["command"] = sweep_command(f"wdail_np/results/{FOLDER}", **BENCHMARK)
-GAIL_FOLDER = "gail_default"  # GAIL on the same grid with today's defaults
-CANDIDATES = {"robust_frozen": {"obs_norm": "frozen"},
-              "robust_candidate_ce1": {"critic_epochs": 1, "obs_norm": "frozen"},
-              "robust_candidate_sub1": {"subsample": 1, "obs_norm": "frozen"},
-              "robust_candidate_obsnorm": {"obs_norm": "running"}, "robust_candidate_obsexpert": {"obs_norm": "frozen_expert"},
+GAIL_FOLDER = "default_gail"  # GAIL on the same grid with today's defaults
+ONE_STREAM = {"num_envs": 1}  # every folder but today's two ran one rollout stream of 2048 steps
+CANDIDATES = {"robust_default": ONE_STREAM, "gail_default": {"algos": ("gail",), **ONE_STREAM},
+              "robust_frozen": {"obs_norm": "frozen", **ONE_STREAM},
+              "robust_candidate_ce1": {"critic_epochs": 1, "obs_norm": "frozen", **ONE_STREAM},
+              "robust_candidate_sub1": {"subsample": 1, "obs_norm": "frozen", **ONE_STREAM},
+              "robust_candidate_obsnorm": {"obs_norm": "running", **ONE_STREAM},
+              "robust_candidate_obsexpert": {"obs_norm": "frozen_expert", **ONE_STREAM},
               GAIL_FOLDER: {"algos": ("gail",)}}
 """Other settings measured with the same grid, each in its own folder ({folder: the options its
 sweep adds to today's defaults}); ``benchmark --candidate FOLDER`` reads one. An option of
-``GRID_OPTIONS`` changes the grid instead: ``gail_default`` is the same grid with GAIL for WDAIL,
+``GRID_OPTIONS`` changes the grid instead: ``default_gail`` is the same grid with GAIL for WDAIL,
 today's defaults otherwise (``benchmark --algo gail``). ``robust_frozen`` runs ``--obs-norm frozen``
 (the authors' statistics), the setting the candidates are compared with, so their options pin it
 (how the default was chosen: ``wdail_np/results/default_history.md``)."""
-ROLES = {"robust_frozen": "the previous default", GAIL_FOLDER: "GAIL with today's defaults"}
+ROLES = {"robust_default": "the previous default (one rollout stream)", "gail_default": "GAIL with the previous default",
+         "robust_frozen": "the default before that", GAIL_FOLDER: "GAIL with today's defaults"}
 """What a folder of ``CANDIDATES`` is when it is not a candidate for the default."""
 
 
@@ -87,7 +91,7 @@ def candidate_config(folder: str) -> dict:
 def benchmark_command(folder: str = FOLDER) -> str:
     """The sweep command of the benchmark in ``folder`` (the default's, or a candidate's)."""
     return sweep_command(f"wdail_np/results/{folder}", **benchmark_grid(folder), **setting_options(folder))
-DEMO_DIR = os.path.join(RESULTS_DIR, "demo_seeds")  # python -m wdail_np demo --seed S --out .../seed-S
+DEMO_DIR = os.path.join(RESULTS_DIR, FOLDER, "demo_seeds")  # python -m wdail_np demo --seed S --out .../seed-S
 
 
 _GRID_FIELDS = ("algo", "env_id", "num_trajs", "seed", "steps", "demos", "reward_shape")
@@ -429,8 +433,7 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     fresh = fresh_records(out, runs)
     table = benchmark_table(cells, reps, folder=folder, fresh=fresh)
     table["left_out"] = [{"run": portable_path(f), "why": why} for f, why in left_out]
-    table["demo_seeds"] = demo_seeds(os.path.join(root, "demo_seeds") if candidate is None
-                                     else os.path.join(root, folder, "demo_seeds"))
+    table["demo_seeds"] = demo_seeds(os.path.join(root, folder, "demo_seeds"))
     if folder == FOLDER:  # the default's benchmark sets GAIL's beside it
         gail_cells = benchmark_runs(root, GAIL_FOLDER)
         gail_out = os.path.join(root, GAIL_FOLDER)

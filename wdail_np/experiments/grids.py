@@ -53,11 +53,11 @@ TASKS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
 def sweep_command(out: str, envs, algos, shapes, num_trajs, seeds, steps: int = 1_000_000,
                   fixed_horizon: bool = False, jobs: int = 2, critic_loss: str | None = None,
                   reward_input: str | None = None, subsample: int | None = None,
-                  critic_epochs: int | None = None, obs_norm: str | None = None) -> str:
+                  critic_epochs: int | None = None, obs_norm: str | None = None, num_envs: int | None = None) -> str:
     """The ``python -m wdail_np sweep`` command line of one grid."""
     return command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=subsample,
                         fixed_horizon=fixed_horizon, critic_loss=critic_loss, reward_input=reward_input,
-                        critic_epochs=critic_epochs, obs_norm=obs_norm)
+                        critic_epochs=critic_epochs, obs_norm=obs_norm, num_envs=num_envs)
 
 
 def _experiment(title, paper, folder, grids, note, borrows=None):
@@ -73,6 +73,7 @@ EXP3_SHAPES = ("linear", "log_sigmoid", "neg_exp", "exp")
 EXP_SUBSAMPLE = 20  # every 20th pair on all three tasks, as these grids were run (Walker2d's default is now every pair)
 EXP_CRITIC_EPOCHS = 5  # the authors' 5 critic passes per iteration, as these grids were run (pinned: a default may change)
 EXP_OBS_NORM = "frozen"  # observation statistics frozen after 10 iterations, as these grids were run (pinned)
+EXP_NUM_ENVS = 1  # one rollout stream of 2048 steps, as these grids were run (pinned)
 
 
 EXPERIMENTS: dict[str, dict] = {
@@ -81,17 +82,17 @@ EXPERIMENTS: dict[str, dict] = {
         "exp1_reward_shapes",
         [dict(envs=TASKS, algos=("wdail",), shapes=PAPER_SHAPES, num_trajs=(1, 10), seeds=(0, 1), critic_loss=LOSS,
               reward_input=RAW, subsample=EXP_SUBSAMPLE, critic_epochs=EXP_CRITIC_EPOCHS,
-              obs_norm=EXP_OBS_NORM)],
+              obs_norm=EXP_OBS_NORM, num_envs=EXP_NUM_ENVS)],
         "6 shapes x 3 tasks x 2 sizes x 2 seeds = 72 WDAIL runs of 1M steps (the paper: 4 sizes, 4 seeds)."),
     "exp2_algorithms": _experiment(
         "Experiment 2: WDAIL vs GAIL vs BC", "Fig. 4 (score vs trajectories), Fig. 5 (learning curves)",
         "exp2_algorithms",
         [dict(envs=TASKS, algos=("gail", "bc"), shapes=("exp",), num_trajs=(1, 5, 10, 50), seeds=(0, 1),
               subsample=EXP_SUBSAMPLE, critic_epochs=EXP_CRITIC_EPOCHS,
-              obs_norm=EXP_OBS_NORM),
+              obs_norm=EXP_OBS_NORM, num_envs=EXP_NUM_ENVS),
          dict(envs=TASKS, algos=("wdail",), shapes=("exp",), num_trajs=(5, 50), seeds=(0, 1), critic_loss=LOSS,
               reward_input=RAW, subsample=EXP_SUBSAMPLE, critic_epochs=EXP_CRITIC_EPOCHS,
-              obs_norm=EXP_OBS_NORM)],
+              obs_norm=EXP_OBS_NORM, num_envs=EXP_NUM_ENVS)],
         "GAIL and BC x 4 sizes x 3 tasks x 2 seeds (48 runs, the 24 BC ones about a minute each) and WDAIL exp at "
         "5 and 50 trajectories (12 runs); WDAIL exp at 1 and 10 trajectories is borrowed from Experiment 1 (the "
         "same command and seed give the same run, so running it twice would only cost 12 x 1M steps). exp is "
@@ -107,10 +108,10 @@ EXPERIMENTS: dict[str, dict] = {
         "exp3_survival_bias",
         [dict(envs=("Hopper-v5",), algos=("wdail",), shapes=EXP3_SHAPES[:3], num_trajs=(4,), seeds=(0, 1, 2),
               critic_loss=LOSS, reward_input=RAW, critic_epochs=EXP_CRITIC_EPOCHS,
-              obs_norm=EXP_OBS_NORM),
+              obs_norm=EXP_OBS_NORM, num_envs=EXP_NUM_ENVS),
          dict(envs=("Hopper-v5",), algos=("wdail",), shapes=EXP3_SHAPES, num_trajs=(4,), seeds=(0, 1, 2),
               fixed_horizon=True, critic_loss=LOSS, reward_input=RAW, critic_epochs=EXP_CRITIC_EPOCHS,
-              obs_norm=EXP_OBS_NORM)],
+              obs_norm=EXP_OBS_NORM, num_envs=EXP_NUM_ENVS)],
         "Hopper only: 4 shapes x with/without a fixed horizon x 3 seeds = 24 runs, 4 trajectories (the authors' "
         "default); the 3 terminating exp runs are borrowed from wdail_exp_tanh (the same command), so 21 are run "
         "here. Three seeds, not two: the committed Hopper runs (wdail_exp) end anywhere from 0.02 to 0.98. "

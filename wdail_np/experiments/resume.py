@@ -16,7 +16,7 @@ from ..imitation.config import ImitationConfig
 from ..io.files import read_json
 from ..io.checkpoint import load_checkpoint
 from .provenance import file_sha256, recorded_demo_file
-from .records import config_from_record, LEGACY, recorded_obs_norm
+from .records import config_from_record, LEGACY, legacy_streams, recorded_obs_norm
 from .runfolder import existing_run, RunExistsError
 from .overrides import homework_used
 from .run_files import CHECKPOINT, RUN_FILES
@@ -62,7 +62,8 @@ def saved_setting(saved: dict, option: str):
             "gp_lambda": get("gp_lambda"), "critic_epochs": get("critic_epochs"),
             "leave_out_weak": saved.get("leave_out_weak", LEGACY["leave_out_weak"]),
             "obs_norm": None if bc else recorded_obs_norm(saved),
-            "lr": bcc.get("lr") if bc else ppo.get("lr"), "workers": get("workers")}.get(option)
+            "lr": bcc.get("lr") if bc else ppo.get("lr"), "workers": get("workers"),
+            "num_envs": None if bc else saved.get("num_envs", legacy_streams(saved))}.get(option)
 
 
 _CONFIG_DEFAULTS = {f.name: f.default for f in dataclasses.fields(ImitationConfig)

@@ -47,7 +47,7 @@ def run_name(env: str, algo: str, shape: str | None, num_trajs: int, seed: int, 
 
 
 def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=None, fixed_horizon=False, extra=(),
-         critic_loss=None, reward_input=None, critic_epochs=None, obs_norm=None, workers=None):
+         critic_loss=None, reward_input=None, critic_epochs=None, obs_norm=None, workers=None, num_envs=None):
     """[(folder, argv), ...] for every run of the grid (shapes apply to wdail only). ``subsample``
     None: each task's default (``config.default_subsample``), written into every run's command.
     ``workers``: each wdail / gail run's rollout worker processes (None: train's default, 1)."""
@@ -72,6 +72,8 @@ def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=None, fixe
                 argv += ["--critic-epochs", str(critic_epochs)]
             if obs_norm is not None and algo != "bc":
                 argv += ["--obs-norm", obs_norm]
+            if num_envs is not None and algo != "bc":
+                argv += ["--num-envs", str(num_envs)]
             if workers is not None and algo != "bc":
                 argv += ["--workers", str(workers)]
             runs.append((folder, argv + list(extra)))
@@ -79,7 +81,8 @@ def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=None, fixe
 
 
 def command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
-                 critic_loss=None, reward_input=None, critic_epochs=None, obs_norm=None, workers=None) -> str:
+                 critic_loss=None, reward_input=None, critic_epochs=None, obs_norm=None, workers=None,
+                 num_envs=None) -> str:
     """The ``python -m wdail_np sweep`` command line of a grid (``subsample`` None: left at its default)."""
     argv = ["python", "-m", "wdail_np", "sweep", "--envs", *envs, "--algos", *algos, "--shapes", *shapes,
             "--num-trajs", *map(str, num_trajs), "--seeds", *map(str, seeds), "--steps", str(steps)]
@@ -90,6 +93,7 @@ def command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsam
     argv += ["--reward-input", reward_input] if reward_input else []
     argv += ["--critic-epochs", str(critic_epochs)] if critic_epochs is not None else []
     argv += ["--obs-norm", obs_norm] if obs_norm is not None else []
+    argv += ["--num-envs", str(num_envs)] if num_envs is not None else []
     argv += ["--workers", str(workers)] if workers is not None else []
     return shlex.join(argv)
 
@@ -123,7 +127,7 @@ def run_argv(folder: str, argv: list[str]) -> list[str]:
     return [*argv, "--overwrite"]
 
 
-_INTS = ("num_trajs", "subsample", "seed", "steps", "critic_epochs", "workers")
+_INTS = ("num_trajs", "subsample", "seed", "steps", "critic_epochs", "num_envs", "workers")
 
 
 def grid_settings(argv: list[str]) -> dict:
@@ -171,7 +175,7 @@ def grid_runs(args) -> list:
     return grid(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.out, args.subsample,
                 args.fixed_horizon, critic_loss=args.critic_loss, reward_input=getattr(args, "reward_input", None),
                 critic_epochs=getattr(args, "critic_epochs", None), obs_norm=getattr(args, "obs_norm", None),
-                workers=getattr(args, "workers", None))
+                workers=getattr(args, "workers", None), num_envs=getattr(args, "num_envs", None))
 
 
 def summarize(out: str, runs=None) -> str:
@@ -197,7 +201,7 @@ def summarize(out: str, runs=None) -> str:
 
 def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
                print_commands=False, log=print, critic_loss=None, reward_input=None, critic_epochs=None,
-               obs_norm=None, workers=None) -> int:
+               obs_norm=None, workers=None, num_envs=None) -> int:
     check_out_folder("--out", out)
     check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs, critic_epochs)  # before any run starts
     if obs_norm is not None:
@@ -205,7 +209,8 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
     if workers is not None:
         check_int("--workers", workers, 1, MAX_WORKERS)
     runs = grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample, fixed_horizon, critic_loss=critic_loss,
-                reward_input=reward_input, critic_epochs=critic_epochs, obs_norm=obs_norm, workers=workers)
+                reward_input=reward_input, critic_epochs=critic_epochs, obs_norm=obs_norm, workers=workers,
+                num_envs=num_envs)
     bad = mismatched(runs)
     if bad:
         more = f" ({len(bad) - 1} more such folder(s))" if len(bad) > 1 else ""
@@ -221,7 +226,7 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
     history = read_json(record, "sweep_commands.json", kind=list) if os.path.lexists(record) else []
     # --out as the repository sees it (by its name alone when outside): no machine path in the record
     cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, portable_path(out), subsample,
-                       fixed_horizon, critic_loss, reward_input, critic_epochs, obs_norm, workers)
+                       fixed_horizon, critic_loss, reward_input, critic_epochs, obs_norm, workers, num_envs)
     history.append({"command": cmd, "version": __version__, "code_commit": code_commit(),
                     "started": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": [os.path.relpath(f, out) for f, _ in runs]})
     write_json(record, history)

@@ -167,6 +167,8 @@ def _sweep(a) -> None:
     check_grid(a.envs, a.algos, a.shapes, a.num_trajs, a.seeds, a.steps, a.subsample, a.jobs,
                getattr(a, "critic_epochs", None))
     check_workers(a)
+    if getattr(a, "num_envs", None) is not None:
+        check_int("--num-envs", a.num_envs, 1, MAX_COUNT)
 
 
 def check_grid(envs, algos, shapes, num_trajs, seeds, steps, subsample, jobs, critic_epochs=None) -> None:

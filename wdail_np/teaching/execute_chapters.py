@@ -113,6 +113,8 @@ def main(argv=None) -> int:
     ap.add_argument("--fast", action="store_true", help="WDAIL_FAST=1: the mechanics only (default: the full budget)")
     ap.add_argument("--chapters", nargs="*", default=None, help="two-digit chapter numbers (default: all)")
     ap.add_argument("--out", default=DEFAULT_OUT, help="where the copies go (relative to the current folder)")
+    ap.add_argument("--force", action="store_true",
+                    help="run a chapter even when its copy is current (after a change of the package's numbers)")
     a = ap.parse_args(argv)
     paths = sorted(NOTEBOOKS.glob("[0-9][0-9]_*.ipynb"))
     if a.chapters:
@@ -128,7 +130,7 @@ def main(argv=None) -> int:
         kernels = write_kernelspec(Path(tmp), env)
         for p in paths:
             out = Path(a.out) / p.name
-            if is_current(out, p, mode):
+            if not a.force and is_current(out, p, mode):
                 print(f"{p.name}: {out} is current ({mode}), kept")
                 continue
             print(f"{p.name}: running ({mode}) ...", flush=True)
