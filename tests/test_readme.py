@@ -195,7 +195,7 @@ def _anchors(path: Path) -> set[str]:
     return anchors
 
 
-PENDING_ANCHORS = {"wdail_np/results/README.md#what-reproduces-where"}
+PENDING_ANCHORS: set[str] = set()
 """Links to a section another part of the project is still adding: checked once that heading is in
 its file."""
 

@@ -158,7 +158,8 @@ def test_a_grid_passes_obs_norm_to_the_adversarial_runs_only(tmp_path):
 def test_the_experiments_grids_pin_the_statistics_they_were_run_with():
     for exp in EXPERIMENTS.values():
         assert all(g["obs_norm"] == "frozen" for g in exp["grids"])
-        assert all(c.endswith("--obs-norm frozen") for c in exp["commands"])
+        assert all(c.endswith("--obs-norm frozen --num-envs 1") for c in exp["commands"])
+        assert all(g["num_envs"] == 1 for g in exp["grids"])  # one rollout stream, as they ran
 
 
 @pytest.mark.parametrize("argv, message", [
