@@ -324,10 +324,17 @@ def test_algorithm_claims(tmp_path):
             fake_run(r, env, "bc", None, n, 0, [b])
     v = _verdicts(R.load_runs(r))
     assert v["C6"]["verdict"] == "partly (2 of 4 cells agree, so far)"  # at 5 trajectories GAIL beats WDAIL
-    tie = r + "_tie"  # GAIL ahead by 0.04 < TIE: a tie, which counts as WDAIL ≥ GAIL
-    for algo, score in (("wdail", 0.95), ("gail", 0.99), ("bc", 0.1)):
-        fake_run(tie, "Hopper-v5", algo, "exp" if algo == "wdail" else None, 1, 0, [score])
-    assert _unanimous(_verdicts(R.load_runs(tie))["C6"])
+    tie = r + "_tie"  # GAIL ahead by 0.02 on average, within the seeds' spread: within noise, not against WDAIL ≥ GAIL
+    for algo, scores in (("wdail", (0.93, 0.97)), ("gail", (0.95, 0.99)), ("bc", (0.1, 0.12))):
+        for seed, score in enumerate(scores):
+            fake_run(tie, "Hopper-v5", algo, "exp" if algo == "wdail" else None, 1, seed, [score])
+    c6 = _verdicts(R.load_runs(tie))["C6"]
+    assert _unanimous(c6) and "WDAIL−GAIL [-0.06, +0.02] within noise" in c6["measured"]
+    apart = r + "_apart"  # the same means, seeds that do not overlap: GAIL ahead beyond the interval
+    for algo, scores in (("wdail", (0.94, 0.96)), ("gail", (0.98, 0.98)), ("bc", (0.1, 0.12))):
+        for seed, score in enumerate(scores):
+            fake_run(apart, "Hopper-v5", algo, "exp" if algo == "wdail" else None, 1, seed, [score])
+    assert _verdicts(R.load_runs(apart))["C6"]["verdict"].startswith("not confirmed")
     assert _unanimous(v["C7"])
     assert _unanimous(v["C8"])  # 0.9 .. 0.92
     # the other critic loss is a cell of its own, never mixed into the first one's means

@@ -240,8 +240,8 @@ def claims_markdown(root: str | None = None) -> str:
              "Written by `python -m wdail_np report` from the run folders under `wdail_np/results/` "
              "(nothing typed in). Scores are normalised (random policy 0, expert 1); a cell is one "
              "configuration, its number the mean final score over its finished seeds. Rules and thresholds: "
-             f"`wdail_np/claims.py` (GOOD = {C.GOOD}, POOR = {C.POOR}, SAME = {C.SAME}, LIFT = {C.LIFT}, "
-             f"TIE = {C.TIE}).", "",
+             f"`wdail_np/experiments/claims.py` (GOOD = {C.GOOD}, POOR = {C.POOR}, SAME = {C.SAME}, LIFT = {C.LIFT}; "
+             "an ordering is read by the 95 % bootstrap interval of its difference).", "",
              "## The grids", "", *_status_lines(status), "", R.left_out_summary(left), "",
              "## Summary", "",
              "`tanh_wd`: the authors' critic loss, used by the three grids (and `wdail_exp_tanh`). `wd`: the "
