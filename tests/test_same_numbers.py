@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from wdail_np.experiments import same_numbers as sn
+from wdail_np.io.files import read_npz
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +24,7 @@ def now():
 
 @pytest.mark.slow
 def test_the_default_runs_write_the_recorded_numbers(now):
-    want = sn.load(sn.COMMITTED)
+    want = read_npz(sn.COMMITTED, "same-numbers reading")
     for name in sn.RUNS:
         assert any(k.startswith(f"{name}/") for k in want), f"{sn.COMMITTED} holds no numbers for {name}"
     d = sn.differences(now, want)

@@ -19,9 +19,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..imitation.rewards import SHAPES
+from .comparison import difference
 from .horizons import summarize
 from .results import aggregate, config_label, curve, GROUP_KEYS, group_runs, POSITIVE_SHAPES, Run, select, TASKS
-from .stats import stratified_bootstrap_ci
 
 GOOD = 0.8   # a mean final score at or above this "imitates well"
 POOR = 0.2   # at or below this "stays at random level"
@@ -127,18 +127,10 @@ def _losses(table) -> list[str]:
     return sorted({r["critic_loss"] for r in table if r["algo"] == "wdail" and r["reward_shape"] == "exp"})
 
 
-def difference_interval(a, b, reps: int = 2000) -> tuple[float, float]:
-    """95 % stratified-bootstrap interval of mean(a) − mean(b), each side's seeds resampled within
-    it (seeded, so it reproduces). With one seed a side the interval is that one difference."""
-    k = len(a)
-    lo, hi = stratified_bootstrap_ci({"a": list(a), "b": list(b)},
-                                     lambda row: float(np.mean(row[:k]) - np.mean(row[k:])), reps=reps)
-    return float(lo), float(hi)
-
-
 def _ordered(name: str, a: list, b: list) -> tuple[str, bool]:
-    """'a ≥ b' read by its interval: contradicted only when the whole interval of a − b is below 0."""
-    lo, hi = difference_interval(a, b)
+    """'a ≥ b' read by the 95 % bootstrap interval of mean(a) − mean(b) (``comparison.difference``;
+    one seed a side: that one difference): contradicted only when the whole interval is below 0."""
+    lo, hi = difference({"": a}, {"": b}, reps=2000, center=np.mean)["diff_ci95"]
     return f"{name} [{lo:+.2f}, {hi:+.2f}]" + (" within noise" if lo < 0 <= hi else ""), hi >= 0
 
 

@@ -27,14 +27,15 @@ def cell_scores(runs: list, fresh: dict) -> tuple[list[float], list[float] | Non
     return own, ([x["normalized_score"] for x in recs] if recs and all(recs) else None)
 
 
-def difference(wdail: dict, gail: dict, reps: int = 5000) -> dict:
-    """IQM(WDAIL) − IQM(GAIL) of the scores ({task: scores} for each) with its 95 % interval: every
-    resample draws each method's runs within each task, as many as it has."""
+def difference(wdail: dict, gail: dict, reps: int = 5000, center=iqm) -> dict:
+    """center(WDAIL) − center(GAIL) of the scores ({task: scores} for each; ``center`` the IQM, or
+    e.g. the mean) with its 95 % interval: every resample draws each method's runs within each
+    task, as many as it has."""
     k = sum(len(v) for v in wdail.values())
     groups = {**{("wdail", t): v for t, v in wdail.items()}, **{("gail", t): v for t, v in gail.items()}}
-    stat = lambda row: iqm(row[:k]) - iqm(row[k:])
+    stat = lambda row: center(row[:k]) - center(row[k:])
     pooled = lambda d: np.concatenate([np.asarray(v, float) for v in d.values()])
-    return {"diff": iqm(pooled(wdail)) - iqm(pooled(gail)),
+    return {"diff": center(pooled(wdail)) - center(pooled(gail)),
             "diff_ci95": list(stratified_bootstrap_ci(groups, stat, reps=reps))}
 
 

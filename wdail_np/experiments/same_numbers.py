@@ -40,14 +40,13 @@ import tempfile
 
 import numpy as np
 
-from ..io.files import read_csv
-from ..io.files import save_npz_atomic
+from ..io.files import read_csv, read_npz, save_npz_atomic
+from ..rl.training import WALL_CLOCK_COLUMNS
 from .train import train_main
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 COMMITTED = os.path.join(ROOT, "tests", "data", "same_numbers.npz")
 LOCAL = os.path.join(ROOT, ".same_numbers.npz")
-WALL_CLOCK = {"wall_seconds", "steps_per_second"}
 RUNS = {
     # name: train_main's arguments (every other setting is the default, but the critic's precision:
     # see the module's docstring)
@@ -63,7 +62,6 @@ RTOL = 1e-7
 # numpy's SIMD loops limited to older instruction sets (these need the processor to have the
 # newer ones, so on an older processor some are the same as the default).
 MACHINES = {
-    "default": {},
     "openblas Sandybridge": {"OPENBLAS_CORETYPE": "Sandybridge"},
     "openblas SkylakeX": {"OPENBLAS_CORETYPE": "SkylakeX"},
     "openblas Zen": {"OPENBLAS_CORETYPE": "Zen"},
@@ -92,13 +90,12 @@ def run_arrays(name: str, out: str, extra=None, env_vars=None) -> dict[str, np.n
     rows = read_csv(os.path.join(out, "progress.csv"))
     arrays = {}
     for col in rows[0]:
-        if col not in WALL_CLOCK:
+        if col not in WALL_CLOCK_COLUMNS:
             arrays[f"{name}/progress/{col}"] = np.array(
                 [np.nan if row[col] in ("", None) else float(row[col]) for row in rows])
-    with np.load(os.path.join(out, "policy.npz"), allow_pickle=False) as z:
-        for k in z.files:
-            if k != "meta":  # the metadata names the code's commit, which changes with every commit
-                arrays[f"{name}/policy/{k}"] = z[k]
+    for k, v in read_npz(os.path.join(out, "policy.npz"), "policy").items():
+        if k != "meta":  # the metadata names the code's commit, which changes with every commit
+            arrays[f"{name}/policy/{k}"] = v
     return arrays
 
 
@@ -143,17 +140,10 @@ def bit_for_bit(got: dict, want: dict) -> list[str]:
     return [k for k in sorted(want) if k not in got or not np.array_equal(got[k], want[k], equal_nan=True)]
 
 
-def load(path: str) -> dict[str, np.ndarray]:
-    with np.load(path, allow_pickle=False) as z:
-        return {k: z[k] for k in z.files}
-
-
 def machines() -> int:
     base = all_runs()
     print(f"{'run':28s} {'largest relative difference':>28s}  (array)")
     for name, env_vars in MACHINES.items():
-        if not env_vars:
-            continue
         s, where = spread(all_runs(env_vars=env_vars), base)
         print(f"{name:28s} {s:28.2e}  ({where})")
     for name, extra in CHANGES.items():
@@ -186,7 +176,7 @@ def main(argv=None) -> int:
     if not os.path.exists(LOCAL):
         print(f"error: check: no reading at {os.path.relpath(LOCAL, ROOT)}; run 'record' first", file=sys.stderr)
         return 2
-    want, got = load(LOCAL), all_runs()
+    want, got = read_npz(LOCAL, "same-numbers reading"), all_runs()
     differ = bit_for_bit(got, want)
     if differ:
         d = differences(got, want)

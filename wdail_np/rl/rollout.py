@@ -45,6 +45,10 @@ class Rollout:
         return self.terminated | self.truncated
 
 
+STEP_FIELDS = ("obs", "next_obs", "actions", "env_rewards", "terminated", "truncated")
+"""The arrays of a ``Rollout`` with one row per step, as a stream collects them."""
+
+
 class Runner:
     """Steps ``env`` with a policy, T steps at a time, resetting after every episode end; ``rng``
     draws the action noise of this env alone."""
@@ -138,8 +142,7 @@ def make_runners(env_id: str, seed: int, streams, fixed_horizon: bool = False) -
 def concatenate(parts: list[Rollout]) -> Rollout:
     """The streams' rollouts one after another, in stream order: one rollout of T = Σ T_i steps
     (each part ends ``truncated`` or ``terminated``, so GAE never runs from one into the next)."""
-    cat = {name: np.concatenate([getattr(p, name) for p in parts])
-           for name in ("obs", "next_obs", "actions", "env_rewards", "terminated", "truncated")}
+    cat = {name: np.concatenate([getattr(p, name) for p in parts]) for name in STEP_FIELDS}
     return Rollout(**cat, episode_returns=[r for p in parts for r in p.episode_returns],
                    episode_lengths=[n for p in parts for n in p.episode_lengths])
 

@@ -1,5 +1,5 @@
-"""The one PPO training loop, shared by the experts (true reward) and the imitation runs (WDAIL,
-GAIL), and its one checkpoint mechanism.
+"""What wraps the PPO training loops of the experts (true reward) and of the imitation runs
+(WDAIL, GAIL): one checkpoint mechanism, one way to stop.
 
 A *run* is an object with ``iterations_done``, ``env_steps``, and ``state_dict() -> {name: array}``
 / ``load_state_dict(state)``: everything the next iteration reads (networks, optimisers,
@@ -202,10 +202,12 @@ class Checkpoints(Hooks):
         """``loop()`` (e.g. ``lambda: train(cfg, hooks=self)``) with the stop signals caught; a
         non-finite number, a lost rollout worker or a second Ctrl-C becomes one message naming the
         last checkpoint and the command that resumes."""
-        def kept() -> str:
+        def last(good: bool = False) -> str:  # good: after a divergence, the checkpoint before it
             if self.last is None:
                 return "no checkpoint was written"
-            return f"the last good checkpoint (iteration {self.last}) is kept in {self.path}"
+            if good:
+                return f"the last good checkpoint (iteration {self.last}) is kept in {self.path}"
+            return f"the last checkpoint (iteration {self.last}) is {self.path}"
 
         try:
             with self.stop:
@@ -215,15 +217,12 @@ class Checkpoints(Hooks):
         except FloatingPointError as e:
             if self.run is None:
                 raise
-            raise FloatingPointError(f"{e}; {kept()}") from None
+            raise FloatingPointError(f"{e}; {last(good=True)}") from None
         except WorkerError as e:  # a rollout worker died: the run stops, the checkpoint resumes
             if self.run is None:
                 raise
-            raise WorkerError(f"{e}; the run stops: the last checkpoint (iteration {self.last}) is {self.path}; "
-                              f"resume with: {self.resume_command}") from None
+            raise WorkerError(f"{e}; the run stops: {last()}; resume with: {self.resume_command}") from None
         except KeyboardInterrupt:
             done = self.run.iterations_done if self.run is not None else 0
-            where = (f"the last checkpoint (iteration {self.last}) is {self.path}" if self.last is not None
-                     else "no checkpoint was written")
-            raise TrainingInterrupted(f"stopped at once ({done} of {self.iterations} iterations done); {where}; "
+            raise TrainingInterrupted(f"stopped at once ({done} of {self.iterations} iterations done); {last()}; "
                                       f"resume with: {self.resume_command}") from None

@@ -38,11 +38,9 @@ import numpy as np
 
 from ..io.limits import MAX_WORKERS
 from .policy import GaussianPolicy
-from .rollout import check_stream_state, make_runners, normalized, Rollout, stream_lengths, Streams
+from .rollout import check_stream_state, make_runners, normalized, Rollout, STEP_FIELDS, stream_lengths, Streams
 
 START_METHOD = "spawn"
-FIELDS = ("obs", "next_obs", "actions", "env_rewards", "terminated", "truncated")
-"""The Rollout arrays a worker writes into shared memory."""
 
 
 class WorkerError(RuntimeError):
@@ -104,7 +102,7 @@ def _worker_main(conn, env_id: str, fixed_horizon: bool, seed: int, streams: lis
                 episodes = []
                 for runner, o, n in zip(runners, offsets, lengths):
                     ro = runner.collect(policy, n)
-                    for name in FIELDS:
+                    for name in STEP_FIELDS:
                         arrays[name][o:o + n] = getattr(ro, name)
                     episodes.append((ro.episode_returns, ro.episode_lengths))
                 conn.send(("done", episodes))
@@ -242,7 +240,7 @@ class WorkerStreams:
             raise ValueError(f"these workers collect rollouts of {self.T} steps, not {T}")
         self._send([("collect", (dict(policy.params), policy.obs_norm.state_dict()))] * self.n, "collecting a rollout")
         episodes = [e for done in self._gather("done", "collecting a rollout") for e in done]  # in stream order
-        a = {name: self._arrays[name].copy() for name in FIELDS}
+        a = {name: self._arrays[name].copy() for name in STEP_FIELDS}
         ro = Rollout(**a, episode_returns=[r for rets, _ in episodes for r in rets],
                      episode_lengths=[n for _, lens in episodes for n in lens])
         return normalized(ro, policy)
