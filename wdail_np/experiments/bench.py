@@ -83,6 +83,7 @@ def ppo_update_cost(env_id: str, dtype: str, repeats: int = 3, seed: int = 0) ->
                  np.zeros(T, bool), obs_n=obs, next_obs_n=obs)
     old = agent.theta_old(ro)
     adv, returns = rng.standard_normal(T).astype(dtype), rng.standard_normal(T).astype(dtype)
+    agent.optimise(ro, old, adv, returns, rng)  # left out, as the loop's first iteration is: first-call costs
     t = time.perf_counter()
     for _ in range(repeats):
         agent.optimise(ro, old, adv, returns, rng)
