@@ -154,13 +154,13 @@ def machines() -> int:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m wdail_np.experiments.same_numbers", description=__doc__.split("\n")[0])
     if argv is None:
         argv = sys.argv[1:]
     if argv[:1] == ["run"]:  # one run, in this interpreter (run_arrays' child)
         settings = json.loads(argv[1])
         train_main(settings.pop("algo"), settings.pop("env_id"), argv[2], log=lambda *_: None, **settings)
         return 0
+    p = argparse.ArgumentParser(prog="python -m wdail_np.experiments.same_numbers", description=__doc__.split("\n")[0])
     p.add_argument("what", choices=["record", "check", "machines", "record-committed"],
                    help="record / check: the bit-for-bit guard on this machine (.same_numbers.npz); "
                         "machines: the spread across emulated machines and real changes; "

@@ -189,7 +189,7 @@ def preview_advantages(agent, ro, rewards: np.ndarray) -> dict:
     values = agent.values(ro.obs_n)
     next_values = agent.values(ro.next_obs_n)
     adv, returns = gae(r, values, next_values, ro.terminated, ro.truncated, cfg.gamma, cfg.gae_lambda)
-    adv_n = (adv - adv.mean()) / (adv.std() + 1e-8) if cfg.norm_adv == "batch" else adv
+    adv_n = (adv - adv.mean()) / (adv.std() + cfg.adv_eps) if cfg.norm_adv == "batch" else adv
     return {"rewards": r, "values": values, "next_values": next_values, "adv": adv, "returns": returns,
             "adv_normalised": adv_n}
 
