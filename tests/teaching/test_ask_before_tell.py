@@ -253,3 +253,120 @@ def test_every_checked_exercise_has_a_written_solution():
     for number in EXERCISES:
         blocks = _solution_blocks(SOLUTIONS / (_chapter(number.split(".")[0]).stem + ".md"), every_line=True)
         assert blocks.get(f"ex-{number.replace('.', '-')}"), f"no solution code for exercise {number}"
+
+
+# ---------------------------------------------------------------------------------------------
+# Derive, then check: no graded function's formula or reference before its attempt
+# ---------------------------------------------------------------------------------------------
+FORMULAS: dict[str, tuple[str, ...]] = {
+    "linear_backward": (r"x^\top dz", r"dz\, W^\top", r"dz W^\top", "xᵀ dz", "dz Wᵀ"),
+    "tanh_backward": ("1 - y^2", "1 − y²", r"1 - \tanh^2", "1 − tanh²", "1 - tanh²"),
+    "mlp_backward": (r"dz_\ell = dh", "dz_ℓ = dh", r"dh_\ell = dz_\ell", "dh_ℓ = dz_ℓ"),
+    "input_gradient": (r"s_\ell = u_{\ell+1} \odot", "s_ℓ = u_ℓ₊₁ ⊙", r"u_\ell = s_\ell W", "u_ℓ = s_ℓ W"),
+    "input_gradient_backward": (r"\bar s_\ell = \bar u_\ell", "s̄_ℓ = ū_ℓ", r"\bar z_\ell = \bar s", "z̄_ℓ = s̄_ℓ",
+                                r"\bar W_\ell \mathrel{+}=", "W̄_ℓ +="),
+    "gradient_penalty": ("g_n / ‖g_n‖", r"\frac{g_n}{\lVert g_n", "max(‖g", r"\max(\lVert g", "(2λ/N)", r"\frac{2\lambda}{N}"),
+    "wgan_gp_loss": ("−1/N_E", "-1/N_E", "+1/N_π", r"+1/N_\pi"),
+    "gae": (r"(1 - \text{done}_t)\, \hat A", "(1 − done_t) Â", r"\gamma\lambda\, (1 - \text{done}", "γλ (1 − done"),
+    "gaussian_log_prob_backward": (r"(a - \mu) / \sigma^2", "(a − μ)/σ²", "(a − μ)²/σ² − 1", r"\frac{a_{ij} - \mu_{ij}}{\sigma_j^2}"),
+    "clipped_surrogate": (r"\mathbb{1}\big[r_t", "−Â/n", r"-\frac{1}{n}\,\hat A"),
+    "bc_loss_and_grads": ("−1/N per sample", "-1/N per sample", r"-\frac{1}{N}\,\frac{a_{ij}"),
+    "sigmoid": ("e^{−|x|}", "e^(−|x|)", "e^{-|x|}", r"e^{-\lvert x"),
+    "exp": ("min(x, EXP_CAP)", "min(x, 50)", "e^{min(x", "e^(min(x"),
+    "softplus": ("max(x, 0) + log1p", "max(x,0)+log1p"),
+    "neg_exp": ("min(−x", "min(-x"),
+    "log_sigmoid": ("min(x, 0) − log1p", "min(x, 0) - log1p"),
+}
+"""name -> spellings of the result a student is to derive (its backward formula, its stable form)."""
+
+
+def _squeeze(text: str) -> str:
+    return re.sub(r"\s+", "", text)
+
+
+def asked_in_prose(cells, name: str) -> int:
+    """Index of the markdown cell that asks for ``name`` ("Your turn" and `name`), len(cells) if none."""
+    for k, (_, kind, text) in enumerate(cells):
+        if kind == "markdown" and "Your turn" in text and f"`{name}`" in text:
+            return k
+    return len(cells)
+
+
+def formulas_before_asked(cells, name: str) -> list[str]:
+    end = asked_in_prose(cells, name)
+    wanted = [(f, _squeeze(f)) for f in FORMULAS[name]]
+    return [f"{where}: {f}" for where, _, text in cells[:end] for f, sq in wanted if sq in _squeeze(text)]
+
+
+def imports_before_asked(cells, name: str) -> list[str]:
+    """Code cells before the ask that import the package's ``name`` (by its name or the reference's) or
+    pick it with ``yours_or_package``."""
+    ref = REFERENCE[name]
+    spelled = {name, ref.__name__} if "." not in ref.__qualname__ else {name}
+    hits = []
+    for where, kind, text in cells[:asked_in_prose(cells, name)]:
+        if kind != "code":
+            continue
+        if f'yours_or_package("{name}")' in text:
+            hits.append(f"{where}: yours_or_package({name!r})")
+        try:
+            tree = ast.parse(text)
+        except SyntaxError:
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("wdail_np"):
+                hits += [f"{where}: from {node.module} import {a.name}" for a in node.names if a.name in spelled]
+    return hits
+
+
+@pytest.mark.parametrize("name", list(TASKS))
+def test_no_chapter_imports_or_picks_a_graded_function_before_asking_for_it(name):
+    assert asked_in_prose(course(), name) < len(course()), f"no chapter asks for {name} in its prose"
+    hits = imports_before_asked(course(), name)
+    assert not hits, f"the package's {name} is one call away before the student is asked for it:\n" + "\n".join(hits)
+
+
+@pytest.mark.parametrize("name", list(TASKS))
+def test_no_formula_of_a_graded_function_before_its_attempt(name):
+    assert set(FORMULAS) == set(TASKS)
+    hits = formulas_before_asked(course(), name)
+    assert not hits, f"{name}'s result is spelled out before the student derives it:\n" + "\n".join(hits[:5])
+
+
+@pytest.mark.parametrize("path,node", _stubs(), ids=lambda v: getattr(v, "name", getattr(v, "stem", "")))
+def test_a_stub_says_what_to_return_not_how(path, node):
+    text = _squeeze(ast.get_source_segment(path.read_text(encoding="utf-8"), node))
+    shown = [f for name in TASKS for f in FORMULAS[name] if _squeeze(f) in text]
+    assert not shown, f"{path.name}:{node.name} spells a result the student is to derive: {shown}"
+    module = _squeeze(ast.get_docstring(ast.parse(path.read_text(encoding="utf-8"))) or "")
+    assert any("notebooks/solutions/" in t and "#hints-" in t for t in (text, module)), f"{node.name} links no hints"
+
+
+def test_every_hint_link_has_its_anchor_and_three_steps():
+    links = set()
+    for where, _, text in course():
+        links |= set(re.findall(r"\(solutions/([\w-]+\.md)#(hints-[\w-]+)\)", text))
+    for path, node in _stubs():
+        links |= set(re.findall(r"notebooks/solutions/([\w-]+\.md)#(hints-[\w-]+)", ast.get_source_segment(
+            path.read_text(encoding="utf-8"), node)))
+    assert len(links) >= 12, sorted(links)
+    for file, anchor in sorted(links):
+        text = (SOLUTIONS / file).read_text(encoding="utf-8")
+        assert f'<a id="{anchor}"></a>' in text, (file, anchor)
+        section = text.split(f'<a id="{anchor}"></a>')[1].split("<a id=")[0]
+        assert section.count("<details>") >= 3, (file, anchor, "a nudge, a second one, then the derivation")
+
+
+def test_the_scans_can_fail(tmp_path):
+    """A chapter that imports gae and spells its recursion before asking for it is caught; after, not."""
+    nb = {"cells": [{"cell_type": "code", "source": ["from wdail_np.rl.rollout import Streams, gae\n"]},
+                    {"cell_type": "markdown", "source": ["$$ \\hat A_t = \\delta_t + \\gamma\\lambda\\, (1 - \\text{done}_t)\\, \\hat A_{t+1} $$"]},
+                    {"cell_type": "markdown", "source": ["**Your turn: `gae`**"]}]}
+    (tmp_path / "04_x.ipynb").write_text(json.dumps(nb), encoding="utf-8")
+    cells = course(tmp_path)
+    assert imports_before_asked(cells, "gae") and formulas_before_asked(cells, "gae")
+    nb["cells"] = nb["cells"][2:] + nb["cells"][:2]
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "04_x.ipynb").write_text(json.dumps(nb), encoding="utf-8")
+    cells = course(tmp_path / "b")
+    assert not imports_before_asked(cells, "gae") and not formulas_before_asked(cells, "gae")

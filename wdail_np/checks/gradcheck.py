@@ -16,6 +16,9 @@ import numpy as np
 
 DEFAULT_H = 1e-6
 TOLERANCE = 1e-6
+ZERO_FLOOR = 1e-2
+"""A floor for ``rel_error``'s denominator that compares an array whose gradient is exactly 0 in
+absolute terms (``check_gradients(..., tiny=ZERO_FLOOR)``)."""
 
 
 def numerical_gradient(f: Callable[[], float], x: np.ndarray, h: float = DEFAULT_H) -> np.ndarray:
@@ -50,18 +53,22 @@ def rel_error(a, b, tiny: float = 1e-12) -> float:
     return float(np.linalg.norm(a - b) / max(np.linalg.norm(a) + np.linalg.norm(b), tiny))
 
 
-def check_gradients(loss_fn: Callable[[], float], params: dict, grads: dict, h: float = DEFAULT_H) -> dict[str, float]:
+def check_gradients(loss_fn: Callable[[], float], params: dict, grads: dict, h: float = DEFAULT_H,
+                    tiny: float = 1e-12) -> dict[str, float]:
     """Relative error between ``grads[k]`` and the numerical gradient of ``loss_fn`` w.r.t.
     ``params[k]``, for every key of ``params``: a parameter that ``grads`` leaves out gets an
     error of inf (a backward pass that forgets a parameter is a bug; to check only some, pass
     only those in ``params``). ``loss_fn`` must read the arrays of ``params`` afresh.
 
-    Keep the loss deterministic (fix any noise outside ``loss_fn``).
+    Keep the loss deterministic (fix any noise outside ``loss_fn``). ``tiny`` is ``rel_error``'s
+    floor: an array whose true gradient is exactly 0 has finite differences of pure rounding noise
+    (about 1e-9 for a loss of order 10), a relative error of 1 against an exact 0; with
+    ``tiny=ZERO_FLOOR`` such an array is compared in absolute terms (noise / 1e-2 ≈ 1e-7).
     """
     unknown = sorted(set(grads) - set(params))
     if unknown:
         raise KeyError(f"gradients for parameters that params does not hold: {unknown}")
     errors = {}
     for k, x in params.items():
-        errors[k] = rel_error(grads[k], numerical_gradient(loss_fn, x, h)) if k in grads else float("inf")
+        errors[k] = rel_error(grads[k], numerical_gradient(loss_fn, x, h), tiny) if k in grads else float("inf")
     return errors

@@ -12,12 +12,17 @@ which a chapter, running in ``notebooks/``, sees as ``homework``; the ``WDAIL_HO
 environment variable names another). It is graded afresh on every call, through
 ``homework.workspace.load_workspace`` (the same grading as ``python -m wdail_np grade`` and
 ``train --homework``): a function that passes is the student's; one not written yet (still
-raising NotImplementedError), one that fails its grade, or a missing workspace gives the
-package's implementation, and the printed line says which and why.
+raising NotImplementedError), one that fails its grade, one that is the package's own (imported,
+assigned, copied or called: ``package_copy``), or a missing workspace gives the package's
+implementation, and the printed line says which and why.
 """
 from __future__ import annotations
 
+import ast
+import functools
+import inspect
 import os
+import textwrap
 from dataclasses import dataclass
 from typing import Callable
 
@@ -67,13 +72,96 @@ def yours_or_package(name: str, workspace: str | None = None, log: Callable | No
         except HomeworkError as e:  # implemented but failing: say so, and compute with the package's
             chosen = Chosen(name, REFERENCE[name], False, f"yours fails its grade: {e}")
         else:
-            if name in found:
+            copied = package_copy(name, found[name]) if name in found else None
+            if copied:
+                chosen = Chosen(name, REFERENCE[name], False, f"{ws}/{stem}.py: {copied}")
+            elif name in found:
                 chosen = Chosen(name, found[name], True, f"yours passes its grade ({ws}/{stem}.py)")
             else:
                 chosen = Chosen(name, REFERENCE[name], False, f"not written yet in {ws}/{stem}.py")
     if log:
         log(f"{name}: using {chosen.label} ({chosen.why})")
     return chosen
+
+
+def _unwrap(fn):
+    """The plain function behind a bound method, a ``functools.partial`` or a ``functools.wraps`` wrapper."""
+    for _ in range(10):
+        if isinstance(fn, functools.partial):
+            fn = fn.func
+        elif inspect.ismethod(fn):
+            fn = fn.__func__
+        elif hasattr(fn, "__wrapped__"):
+            fn = fn.__wrapped__
+        else:
+            break
+    return fn
+
+
+def _body(fn) -> str | None:
+    """The AST of ``fn``'s body without its docstring, its name and its comments (None if unreadable)."""
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(fn)))
+    except (OSError, TypeError, SyntaxError, IndentationError):
+        return None
+    node = tree.body[0] if tree.body else None
+    if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+        body = node.body
+        if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
+                and isinstance(body[0].value.value, str):
+            body = body[1:]
+        return ast.dump(ast.Module(body=body, type_ignores=[]))
+    return None
+
+
+def _codes(code):
+    yield code
+    for c in code.co_consts:
+        if inspect.iscode(c):
+            yield from _codes(c)
+
+
+def _referenced(fn) -> set:
+    """The ids of the objects that ``fn``'s code (nested functions and lambdas included) reads by a
+    global name or from its closure."""
+    fn = _unwrap(fn)
+    code = getattr(fn, "__code__", None)
+    if code is None:
+        return set()
+    g = getattr(fn, "__globals__", {})
+    found = {id(g[n]) for c in _codes(code) for n in c.co_names if n in g}
+    for cell in getattr(fn, "__closure__", None) or ():
+        try:
+            found.add(id(cell.cell_contents))
+        except ValueError:  # an empty cell
+            pass
+    return found
+
+
+def _signature(code) -> tuple:
+    """What a function's code does, without its names, docstring and line numbers: its bytecode, the
+    globals and attributes it reads, and the same of every function nested in it."""
+    consts = tuple(_signature(c) if inspect.iscode(c) else c for c in code.co_consts if not isinstance(c, str))
+    return code.co_code, code.co_names, consts
+
+
+def package_copy(name: str, fn) -> str | None:
+    """Why ``fn`` is the package's own ``name`` rather than the student's, or None when it is not.
+
+    It is when it is the package's function (imported or assigned, a bound method, a partial), has
+    its code (the same statements or the same bytecode, whatever the names, docstring or comments),
+    or calls it (by a global name or from a closure)."""
+    ref = REFERENCE[name]
+    f, r = _unwrap(fn), _unwrap(ref)
+    if f is r or getattr(f, "__code__", None) is getattr(r, "__code__", False):
+        return f"that is the package's own {name}: write your own"
+    body = _body(f)
+    same_code = hasattr(f, "__code__") and hasattr(r, "__code__") and _signature(f.__code__) == _signature(r.__code__)
+    if same_code or (body is not None and body == _body(r)):
+        return f"that is a copy of the package's {name}: write your own"
+    if id(r) in _referenced(f) or id(ref) in _referenced(f):
+        return f"that calls the package's {name}: write your own"
+    return None
 
 
 def overrides(*chosen: Chosen) -> dict:

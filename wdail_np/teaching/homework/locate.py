@@ -130,7 +130,9 @@ def _term_off(key: str, signature, cases: list, outs: list, refs: list) -> str |
     """For a wrong scalar output that the truth makes a combination of the other scalar outputs
     (the critic's loss −L_wd + λ L_gp of its parts): the one term whose coefficient in the
     answer is a simple factor × the truth's, e.g. "the gp term is λ (= 10) × the truth's"."""
-    others = [k for k in refs[0] if k != key and refs[0][k].ndim == 0]
+    if any(key not in r for r in refs):  # an output some cases do not have (a deeper net's db3)
+        return None
+    others = [k for k in refs[0] if k != key and all(k in r for r in refs) and refs[0][k].ndim == 0]
     if refs[0][key].ndim != 0 or not others or len(refs) < len(others):
         return None
     A = np.array([[float(r[k]) for k in others] for r in refs])

@@ -18,8 +18,9 @@ def linear_backward(dz, cache):
     dz    (N, D_out)  ∂L/∂z, the upstream gradient
     cache (x, W)      as returned by ``linear_forward(x, W, b)``: x (N, D_in), W (D_in, D_out)
 
-    Returns ``(dx, grads)``: dx (N, D_in) and grads = {"W": (D_in, D_out), "b": (D_out,)}.
+    Returns ``(dx, grads)``: dx = ∂L/∂x (N, D_in) and grads = {"W": ∂L/∂W (D_in, D_out), "b": ∂L/∂b (D_out,)}.
     Each gradient has the shape of what it differentiates.
+    Hints: notebooks/solutions/01_mlp_and_backprop.md#hints-linear-backward.
     """
     raise NotImplementedError("linear_backward: write one element z_nj of the forward pass and ask which "
                               "z_nj each x, W and b touch (hint: each gradient has the shape of what it differentiates)")
@@ -32,7 +33,8 @@ def tanh_backward(dy, cache):
     cache (z, y, act)    as returned by ``activation_forward(z, "tanh")``: z (N, D) the input,
                          y = tanh(z) the output. Write tanh′ yourself (do not call ``act.df``).
 
-    Returns ``(dz, {})``: dz (N, D); tanh has no parameters, so its grads are an empty dict.
+    Returns ``(dz, {})``: dz = ∂L/∂z (N, D); tanh has no parameters, so its grads are an empty dict.
+    Hints: notebooks/solutions/01_mlp_and_backprop.md#hints-tanh-backward.
     """
     raise NotImplementedError("tanh_backward: differentiate tanh once, elementwise "
                               "(hint: its derivative can be written with the forward output y alone)")
@@ -48,12 +50,9 @@ def mlp_backward(net, dy, cache, need_dx=True):
            (hs[0] = x), its pre-activation ``cache.zs[ℓ]`` = h_ℓ W_ℓ + b_ℓ, and
            ``cache.layers[ℓ]`` = (linear cache (h_ℓ, W_ℓ), activation cache (z_ℓ, y_ℓ, act))
 
-    Returns ``(dx, grads)``: dx (N, in) (may be None when ``need_dx`` is False) and grads keyed
-    like the parameters, {"W0", "b0", "W1", ...}. Per layer, from the top:
-
-        dz_ℓ = dh_ℓ₊₁ ⊙ f′_ℓ(z_ℓ);   dW_ℓ = h_ℓᵀ dz_ℓ;   db_ℓ = Σ_n dz_ℓ;   dh_ℓ = dz_ℓ W_ℓᵀ
-
-    (a network is its layers composed: your two functions above, run in reverse order, do it).
+    Returns ``(dx, grads)``: dx (N, in) = ∂L/∂x (may be None when ``need_dx`` is False) and grads
+    keyed like the parameters, {"W0": (in, n_1), "b0": (n_1,), "W1": ..., ...}, each ∂L/∂(that array)
+    with its shape. Hints: notebooks/solutions/01_mlp_and_backprop.md#hints-mlp-backward.
     """
     raise NotImplementedError("mlp_backward: start from dy at the top and go down one layer at a time, "
                               "reusing the two functions above on each layer's cache")

@@ -19,8 +19,8 @@ from wdail_np.imitation.double_backprop import input_gradient, input_gradient_ba
 def gradient_penalty(g, lam=1.0):
     """P = λ · mean_n (‖g_n‖ − 1)² and its gradient dP/dg.  g (N, d) -> (P float, dg (N, d)).
 
-    dP/dg_n = (2λ/N)(‖g_n‖ − 1) g_n / ‖g_n‖. At ‖g_n‖ = 0 the norm has no gradient: take
-    g_n/‖g_n‖ as 0 there (divide by max(‖g_n‖, 1e-12)), so the row adds to P but nothing is NaN.
+    A row with ‖g_n‖ = 0 (the norm has no derivative there) adds λ/N to P and a row of zeros to dg;
+    nothing is NaN. Hints: notebooks/solutions/03_wasserstein_critic.md#hints-gradient-penalty.
     """
     raise NotImplementedError("gradient_penalty: Eq. 12, one norm per row; differentiate the norm first "
                               "(hint: guard the rows whose norm is 0)")
@@ -38,10 +38,8 @@ def wgan_gp_loss(net, params, x_expert, x_policy, x_hat, lam=10.0, wd_loss="wd")
     with "w_estimate" (L_wd), "gp" (L_gp, without λ), "input_grad_norm" (mean ‖∇_x D(x̂)‖),
     "d_expert" and "d_policy" (mean D on each side).
 
-    One forward pass on [x_E; x_π] (``net.forward``): ∂(−L_wd)/∂D is −1/N_E on expert rows and
-    +1/N_π on policy rows, pushed back by ``net.backward``. The penalty: g = input_gradient at
-    x̂, (L_gp, ∂L_gp/∂g) = gradient_penalty(g), then input_gradient_backward(∂L_gp/∂g) gives
-    ∂L_gp/∂params, added λ times.
+    The penalty's gradient comes from chapter 02's sweeps (imported above) and your
+    ``gradient_penalty``. Hints: notebooks/solutions/03_wasserstein_critic.md#hints-wgan-gp-loss.
     """
     raise NotImplementedError("wgan_gp_loss: Eq. 11-13, one forward pass on both batches, then add the penalty's "
                               "gradient (hint: mind which side gets the minus)")

@@ -20,14 +20,12 @@ def gae(rewards, values, next_values, terminated, truncated, gamma, lam):
     truncated (T,)     bool: the episode was cut by the time limit (it could have gone on)
     gamma, lam         γ and λ
 
-    Returns ``(advantages (T,), returns (T,))``, returns = advantages + values:
-
-        δ_t = r_t + γ (1 − terminated_t) V(s′_t) − V(s_t)
-        Â_t = δ_t + γ λ (1 − done_t) Â_t+1,     done_t = terminated_t ∨ truncated_t
-
-    A terminated step has no future (nothing to bootstrap); a truncated one does (bootstrap
-    V(s′) of its real final state), and in both cases the next row starts a new episode.
-    The last step of the stream, if not terminated, is bootstrapped the same way.
+    Returns ``(advantages (T,), returns (T,))``, returns = advantages + values, where Â_t is the sum
+    over the rest of t's episode in the stream of (γλ)^k δ_t+k, δ_t = r_t + γ V(s′_t) − V(s_t), with
+    no V(s′_t) after a termination. A terminated step has no future (nothing to bootstrap); a
+    truncated one does (V(s′) of its real final state); in both cases the next row starts a new
+    episode. The last step of the stream, if not terminated, is bootstrapped the same way.
+    Hints: notebooks/solutions/04_ppo_from_scratch.md#hints-gae.
     """
     raise NotImplementedError("gae: compute every TD error first, then one loop backwards in time "
                               "(hint: terminated and truncated differ)")
@@ -42,6 +40,7 @@ def gaussian_log_prob_backward(dlogp, a, mean, log_std):
 
     Returns ``(dmean (N, A), dlog_std (A,))``: ∂L/∂μ per sample, and ∂L/∂ℓ summed over the batch
     (ℓ is one vector shared by every state), L the loss whose ∂L/∂log π is ``dlogp``.
+    Hints: notebooks/solutions/04_ppo_from_scratch.md#hints-gaussian-log-prob-backward.
     """
     raise NotImplementedError("gaussian_log_prob_backward: differentiate one term of the sum by μ_j and by ℓ_j "
                               "(hint: ℓ is shared by every sample)")
@@ -57,6 +56,7 @@ def clipped_surrogate(ratio, adv, clip):
     Returns ``(loss, dratio (n,))`` with
         loss = −L^CLIP = −mean_t min(r_t Â_t, clip(r_t, 1 − ε, 1 + ε) Â_t)
     and dratio = ∂loss/∂r_t for every sample (chapter 04's exercise 4.1 derives it for one sample).
+    Hints: notebooks/solutions/04_ppo_from_scratch.md#hints-clipped-surrogate.
     """
     raise NotImplementedError("clipped_surrogate: Eq. 10, the forward first; then ask, sample by sample, which term of "
                               "the min is active (hint: where is the gradient zero?)")

@@ -21,8 +21,9 @@ def bc_loss_and_grads(policy, obs_n, actions):
     actions (N, A)       the expert's actions
 
     Returns ``(loss float, grads)``, grads keyed like ``policy.params`` (the mean network's
-    W*/b* and "log_std"). Forward the mean net (``policy.net.forward(policy.params, obs_n)``),
-    then send ∂L/∂log π = −1/N per sample through the Gaussian's backward and the net's.
+    W*/b* and "log_std" (A,)), each ∂L/∂(that array) with its shape. The mean network's forward
+    pass is ``policy.net.forward(policy.params, obs_n)``.
+    Hints: notebooks/solutions/06_behavioral_cloning.md#hints-bc-loss-and-grads.
     """
     raise NotImplementedError("bc_loss_and_grads: forward the mean network, then chain the Gaussian's backward "
                               "into the network's (hint: what is ∂L/∂log π for one sample?)")

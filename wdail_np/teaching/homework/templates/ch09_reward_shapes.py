@@ -8,7 +8,9 @@ Each function takes the critic's outputs x (any shape) and returns f(x) (same sh
 The grader also calls them at |x| up to 1000 with numpy set to *raise* on overflow, division
 by zero and invalid values: the textbook formulas overflow there; a critic that drifts reaches
 such values, and one inf in a reward ruins the whole PPO update. (The linear shape f(x) = x
-needs nothing.) Underflow to 0 is fine.
+needs nothing.) Underflow to 0 is fine. Derive each stable form on paper first: which term of the
+textbook formula grows without bound, and for which sign of x? Hints, one at a time:
+notebooks/solutions/09_reward_shapes.md#hints-shapes.
 """
 import numpy as np
 
@@ -17,22 +19,26 @@ from wdail_np.imitation.rewards import EXP_CAP  # 50: exp and neg_exp cap their 
 
 def sigmoid(x):
     """σ(x) = 1 / (1 + e^{−x}) ∈ (0, 1).  x (any shape) -> (same shape), float64."""
-    raise NotImplementedError("sigmoid: split by the sign of x (hint: compute e^{−|x|}, never e^{+large})")
+    raise NotImplementedError("sigmoid: find for which x the textbook formula overflows, and rewrite it there "
+                              "(hint: the two halves of the axis)")
 
 
 def exp(x):
-    """e^x with the exponent capped at EXP_CAP: e^{min(x, EXP_CAP)}.  x (any shape) -> (same shape)."""
-    raise NotImplementedError("exp: cap the exponent at EXP_CAP")
+    """e^x up to x = EXP_CAP; beyond it the reward stops growing and stays at its value there.
+    x (any shape) -> (same shape), float64, without an overflow at any |x| ≤ 1000."""
+    raise NotImplementedError("exp: never let numpy see an exponent above EXP_CAP")
 
 
 def softplus(x):
     """−log(1 − σ(x)) = log(1 + e^x) > 0.  x (any shape) -> (same shape), float64."""
-    raise NotImplementedError("softplus: split off the part that grows linearly (hint: np.log1p)")
+    raise NotImplementedError("softplus: for large x it is almost x; write it as x plus a remainder that stays small "
+                              "(hint: np.log1p)")
 
 
 def neg_exp(x):
-    """−e^{−x} < 0, the exponent capped at EXP_CAP: −e^{min(−x, EXP_CAP)}.  x (any shape) -> (same shape)."""
-    raise NotImplementedError("neg_exp: cap the exponent at EXP_CAP")
+    """−e^{−x} < 0 for x ≥ −EXP_CAP; below it the reward stops falling and stays at its value there.
+    x (any shape) -> (same shape), float64, without an overflow at any |x| ≤ 1000."""
+    raise NotImplementedError("neg_exp: mirror exp (hint: which x makes the exponent large?)")
 
 
 def log_sigmoid(x):
