@@ -95,3 +95,20 @@ def test_portable_outputs_makes_paths_relative_to_the_repository_and_hides_the_t
     out = nb["cells"][0]["outputs"]
     assert out[0]["text"] == ["read wdail_np/data/Hopper-v5.npz\n", "wrote <temporary folder>/run\n"]
     assert out[1]["data"] == {"text/plain": "'wdail_np/results'", "image/png": "/repo/x"}  # images untouched
+
+
+LOG_LINES = 15
+"""At most this many per-iteration progress lines ("it 12 | ...") in one cell's output of a copy."""
+
+
+@pytest.mark.parametrize("copy", COPIES, ids=[p.name for p in COPIES])
+def test_an_executed_copy_reads_well_on_the_web(copy):
+    """No placeholder message about a missing workspace, and no training log longer than a few lines
+    (the chapters thin them and plot the whole run)."""
+    for where, kind, text in _with_outputs(copy):
+        if kind != "code":
+            continue
+        out = text.split("\n", 1)[1] if "\n" in text else ""
+        assert "no workspace at" not in out, f"{where}: a placeholder workspace message"
+        progress = [line for line in out.splitlines() if line.startswith("it ")]
+        assert len(progress) <= LOG_LINES, f"{where}: {len(progress)} progress lines"

@@ -5,8 +5,10 @@
 Each chapter ``notebooks/NN_*.ipynb`` runs top to bottom in a fresh kernel of this interpreter, from
 ``notebooks/`` (as ``chapter_times`` and the tests run them), and its executed copy is written to
 ``notebooks/executed/NN_*.ipynb`` (atomically); the source chapter is never written. The copies
-are made with the package's own functions, whatever homework workspace exists (a reader sees
-the course as it is shipped). ``--fast`` sets ``WDAIL_FAST=1`` (the mechanics, in minutes);
+are made against a fresh homework workspace (``homework init`` in a temporary folder, named by
+``WDAIL_HOMEWORK``), whatever workspace exists in ``notebooks/``: every stub is still open, so each
+chapter computes with the package's functions and says so as it would to a student who has not
+started (a reader sees the course as it is shipped). ``--fast`` sets ``WDAIL_FAST=1`` (the mechanics, in minutes);
 without it each chapter runs at its full budget (``wdail_np/results/chapter_times.json``: how long).
 
 Resumable: a copy whose cells equal its chapter's (code and text) and that was executed in the same
@@ -26,10 +28,11 @@ import time
 from pathlib import Path
 
 from .chapter_times import _USAGE, NOTEBOOKS, execute_notebook, write_kernelspec
+from .homework.workspace import init
 
 DEFAULT_OUT = os.path.join("notebooks", "executed")
-NO_WORKSPACE = "no_homework_workspace"
-"""What ``WDAIL_HOMEWORK`` names while a copy runs: no folder, so every chapter uses the package's functions."""
+FRESH_WORKSPACE = "homework"
+"""The fresh workspace's folder, inside the run's temporary folder, that ``WDAIL_HOMEWORK`` names."""
 
 
 def code_cells(nb) -> list[str]:
@@ -124,9 +127,11 @@ def main(argv=None) -> int:
         paths = [p for p in paths if p.name[:2] in a.chapters]
     mode = "fast" if a.fast else "full"
     env = {k: v for k, v in os.environ.items() if k == "MUJOCO_GL"}
-    env.update({"WDAIL_HOMEWORK": NO_WORKSPACE, **({"WDAIL_FAST": "1"} if a.fast else {})})
     failed = []
     with tempfile.TemporaryDirectory() as tmp:
+        workspace = os.path.join(tmp, FRESH_WORKSPACE)
+        init(workspace, log=None)
+        env.update({"WDAIL_HOMEWORK": workspace, **({"WDAIL_FAST": "1"} if a.fast else {})})
         kernels = write_kernelspec(Path(tmp), env)
         for p in paths:
             out = Path(a.out) / p.name

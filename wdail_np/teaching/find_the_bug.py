@@ -11,8 +11,7 @@ Which line each suspect gets wrong is written in the solutions (notebooks/soluti
 - ``SUSPECTS``: chapter -> (the graded function the suspect stands in for, the suspect);
 - ``suspect(chapter)``: the function to investigate;
 - ``grade_fix(chapter, fn)``: the fix's grade (a ``homework.engine.Result`` named after the
-  chapter's find-the-bug), printed as one line;
-- ``ppo_iterations``: a few PPO iterations on an environment's own reward with ``overrides``.
+  chapter's find-the-bug), printed as one line.
 """
 from __future__ import annotations
 
@@ -22,10 +21,6 @@ from typing import Callable
 import numpy as np
 
 from ..imitation.adversary_losses import wgan_gp_loss
-from ..rl.envs import env_dims, make_env
-from ..rl.ppo import PPO
-from ..rl.config import PPOConfig
-from ..rl.rollout import Streams
 from .homework.engine import Result
 from .homework.tasks import TASKS
 from .homework.workspace import check
@@ -126,23 +121,3 @@ def grade_fix(chapter: str, fn: Callable | None, log: Callable | None = print) -
     if log:
         log(r.line())
     return r
-
-
-def ppo_iterations(env_id: str, iterations: int, seed: int, overrides: dict | None = None,
-                   cfg: PPOConfig | None = None) -> list[float]:
-    """Mean return of the episodes that ended in each of ``iterations`` PPO iterations on the env's own
-    reward (nan for an iteration in which none ended), the PPO given ``overrides``."""
-    cfg = cfg or PPOConfig()
-    rng = np.random.default_rng(seed)
-    env = make_env(env_id, seed=seed)
-    agent = PPO(*env_dims(env), cfg, rng, total_iters=iterations, overrides=overrides)
-    env.close()
-    runner, returns = Streams(env_id, 1, seed, cfg.rollout_steps), []
-    try:
-        for _ in range(iterations):
-            ro = agent.collect(runner)
-            returns.append(float(np.mean(ro.episode_returns)) if len(ro.episode_returns) else float("nan"))
-            agent.update(ro, ro.env_rewards, rng)
-    finally:
-        runner.close()
-    return returns

@@ -78,7 +78,7 @@ def yours_or_package(name: str, workspace: str | None = None, log: Callable | No
             elif name in found:
                 chosen = Chosen(name, found[name], True, f"yours passes its grade ({ws}/{stem}.py)")
             else:
-                chosen = Chosen(name, REFERENCE[name], False, f"not written yet in {ws}/{stem}.py")
+                chosen = Chosen(name, REFERENCE[name], False, f"not written yet in {stem}.py")
     if log:
         log(f"{name}: using {chosen.label} ({chosen.why})")
     return chosen
