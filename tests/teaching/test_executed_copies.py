@@ -97,8 +97,8 @@ def test_portable_outputs_makes_paths_relative_to_the_repository_and_hides_the_t
     assert out[1]["data"] == {"text/plain": "'wdail_np/results'", "image/png": "/repo/x"}  # images untouched
 
 
-LOG_LINES = 15
-"""At most this many per-iteration progress lines ("it 12 | ...") in one cell's output of a copy."""
+LOG_LINES = 20
+"""At most this many per-iteration progress lines ("it 12 | ...") in one cell's output of a copy (chapter 09 runs four trainings in one cell)."""
 
 
 @pytest.mark.parametrize("copy", COPIES, ids=[p.name for p in COPIES])

@@ -200,3 +200,17 @@ def test_each_find_the_bug_chapter_hands_over_its_suspect_and_grades_the_fix():
         assert "getsource(suspect" not in code and "getsource(colleague" not in code, path.name  # unlabelled, unread
         assert "find the bug" in text.lower() and "#find-the-bug)" in text, path.name
         assert "fix" in "".join(cells[-1]["source"]).split("exercise_report(")[1], path.name  # counted in the report
+
+
+def test_a_one_line_answer_that_reads_like_the_packages_is_the_students():
+    """Two people can write the same one-liner: only longer bodies are compared as copies."""
+    from wdail_np.imitation.rewards import EXP_CAP
+    from wdail_np.teaching.student import package_copy
+
+    scope = {"np": np, "EXP_CAP": EXP_CAP}
+    exec("def exp(x):\n    return np.exp(np.minimum(np.asarray(x, dtype=np.float64), EXP_CAP))\n", scope)
+    assert package_copy("exp", scope["exp"]) is None
+    from wdail_np.nn.layers import _sigmoid
+    helper = {"_sigmoid": _sigmoid}
+    exec("def sigmoid(x):\n    return _sigmoid(x)\n", helper)
+    assert "calls the package's" in package_copy("sigmoid", helper["sigmoid"])

@@ -98,8 +98,13 @@ def _unwrap(fn):
     return fn
 
 
+COPY_MIN_STATEMENTS = 2
+"""A body shorter than this (one ``return`` line) is not compared: two people can write the same line."""
+
+
 def _body(fn) -> str | None:
-    """The AST of ``fn``'s body without its docstring, its name and its comments (None if unreadable)."""
+    """The AST of ``fn``'s body without its docstring, its name and its comments (None if unreadable,
+    or shorter than ``COPY_MIN_STATEMENTS`` statements)."""
     try:
         tree = ast.parse(textwrap.dedent(inspect.getsource(fn)))
     except (OSError, TypeError, SyntaxError, IndentationError):
@@ -110,6 +115,8 @@ def _body(fn) -> str | None:
         if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant) \
                 and isinstance(body[0].value.value, str):
             body = body[1:]
+        if len(body) < COPY_MIN_STATEMENTS:
+            return None
         return ast.dump(ast.Module(body=body, type_ignores=[]))
     return None
 
@@ -138,28 +145,30 @@ def _referenced(fn) -> set:
     return found
 
 
-def _signature(code) -> tuple:
-    """What a function's code does, without its names, docstring and line numbers: its bytecode, the
-    globals and attributes it reads, and the same of every function nested in it."""
-    consts = tuple(_signature(c) if inspect.iscode(c) else c for c in code.co_consts if not isinstance(c, str))
-    return code.co_code, code.co_names, consts
+def _private_helpers(fn) -> list:
+    """The package's private functions that ``fn`` reads by a global name (``_sigmoid`` for ``sigmoid``)."""
+    code, g = getattr(fn, "__code__", None), getattr(fn, "__globals__", {})
+    if code is None:
+        return []
+    return [g[n] for c in _codes(code) for n in c.co_names if n.startswith("_") and inspect.isfunction(g.get(n))
+            and g[n].__module__.startswith("wdail_np")]
 
 
 def package_copy(name: str, fn) -> str | None:
     """Why ``fn`` is the package's own ``name`` rather than the student's, or None when it is not.
 
     It is when it is the package's function (imported or assigned, a bound method, a partial), has
-    its code (the same statements or the same bytecode, whatever the names, docstring or comments),
-    or calls it (by a global name or from a closure)."""
+    its code (the same statements, whatever the function's name, docstring or comments; bodies of
+    one statement are not compared), or calls it or its private helpers (by a global name or from a
+    closure)."""
     ref = REFERENCE[name]
     f, r = _unwrap(fn), _unwrap(ref)
     if f is r or getattr(f, "__code__", None) is getattr(r, "__code__", False):
         return f"that is the package's own {name}: write your own"
     body = _body(f)
-    same_code = hasattr(f, "__code__") and hasattr(r, "__code__") and _signature(f.__code__) == _signature(r.__code__)
-    if same_code or (body is not None and body == _body(r)):
+    if body is not None and body == _body(r):
         return f"that is a copy of the package's {name}: write your own"
-    if id(r) in _referenced(f) or id(ref) in _referenced(f):
+    if {id(r), id(ref), *map(id, _private_helpers(r))} & _referenced(f):
         return f"that calls the package's {name}: write your own"
     return None
 
