@@ -103,12 +103,13 @@ LOG_LINES = 20
 
 @pytest.mark.parametrize("copy", COPIES, ids=[p.name for p in COPIES])
 def test_an_executed_copy_reads_well_on_the_web(copy):
-    """No placeholder message about a missing workspace, and no training log longer than a few lines
-    (the chapters thin them and plot the whole run)."""
+    """No placeholder message about a missing workspace, no note meant for the command line, and no
+    training log longer than a few lines (the chapters thin them and plot the whole run)."""
     for where, kind, text in _with_outputs(copy):
         if kind != "code":
             continue
         out = text.split("\n", 1)[1] if "\n" in text else ""
         assert "no workspace at" not in out, f"{where}: a placeholder workspace message"
+        assert "note: --steps" not in out, f"{where}: a command-line note in a chapter"
         progress = [line for line in out.splitlines() if line.startswith("it ")]
         assert len(progress) <= LOG_LINES, f"{where}: {len(progress)} progress lines"
