@@ -23,7 +23,7 @@ from .imitation.config import ALGOS, DEFAULT_OBS_NORM, ImitationConfig, OBS_NORM
 from .imitation.adversary_losses import CRITIC_LOSSES
 from .imitation.rewards import REWARD_INPUTS
 from .experiments.experts import expert_main
-from .io.files import write_json
+from .io.files import os_error_text, write_json
 from .experiments.overrides import guarded
 from .teaching.homework.gradebook import grade_class
 from .teaching.homework.sandbox import DEFAULT_TIMEOUT
@@ -379,7 +379,10 @@ def main(argv=None) -> int:
             raise
         print(f"error: {args.command}: {missing_part(e)}", file=sys.stderr)
         return 2
-    except (ValueError, OSError, RuntimeError, FloatingPointError) as e:
+    except OSError as e:  # a path the checks could not foresee (a disk filling up, a file changed meanwhile)
+        print(f"error: {os_error_text(e)}", file=sys.stderr)
+        return 2
+    except (ValueError, RuntimeError, FloatingPointError) as e:
         # bad input or a diverged run: one line naming the problem, no traceback
         print(f"error: {e}", file=sys.stderr)
         return 2

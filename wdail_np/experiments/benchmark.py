@@ -22,11 +22,11 @@ import numpy as np
 
 from ..imitation.config import ImitationConfig
 from ..imitation.demos import weak_picks
-from ..io.files import portable_path, read_json, write_json
+from ..io.files import portable_path, read_json, write_json, write_text_atomic
 from .comparison import claims_text, compare, comparison_table, plot_comparison
 from .grids import RESULTS_DIR, sweep_command, TASKS
 from .provenance import check_report_target
-from .report import fill_readme
+from .report import fill_readme, readme_blocks_in
 from .reevaluate import current_record, EPISODES, FAIL_BELOW, FRESH_SEED, POLICIES, reevaluate as reevaluate_runs
 from .run_files import BEST_POLICY
 from .results import load_run, on_shipped_data
@@ -364,13 +364,19 @@ def plot_title(folder: str) -> str:
             else f"{name} candidate {folder}" if r == "candidate" else f"{name} {folder} ({r})")
 
 
+README_BLOCK_NAMES = ("benchmark", "benchmark_done", "demo_seeds")
+"""The marked blocks ``readme_blocks`` fills, in its order."""
+
+
 def readme_blocks(table: dict) -> dict:
     """The marked blocks this command fills (``report.fill_readme``): the table (README.md's headline and
     the results book's), the runs done and the demo seeds (the results book's)."""
     done = sum(c["n"] for c in table["cells"])
-    return {"benchmark": lambda md: "\n".join(cell_table(table)),
-            "benchmark_done": lambda md: f"**{done} of {len(table['cells']) * len(BENCHMARK['seeds'])} runs are done.**",
-            "demo_seeds": lambda md: "\n".join(demo_table(table["demo_seeds"]))}
+    blocks = {"benchmark": lambda md: "\n".join(cell_table(table)),
+              "benchmark_done": lambda md: f"**{done} of {len(table['cells']) * len(BENCHMARK['seeds'])} runs are done.**",
+              "demo_seeds": lambda md: "\n".join(demo_table(table["demo_seeds"]))}
+    assert tuple(blocks) == README_BLOCK_NAMES
+    return blocks
 
 
 def plot_benchmark(cells: dict, table: dict, out: str, title: str = "WDAIL default") -> str:
@@ -424,6 +430,8 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     readmes = [readme] if isinstance(readme, str) else list(readme or [])
     for path, flag in ((os.path.join(root, folder), None), *((r, "--readme") for r in readmes)):
         check_report_target(path, "benchmark", flag)
+    for r in readmes:  # before anything is read or written
+        readme_blocks_in(r, README_BLOCK_NAMES)
     left_out: list = []
     cells = benchmark_runs(root, folder, left_out)
     out = os.path.join(root, folder)
@@ -445,8 +453,7 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
     md = benchmark_markdown(table, table["demo_seeds"], folder)
     saved = {k: v for k, v in table.items() if k != "gail_table"}
     write_json(os.path.join(out, "benchmark.json"), saved)
-    with open(os.path.join(out, "benchmark.md"), "w") as f:
-        f.write(md)
+    write_text_atomic(os.path.join(out, "benchmark.md"), md)
     if any(c["n"] for c in table["cells"]):
         plot_benchmark(cells, table, os.path.join(out, "benchmark.png"), plot_title(folder))
         plot_time_to_expert(table, os.path.join(out, "time_to_expert.png"), plot_title(folder))

@@ -31,7 +31,7 @@ from __future__ import annotations
 import os
 import re
 
-from ..io.files import write_text_atomic
+from ..io.files import check_file, write_text_atomic
 from . import claims as C, figures as F, grids as G, horizons as H, results as R
 from .plotting import plot_runs
 from .provenance import check_report_target
@@ -310,23 +310,36 @@ def fill_readme(readme: str, md: str, blocks: dict | None = None) -> list[str]:
     filled. A file with none of the blocks, or a block opened and not closed, is an error and the
     file is left as it was."""
     blocks = README_BLOCKS if blocks is None else blocks
-    with open(readme, encoding="utf-8") as f:
-        text = f.read()
-    filled = []
-    for name, make in blocks.items():
+    text, filled = readme_blocks_in(readme, blocks)
+    for name in filled:
+        start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
+        block = blocks[name](md)
+        text = re.sub(re.escape(start) + ".*?" + re.escape(end), lambda m: f"{start}\n{block}\n{end}", text,
+                      flags=re.S)
+    write_text_atomic(readme, text)
+    return filled
+
+
+def readme_blocks_in(readme: str, names) -> tuple[str, list[str]]:
+    """(the text of ``readme``, the names of ``names`` it marks as blocks); a file with none of them,
+    a block opened and not closed, or a file that is not UTF-8 text is refused in one line. Commands
+    call it before any work, so a bad ``--readme`` stops them before anything is written."""
+    try:
+        with open(check_file(readme, "--readme file"), encoding="utf-8") as f:
+            text = f.read()
+    except UnicodeDecodeError:
+        raise ValueError(f"--readme {readme!r} is not UTF-8 text: name a Markdown file") from None
+    found = []
+    for name in names:
         start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
         if (start in text) != (end in text) or text.find(start) > text.find(end):
             raise ValueError(f"{readme}: the block '{name}' needs both {start} and {end}, in that order")
         if start in text:
-            block = make(md)
-            text = re.sub(re.escape(start) + ".*?" + re.escape(end), lambda m: f"{start}\n{block}\n{end}", text,
-                          flags=re.S)
-            filled.append(name)
-    if not filled:
-        raise ValueError(f"{readme} has none of the blocks {', '.join(blocks)} "
+            found.append(name)
+    if not found:
+        raise ValueError(f"{readme} has none of the blocks {', '.join(names)} "
                          "(<!-- name:start --> ... <!-- name:end -->)")
-    write_text_atomic(readme, text)
-    return filled
+    return text, found
 
 
 def report_main(figures: str = FIGURES, claims_md: str = CLAIMS_MD, root: str | None = None, log=print,
@@ -337,6 +350,8 @@ def report_main(figures: str = FIGURES, claims_md: str = CLAIMS_MD, root: str | 
     readmes = [readme] if isinstance(readme, str) else list(readme or [])
     for path, flag in ((figures, "--figures"), (claims_md, "--claims"), *((r, "--readme") for r in readmes)):
         check_report_target(path, "report", flag)
+    for r in readmes:  # before any figure is drawn
+        readme_blocks_in(r, README_BLOCKS)
     for path in draw_figures(figures, root):
         log(f"wrote {path}")
     md = claims_markdown(root)

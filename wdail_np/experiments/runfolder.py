@@ -270,17 +270,36 @@ def _remove(path: str) -> None:
         os.remove(path)
 
 
-def ensure_folder(out: str, flag: str = "--out") -> bool:
-    """Create ``out`` if needed (True if created here); a path that cannot be a folder is refused."""
+def ensure_folder(out: str, flag: str = "--out") -> list[str]:
+    """Create ``out`` and its missing parents; returns the folders created here, the top one first
+    (``remove_created`` takes them away again). A path that cannot be a folder is refused, and a
+    creation that fails half way leaves no folder behind."""
     if os.path.isdir(out):
-        return False
+        return []
     if os.path.lexists(out):
         raise ValueError(f"{flag} {out!r} is a file, not a folder")
+    missing, p = [], os.path.abspath(out)
+    while not os.path.lexists(p) and os.path.dirname(p) != p:
+        missing.insert(0, p)
+        p = os.path.dirname(p)
+    created = []
     try:
-        os.makedirs(out)
+        for folder in missing:
+            os.mkdir(folder)
+            created.append(folder)
     except OSError as e:
-        raise ValueError(f"{flag} {out!r}: cannot create the folder ({e.strerror})") from None
-    return True
+        remove_created(created)
+        raise ValueError(f"{flag} {out!r}: cannot create the folder ({e.strerror or e})") from None
+    return created
+
+
+def remove_created(created: list[str]) -> None:
+    """Remove the folders ``ensure_folder`` created, deepest first, as long as they are empty."""
+    for folder in reversed(created):
+        try:
+            os.rmdir(folder)
+        except OSError:
+            return
 
 
 # ---------------------------------------------------------------------------------------------
@@ -348,7 +367,7 @@ def new_run(out: str, run_files, describe, overwrite: bool = False, kind: str = 
     """Hold ``out`` for a new run: create it, lock it, repair leftovers, refuse a run already there
     (unless ``overwrite``, or ``kind`` 'demo' over an earlier demo; ``describe(out)`` says what the
     folder holds), and yield a ``Setup``. Refusals and failures before ``commit`` leave the folder
-    as it was (a folder created here is removed); the lock is held until the block ends (the
+    as it was (the folders created here are removed); the lock is held until the block ends (the
     whole run). ``run_files``: the names of a run's files."""
     created = ensure_folder(out)
     try:
@@ -363,11 +382,7 @@ def new_run(out: str, run_files, describe, overwrite: bool = False, kind: str = 
             finally:
                 setup.discard()
     except BaseException:
-        if created:
-            try:
-                os.rmdir(out)  # only when nothing was written
-            except OSError:
-                pass
+        remove_created(created)  # only the folders still empty: nothing written is removed
         raise
 
 

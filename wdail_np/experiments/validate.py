@@ -1,8 +1,8 @@
 """The command line's flags, checked before anything on disk is touched.
 
-``validate_args(args)`` runs first for every command (``cli.main``): each flag's type, range and
-finiteness, paths that must be non-empty (an unset shell variable gives ``--out ""``), file names
-with the right extension, env ids, reward shapes and settings that belong to another algorithm.
+``validate_args(args)`` runs first for every command (``cli.main``): every path flag by
+``paths.check_paths`` (its text, length, kind, existence and writability), then each flag's type,
+range and finiteness, env ids, reward shapes and settings that belong to another algorithm.
 A refusal is a ValueError whose message is one line that names the flag and says what to do;
 the CLI prints it as ``error: ...`` and exits with code 2. The same functions check the Python
 API's arguments (``train_main``, ``sweep_main``, ``evaluate_main``), so a rule lives in one place.
@@ -24,32 +24,18 @@ from ..imitation.demos import shipped_demos_path
 from ..imitation.rewards import SHAPES
 from ..imitation.config import ALGOS, check_leave_out_weak, ImitationConfig
 from ..rl.envs import check_env_id
+from .paths import check_path_arg, check_paths, FIGURE_SUFFIXES, IN_FILE, OUT_FILE, OUT_FOLDER  # noqa: F401
 from ..io.limits import (check_choice, check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
                          MAX_GP_LAMBDA, MAX_ITERATIONS, MAX_JOBS, MAX_WORKERS)
 
-FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
-
-
 def check_path(flag: str, value, what: str = "a file", suffixes: tuple = (), folder_ok: bool = False) -> str:
-    """A path flag: not empty (an unset shell variable), not all spaces, ending in one of
-    ``suffixes``, and (unless ``folder_ok``) not an existing folder."""
-    if value is None:
-        return value
-    if value.strip() == "":
-        raise ValueError(f"{flag} is empty ({value!r}; an unset shell variable?): name {what}")
-    if suffixes and not value.lower().endswith(suffixes):
-        raise ValueError(f"{flag} {value!r} must end in {' or '.join(suffixes)}")
-    if not folder_ok and os.path.isdir(value):
-        raise ValueError(f"{flag} {value!r} is a folder: name {what}")
-    return value
+    """A path flag naming a file to write (``folder_ok``: a file or folder to read): ``paths.check_path_arg``."""
+    return check_path_arg(flag, value, IN_FILE if folder_ok else OUT_FILE, what, suffixes)
 
 
 def check_out_folder(flag: str, value) -> str:
-    """An output folder: not empty; if it exists, a folder."""
-    check_path(flag, value, "the output folder", folder_ok=True)
-    if value is not None and os.path.exists(value) and not os.path.isdir(value):
-        raise ValueError(f"{flag} {value!r} is a file, not a folder")
-    return value
+    """An output folder: ``paths.check_path_arg`` with the role ``OUT_FOLDER``."""
+    return check_path_arg(flag, value, OUT_FOLDER, "the output folder")
 
 
 def check_env(flag: str, env_id) -> str:
@@ -125,28 +111,16 @@ def check_workers(a) -> None:
 
 
 def _evaluate(a) -> None:
-    check_path("--policy", a.policy, "the policy file (policy.npz)", folder_ok=True)
     check_int("--episodes", a.episodes, 1, MAX_EPISODES)
     check_seed("--seed", a.seed)
     check_env("--env", a.env)
     if a.gif is not None:
-        check_path("--gif", a.gif, "the GIF to write", suffixes=(".gif",))
         parent = os.path.dirname(os.path.abspath(a.gif))
         if not os.path.isdir(parent):
             raise ValueError(f"--gif {a.gif!r}: the folder {parent!r} does not exist")
 
 
-def _plot(a) -> None:
-    check_path("--out", a.out, "the figure to write", suffixes=FIGURE_SUFFIXES)
-    for d in a.dirs:
-        if d.strip() == "":
-            raise ValueError(f"plot: a run folder is empty ({d!r}): name the run's folder")
-        if not os.path.isdir(d):
-            raise ValueError(f"plot: {d!r} is not a folder: name run folders (each with progress.csv)")
-
-
 def _demo(a) -> None:
-    check_out_folder("--out", a.out)
     check_int("--steps", a.steps, 1, MAX_ENV_STEPS)
     check_seed("--seed", a.seed)
     check_workers(a)
@@ -156,12 +130,9 @@ def _bench(a) -> None:
     check_env("--env", a.env)
     check_int("--iterations", a.iterations, 1, MAX_ITERATIONS)
     check_workers(a)
-    if a.json is not None:
-        check_path("--json", a.json, "the JSON file to write")
 
 
 def _sweep(a) -> None:
-    check_out_folder("--out", a.out)
     if a.summarize and not os.path.isdir(a.out):
         raise ValueError(f"sweep --out {a.out!r}: no such folder (nothing to summarise)")
     check_grid(a.envs, a.algos, a.shapes, a.num_trajs, a.seeds, a.steps, a.subsample, a.jobs,
@@ -205,22 +176,20 @@ def _expert(a) -> None:
     if a.steps is not None:
         check_int("--steps", a.steps, 1, MAX_ENV_STEPS)
     check_seed("--seed", a.seed)
-    check_path("--out", a.out, "the demo file to write (FILE.npz)", suffixes=(".npz",))
     check_int("--episodes", a.episodes, 1, MAX_EPISODES)
-    if getattr(a, "from_policy", None) is not None:
-        check_path("--from-policy", a.from_policy, "the expert's file")
 
 
 def _gradcheck(a) -> None:
     check_seed("--seed", a.seed)
 
 
-CHECKS = {"train": check_train, "evaluate": _evaluate, "plot": _plot, "demo": _demo, "bench": _bench, "sweep": _sweep,
+CHECKS = {"train": check_train, "evaluate": _evaluate, "demo": _demo, "bench": _bench, "sweep": _sweep,
           "expert": _expert, "gradcheck": _gradcheck}
 
 
 def validate_args(args) -> None:
     """Check the parsed flags of ``args.command`` (ValueError: one line naming the flag)."""
+    check_paths(args)  # every path flag: its text, length, kind, existence and writability
     check = CHECKS.get(getattr(args, "command", None))
     if check is not None:
         check(args)

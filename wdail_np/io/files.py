@@ -10,6 +10,7 @@ target; ``stale_temporaries`` finds those a killed process left.
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import json
 import math
@@ -35,6 +36,29 @@ def portable_path(path, root=None) -> str:
         return p.relative_to(root).as_posix()
     except ValueError:
         return p.name
+
+
+_WHAT_TO_DO = {
+    errno.EEXIST: "exists already (a file where a folder belongs?): name another path",
+    errno.EISDIR: "is a folder where a file belongs: name a file",
+    errno.ENOTDIR: "runs through a file where a folder belongs: name a path under a folder",
+    errno.EACCES: "cannot be written by this user: choose a place you can write, or change its permissions",
+    errno.EPERM: "may not be changed (permissions, or an immutable file): choose another place",
+    errno.EROFS: "is on a read-only file system: choose a place you can write",
+    errno.ENOSPC: "cannot be written: the disk is full; free some space and run the command again",
+    errno.ENAMETOOLONG: "is longer than this system allows: choose a shorter path",
+    errno.ELOOP: "runs through a loop of symbolic links: name a real folder",
+    errno.ENOENT: "does not exist: check the path",
+}
+
+
+def os_error_text(e: OSError) -> str:
+    """An OSError in one line a user can act on: the path(s) it names and what to do, never the
+    bare ``[Errno N] ...`` of ``str(e)`` (an error raised with a message of ours is that message)."""
+    if e.errno is None or not e.strerror:
+        return str(e)
+    paths = " / ".join(repr(os.fspath(f)) for f in (e.filename, e.filename2) if f is not None) or "a file"
+    return f"{paths} {_WHAT_TO_DO.get(e.errno, f'cannot be used ({e.strerror})')}"
 
 
 def check_file(path, what: str = "file") -> str:
