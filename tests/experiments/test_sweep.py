@@ -116,12 +116,13 @@ def test_a_stale_run_made_again_meanwhile_by_another_sweep_is_not_run_over(tmp_p
 def test_a_run_another_process_holds_is_skipped_not_started(tmp_path, monkeypatch):
     """A cell whose folder a live process holds (its lock: another sweep runs it) is passed over
     with a note; the sweep goes on with the next cell. A lock left by a dead process is no hold."""
-    from wdail_np.experiments.runfolder import LOCK, _process_start
+    from wdail_np.experiments.locks import process_start
+    from wdail_np.experiments.runfolder import LOCK
     import socket
     out = str(tmp_path / "sw")
     env = "InvertedPendulum-v5"
     held, free, dead = (os.path.join(out, env, n) for n in ("bc-n1-s0", "bc-n2-s0", "bc-n3-s0"))
-    me = {"pid": os.getpid(), "host": socket.gethostname(), "start": _process_start(os.getpid()), "started": "now"}
+    me = {"pid": os.getpid(), "host": socket.gethostname(), "start": process_start(os.getpid()), "started": "now"}
     os.makedirs(held)
     json.dump(me, open(os.path.join(held, LOCK), "w"))
     os.makedirs(dead)

@@ -1,7 +1,7 @@
 """Run folders: one writer at a time, all-or-nothing setup, nothing left behind.
 
-- **A lock** (``DIR/.wdail_np.lock``: PID, host, start time) keeps a second ``train`` (or
-  ``demo``, ``--resume``, ``--overwrite``) out of a folder a live process writes. A lock whose
+- **A lock** (``DIR/.wdail_np.lock``: PID, host, start time; ``locks``) keeps a second ``train``
+  (or ``demo``, ``--resume``, ``--overwrite``) out of a folder a live process writes. A lock whose
   process no longer runs (``kill -9``, a power cut) is taken over with a note.
 - **New runs are set up aside, and swapped in or not at all.** ``new_run`` writes the new run's
   first files (``config.json``, the first checkpoint) into a hidden staging folder inside DIR;
@@ -21,15 +21,13 @@
 """
 from __future__ import annotations
 
-import json
 import os
 import shutil
-import socket
 import tempfile
-import time
 from contextlib import contextmanager
 
 from ..io.files import read_json, remove_stale_temporaries, write_json
+from .locks import alive, read_lock, release, try_lock
 
 LOCK = ".wdail_np.lock"
 STAGE_PREFIX = ".wdail_np.new-"
@@ -56,44 +54,10 @@ class FolderBusy(RuntimeError):
 _held: dict[str, int] = {}  # folders this process holds (a lock is re-entrant within a process)
 
 
-def _process_start(pid: int):
-    """The start time of process ``pid`` in clock ticks (Linux), to tell a reused PID apart."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return int(f.read().rsplit(")", 1)[1].split()[19])
-    except (OSError, IndexError, ValueError):
-        return None
-
-
-def _alive(info: dict) -> bool:
-    if info.get("host") != socket.gethostname():
-        return True  # cannot tell; the message says how to release it
-    pid = info.get("pid")
-    if not isinstance(pid, int) or pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    start = info.get("start")
-    return start is None or _process_start(pid) in (None, start)
-
-
-def _read_lock(path: str) -> dict | None:
-    try:
-        with open(path) as f:
-            info = json.load(f)
-        return info if isinstance(info, dict) else None
-    except (OSError, ValueError):
-        return None
-
-
 def in_use(folder: str) -> dict | None:
     """The lock record of the live process that holds ``folder`` (None: no live holder)."""
-    info = _read_lock(os.path.join(folder, LOCK))
-    return info if info is not None and _alive(info) else None
+    info = read_lock(os.path.join(folder, LOCK))
+    return info if info is not None and alive(info) else None
 
 
 @contextmanager
@@ -108,41 +72,20 @@ def folder_lock(folder: str, log=print):
             _held[key] -= 1
         return
     path = os.path.join(folder, LOCK)
-    me = {"pid": os.getpid(), "host": socket.gethostname(), "start": _process_start(os.getpid()),
-          "started": time.strftime("%Y-%m-%d %H:%M:%S")}
-    for _ in range(5):
-        try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            other = _read_lock(path)
-            if other is not None and _alive(other):
-                raise FolderBusy(f"output folder {folder!r} is in use by another wdail_np process (PID "
-                                 f"{other.get('pid')} on {other.get('host')}, since {other.get('started')}): wait "
-                                 f"for it to finish or stop it (if none runs, delete {path})") from None
-            who = f"process {other.get('pid')}" if other else "a process"
-            log(f"note: {path} was left by {who}, which no longer runs; taking the folder over")
-            try:
-                os.remove(path)
-            except FileNotFoundError:
-                pass
-            continue
-        except OSError as e:
-            raise ValueError(f"output folder {folder!r}: cannot write there ({e.strerror})") from None
-        with os.fdopen(fd, "w") as f:
-            json.dump(me, f)
-        break
-    else:
-        raise FolderBusy(f"output folder {folder!r}: another process keeps taking its lock {path}")
+    try:
+        other = try_lock(path, log)
+    except OSError as e:
+        raise ValueError(f"output folder {folder!r}: cannot write there ({e.strerror or e})") from None
+    if other is not None:
+        raise FolderBusy(f"output folder {folder!r} is in use by another wdail_np process (PID "
+                         f"{other.get('pid')} on {other.get('host')}, since {other.get('started')}): wait "
+                         f"for it to finish or stop it (if none runs, delete {path})")
     _held[key] = 1
     try:
         yield
     finally:
         del _held[key]
-        if (_read_lock(path) or {}).get("pid") == me["pid"]:
-            try:
-                os.remove(path)
-            except OSError:
-                pass
+        release(path)
 
 
 # ---------------------------------------------------------------------------------------------

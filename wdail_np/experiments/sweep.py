@@ -6,9 +6,14 @@ folder holds ``summary.json`` is finished and skipped; an interrupted one contin
 are passed along, so a grid whose settings changed is refused rather than mixed), and one without
 a checkpoint is started again from scratch with ``--overwrite``. So the same command can be
 re-run in a later session until the grid is complete, and run twice at once on two cores or
-machines sharing DIR: each sweep skips a cell another one finished meanwhile or holds (its lock). ``--print-commands`` prints the pending ``train`` commands instead (one per
-line, for GNU parallel or a Slurm array); ``--summarize`` collects every ``summary.json`` under
-DIR into ``DIR/summary.csv``.
+machines sharing DIR: a sweep claims a cell before it starts its run (``CLAIM``, a lock file in
+the cell's folder, held until the run ends), and skips, without counting it as failed, a cell
+another sweep holds or finished meanwhile; each cell's ``train.log`` is written by the one run that
+holds it, and ``sweep_commands.json`` is appended under its own lock and replaced whole
+(``record_command``), so no entry is lost and none is half written. ``--print-commands`` prints
+the pending ``train`` commands instead (one per line, for GNU parallel or a Slurm array);
+``--summarize`` collects every ``summary.json`` under DIR into ``DIR/summary.csv`` (a run reached
+twice, through a symbolic link, once).
 
 A run is what it says: before anything starts (or is printed), every finished folder of the grid
 is checked against the grid's command (``mismatch``: the options the command passes, compared
@@ -37,6 +42,7 @@ from ..io.files import portable_path, read_json, write_csv, write_json
 from .provenance import code_commit, shipped_sha256
 from .resume import saved_setting
 from .run_files import CHECKPOINT
+from .locks import locked, release, try_lock
 from .runfolder import in_use
 from .validate import check_grid, check_out_folder, check_run_record
 
@@ -184,9 +190,13 @@ def summarize(out: str, runs=None) -> str:
     if not os.path.isdir(out):
         raise ValueError(f"sweep --out {out!r}: no such folder (nothing to summarise)")
     skip = {os.path.realpath(f): m for f, m in mismatched(runs or [])}
-    rows = []
+    rows, seen = [], set()
     for path in sorted(glob.glob(os.path.join(out, "**", "summary.json"), recursive=True)):
         folder = os.path.dirname(path)
+        if os.path.realpath(folder) in seen:  # the same run through a symbolic link
+            print(f"note: {folder!r} is a run already summarised under another name; counted once", file=sys.stderr)
+            continue
+        seen.add(os.path.realpath(folder))
         if os.path.realpath(folder) in skip:
             print(f"note: not summarised: {folder!r} holds a run with other settings than the grid's "
                   f"({skip[os.path.realpath(folder)]})", file=sys.stderr)
@@ -197,6 +207,58 @@ def summarize(out: str, runs=None) -> str:
     dest = os.path.join(out, "summary.csv")
     write_csv(dest, rows)
     return dest
+
+
+POLL_SECONDS = 2.0
+CLAIM = ".wdail_np.sweep.lock"
+"""In a cell's folder while a sweep runs that cell (``locks``): a second sweep on the same --out skips it."""
+RECORD = "sweep_commands.json"
+
+
+def record_command(out: str, entry: dict) -> None:
+    """Append ``entry`` to ``DIR/sweep_commands.json`` under its lock: read, append, write a whole new
+    file and rename it over the old (``write_json``), so two sweeps starting at once both land in it
+    and a reader never sees half a file. A record that is not a JSON list is refused, unchanged."""
+    record = os.path.join(out, RECORD)
+    os.makedirs(out, exist_ok=True)
+    with locked(os.path.join(out, "." + RECORD + ".lock"), f"{record!r}"):
+        history = read_json(record, RECORD, kind=list) if os.path.lexists(record) else []
+        write_json(record, history + [entry])
+
+
+def start_cell(folder: str, argv: list[str], log):
+    """Start the train run of one cell unless it is finished or held: (process, start time, its
+    log file), or None when skipped. The cell is claimed first (``CLAIM``, one sweep at a time); the
+    claim is held until the run ends, and its ``train.log`` is written by that run alone."""
+    os.makedirs(folder, exist_ok=True)
+    claim = os.path.join(folder, CLAIM)
+    holder = try_lock(claim)
+    if holder is not None:
+        log(f"  skipped {folder}: another sweep (process {holder.get('pid')}) runs it")
+        return None
+    try:
+        if is_done(folder) and not stale(folder):  # another sweep on the same --out ran it meanwhile
+            log(f"  skipped {folder}: finished meanwhile")
+            release(claim)
+            return None
+        holder = in_use(folder)
+        if holder is not None:  # a train started by hand (or by another sweep's command list) runs it
+            log(f"  skipped {folder}: in use by process {holder.get('pid')} (another sweep runs it)")
+            release(claim)
+            return None
+        cmd = run_argv(folder, argv)
+        logf = open(os.path.join(folder, "train.log"), "a" if "--resume" in cmd else "w")
+        p = subprocess.Popen([sys.executable, "-m", "wdail_np", *cmd], stdout=logf, stderr=subprocess.STDOUT)
+    except BaseException:
+        release(claim)
+        raise
+    log(f"  started {folder}")
+    return p, time.time(), logf
+
+
+def taken_by_another(folder: str) -> bool:
+    """A run that did not finish here because another process holds its folder or finished it."""
+    return in_use(folder) is not None or (is_done(folder) and not stale(folder))
 
 
 def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsample=None, fixed_horizon=False,
@@ -222,48 +284,47 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
         for folder, argv in pending:
             print(shlex.join([sys.executable, "-m", "wdail_np", *run_argv(folder, argv)]))
         return 0
-    record = os.path.join(out, "sweep_commands.json")  # every sweep command that wrote into DIR
-    history = read_json(record, "sweep_commands.json", kind=list) if os.path.lexists(record) else []
     # --out as the repository sees it (by its name alone when outside): no machine path in the record
     cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, portable_path(out), subsample,
                        fixed_horizon, critic_loss, reward_input, critic_epochs, obs_norm, workers, num_envs)
-    history.append({"command": cmd, "version": __version__, "code_commit": code_commit(),
-                    "started": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": [os.path.relpath(f, out) for f, _ in runs]})
-    write_json(record, history)
+    record_command(out, {"command": cmd, "version": __version__, "code_commit": code_commit(),
+                         "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+                         "runs": [os.path.relpath(f, out) for f, _ in runs]})
     log(f"sweep: {len(runs)} runs, {len(runs) - len(pending)} finished, {len(pending)} to go, {jobs} at a time -> {out}")
     if old_data:
         first = next(iter(old_data))
         log(f"sweep: {len(old_data)} of the {len(pending)} to go finished before from another demo file than the one "
             f"shipped now and run again (e.g. {os.path.relpath(first, out)}: {old_data[first]})")
-    running: list[tuple[str, subprocess.Popen, float]] = []
+    running: list[tuple[str, subprocess.Popen, float, object]] = []
     failed = []
     queue = list(pending)
-    while queue or running:
-        while queue and len(running) < jobs:
-            folder, argv = queue.pop(0)
-            if is_done(folder) and not stale(folder):  # e.g. another sweep on the same --out ran it meanwhile
-                log(f"  skipped {folder}: finished meanwhile")
-                continue
-            holder = in_use(folder)
-            if holder is not None:  # another sweep (or train) on the same --out runs it now
-                log(f"  skipped {folder}: in use by process {holder.get('pid')} (another sweep runs it)")
-                continue
-            os.makedirs(folder, exist_ok=True)
-            cmd = run_argv(folder, argv)
-            logf = open(os.path.join(folder, "train.log"), "a" if "--resume" in cmd else "w")
-            p = subprocess.Popen([sys.executable, "-m", "wdail_np", *cmd], stdout=logf, stderr=subprocess.STDOUT)
-            running.append((folder, p, time.time()))
-            log(f"  started {folder}")
-        time.sleep(2)
-        for item in list(running):
-            folder, p, t0 = item
-            if p.poll() is not None:
+    try:
+        while queue or running:
+            while queue and len(running) < jobs:
+                folder, argv = queue.pop(0)
+                started = start_cell(folder, argv, log)
+                if started is not None:
+                    running.append((folder, *started))
+            time.sleep(POLL_SECONDS)
+            for item in list(running):
+                folder, p, t0, logf = item
+                if p.poll() is None:
+                    continue
                 running.remove(item)
-                ok = p.returncode == 0 and is_done(folder)
-                if not ok:
-                    failed.append(folder)
+                logf.close()
+                release(os.path.join(folder, CLAIM))
                 left = len(queue) + len(running)
-                log(f"  {'finished' if ok else 'FAILED'} {folder} in {time.time() - t0:.0f} s ({left} left)")
+                if p.returncode == 0 and is_done(folder):
+                    log(f"  finished {folder} in {time.time() - t0:.0f} s ({left} left)")
+                elif taken_by_another(folder):
+                    log(f"  skipped {folder}: another process took it meanwhile ({left} left)")
+                else:
+                    failed.append(folder)
+                    log(f"  FAILED {folder} in {time.time() - t0:.0f} s ({left} left)")
+    finally:  # Ctrl-C: the cells this sweep holds are let go (their runs stop on the same signal)
+        for folder, p, _, logf in running:
+            logf.close()
+            release(os.path.join(folder, CLAIM))
     log(f"summary: {summarize(out, runs)}")
     if failed:
         log(f"{len(failed)} run(s) failed; see train.log in: {', '.join(failed)}")
