@@ -12,9 +12,12 @@ _threads = _os.environ.get("WDAIL_BLAS_THREADS", "1")
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_var, _threads)
 try:
+    _os.getcwd()
     import numpy as _np  # noqa: F401  (threadpoolctl only sees loaded libraries)
     from threadpoolctl import threadpool_limits as _limits
 
     _limits(limits=int(_threads), user_api="blas")
 except ImportError:  # threadpoolctl is optional; the environment variables above still apply
+    pass
+except OSError:  # a deleted current folder, where threadpoolctl's search fails: the variables still apply
     pass

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..imitation.config import ImitationConfig
 from ..imitation.demos import weak_picks
-from ..io.files import portable_path, read_json, write_json, write_text_atomic
+from ..io.files import distinct_paths, portable_path, read_json, write_json, write_text_atomic
 from .comparison import claims_text, compare, comparison_table, plot_comparison
 from .grids import RESULTS_DIR, sweep_command, TASKS
 from .provenance import check_report_target
@@ -427,7 +427,7 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
         raise ValueError(f"benchmark {read_flag(candidate).strip()} does not fill the README (it describes the default): "
                          "leave --readme out")
     folder = candidate or FOLDER
-    readmes = [readme] if isinstance(readme, str) else list(readme or [])
+    readmes = distinct_paths([readme] if isinstance(readme, str) else list(readme or []))[0]  # each filled once
     for path, flag in ((os.path.join(root, folder), None), *((r, "--readme") for r in readmes)):
         check_report_target(path, "benchmark", flag)
     for r in readmes:  # before anything is read or written

@@ -10,7 +10,7 @@ from ..rl.envs import make_env
 from ..io.limits import check_int, check_seed, MAX_EPISODES
 from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score
 from ..rl.policy import check_policy_dims, load_policy, policy_from_arrays
-from ..io.files import read_npz
+from ..io.files import distinct_paths, read_npz
 from .plotting import plot_runs
 from .results import curve, load_run
 from .train import train_main
@@ -86,17 +86,24 @@ def evaluate_main(policy_path: str, episodes: int = 10, seed: int = 10_000, gif:
     except (FileNotFoundError, DemoError):
         pass
     if gif:
-        from .render import rollout_frames, save_gif
-        frames, _ = rollout_frames(env_id, pol, steps=300, seed=seed)
+        from .render import render_failure, RenderError, rollout_frames, save_gif
+        try:
+            frames, _ = rollout_frames(env_id, pol, steps=300, seed=seed)
+        except RenderError as e:
+            raise RuntimeError(f"--gif {gif!r}: no GIF: {render_failure(e)}") from None
         save_gif(frames, gif)
         out["gif"] = gif
     return out
 
 
-def plot_main(run_dirs: list[str], out: str) -> dict:
+def plot_main(run_dirs: list[str], out: str, log=lambda line: print(line, file=sys.stderr)) -> dict:
     """The learning curves of ``run_dirs`` into the figure ``out``; a folder without an evaluated
-    normalised score yet is refused (its curve would be missing without a word)."""
+    normalised score yet is refused (its curve would be missing without a word), and a folder
+    named twice (``RUN RUN/``, a link to it) is drawn once, said through ``log``."""
     check_path("--out", out, "the figure to write", suffixes=FIGURE_SUFFIXES)
+    run_dirs, repeated = distinct_paths(run_dirs)
+    for again, first in repeated:
+        log(f"note: {again!r} is the run folder {first!r} again: counted once")
     for d in run_dirs:
         if not curve(load_run(d).rows)[0].size:
             raise ValueError(f"plot: {os.path.join(d, 'progress.csv')!r} holds no evaluated normalised score yet "
@@ -124,7 +131,7 @@ def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, ov
         png = None
     gif = os.path.join(out, "policy.gif")
     try:
-        from .render import rollout_frames, save_gif
+        from .render import render_failure, rollout_frames, save_gif
         pol, _ = load_policy(os.path.join(out, "policy.npz"))
         frames, _ = rollout_frames(DEMO_ENV, pol, steps=gif_steps, seed=seed + EVAL_SEED_OFFSET)
         save_gif(frames, gif)
@@ -132,7 +139,7 @@ def demo_main(out: str = "runs/demo", steps: int = DEMO_STEPS, seed: int = 0, ov
         log(f"(no GIF: {missing_part(e) or f'rendering failed with {type(e).__name__}: {e}'})")
         gif = None
     except Exception as e:  # no renderer on this machine: the numbers and the plot still stand
-        log(f"(no GIF: rendering failed with {type(e).__name__}: {e})")
+        log(f"(no GIF: {render_failure(e)})")
         gif = None
     log(f"normalised score {summary['final_normalized_score']:.3f} (expert 1, random 0) after "
         f"{summary['env_steps']} env steps in {summary['wall_seconds'] / 60:.1f} min"

@@ -1,11 +1,15 @@
 """Watching a policy: MuJoCo frames of a rollout, written as an animated GIF.
 
 Headless rendering needs an OpenGL backend chosen *before* mujoco is first imported, through the
-``MUJOCO_GL`` environment variable: ``egl`` (GPU or Mesa's software EGL, the default here) or
-``osmesa`` (pure software; needs libOSMesa). This module sets ``MUJOCO_GL=egl`` unless the caller
-chose another backend already; in a notebook, set it in the first cell, before anything imports
-gymnasium or mujoco. ``rendering_available()`` says whether a frame can be rendered at all, so a
-notebook can fall back to a still plot and a test can skip.
+``MUJOCO_GL`` environment variable: ``egl`` (GPU or Mesa's software EGL, the default on Linux) or
+``osmesa`` (pure software; needs libOSMesa); ``glfw`` needs a display. This module sets
+``MUJOCO_GL=egl`` on Linux unless the caller chose another backend already (``rl.mujoco_gl``); in a
+notebook, set it in the first cell, before anything imports gymnasium or mujoco.
+``rendering_available()`` says whether a frame can be rendered at all, so a notebook can fall back
+to a still plot and a test can skip. A render that fails raises ``RenderError``, one line; the
+half-made viewer gymnasium leaves behind is freed quietly (its ``__del__`` would print "Exception
+ignored ... Traceback"), and ``render_failure`` says in one line which values of ``MUJOCO_GL``
+render on this machine (each tried in a child process: the variable is read once per process).
 
 A GIF is the lightest animation a notebook can show (``IPython.display.Image``): Pillow, a
 matplotlib dependency, writes it; no ffmpeg is needed. Locomotion tasks are filmed through their
@@ -15,18 +19,63 @@ frames and render every k-th step (``every``) rather than every step.
 """
 from __future__ import annotations
 
+import gc
 import os
+import subprocess
+import sys
 
 import numpy as np
 
-os.environ.setdefault("MUJOCO_GL", "egl")  # must precede mujoco's import (envs._gym does the same)
+from ..rl.mujoco_gl import known_values, OFF, renderable_values, set_default
+
+set_default()  # must precede mujoco's import (envs._gym does the same)
 
 from ..rl.envs import clip_action, make_env  # noqa: E402
+
+
+class RenderError(RuntimeError):
+    """A frame could not be rendered here (no OpenGL backend that works, or MUJOCO_GL names none)."""
+
+
+def _quiet_viewer_cleanup(previous):
+    """An unraisable hook that drops the AttributeError a half-made viewer or OpenGL context of
+    gymnasium or MuJoCo raises in its ``__del__`` (it frees a context it never got) and hands
+    everything else to ``previous``."""
+    def hook(u):
+        where = getattr(u.object, "__qualname__", "") or ""
+        module = getattr(u.object, "__module__", "") or ""
+        if (isinstance(u.exc_value, AttributeError) and where.endswith(".__del__")
+                and module.startswith(("gymnasium.envs.mujoco", "mujoco"))):
+            return
+        previous(u)
+    return hook
 
 
 def rollout_frames(env_id: str, policy, steps: int, seed: int, width: int = 160, height: int = 120,
                    every: int = 1, deterministic: bool = True, rng: np.random.Generator | None = None,
                    **env_kwargs) -> tuple[np.ndarray, np.ndarray]:
+    """``_rollout_frames`` (its docstring says what), with a failure to render as ``RenderError``:
+    raised after the failed viewer is freed with its ``__del__``'s error dropped."""
+    previous = sys.unraisablehook
+    sys.unraisablehook = _quiet_viewer_cleanup(previous)
+    try:
+        try:
+            return _rollout_frames(env_id, policy, steps, seed, width, height, every, deterministic, rng,
+                                   **env_kwargs)
+        except (ValueError, AssertionError):
+            raise
+        except Exception as e:  # every backend fails its own way (RuntimeError, ImportError, AttributeError)
+            failure = RenderError(f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '(unset)')}: {type(e).__name__}: "
+                                  f"{str(e).splitlines()[0] if str(e) else ''}")
+        gc.collect()  # the traceback is gone: the half-made viewer is freed here, under the quiet hook
+    finally:
+        sys.unraisablehook = previous
+    raise failure
+
+
+def _rollout_frames(env_id: str, policy, steps: int, seed: int, width: int = 160, height: int = 120,
+                    every: int = 1, deterministic: bool = True, rng: np.random.Generator | None = None,
+                    **env_kwargs) -> tuple[np.ndarray, np.ndarray]:
     """Run ``policy`` for ``steps`` env steps; return (frames (F, height, width, 3) uint8, rewards (steps,)).
 
     ``policy`` has ``act(obs, rng, deterministic)`` (e.g. ``GaussianPolicy``), or is ``None`` for
@@ -121,7 +170,42 @@ def rendering_available(env_id: str = "InvertedPendulum-v5") -> tuple[bool, str]
     try:
         frame, _ = rollout_frames(env_id, None, 0, seed=0, width=32, height=24)
     except Exception as e:  # no EGL/OSMesa library, no device, ...: any failure means "no renderer"
-        return False, (f"MUJOCO_GL={backend or '(unset)'}: {type(e).__name__}: {e} ({_HINT})")
+        return False, f"{e} ({_HINT})"
     if not frame.any():
         return False, f"MUJOCO_GL={backend}: rendered an all-black frame"
     return True, backend
+
+
+_PROBE = ("import sys\nfrom wdail_np.experiments.render import rendering_available\n"
+          "sys.exit(0 if rendering_available()[0] else 1)\n")
+
+
+def working_values(timeout: float = 120.0) -> list[str]:
+    """The values of ``MUJOCO_GL`` that render a frame on this machine, each tried in a child process."""
+    works = []
+    for value in renderable_values():
+        env = {**os.environ, "MUJOCO_GL": value}
+        env.pop("PYOPENGL_PLATFORM", None)  # set by the backend this process loaded; each sets its own
+        try:
+            done = subprocess.run([sys.executable, "-c", _PROBE], env=env, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL, timeout=timeout)
+        except (OSError, subprocess.TimeoutExpired):
+            continue
+        if done.returncode == 0:
+            works.append(value)
+    return works
+
+
+def render_failure(e: Exception) -> str:
+    """One line for a render that failed: why, and which values of ``MUJOCO_GL`` work here."""
+    value = os.environ.get("MUJOCO_GL")
+    if value is not None and value.lower().strip() not in known_values():
+        why = f"MUJOCO_GL={value} is not a value MuJoCo knows on this system"
+    elif value is not None and value.lower().strip() in OFF:
+        why = f"MUJOCO_GL={value} turns rendering off"
+    else:
+        why = str(e) if isinstance(e, RenderError) else f"rendering failed with {type(e).__name__}: {e}"
+    works = working_values()
+    if works:
+        return f"{why}; values that render here: {', '.join(works)} (e.g. MUJOCO_GL={works[0]})"
+    return f"{why}; none of {', '.join(renderable_values())} renders here ({_HINT})"

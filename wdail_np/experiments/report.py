@@ -31,7 +31,7 @@ from __future__ import annotations
 import os
 import re
 
-from ..io.files import check_file, write_text_atomic
+from ..io.files import check_file, distinct_paths, write_text_atomic
 from . import claims as C, figures as F, grids as G, horizons as H, results as R
 from .plotting import plot_runs
 from .provenance import check_report_target
@@ -347,7 +347,7 @@ def report_main(figures: str = FIGURES, claims_md: str = CLAIMS_MD, root: str | 
     """``python -m wdail_np report``: the figures into ``figures``, the claims into ``claims_md``,
     and the tables into the marked blocks of each ``readme`` file (the results book,
     ``RESULTS_BOOK``). Nothing is written into an installed package's folder."""
-    readmes = [readme] if isinstance(readme, str) else list(readme or [])
+    readmes = distinct_paths([readme] if isinstance(readme, str) else list(readme or []))[0]  # each filled once
     for path, flag in ((figures, "--figures"), (claims_md, "--claims"), *((r, "--readme") for r in readmes)):
         check_report_target(path, "report", flag)
     for r in readmes:  # before any figure is drawn

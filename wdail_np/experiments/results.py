@@ -28,7 +28,7 @@ from ..imitation.rewards import PAPER_SHAPES, SHAPES
 from ..imitation.config import ALGOS
 from ..imitation.wdail import AdversarialImitation
 from ..imitation.critic import critic_normalizer
-from ..io.files import read_csv, read_json
+from ..io.files import distinct_paths, read_csv, read_json
 from ..rl.policy import load_policy
 from .grids import experiment_dir, EXPERIMENTS, RESULTS_DIR, TASKS
 from .provenance import recorded_demo_file, shipped_sha256
@@ -182,18 +182,17 @@ def find_run_dirs(root: str) -> list[str]:
 
 
 def load_runs(*roots: str, problems: list | None = None, left_out: list | None = None) -> list[Run]:
-    """Every run under the given folders (missing folders give no runs). Folders that cannot be read
+    """Every run under the given folders, each once (missing folders give no runs). Folders that cannot be read
     are skipped; pass a list as ``problems`` to receive ``(folder, reason)`` for each. Pass a list as
     ``left_out`` to keep only the runs made from the shipped demo files (``on_shipped_data``): the
     others are appended to it instead of returned."""
     runs = []
-    for root in roots:
-        for d in find_run_dirs(root):
-            try:
-                runs.append(load_run(d))
-            except (ValueError, KeyError, TypeError, OSError, csv.Error) as e:  # JSONDecodeError is a ValueError
-                if problems is not None:
-                    problems.append((d, f"{type(e).__name__}: {e}"))
+    for d in distinct_paths([d for root in roots for d in find_run_dirs(root)])[0]:  # nested roots: once
+        try:
+            runs.append(load_run(d))
+        except (ValueError, KeyError, TypeError, OSError, csv.Error) as e:  # JSONDecodeError is a ValueError
+            if problems is not None:
+                problems.append((d, f"{type(e).__name__}: {e}"))
     if left_out is not None:
         left_out += [r for r in runs if not on_shipped_data(r)]
         runs = [r for r in runs if on_shipped_data(r)]

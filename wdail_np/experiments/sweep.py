@@ -38,7 +38,7 @@ import time
 from .. import __version__
 from ..imitation.config import default_subsample, OBS_NORMS
 from ..io.limits import check_choice, check_int, MAX_WORKERS
-from ..io.files import portable_path, read_json, write_csv, write_json
+from ..io.files import distinct_paths, portable_path, read_json, write_csv, write_json
 from .provenance import code_commit, shipped_sha256
 from .resume import saved_setting
 from .run_files import CHECKPOINT
@@ -190,13 +190,13 @@ def summarize(out: str, runs=None) -> str:
     if not os.path.isdir(out):
         raise ValueError(f"sweep --out {out!r}: no such folder (nothing to summarise)")
     skip = {os.path.realpath(f): m for f, m in mismatched(runs or [])}
-    rows, seen = [], set()
-    for path in sorted(glob.glob(os.path.join(out, "**", "summary.json"), recursive=True)):
-        folder = os.path.dirname(path)
-        if os.path.realpath(folder) in seen:  # the same run through a symbolic link
-            print(f"note: {folder!r} is a run already summarised under another name; counted once", file=sys.stderr)
-            continue
-        seen.add(os.path.realpath(folder))
+    rows = []
+    found, repeated = distinct_paths(os.path.dirname(p) for p in
+                                       sorted(glob.glob(os.path.join(out, "**", "summary.json"), recursive=True)))
+    for again, first in repeated:  # the same run through a symbolic link
+        print(f"note: {again!r} is the run {first!r} again: counted once", file=sys.stderr)
+    for folder in found:
+        path = os.path.join(folder, "summary.json")
         if os.path.realpath(folder) in skip:
             print(f"note: not summarised: {folder!r} holds a run with other settings than the grid's "
                   f"({skip[os.path.realpath(folder)]})", file=sys.stderr)

@@ -61,6 +61,20 @@ def os_error_text(e: OSError) -> str:
     return f"{paths} {_WHAT_TO_DO.get(e.errno, f'cannot be used ({e.strerror})')}"
 
 
+def distinct_paths(paths) -> tuple[list[str], list[tuple[str, str]]]:
+    """(each path once, in the order given; [(a name left out, the name kept for the same file or
+    folder)]): ``RUN``, ``RUN/``, ``./RUN`` and a symbolic link to it name one folder."""
+    kept, repeated, first = [], [], {}
+    for f in paths:
+        key = os.path.normcase(os.path.realpath(f))
+        if key in first:
+            repeated.append((f, first[key]))
+        else:
+            first[key] = f
+            kept.append(f)
+    return kept, repeated
+
+
 def check_file(path, what: str = "file") -> str:
     """``path`` if it names an existing regular file; else a one-line error naming it: missing
     (FileNotFoundError), empty, a folder, a FIFO, a device or a socket (ValueError). Decided by

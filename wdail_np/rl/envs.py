@@ -21,10 +21,11 @@ last bits within the first steps, and the two runs drift apart from there.
 from __future__ import annotations
 
 import json
-import os
 import sys
 
 import numpy as np
+
+from .mujoco_gl import import_mujoco
 
 # Tasks this project ships demonstrations for (any other Box-action gymnasium id works too).
 SHIPPED_ENVS = ("InvertedPendulum-v5", "Hopper-v5", "Walker2d-v5", "HalfCheetah-v5")
@@ -64,7 +65,7 @@ def _make_quietly(gym, env_id: str, **kwargs):
 
 
 def _gym():
-    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must precede mujoco's import
+    import_mujoco()  # before gymnasium's MuJoCo envs import it: whatever MUJOCO_GL says, training runs
     import gymnasium as gym
     return gym
 
