@@ -818,3 +818,119 @@ def test_demo_replaces_an_earlier_demo_and_refuses_a_train_run(tmp_path, earlier
     assert replaced
     assert json.loads((out / "config.json").read_text())["new"] and not (out / "summary.json").exists()
     assert sorted(p.name for p in out.iterdir()) == ["config.json"]
+
+
+# ============================================================================================
+# the second set: odd environments, a run named twice, every new message documented
+# ============================================================================================
+NOISE = ("Exception ignored", "Traceback")
+
+
+@slow
+@pytest.mark.parametrize("gl", ["bogus", "disable", "osmesa", "egl on macOS"])
+def test_a_rendering_backend_that_does_not_work_never_stops_training(tmp_path, gl):
+    """``train`` never renders: a MUJOCO_GL MuJoCo refuses at import (a typo; 'egl' where the system
+    has no EGL, emulated by a name MuJoCo does not know), 'disable', or 'osmesa' without its
+    library, stopped it with MuJoCo's own line or printed "Exception ignored" at exit."""
+    value = {"egl on macOS": "cgl-on-linux"}.get(gl, gl)
+    out = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-m", "wdail_np", "train", "--algo", "bc", "--env", ENV, *TINY_BC,
+                        "--out", str(out)], capture_output=True, text=True, timeout=300, cwd=ROOT,
+                       env={**child_env(), "MUJOCO_GL": value})
+    assert p.returncode == 0 and (out / "summary.json").exists(), p.stderr
+    assert not any(n in p.stderr + p.stdout for n in NOISE), p.stderr
+
+
+@slow
+@pytest.mark.parametrize("gl", ["bogus", "disable"])
+def test_demo_says_in_one_line_which_mujoco_gl_values_work(tmp_path, gl):
+    out = tmp_path / "demo"
+    p = subprocess.run([sys.executable, "-m", "wdail_np", "demo", "--steps", "2048", "--workers", "1", "--out",
+                        str(out)], capture_output=True, text=True, timeout=600, cwd=ROOT,
+                       env={**child_env(), "MUJOCO_GL": gl})
+    assert p.returncode == 0, p.stderr
+    said = [ln for ln in p.stdout.splitlines() if ln.startswith("(no GIF")]
+    assert len(said) == 1 and f"MUJOCO_GL={gl}" in said[0], p.stdout
+    assert "values that render here: " in said[0] or "renders here (" in said[0], said
+    assert not any(n in p.stderr + p.stdout for n in NOISE), p.stderr
+    assert (out / "summary.json").exists() and not (out / "policy.gif").exists()
+
+
+def test_a_failed_render_is_one_line_and_frees_its_viewer_quietly(tmp_path):
+    """gymnasium's half-made viewer raised AttributeError in ``__del__``: "Exception ignored ..."."""
+    code = ("from wdail_np.experiments.render import RenderError, rollout_frames\n"
+            "try:\n    rollout_frames('InvertedPendulum-v5', None, 0, seed=0, width=8, height=8)\n"
+            "except RenderError as e:\n    print('refused:', e)\n")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT,
+                       env={**child_env(), "MUJOCO_GL": "disable"})
+    assert p.returncode == 0 and p.stdout.startswith("refused: MUJOCO_GL=disable: "), (p.stdout, p.stderr)
+    assert len(p.stdout.splitlines()) == 1 and p.stderr == "", p.stderr
+
+
+def test_a_deleted_current_folder_is_one_clean_line(tmp_path):
+    """threadpoolctl's search for the BLAS printed a traceback, on success and on refusal alike."""
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    code = ("import os, runpy, sys\nos.chdir(sys.argv[1])\ntry:\n    os.rmdir(sys.argv[1])\nexcept OSError:\n"
+            "    sys.exit(99)\nsys.argv = ['wdail_np', 'gradcheck']\nrunpy.run_module('wdail_np', run_name='__main__')\n")
+    p = subprocess.run([sys.executable, "-c", code, str(gone)], capture_output=True, text=True, timeout=120,
+                       cwd=ROOT, env=child_env())
+    if p.returncode == 99:
+        pytest.skip("this system cannot delete a process's current folder")
+    assert p.returncode == 2 and p.stdout == "", p
+    assert p.stderr == ("error: the current folder no longer exists (deleted or moved away): cd into a folder "
+                        "that exists and run the command again\n"), p.stderr
+
+
+@slow
+def test_the_same_run_named_twice_is_counted_once(runs, tmp_path, capsys):
+    """``plot RUN RUN/`` drew one run as "2 seeds" without a word."""
+    link = tmp_path / "link"
+    try:
+        os.symlink(runs["bc"], link, target_is_directory=True)
+        names = [runs["bc"], f"{runs['bc']}{os.sep}", link]
+    except OSError:  # Windows without the right to make links
+        names = [runs["bc"], f"{runs['bc']}{os.sep}"]
+    fig = tmp_path / "fig.png"
+    r = call_cli(["plot", *names, "--out", fig], capsys)
+    assert r.code == 0 and "(1 seed)" in r.out and "seeds" not in r.out, r
+    notes = [ln for ln in r.err.splitlines() if ln.startswith("note: ")]
+    assert len(notes) == len(names) - 1 and all("counted once" in n for n in notes), r
+
+
+def test_runs_under_nested_roots_are_collected_once(runs):
+    from wdail_np.experiments.results import load_runs
+    base = runs["bc"].parent
+    assert len(load_runs(str(base), str(runs["bc"]))) == len(load_runs(str(base)))
+
+
+NEW_MESSAGES = (
+    "no command or message could name that path in one line",
+    "holds bytes that are not",
+    "which Windows file names cannot hold",
+    "holds a name of",
+    "bytes long; this system allows",
+    "is a symbolic link that leads nowhere",
+    "this user cannot write in",
+    "no folder of that path exists",
+    "is not UTF-8 text: name a Markdown file",
+    "exists already (a file where a folder belongs?)",
+    "is not a value MuJoCo knows on this system",
+    "turns rendering off",
+    "values that render here",
+    "the current folder no longer exists (deleted or moved away)",
+    "another sweep (process",
+    "another process took it meanwhile",
+    "and was not released within",
+    "again: counted once",
+    "; create it with 'python -m wdail_np homework init --dir",
+)
+
+
+def test_each_new_message_is_in_troubleshooting_by_its_own_words():
+    """Found there by the message itself: each phrase is in the code that says it and in the page."""
+    code = "".join(p.read_text(encoding="utf-8") for p in (ROOT / "wdail_np").rglob("*.py"))
+    page = (ROOT / "wdail_np" / "docs" / "troubleshooting.md").read_text(encoding="utf-8")
+    missing_code = [m for m in NEW_MESSAGES if m not in code]
+    missing_page = [m for m in NEW_MESSAGES if m not in page]
+    assert not missing_code and not missing_page, (missing_code, missing_page)

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from wdail_np import cli
-from wdail_np.experiments.paths import (IN_FILE, IN_FOLDER, OUT_FILE, OUT_FOLDER, PATH_FLAGS, UPDATE_FILE,
+from wdail_np.experiments.paths import (IN_FILE, IN_FOLDER, OUT_FOLDER, PATH_FLAGS, UPDATE_FILE,
                                         UPDATE_FOLDER)
 
 ENV = "InvertedPendulum-v5"
