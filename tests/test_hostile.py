@@ -924,6 +924,9 @@ NEW_MESSAGES = (
     "and was not released within",
     "again: counted once",
     "; create it with 'python -m wdail_np homework init --dir",
+    "ends in a path separator, as a folder does",
+    "writing would replace it",
+    "for a device or drops its trailing dot or space",
 )
 
 

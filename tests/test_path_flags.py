@@ -1,7 +1,8 @@
 """Every path flag of every command (``experiments.paths.PATH_FLAGS``), given a path of each hostile
 kind: a newline or a tab in it, a name or a whole path longer than the system allows, a folder
 under a file, a loop of symbolic links, bytes that are not text, a file where a folder belongs
-and the reverse, a missing input, a folder this user cannot write.
+and the reverse, a missing input, a folder this user cannot write, a file name ending in a
+separator, a device or a FIFO to be written over, a name Windows keeps for a device.
 
 Each is refused before any work: exit code 2, one line ``error: ...`` that names the flag and the
 reason, no traceback and no bare ``[Errno N]``, and nothing created or changed under the test's
@@ -15,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from wdail_np import cli
-from wdail_np.experiments.paths import (IN_FILE, IN_FOLDER, OUT_FOLDER, PATH_FLAGS, UPDATE_FILE,
+from wdail_np.experiments.paths import (IN_FILE, IN_FOLDER, OUT_FILE, OUT_FOLDER, PATH_FLAGS, UPDATE_FILE,
                                         UPDATE_FOLDER)
 
 ENV = "InvertedPendulum-v5"
@@ -91,11 +92,23 @@ def hostile(kind: str, p, t: Path):
         if p.role == UPDATE_FILE:
             return str(t / "locked" / "plain.md"), "cannot write"
         return str(t / "locked" / f"new{suffix}"), "cannot write"
+    if kind == "ends_in_separator":
+        return (None if folder else (str(t / f"new{suffix}") + os.sep, "path separator"))
+    if kind == "device":
+        if p.role != OUT_FILE or os.name == "nt" or not os.path.exists("/dev/null"):
+            return None
+        if suffix:  # a FIFO with the flag's suffix stands for a special file there
+            return str(t / f"pipe{suffix}"), "FIFO"
+        return "/dev/null", "device"
+    if kind == "windows_reserved":
+        if os.name != "nt":
+            return None
+        return str(t / f"NUL{suffix}"), "Windows keeps the name"
     raise AssertionError(kind)
 
 
 KINDS = ("newline", "tab", "name_too_long", "path_too_long", "under_a_file", "symlink_loop", "not_text",
-         "wrong_kind", "missing", "unwritable")
+         "wrong_kind", "missing", "unwritable", "ends_in_separator", "device", "windows_reserved")
 CASES = [(c, p) for c, flags in PATH_FLAGS.items() for p in flags]
 
 
@@ -107,6 +120,8 @@ def setup_folder(t: Path) -> None:
     for p in {p.suffixes[0] if p.suffixes else "" for _, p in CASES}:
         (t / f"adir{p}").mkdir(exist_ok=True)
     if os.name != "nt":
+        for suffix in {p.suffixes[0] for _, p in CASES if p.suffixes}:
+            os.mkfifo(t / f"pipe{suffix}")
         os.symlink(t / "loop2", t / "loop1")
         os.symlink(t / "loop1", t / "loop2")
     locked = t / "locked"

@@ -40,6 +40,10 @@ FOLDER_ROOM = 128
 (a sweep's ``<env>/<cell>/.wdail_np.new-XXXXXXXX/checkpoint.npz``)."""
 FILE_ROOM = 24
 """... and beside a file it writes (the temporary ``tmpXXXXXXXX.tmp.npz`` of an atomic write)."""
+NAME_ROOM = 10
+"""Bytes a file's name leaves free for a file named after it (``expert``'s ``FILE.ckpt.npz``)."""
+WINDOWS_RESERVED = {"con", "prn", "aux", "nul", *(f"com{i}" for i in range(1, 10)), *(f"lpt{i}" for i in range(1, 10))}
+"""Names Windows keeps for devices, with any extension (``NUL.png`` is the null device)."""
 WINDOWS_FORBIDDEN = '<>:"|?*'
 MISSING_HINT = {"--homework": "; create it with 'python -m wdail_np homework init --dir {value}'"}
 
@@ -89,10 +93,13 @@ def check_path_arg(flag: str, value, role: str, what: str, suffixes: tuple = ())
     if value is None:
         return value
     check_text(flag, value, what)
+    folder = role in (IN_FOLDER, OUT_FOLDER, UPDATE_FOLDER)
+    if not folder and value.endswith(("/", os.sep)):
+        raise ValueError(f"{flag} {value!r} ends in a path separator, as a folder does: name {what}")
     if suffixes and not value.lower().endswith(suffixes):
         raise ValueError(f"{flag} {value!r} must end in {' or '.join(suffixes)}")
-    folder = role in (IN_FOLDER, OUT_FOLDER, UPDATE_FOLDER)
-    check_length(flag, value, FOLDER_ROOM if role == OUT_FOLDER else FILE_ROOM if role == OUT_FILE else 0)
+    check_length(flag, value, FOLDER_ROOM if role == OUT_FOLDER else FILE_ROOM if role == OUT_FILE else 0,
+                 NAME_ROOM if role == OUT_FILE else 0)
     try:
         st = os.stat(value)
     except FileNotFoundError:
@@ -106,6 +113,10 @@ def check_path_arg(flag: str, value, role: str, what: str, suffixes: tuple = ())
         raise ValueError(f"{flag} {value!r} is a folder: name {what}")
     if st is not None and not stat.S_ISDIR(st.st_mode) and folder:
         raise ValueError(f"{flag} {value!r} is a file, not a folder")
+    if st is not None and role == OUT_FILE and not stat.S_ISREG(st.st_mode):
+        kind = ("a FIFO (named pipe)" if stat.S_ISFIFO(st.st_mode) else "a device" if
+                stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "not a regular file")
+        raise ValueError(f"{flag} {value!r} is {kind}: writing would replace it; name {what}")
     if st is None and role in (IN_FOLDER, UPDATE_FOLDER):
         raise ValueError(f"{flag} {value!r}: no such folder" + MISSING_HINT.get(flag, "").format(value=shlex.quote(value)))
     if role in (IN_FILE, UPDATE_FILE):
@@ -137,6 +148,11 @@ def check_text(flag: str, value: str, what: str) -> None:
         hit = next((c for c in rest if c in WINDOWS_FORBIDDEN), None)
         if hit is not None:
             raise ValueError(f"{flag} {value!r} holds {hit!r}, which Windows file names cannot hold: choose another name")
+        for name in rest.replace("\\", "/").split("/"):
+            if name.split(".")[0].strip().lower() in WINDOWS_RESERVED or (name not in ("", ".", "..")
+                                                                          and name[-1] in ". "):
+                raise ValueError(f"{flag} {value!r}: Windows keeps the name {name!r} for a device or drops its "
+                                 "trailing dot or space: choose another name")
 
 
 def limits(existing: str) -> tuple[int, int]:
@@ -156,15 +172,20 @@ def limits(existing: str) -> tuple[int, int]:
     return name_max, path_max
 
 
-def check_length(flag: str, value: str, room: int) -> None:
-    """The whole path (absolute, plus ``room``) and each name within the system's limits."""
+def check_length(flag: str, value: str, room: int, name_room: int = 0) -> None:
+    """The whole path (absolute, plus ``room``) and each name (the last plus ``name_room``) within
+    the system's limits."""
     full = os.path.abspath(value)
     _, anc = nearest_existing(full)
     name_max, path_max = limits(anc or os.sep)
-    longest = max((len(os.fsencode(n)) for n in full.replace("\\", "/").split("/")), default=0)
+    names = [len(os.fsencode(n)) for n in full.replace("\\", "/").split("/")]
+    names[-1] += name_room
+    longest = max(names, default=0)
     if longest > name_max:
-        raise ValueError(f"{flag} {value!r} holds a name of {longest} bytes; this system allows {name_max}: "
-                         "choose shorter names")
+        raise ValueError(f"{flag} {value!r} holds a name of {longest - (name_room if longest == names[-1] else 0)} "
+                         f"bytes; this system allows {name_max}"
+                         + (f" (less {name_room} for the files written beside it)" if name_room else "")
+                         + ": choose shorter names")
     if len(os.fsencode(full)) + room >= path_max:
         raise ValueError(f"{flag}: the path is {len(os.fsencode(full))} bytes long; this system allows {path_max} "
                          f"(less {room} for what is written inside): choose a shorter path")
