@@ -926,7 +926,7 @@ NEW_MESSAGES = (
     "; create it with 'python -m wdail_np homework init --dir",
     "ends in a path separator, as a folder does",
     "writing would replace it",
-    "for a device or drops its trailing dot or space",
+    "for a device or drops its",
 )
 
 
