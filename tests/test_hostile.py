@@ -937,3 +937,24 @@ def test_each_new_message_is_in_troubleshooting_by_its_own_words():
     missing_code = [m for m in NEW_MESSAGES if m not in code]
     missing_page = [m for m in NEW_MESSAGES if m not in page]
     assert not missing_code and not missing_page, (missing_code, missing_page)
+
+
+def test_a_terminal_that_cannot_show_a_character_does_not_stop_a_command():
+    """gradcheck prints 'λ': with an ASCII-only stdout it stopped with the codec's error."""
+    p = subprocess.run([sys.executable, "-m", "wdail_np", "gradcheck"], capture_output=True, timeout=300, cwd=ROOT,
+                       env={**child_env(), "PYTHONIOENCODING": "ascii"})
+    assert p.returncode == 0 and b"\\u03bb" in p.stdout and p.stderr == b"", p.stderr
+
+
+@pytest.mark.parametrize("command", [["gradcheck"], ["sweep", "--envs", ENV, "--seeds", "0", "1", "--out", "NEW",
+                                                  "--print-commands"]], ids=["gradcheck", "sweep_print_commands"])
+@pytest.mark.skipif(os.name == "nt", reason="Windows reports a pipe without a reader as another error")
+def test_a_reader_that_is_gone_ends_the_command_quietly(tmp_path, command):
+    """``... | head -1``: a stdout whose reader has gone gave 'error: ... (Broken pipe)', or 'Exception
+    ignored ... BrokenPipeError' from the exit's flush. Here the pipe has no reader from the start."""
+    code = ("import os, runpy, sys\nr, w = os.pipe()\nos.close(r)\nos.dup2(w, 1)\n"
+            "sys.argv = ['wdail_np', *sys.argv[1:]]\nrunpy.run_module('wdail_np', run_name='__main__')\n")
+    argv = [str(tmp_path / "new") if a == "NEW" else a for a in command]
+    p = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, timeout=300, cwd=ROOT,
+                       env=child_env())
+    assert p.returncode == 141 and p.stderr == "", (p.returncode, p.stderr)

@@ -8,6 +8,18 @@ except OSError:
                      "exists and run the command again\n")
     raise SystemExit(2)
 
+for _stream in (sys.stdout, sys.stderr):  # a terminal that cannot show "±" or "≥" gets "\xb1", not a crash
+    try:
+        _stream.reconfigure(errors="backslashreplace")
+    except (AttributeError, OSError, ValueError):  # not a text stream of io's, or one that cannot be reset
+        pass
+
 from .cli import main  # noqa: E402
 
-raise SystemExit(main())
+code = main()
+try:  # what is still buffered, flushed here: a reader gone (| head) is quiet, not "Exception ignored" at exit
+    sys.stdout.flush()
+except BrokenPipeError:
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    code = 141
+raise SystemExit(code)

@@ -379,6 +379,12 @@ def main(argv=None) -> int:
             raise
         print(f"error: {args.command}: {missing_part(e)}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # stdout closed by its reader (| head): nothing more to say, and no one to say it to
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # the exit's flush writes nowhere
+        except (OSError, ValueError):
+            pass
+        return 141
     except OSError as e:  # a path the checks could not foresee (a disk filling up, a file changed meanwhile)
         print(f"error: {os_error_text(e)}", file=sys.stderr)
         return 2
