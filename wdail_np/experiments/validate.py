@@ -24,6 +24,7 @@ from ..imitation.demos import shipped_demos_path
 from ..imitation.rewards import SHAPES
 from ..imitation.config import ALGOS, check_leave_out_weak, ImitationConfig
 from ..rl.envs import check_env_id
+from .provenance import check_report_target
 from .paths import check_path_arg, check_paths, FIGURE_SUFFIXES, IN_FILE, OUT_FILE, OUT_FOLDER  # noqa: F401
 from ..io.limits import (check_choice, check_float, check_int, check_seed, MAX_BC_UPDATES, MAX_COUNT, MAX_ENV_STEPS, MAX_EPISODES,
                          MAX_GP_LAMBDA, MAX_ITERATIONS, MAX_JOBS, MAX_WORKERS)
@@ -187,8 +188,20 @@ CHECKS = {"train": check_train, "evaluate": _evaluate, "demo": _demo, "bench": _
           "expert": _expert, "gradcheck": _gradcheck}
 
 
+def report_targets(a) -> None:
+    """``report``, ``benchmark``, ``horizons``: no path they are given lies inside an installed package
+    (``provenance.check_report_target``)."""
+    for dest, flag in (("figures", "--figures"), ("claims", "--claims"), ("readme", "--readme"), ("out", "--out")):
+        value = getattr(a, dest, None)
+        for v in (value if isinstance(value, list) else [value]):
+            if isinstance(v, str) and v.strip():
+                check_report_target(v, a.command, flag)
+
+
 def validate_args(args) -> None:
     """Check the parsed flags of ``args.command`` (ValueError: one line naming the flag)."""
+    if getattr(args, "command", None) in ("report", "benchmark", "horizons"):
+        report_targets(args)  # the first thing to say of a path inside an installed package
     check_paths(args)  # every path flag: its text, length, kind, existence and writability
     check = CHECKS.get(getattr(args, "command", None))
     if check is not None:
