@@ -198,3 +198,15 @@ def test_every_path_flag_of_the_command_line_is_checked():
                 if a.dest not in listed and (command, a.dest) not in not_paths:
                     missed.append(f"{command} {a.dest}")
     assert not missed, f"path flags not in PATH_FLAGS: {missed}"
+
+
+def test_a_folder_whose_creation_fails_half_way_leaves_none_of_its_parents(tmp_path):
+    """The check of lengths comes first on the command line; below it, ``ensure_folder`` itself
+    takes away the parents it made when a deeper name cannot be made (it left 20 empty folders)."""
+    from wdail_np.experiments.runfolder import ensure_folder
+    deep = tmp_path / "a" / "b" / ("x" * 300) / "c"
+    with pytest.raises(ValueError, match="cannot create the folder"):
+        ensure_folder(str(deep))
+    assert sorted(os.listdir(tmp_path)) == []
+    made = ensure_folder(str(tmp_path / "p" / "q"))
+    assert made == [str(tmp_path / "p"), str(tmp_path / "p" / "q")] and (tmp_path / "p" / "q").is_dir()
