@@ -8,16 +8,19 @@ __version__ = "0.1.0"
 # OpenBLAS's 2 threads than with 1 on a loaded 2-core machine. So wdail_np uses one BLAS thread,
 # unless WDAIL_BLAS_THREADS says otherwise. The environment variables work only before numpy's
 # first import; threadpoolctl also fixes a numpy that is already loaded (e.g. in a notebook).
-_threads = _os.environ.get("WDAIL_BLAS_THREADS", "1")
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    _os.environ.setdefault(_var, _threads)
-try:
-    _os.getcwd()
-    import numpy as _np  # noqa: F401  (threadpoolctl only sees loaded libraries)
-    from threadpoolctl import threadpool_limits as _limits
+# A value that is not a whole number >= 1 is left alone here (the command line refuses it in one
+# line, __main__), so that importing the package never fails on it.
+_threads = _os.environ.get("WDAIL_BLAS_THREADS", "1").strip()
+if _threads.isdecimal() and int(_threads) >= 1:
+    for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        _os.environ.setdefault(_var, _threads)
+    try:
+        _os.getcwd()  # threadpoolctl's search for the BLAS fails in a deleted current folder
+        import numpy as _np  # noqa: F401  (threadpoolctl only sees loaded libraries)
+        from threadpoolctl import threadpool_limits as _limits
 
-    _limits(limits=int(_threads), user_api="blas")
-except ImportError:  # threadpoolctl is optional; the environment variables above still apply
-    pass
-except OSError:  # a deleted current folder, where threadpoolctl's search fails: the variables still apply
-    pass
+        _limits(limits=int(_threads), user_api="blas")
+    except ImportError:  # threadpoolctl is optional; the environment variables above still apply
+        pass
+    except OSError:  # the deleted current folder (__main__ says so in one line): the variables still apply
+        pass

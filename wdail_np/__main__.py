@@ -8,6 +8,12 @@ except OSError:
                      "exists and run the command again\n")
     raise SystemExit(2)
 
+_threads = os.environ.get("WDAIL_BLAS_THREADS")
+if _threads is not None and not (_threads.strip().isdecimal() and int(_threads) >= 1):
+    sys.stderr.write(f"error: WDAIL_BLAS_THREADS={_threads!r} must be a whole number >= 1 (the BLAS threads of "
+                     "each process; default 1): set a number, or unset it\n")
+    raise SystemExit(2)
+
 for _stream in (sys.stdout, sys.stderr):  # a terminal that cannot show "±" or "≥" gets "\xb1", not a crash
     try:
         _stream.reconfigure(errors="backslashreplace")
