@@ -927,7 +927,7 @@ NEW_MESSAGES = (
     "ends in a path separator, as a folder does",
     "writing would replace it",
     "for a device or drops its",
-    "must be a whole number >= 1 (the BLAS threads of each process",
+    "must be a whole number >= 1 (the BLAS threads of",
 )
 
 
