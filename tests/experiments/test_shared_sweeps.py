@@ -96,3 +96,19 @@ def test_whether_a_process_runs_is_asked_without_signalling_it():
     assert locks.pid_running(os.getpid())
     done = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
     assert not locks.pid_running(int(done.stdout))
+
+
+def test_processes_racing_for_a_dead_holders_lock_give_it_to_one(tmp_path):
+    """Six processes find the same dead holder's lock at once: exactly one takes it over."""
+    path = tmp_path / "cell.lock"
+    done = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    path.write_text(json.dumps({"pid": int(done.stdout), "host": socket.gethostname(), "start": None,
+                                "started": "then"}))
+    code = ("import sys, time\nfrom wdail_np.experiments import locks\n"
+            "got = locks.try_lock(sys.argv[1]) is None\nprint('took' if got else 'held')\nsys.stdout.flush()\n"
+            "time.sleep(8)\nif got:\n    locks.release(sys.argv[1])\n")
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(path)], stdout=subprocess.PIPE, text=True,
+                              env=child_env(), cwd=ROOT) for _ in range(6)]
+    said = [p.communicate(timeout=120)[0].strip() for p in procs]
+    assert sorted(said) == ["held"] * 5 + ["took"], said
+    assert not path.exists() and not (tmp_path / "cell.lock.takeover").exists()
