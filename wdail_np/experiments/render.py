@@ -30,7 +30,7 @@ from ..rl.mujoco_gl import known_values, OFF, renderable_values, set_default
 
 set_default()  # must precede mujoco's import (envs._gym does the same)
 
-from ..rl.envs import clip_action, make_env  # noqa: E402
+from ..rl.envs import check_env_id, clip_action, make_env  # noqa: E402
 
 
 class RenderError(RuntimeError):
@@ -56,13 +56,18 @@ def rollout_frames(env_id: str, policy, steps: int, seed: int, width: int = 160,
                    **env_kwargs) -> tuple[np.ndarray, np.ndarray]:
     """``_rollout_frames`` (its docstring says what), with a failure to render as ``RenderError``:
     raised after the failed viewer is freed with its ``__del__``'s error dropped."""
+    if steps < 0 or every < 1:
+        raise ValueError(f"need steps >= 0 and every >= 1; got steps={steps}, every={every}")
+    if not deterministic and policy is not None and rng is None:
+        raise ValueError("a stochastic rollout needs rng (an np.random.Generator)")
+    check_env_id(env_id)  # an unknown task is said as such, not as a render that failed
     previous = sys.unraisablehook
     sys.unraisablehook = _quiet_viewer_cleanup(previous)
     try:
         try:
             return _rollout_frames(env_id, policy, steps, seed, width, height, every, deterministic, rng,
                                    **env_kwargs)
-        except (ValueError, AssertionError):
+        except AssertionError:  # frames of the wrong shape: a defect here, not a backend that failed
             raise
         except Exception as e:  # every backend fails its own way (RuntimeError, ImportError, AttributeError)
             failure = RenderError(f"MUJOCO_GL={os.environ.get('MUJOCO_GL', '(unset)')}: {type(e).__name__}: "
@@ -89,10 +94,6 @@ def _rollout_frames(env_id: str, policy, steps: int, seed: int, width: int = 160
     ``evaluation.run_episodes`` does, so with the recording seed of a demo file the frames show
     its first stored episode (rendering does not change the simulation).
     """
-    if steps < 0 or every < 1:
-        raise ValueError(f"need steps >= 0 and every >= 1; got steps={steps}, every={every}")
-    if not deterministic and policy is not None and rng is None:
-        raise ValueError("a stochastic rollout needs rng (an np.random.Generator)")
     env = _make_render_env(env_id, seed, width, height, env_kwargs)
     try:
         obs, _ = env.reset()  # make_env seeded the first reset; run_episodes also resets again
