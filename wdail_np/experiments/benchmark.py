@@ -427,7 +427,9 @@ def benchmark_main(root: str = RESULTS_DIR, readme: str | None = None, log=print
         raise ValueError(f"benchmark {read_flag(candidate).strip()} does not fill the README (it describes the default): "
                          "leave --readme out")
     folder = candidate or FOLDER
-    readmes = distinct_paths([readme] if isinstance(readme, str) else list(readme or []))[0]  # each filled once
+    readmes, repeated = distinct_paths([readme] if isinstance(readme, str) else list(readme or []))
+    for again, first in repeated:
+        log(f"note: --readme {again!r} is {first!r} again: filled once")
     for path, flag in ((os.path.join(root, folder), None), *((r, "--readme") for r in readmes)):
         check_report_target(path, "benchmark", flag)
     for r in readmes:  # before anything is read or written

@@ -347,7 +347,9 @@ def report_main(figures: str = FIGURES, claims_md: str = CLAIMS_MD, root: str | 
     """``python -m wdail_np report``: the figures into ``figures``, the claims into ``claims_md``,
     and the tables into the marked blocks of each ``readme`` file (the results book,
     ``RESULTS_BOOK``). Nothing is written into an installed package's folder."""
-    readmes = distinct_paths([readme] if isinstance(readme, str) else list(readme or []))[0]  # each filled once
+    readmes, repeated = distinct_paths([readme] if isinstance(readme, str) else list(readme or []))
+    for again, first in repeated:
+        log(f"note: --readme {again!r} is {first!r} again: filled once")
     for path, flag in ((figures, "--figures"), (claims_md, "--claims"), *((r, "--readme") for r in readmes)):
         check_report_target(path, "report", flag)
     for r in readmes:  # before any figure is drawn
