@@ -1,3 +1,31 @@
-from .cli import main
+import os
+import sys
 
-raise SystemExit(main())
+try:  # a current folder that was deleted: one line, before any library looks for its files there
+    os.getcwd()
+except OSError:
+    sys.stderr.write("error: the current folder no longer exists (deleted or moved away): cd into a folder that "
+                     "exists and run the command again\n")
+    raise SystemExit(2)
+
+_threads = os.environ.get("WDAIL_BLAS_THREADS")
+if _threads is not None and not (_threads.strip().isdecimal() and int(_threads) >= 1):
+    sys.stderr.write(f"error: WDAIL_BLAS_THREADS={_threads!r} must be a whole number >= 1 (the BLAS threads of "
+                     "each process; default 1): set a number, or unset it\n")
+    raise SystemExit(2)
+
+for _stream in (sys.stdout, sys.stderr):  # a terminal that cannot show "±" or "≥" gets "\xb1", not a crash
+    try:
+        _stream.reconfigure(errors="backslashreplace")
+    except (AttributeError, OSError, ValueError):  # not a text stream of io's, or one that cannot be reset
+        pass
+
+from .cli import main  # noqa: E402
+
+code = main()
+try:  # what is still buffered, flushed here: a reader gone (| head) is quiet, not "Exception ignored" at exit
+    sys.stdout.flush()
+except BrokenPipeError:
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    code = 141
+raise SystemExit(code)

@@ -1,7 +1,7 @@
 """Run folders: one writer at a time, all-or-nothing setup, nothing left behind.
 
-- **A lock** (``DIR/.wdail_np.lock``: PID, host, start time) keeps a second ``train`` (or
-  ``demo``, ``--resume``, ``--overwrite``) out of a folder a live process writes. A lock whose
+- **A lock** (``DIR/.wdail_np.lock``: PID, host, start time; ``locks``) keeps a second ``train``
+  (or ``demo``, ``--resume``, ``--overwrite``) out of a folder a live process writes. A lock whose
   process no longer runs (``kill -9``, a power cut) is taken over with a note.
 - **New runs are set up aside, and swapped in or not at all.** ``new_run`` writes the new run's
   first files (``config.json``, the first checkpoint) into a hidden staging folder inside DIR;
@@ -21,15 +21,13 @@
 """
 from __future__ import annotations
 
-import json
 import os
 import shutil
-import socket
 import tempfile
-import time
 from contextlib import contextmanager
 
 from ..io.files import read_json, remove_stale_temporaries, write_json
+from .locks import alive, read_lock, release, try_lock
 
 LOCK = ".wdail_np.lock"
 STAGE_PREFIX = ".wdail_np.new-"
@@ -56,44 +54,10 @@ class FolderBusy(RuntimeError):
 _held: dict[str, int] = {}  # folders this process holds (a lock is re-entrant within a process)
 
 
-def _process_start(pid: int):
-    """The start time of process ``pid`` in clock ticks (Linux), to tell a reused PID apart."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return int(f.read().rsplit(")", 1)[1].split()[19])
-    except (OSError, IndexError, ValueError):
-        return None
-
-
-def _alive(info: dict) -> bool:
-    if info.get("host") != socket.gethostname():
-        return True  # cannot tell; the message says how to release it
-    pid = info.get("pid")
-    if not isinstance(pid, int) or pid <= 0:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    start = info.get("start")
-    return start is None or _process_start(pid) in (None, start)
-
-
-def _read_lock(path: str) -> dict | None:
-    try:
-        with open(path) as f:
-            info = json.load(f)
-        return info if isinstance(info, dict) else None
-    except (OSError, ValueError):
-        return None
-
-
 def in_use(folder: str) -> dict | None:
     """The lock record of the live process that holds ``folder`` (None: no live holder)."""
-    info = _read_lock(os.path.join(folder, LOCK))
-    return info if info is not None and _alive(info) else None
+    info = read_lock(os.path.join(folder, LOCK))
+    return info if info is not None and alive(info) else None
 
 
 @contextmanager
@@ -108,41 +72,20 @@ def folder_lock(folder: str, log=print):
             _held[key] -= 1
         return
     path = os.path.join(folder, LOCK)
-    me = {"pid": os.getpid(), "host": socket.gethostname(), "start": _process_start(os.getpid()),
-          "started": time.strftime("%Y-%m-%d %H:%M:%S")}
-    for _ in range(5):
-        try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            other = _read_lock(path)
-            if other is not None and _alive(other):
-                raise FolderBusy(f"output folder {folder!r} is in use by another wdail_np process (PID "
-                                 f"{other.get('pid')} on {other.get('host')}, since {other.get('started')}): wait "
-                                 f"for it to finish or stop it (if none runs, delete {path})") from None
-            who = f"process {other.get('pid')}" if other else "a process"
-            log(f"note: {path} was left by {who}, which no longer runs; taking the folder over")
-            try:
-                os.remove(path)
-            except FileNotFoundError:
-                pass
-            continue
-        except OSError as e:
-            raise ValueError(f"output folder {folder!r}: cannot write there ({e.strerror})") from None
-        with os.fdopen(fd, "w") as f:
-            json.dump(me, f)
-        break
-    else:
-        raise FolderBusy(f"output folder {folder!r}: another process keeps taking its lock {path}")
+    try:
+        other = try_lock(path, log)
+    except OSError as e:
+        raise ValueError(f"output folder {folder!r}: cannot write there ({e.strerror or e})") from None
+    if other is not None:
+        raise FolderBusy(f"output folder {folder!r} is in use by another wdail_np process (PID "
+                         f"{other.get('pid')} on {other.get('host')}, since {other.get('started')}): wait "
+                         f"for it to finish or stop it (if none runs, delete {path})")
     _held[key] = 1
     try:
         yield
     finally:
         del _held[key]
-        if (_read_lock(path) or {}).get("pid") == me["pid"]:
-            try:
-                os.remove(path)
-            except OSError:
-                pass
+        release(path)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -270,17 +213,36 @@ def _remove(path: str) -> None:
         os.remove(path)
 
 
-def ensure_folder(out: str, flag: str = "--out") -> bool:
-    """Create ``out`` if needed (True if created here); a path that cannot be a folder is refused."""
+def ensure_folder(out: str, flag: str = "--out") -> list[str]:
+    """Create ``out`` and its missing parents; returns the folders created here, the top one first
+    (``remove_created`` takes them away again). A path that cannot be a folder is refused, and a
+    creation that fails half way leaves no folder behind."""
     if os.path.isdir(out):
-        return False
+        return []
     if os.path.lexists(out):
         raise ValueError(f"{flag} {out!r} is a file, not a folder")
+    missing, p = [], os.path.abspath(out)
+    while not os.path.lexists(p) and os.path.dirname(p) != p:
+        missing.insert(0, p)
+        p = os.path.dirname(p)
+    created = []
     try:
-        os.makedirs(out)
+        for folder in missing:
+            os.mkdir(folder)
+            created.append(folder)
     except OSError as e:
-        raise ValueError(f"{flag} {out!r}: cannot create the folder ({e.strerror})") from None
-    return True
+        remove_created(created)
+        raise ValueError(f"{flag} {out!r}: cannot create the folder ({e.strerror or e})") from None
+    return created
+
+
+def remove_created(created: list[str]) -> None:
+    """Remove the folders ``ensure_folder`` created, deepest first, as long as they are empty."""
+    for folder in reversed(created):
+        try:
+            os.rmdir(folder)
+        except OSError:
+            return
 
 
 # ---------------------------------------------------------------------------------------------
@@ -348,7 +310,7 @@ def new_run(out: str, run_files, describe, overwrite: bool = False, kind: str = 
     """Hold ``out`` for a new run: create it, lock it, repair leftovers, refuse a run already there
     (unless ``overwrite``, or ``kind`` 'demo' over an earlier demo; ``describe(out)`` says what the
     folder holds), and yield a ``Setup``. Refusals and failures before ``commit`` leave the folder
-    as it was (a folder created here is removed); the lock is held until the block ends (the
+    as it was (the folders created here are removed); the lock is held until the block ends (the
     whole run). ``run_files``: the names of a run's files."""
     created = ensure_folder(out)
     try:
@@ -363,11 +325,7 @@ def new_run(out: str, run_files, describe, overwrite: bool = False, kind: str = 
             finally:
                 setup.discard()
     except BaseException:
-        if created:
-            try:
-                os.rmdir(out)  # only when nothing was written
-            except OSError:
-                pass
+        remove_created(created)  # only the folders still empty: nothing written is removed
         raise
 
 
