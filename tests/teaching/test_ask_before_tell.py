@@ -370,3 +370,42 @@ def test_the_scans_can_fail(tmp_path):
     (tmp_path / "b" / "04_x.ipynb").write_text(json.dumps(nb), encoding="utf-8")
     cells = course(tmp_path / "b")
     assert not imports_before_asked(cells, "gae") and not formulas_before_asked(cells, "gae")
+
+
+_OTHER_ROADS = {  # a walkthrough found each of these accepted as "yours" (issue 44)
+    "linear_backward": ["def f(dz, cache):\n    from wdail_np.nn.layers import linear_backward as lb\n    return lb(dz, cache)\n",
+                        "def f(dz, cache):\n    import wdail_np.nn.layers as L\n    return L.linear_backward(dz, cache)\n",
+                        "from wdail_np.nn import layers\ndef f(dz, cache):\n    return layers.linear_backward(dz, cache)\n"],
+    "tanh_backward": ["def f(dy, cache):\n    z, y, act = cache\n    return dy * act.df(z), {}\n"],
+    "mlp_backward": ["def f(net, dy, cache, need_dx=True):\n    return net.backward(dy, cache, need_dx=need_dx)\n"],
+    "sigmoid": ["from wdail_np.imitation.rewards import compute_reward\ndef f(x):\n    return compute_reward('sigmoid', x)\n"],
+}
+
+
+@pytest.mark.parametrize("name,source", [(n, s) for n, ss in _OTHER_ROADS.items() for s in ss])
+def test_the_packages_answer_by_another_road_is_not_the_students(name, source):
+    """An import inside the function, a module attribute, ``net.backward``, ``act.df`` or ``compute_reward``
+    reaches the package's answer without its name: ``package_copy`` refuses each (so do the chapters and
+    ``grade_fix``)."""
+    from wdail_np.teaching.student import package_copy
+
+    scope: dict = {}
+    exec(source, scope)
+    assert package_copy(name, scope["f"]) is not None, source
+
+
+def test_the_students_own_answers_are_not_refused():
+    """What a student writes from the chapter (their own helpers, np.exp next to an imported EXP_CAP, an
+    activation's df inside mlp_backward) stays theirs."""
+    from wdail_np.teaching.student import package_copy
+
+    scope: dict = {}
+    exec("import numpy as np\n"
+         "def exp(x):\n    from wdail_np.imitation.rewards import EXP_CAP\n    return np.exp(np.minimum(x, EXP_CAP))\n"
+         "def linear_backward(dz, cache):\n    x, W = cache\n    return dz @ W.T, {'W': x.T @ dz, 'b': dz.sum(0)}\n"
+         "def mlp_backward(net, dy, cache, need_dx=True):\n    grads, dh = {}, dy\n"
+         "    for l in reversed(range(net.num_layers)):\n        (lin, (z, y, act)) = cache.layers[l]\n"
+         "        dh, g = linear_backward(dh * act.df(z), lin)\n        grads[f'W{l}'], grads[f'b{l}'] = g['W'], g['b']\n"
+         "    return dh, grads\n", scope)
+    for name in ("exp", "linear_backward", "mlp_backward"):
+        assert package_copy(name, scope[name]) is None, name

@@ -19,7 +19,9 @@ implementation, and the printed line says which and why.
 from __future__ import annotations
 
 import ast
+import dis
 import functools
+import importlib
 import inspect
 import os
 import textwrap
@@ -130,7 +132,8 @@ def _codes(code):
 
 def _referenced(fn) -> set:
     """The ids of the objects that ``fn``'s code (nested functions and lambdas included) reads by a
-    global name or from its closure."""
+    global name, from its closure, by an import inside the function (``from wdail_np.nn.layers import
+    linear_backward``) or as an attribute of one of the package's modules (``layers.linear_backward``)."""
     fn = _unwrap(fn)
     code = getattr(fn, "__code__", None)
     if code is None:
@@ -142,7 +145,65 @@ def _referenced(fn) -> set:
             found.add(id(cell.cell_contents))
         except ValueError:  # an empty cell
             pass
+    for c in _codes(code):
+        found |= {id(o) for o in _package_reads(c, g)}
     return found
+
+
+def _package_reads(code, g: dict) -> list:
+    """The package objects that one code object reads by an import inside it (``from wdail_np.x import
+    y``; ``import wdail_np.x as m`` then ``m.y``) or as an attribute of a package module held in a
+    global (``layers.linear_backward``)."""
+    out, local_modules, module, prev = [], {}, None, None
+    for ins in dis.get_instructions(code):
+        if ins.opname == "IMPORT_NAME":
+            module = None
+            if str(ins.argval).startswith("wdail_np"):
+                try:
+                    module = importlib.import_module(ins.argval)
+                except ImportError:
+                    module = None
+        elif ins.opname == "IMPORT_FROM" and module is not None:
+            obj = getattr(module, ins.argval, None)
+            if obj is not None and not inspect.ismodule(obj):
+                out.append(obj)
+        elif ins.opname in ("STORE_FAST", "STORE_NAME", "STORE_DEREF") and module is not None \
+                and prev is not None and prev.opname in ("IMPORT_NAME", "IMPORT_FROM"):
+            local_modules[ins.argval] = module   # import wdail_np.x as m: m is the module x
+        elif ins.opname in ("LOAD_ATTR", "LOAD_METHOD") and prev is not None:
+            holder = (local_modules.get(prev.argval) if prev.opname in ("LOAD_FAST", "LOAD_DEREF")
+                      else g.get(prev.argval) if prev.opname in ("LOAD_GLOBAL", "LOAD_NAME") else None)
+            if inspect.ismodule(holder) and holder.__name__.startswith("wdail_np") and hasattr(holder, ins.argval):
+                out.append(getattr(holder, ins.argval))
+        if ins.opname not in ("IMPORT_NAME", "IMPORT_FROM", "SWAP", "POP_TOP", "STORE_FAST", "STORE_NAME",
+                              "STORE_DEREF", "LOAD_CONST"):
+            module = None
+        prev = ins
+    return out
+
+
+def _attributes(fn) -> set:
+    """The attribute names that ``fn``'s code reads (``net.backward`` gives "backward")."""
+    code = getattr(_unwrap(fn), "__code__", None)
+    if code is None:
+        return set()
+    return {str(ins.argval) for c in _codes(code) for ins in dis.get_instructions(c)
+            if ins.opname in ("LOAD_ATTR", "LOAD_METHOD")}
+
+
+ROUTE_ATTRIBUTES = {
+    "mlp_backward": ("backward",),         # net.backward: the package's MLP.backward, the reference itself
+    "tanh_backward": ("df", "df_y"),       # act.df: tanh's derivative from the package, the exercise's answer
+}
+"""Attributes whose call is the package's answer by another road than the reference's name."""
+
+
+def _route_objects(name: str) -> list:
+    """Package objects that hand out the reference's answer without naming it (``compute_reward("sigmoid", x)``)."""
+    if name in ("sigmoid", "exp", "softplus", "neg_exp", "log_sigmoid"):
+        from ..imitation import rewards
+        return [rewards.compute_reward, rewards.SHAPES, rewards.SHAPES[name]]
+    return []
 
 
 def _private_helpers(fn) -> list:
@@ -159,8 +220,10 @@ def package_copy(name: str, fn) -> str | None:
 
     It is when it is the package's function (imported or assigned, a bound method, a partial), has
     its code (the same statements, whatever the function's name, docstring or comments; bodies of
-    one statement are not compared), or calls it or its private helpers (by a global name or from a
-    closure)."""
+    one statement are not compared), calls it or its private helpers (by a global name, from a
+    closure, by an import inside the function or as an attribute of a package module), or reaches
+    the package's answer by another road (``ROUTE_ATTRIBUTES``: ``net.backward`` for
+    ``mlp_backward``, ``act.df`` for ``tanh_backward``; ``compute_reward`` for a reward shape)."""
     ref = REFERENCE[name]
     f, r = _unwrap(fn), _unwrap(ref)
     if f is r or getattr(f, "__code__", None) is getattr(r, "__code__", False):
@@ -170,6 +233,11 @@ def package_copy(name: str, fn) -> str | None:
         return f"that is a copy of the package's {name}: write your own"
     if {id(r), id(ref), *map(id, _private_helpers(r))} & _referenced(f):
         return f"that calls the package's {name}: write your own"
+    routes = set(ROUTE_ATTRIBUTES.get(name, ())) & _attributes(f)
+    if routes:
+        return f"that calls .{sorted(routes)[0]}, the package's answer to {name}: write your own"
+    if {id(o) for o in _route_objects(name)} & _referenced(f):
+        return f"that asks the package for {name} (compute_reward / SHAPES): write your own"
     return None
 
 
