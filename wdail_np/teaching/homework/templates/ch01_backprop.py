@@ -41,7 +41,8 @@ def tanh_backward(dy, cache):
 
 
 def mlp_backward(net, dy, cache, need_dx=True):
-    """The reverse sweep of ``MLP.forward``, for any depth: what ``net.backward`` computes.
+    """The reverse sweep of ``MLP.forward``, for any depth (write it: ``net.backward`` is the package's
+    answer, and the chapters refuse it as yours).
 
     net    an ``MLP``: ``net.num_layers`` layers, ``net.activations()`` their activations
            (each with ``.f``, ``.df``, ``.df_y``, ``.name``; the last one is usually "identity")

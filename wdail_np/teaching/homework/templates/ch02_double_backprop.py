@@ -25,8 +25,9 @@ def input_gradient(net, params, x):
     and acts = net.activations(): the package's second sweep reads this cache, so yours can feed it
     (and the other way round). Hints: notebooks/solutions/02_input_gradients_and_double_backprop.md#hints-input-gradient.
     """
-    raise NotImplementedError("input_gradient: start like MLP.backward with a seed of ones at the output, "
-                              "and keep every intermediate adjoint (hint: samples do not interact, one batched sweep)")
+    raise NotImplementedError("input_gradient: which upstream gradient at the output makes chapter 1's backward give "
+                              "the gradient of the sum of D over the rows? Keep every intermediate adjoint "
+                              "(hint: samples do not interact, one batched sweep)")
 
 
 def input_gradient_backward(dg, cache):
@@ -41,4 +42,5 @@ def input_gradient_backward(dg, cache):
     the graph to differentiate. Hints: notebooks/solutions/02_input_gradients_and_double_backprop.md#hints-input-gradient-backward.
     """
     raise NotImplementedError("input_gradient_backward: draw the first sweep as a graph on top of the forward pass, "
-                              "then backpropagate through it (hint: it runs from the bottom layer up)")
+                              "then backpropagate through it (hint: find every edge that reads W_l, and in which "
+                              "order each chain of adjoints must run)")

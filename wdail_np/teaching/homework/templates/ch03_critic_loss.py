@@ -32,7 +32,10 @@ def wgan_gp_loss(net, params, x_expert, x_policy, x_hat, lam=10.0, wd_loss="wd")
     net, params       the critic, an ``MLP`` with a scalar output, and its parameters
     x_expert (N_E, d), x_policy (N_π, d)   the two batches (their sizes may differ)
     x_hat (M, d)      the interpolates, where the penalty is taken; None or λ = 0: no penalty
-    wd_loss           "wd" (Eq. 11, means for its sums) is what is graded
+                      (then parts["gp"] is 0.0 and parts["input_grad_norm"] NaN: nothing was measured)
+    wd_loss           "wd" (Eq. 11, means for its sums) is what is graded; "tanh_wd" (the authors'
+                      Wasserstein term on tanh D, chapter 07) is not graded, but a run that asks for it
+                      calls yours with it: if you skip it, raise a ValueError that says so
 
     Returns ``(loss, parts, grads)``: loss a float, grads keyed like params, and parts a dict
     with "w_estimate" (L_wd), "gp" (L_gp, without λ), "input_grad_norm" (mean ‖∇_x D(x̂)‖),

@@ -31,8 +31,8 @@ def exp(x):
 
 def softplus(x):
     """−log(1 − σ(x)) = log(1 + e^x) > 0.  x (any shape) -> (same shape), float64."""
-    raise NotImplementedError("softplus: for large x it is almost x; write it as x plus a remainder that stays small "
-                              "(hint: np.log1p)")
+    raise NotImplementedError("softplus: for which sign of x does the textbook formula overflow, and what is the "
+                              "function close to there? (hint: np.log1p is exact for a small argument)")
 
 
 def neg_exp(x):
