@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import copy
 import inspect
-import textwrap
 import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -33,6 +32,7 @@ import numpy as np
 
 from .locate import FLOOR, locate
 from .reference import REFERENCE, TOLERANCE, rel_error
+from .wire import arrays, decode
 
 
 class BadOutput(Exception):
@@ -112,6 +112,8 @@ class Result:
     mistakes: tuple = ()
     output: str = ""
     seconds: float | None = None
+    flags: tuple = ()
+    """What the copy flags (``flags``) and the grading child's audit hook found in this function."""
 
     def line(self) -> str:
         """One line: name, status, error, diagnosis and what failed."""
@@ -129,28 +131,12 @@ class Result:
         return self.status != "skipped"
 
 
-def _arrays(obj, path="", depth=0):
-    """(path, array) of every numpy array inside tuples, lists, dicts and plain objects."""
-    if isinstance(obj, np.ndarray):
-        yield path, obj
-    elif depth > 4:
-        return
-    elif isinstance(obj, dict):
-        for k, v in obj.items():
-            yield from _arrays(v, f"{path}[{k!r}]", depth + 1)
-    elif isinstance(obj, (tuple, list)):
-        for i, v in enumerate(obj):
-            yield from _arrays(v, f"{path}[{i}]", depth + 1)
-    elif hasattr(obj, "__dict__") and not callable(obj):
-        for k, v in vars(obj).items():
-            yield from _arrays(v, f"{path}.{k}", depth + 1)
-
-
-def _changed_arguments(before: tuple, after: tuple) -> list[str]:
-    """Paths of the arrays in ``before`` that are not the same in ``after`` (a call's arguments)."""
-    now = dict(_arrays(after))
-    return [f"argument{p}" for p, a in _arrays(before)
-            if p not in now or now[p].shape != a.shape or not np.array_equal(now[p], a, equal_nan=True)]
+def _changed_arguments(before: tuple, after: dict) -> list[str]:
+    """Paths of the arrays in ``before`` (a case's arguments) that are not the same in ``after``
+    (path -> array, the copies the function was called with, after the call)."""
+    return [f"argument{p}" for p, a in arrays(before)
+            if not isinstance(after.get(p), np.ndarray) or after[p].shape != a.shape
+            or not np.array_equal(after[p], a, equal_nan=True)]
 
 
 def _close(a: np.ndarray, b: np.ndarray, tol: float = TOLERANCE) -> bool:
@@ -174,6 +160,8 @@ class Task:
     make_cases: Callable[[], list]
     outputs: Callable[[Any, tuple], dict]
     mistakes: tuple = ()
+    hidden: Callable[[int], list] | None = None
+    """The hidden cases drawn from a seed (``hidden_cases``), or None."""
 
     @property
     def reference(self) -> Callable:
@@ -187,31 +175,60 @@ class Task:
         except (TypeError, ValueError):
             return None
 
+    def read(self, raw, case: Case):
+        """The named float64 arrays of a returned value ``raw`` (``outputs``), or a ``Raised``
+        ("BadOutput") saying why it cannot be read: a list, None, a matrix or a wrong dtype
+        where an array is required, say."""
+        try:
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore")
+                named = self.outputs(raw, case.args)
+            return {k: np.asarray(v, dtype=np.float64) for k, v in named.items()}
+        except BadOutput as e:
+            return Raised("BadOutput", str(e))
+
     def call(self, fn: Callable, case: Case):
-        """Outcome of ``fn`` on ``case``: a dict of float64 arrays or a ``Raised``; and the names
-        of the arguments it changed in place."""
+        """Outcome of ``fn`` on ``case``, in this process: a dict of float64 arrays or a
+        ``Raised``; and the names of the arguments it changed in place."""
         args, kwargs = copy.deepcopy(case.args), copy.deepcopy(case.kwargs)
         try:
             with warnings.catch_warnings(), np.errstate(**(case.errstate or {"all": "ignore"})):
                 warnings.simplefilter("ignore")
                 out = fn(*args, **kwargs)
-                named = self.outputs(out, args)
-            named = {k: np.asarray(v, dtype=np.float64) for k, v in named.items()}
-        except BadOutput as e:
-            return Raised("BadOutput", str(e)), []
         except Exception as e:  # the student's code may raise anything: it is reported, not re-raised
             return Raised(type(e).__name__, str(e).splitlines()[0] if str(e) else "", _own_line(e, fn)), []
-        return named, _changed_arguments(case.args, args)
+        named = self.read(out, case)
+        return named, ([] if isinstance(named, Raised) else _changed_arguments(case.args, dict(arrays(args))))
 
-    @cached_property
+    def received(self, sent: dict, case: Case):
+        """Outcome of one call made in a grading child, from what it sent (``child._call``)."""
+        if "raised" in sent:
+            r = sent["raised"] if isinstance(sent["raised"], dict) else {}
+            line = r.get("line")
+            return Raised(str(r.get("type", "?"))[:80], str(r.get("message", ""))[:300],
+                          line if isinstance(line, int) else None), []
+        named = self.read(decode(sent.get("value")), case)
+        after = sent.get("after") if isinstance(sent.get("after"), dict) else {}
+        return named, ([] if isinstance(named, Raised)
+                       else _changed_arguments(case.args, {str(k): decode(v) for k, v in after.items()}))
+
+    def prepare(self, seed: int | None = None):
+        """(cases, the reference's outcomes, every mistake's outcomes): the public cases and,
+        with ``seed``, the hidden ones drawn from it; computed once per seed."""
+        cache = self.__dict__.setdefault("_prepared", {})
+        if seed not in cache:
+            cases = list(self.make_cases()) + ([] if seed is None or self.hidden is None else list(self.hidden(seed)))
+            ref = [self.call(self.reference, c)[0] for c in cases]
+            bad = [r for r in ref if isinstance(r, Raised)]
+            assert not bad, f"the reference of {self.name} raised on its own cases: {bad[0]}"
+            wrong = {m.name: [self.call(m.fn, c)[0] for c in cases] for m in self.mistakes}
+            cache[seed] = cases, ref, wrong
+        return cache[seed]
+
+    @property
     def prepared(self):
-        """(cases, the reference's outcomes, every mistake's outcomes), computed once."""
-        cases = self.make_cases()
-        ref = [self.call(self.reference, c)[0] for c in cases]
-        bad = [r for r in ref if isinstance(r, Raised)]
-        assert not bad, f"the reference of {self.name} raised on its own cases: {bad[0]}"
-        wrong = {m.name: [self.call(m.fn, c)[0] for c in cases] for m in self.mistakes}
-        return cases, ref, wrong
+        """``prepare()``: the public cases only."""
+        return self.prepare(None)
 
 
 def _compare(case: Case, out, ref: dict, changed: list[str]):
@@ -274,12 +291,26 @@ def _recognise(outs: list, refs: list, wrong: dict[str, list]) -> list[str]:
     return full or partial
 
 
-def grade_function(task: Task, fn: Callable) -> Result:
-    """Grade ``fn`` as ``task``'s function (see the module docstring)."""
-    cases, refs, wrong = task.prepared
-    outs, errs, unmeasured, problems = [], [], False, []
+def grade_function(task: Task, fn: Callable, seed: int | None = None) -> Result:
+    """Grade ``fn`` as ``task``'s function, in this process (see the module docstring)."""
+    cases, _, _ = task.prepare(seed)
+    calls = []
     for i, case in enumerate(cases):
-        out, changed = task.call(fn, case)
+        calls.append(task.call(fn, case))
+        if i == 0 and isinstance(calls[0][0], Raised) and calls[0][0].type == "NotImplementedError":
+            break
+    return grade_outcomes(task, calls, seed)
+
+
+def grade_outcomes(task: Task, calls: list, seed: int | None = None) -> Result:
+    """The ``Result`` of ``task``'s function from its outcomes, (outcome, arguments changed)
+    per case in ``task.prepare(seed)``'s order: here every check and diagnosis is made."""
+    cases, refs, wrong = task.prepare(seed)
+    outs, errs, unmeasured, problems = [], [], False, []
+    if len(calls) < len(cases) and not (calls and isinstance(calls[0][0], Raised)
+                                        and calls[0][0].type == "NotImplementedError"):
+        return Result(task.chapter, task.name, "fail", diagnosis=f"ran {len(calls)} of {len(cases)} cases")
+    for i, (case, (out, changed)) in enumerate(zip(cases, calls)):
         if i == 0 and isinstance(out, Raised) and out.type == "NotImplementedError":
             own = out.message.startswith(f"{task.name}:") or not out.message
             why = "" if own else f" (NotImplementedError: {out.message[:70]})"
@@ -304,43 +335,3 @@ def grade_function(task: Task, fn: Callable) -> Result:
         moved = [p for p in problems if p.startswith("changes ")]
         diagnosis = "; ".join(([where] if where else [problems[0]]) + (moved[:1] if where and moved else []))
     return Result(task.chapter, task.name, "fail", worst, diagnosis, detail, tuple(names))
-
-
-OUTPUT_LINES = 4
-"""Lines of a function's printed output shown under it in the report card."""
-
-
-def shorten_output(text: str, lines: int = OUTPUT_LINES, width: int = 90) -> list[str]:
-    """The first ``lines`` lines of ``text``, each cut at ``width`` characters, and a last line
-    saying how much more there was."""
-    rows = text.rstrip("\n").splitlines()
-    dropped = rows.pop() if rows and rows[-1].startswith("... (") and rows[-1].endswith(" bytes more)") else None
-    shown = [r if len(r) <= width else r[:width - 3] + "..." for r in rows[:lines]]
-    if len(rows) > lines:
-        shown.append(f"... ({len(rows) - lines} more lines" + (f", and {dropped[5:-1]} not kept)" if dropped else ")"))
-    elif dropped:
-        shown.append(dropped)
-    return shown
-
-
-def format_results(results: list[Result], width: int = 100) -> str:
-    """The report card: one row per function (the diagnosis wrapped, what the function printed
-    shortened under it), then the count of attempted and correct functions."""
-    rows = [("chapter", "function", "status", "rel. error", "diagnosis")]
-    for r in results:
-        err = "-" if r.rel_error is None else f"{r.rel_error:.1e}"
-        rows.append((r.chapter, r.name, r.status.upper() if r.status == "fail" else r.status, err, r.diagnosis))
-    w = [max(len(row[i]) for row in rows) for i in range(4)]
-    lines = []
-    for row, printed in zip(rows, [""] + [r.output for r in results]):
-        head = "  ".join(c.ljust(w[i]) for i, c in enumerate(row[:4]))
-        wrapped = textwrap.wrap(row[4], max(width - len(head) - 2, 30)) or [""]
-        lines.append(f"{head}  {wrapped[0]}".rstrip())
-        lines += [" " * (len(head) + 2) + more for more in wrapped[1:]]
-        if printed:
-            lines.append(" " * (w[0] + 2) + "printed:")
-            lines += [" " * (w[0] + 4) + "| " + p for p in shorten_output(printed, width=max(width - w[0] - 6, 30))]
-    attempted = sum(r.attempted for r in results)
-    correct = sum(r.passed for r in results)
-    lines.append(f"{attempted} of {len(results)} attempted, {correct} correct")
-    return "\n".join(lines)

@@ -1,181 +1,158 @@
-"""The student's code in a child process: nothing it does at import or in a call stops the grader.
+"""A workspace graded by a fresh interpreter of its own: its code never runs in the grader.
 
-``grade_file(path, tasks, timeout)`` grades one workspace file's functions in a child process
-(``multiprocessing`` with the 'forkserver' start method where there is one, else 'spawn'; the
-fork server has the grading code imported, so a child costs a fork, not an interpreter start):
+``grade_workspace(folder, files, timeout, seed, others)`` grades the functions of a workspace's
+files (``files``: [(path, tasks)]):
 
-- the child imports the file and grades its functions in turn, telling the parent before and
-  after each one (JSON over a pipe: nothing the child sends is ever executed by the parent);
-- a function not graded within ``timeout`` seconds is a FAIL "timed out after N s: does it loop
-  forever?"; the child, which leads its own process group, is killed with everything it started,
-  and a fresh child grades the functions after it. An import that does not end within
-  ``timeout`` fails the file's functions the same way;
-- ``sys.exit``, ``os._exit`` (replaced in the child by an exception, so that its line is known),
-  ``KeyboardInterrupt``, any exception and a syntax error, at import or in a call, are reported
-  against the file and line; a child that dies anyhow else (a signal, a crash, no memory left)
-  is reported with how it ended, and the next function is graded by a fresh child;
-- what the student's code prints (stdout and stderr, caught at the file descriptors) is kept
-  apart: per function, at most ``OUTPUT_LIMIT`` characters of it (``Result.output``);
-- stdin is empty (``input()`` gets EOF instead of waiting) and no bytecode is written: grading
-  leaves the workspace as it was.
+- its files are copied into a temporary folder, beside a temporary home and temp folder; a
+  child interpreter (``processes.start``: isolated, no site, its own session) is started there
+  for this workspace alone and is sent the cases' arguments; it runs the functions
+  (``child``) and sends back, for every case, only the value returned, by value (``wire``);
+- every check and every diagnosis is made here, in the parent (``engine.grade_outcomes``), so
+  nothing the student's code does to its own interpreter (replacing the grader's functions,
+  say) can change a verdict;
+- a function not done within ``timeout`` seconds is a FAIL "timed out after N s: does it loop
+  forever?"; an import that does not end fails the file's functions the same way; either way
+  the child is killed with its process group and a fresh child goes on with the rest;
+- ``sys.exit``, ``os._exit``, ``KeyboardInterrupt``, any exception and a syntax error, at import
+  or in a call, are reported against the file and line; a child that dies is reported with how;
+- what the code prints (stdout and stderr) is kept per function, at most ``OUTPUT_LIMIT``
+  characters; stdin is empty (``input()`` gets EOF);
+- at the end the process group is killed again and the processes that escaped it are swept
+  (``processes.sweep``); files created or changed outside the copy (``outside``) and what the
+  child's audit hook saw are reported as the workspace's notes; the copy is removed.
 """
 from __future__ import annotations
 
-import dataclasses
+import io
 import json
-import multiprocessing as mp
-import os
+import pickle
+import queue
+import secrets
+import shutil
 import signal
-import sys
+import tempfile
+import threading
 import time
-import types
-from multiprocessing.connection import wait
 from pathlib import Path
 
-from .engine import Result, grade_function, line_in
-from .reference import StudentExit, exit_raises
-from .tasks import TASKS
+from . import processes
+from .child import describe, exec_file
+from .engine import Result, grade_outcomes
+from .outside import Snapshot, changed
+from .reference import Activation
 
 DEFAULT_TIMEOUT = 20.0
 """Seconds a function's grading (or a file's import) may take before it is stopped."""
-STARTUP_LIMIT = 120.0
-"""Seconds a child process may take to start (the first one starts the fork server too)."""
-EXIT_GRACE = 2.0
-"""Seconds a child that has said it is done gets to exit before it is killed."""
+STARTUP_LIMIT = 60.0
+"""Seconds a child process may take to start and read its cases."""
 OUTPUT_LIMIT = 2000
 """Characters kept of what one function (or one import) prints."""
+COPY_LIMIT = 20 * 2 ** 20
+"""Bytes of a workspace copied for its grading (files past this are left out)."""
+
+__all__ = ["DEFAULT_TIMEOUT", "OUTPUT_LIMIT", "Graded", "describe", "exec_file", "grade_workspace"]
 
 
-def exec_file(path: str | Path, name: str) -> types.ModuleType:
-    """Execute the file at ``path`` as a fresh module ``name`` (registered in sys.modules, where
-    dataclasses and pickling look a class's module up). No bytecode is cached."""
-    path = Path(path)
-    source = path.read_text(encoding="utf-8")  # FileNotFoundError if missing
-    module = types.ModuleType(name)
-    module.__file__ = str(path)
-    sys.modules[name] = module
-    exec(compile(source, str(path), "exec"), module.__dict__)
-    return module
+class Graded(list):
+    """The results of one workspace (a list of ``Result``) and its ``notes``: what its grading
+    found outside the functions (processes left behind, files written outside its copy)."""
 
+    notes: list
 
-def _first_line(e: BaseException) -> str:
-    try:
-        text = str(e)
-    except Exception:  # a student's exception whose __str__ fails
-        text = ""
-    return text.splitlines()[0] if text.strip() else ""
-
-
-def student_line(e: BaseException, path: str | Path) -> int | None:
-    """The line of the file at ``path`` where ``e`` was raised (the deepest one), or None."""
-    path = str(path)
-    if isinstance(e, SyntaxError) and e.filename == path and e.lineno:
-        return e.lineno
-    return line_in(e, path)
-
-
-def describe(e: BaseException, path: str | Path, at_import: bool = False) -> str:
-    """What stopped the student's code, with its line: 'SyntaxError line 3: invalid syntax',
-    'sys.exit(0) at line 5', 'os._exit(0) at line 5', 'ZeroDivisionError line 9: division by zero'."""
-    line = student_line(e, path)
-    if isinstance(e, (SystemExit, StudentExit)):
-        call = "sys.exit" if isinstance(e, SystemExit) else "os._exit"
-        return (f"{call}({e.code!r}) " + (f"at line {line}" if line else "called")
-                + (": a graded file only defines functions" if at_import else ": a graded function returns its answer"))
-    at = f" line {line}" if line else ""
-    message = e.msg if isinstance(e, SyntaxError) else _first_line(e)
-    return f"{type(e).__name__}{at}" + (f": {message}" if message else "")
-
-
-# -- the child ------------------------------------------------------------------------------
-def _result_json(r: Result, seconds: float) -> dict:
-    return {**dataclasses.asdict(r), "seconds": seconds}
-
-
-def _child(path: str, names: list[str], msg, ack, out) -> None:
-    """Import ``path`` and grade ``names``, sending ready / load / loaded / start / result / done,
-    each acknowledged by the parent before the child goes on (so that the parent, reading what
-    was printed before the acknowledgement, knows which function printed it)."""
-    try:
-        os.setsid()  # its own process group: killed with whatever it starts
-    except OSError:
-        pass
-    sys.dont_write_bytecode = True
-    os.environ["PYTHONDONTWRITEBYTECODE"] = "1"
-    null = os.open(os.devnull, os.O_RDONLY)
-    os.dup2(null, 0)
-    for fd in (1, 2):
-        os.dup2(out.fileno(), fd)
-    out.close()
-    sys.stdin = open(os.devnull, encoding="utf-8")
-
-    def send(kind, **kw):
-        for stream in (sys.stdout, sys.stderr, sys.__stdout__, sys.__stderr__):
-            try:
-                stream.flush()
-            except Exception:  # a stream the student's code replaced or closed
-                pass
-        msg.send_bytes(json.dumps({"kind": kind, **kw}).encode())
-        ack.recv_bytes()
-
-    with exit_raises():
-        send("ready")
-        try:
-            module = exec_file(path, f"wdail_homework_{Path(path).stem}")
-        except BaseException as e:  # whatever the import does, it is reported, not obeyed
-            send("load", error=describe(e, path, at_import=True))
-            return
-        send("loaded")
-        for name in names:
-            task = TASKS[name]
-            task.prepared  # the cases and the reference's outcomes: the grader's time, not the student's
-            send("start", name=name)
-            t0 = time.perf_counter()
-            try:
-                fn = getattr(module, name, None)
-                if callable(fn):
-                    r = grade_function(task, fn)
-                else:
-                    r = Result(task.chapter, name, "skipped", diagnosis=f"{Path(path).name} defines no function {name}")
-            except BaseException as e:  # sys.exit, os._exit, KeyboardInterrupt in the call
-                r = Result(task.chapter, name, "fail", diagnosis=f"stopped the grading: {describe(e, path)}")
-            send("result", result=_result_json(r, time.perf_counter() - t0))
-        send("done")
-
-
-# -- the parent -----------------------------------------------------------------------------
-_CONTEXT = None
-
-
-def _context():
-    """The 'forkserver' context (its server imports the grading code and ``prepared``), else 'spawn'."""
-    global _CONTEXT
-    if _CONTEXT is None:
-        if "forkserver" in mp.get_all_start_methods():
-            _CONTEXT = mp.get_context("forkserver")
-            _CONTEXT.set_forkserver_preload([__name__, f"{__package__}.prepared"])
-        else:
-            _CONTEXT = mp.get_context("spawn")
-    return _CONTEXT
+    def __init__(self, results=(), notes=()):
+        super().__init__(results)
+        self.notes = list(notes)
 
 
 class _Output:
-    """What a child printed since the last ``take``, at most OUTPUT_LIMIT characters of it."""
+    """What the child printed, cut into segments at its markers (one before each message)."""
 
-    def __init__(self):
+    def __init__(self, nonce: str):
+        self.tag, self.pending = f"\x1e{nonce}:".encode(), b""
         self.kept, self.dropped = bytearray(), 0
+        self.segments, self.cond, self.closed = {}, threading.Condition(), False
 
-    def add(self, data: bytes) -> None:
+    def _add(self, data: bytes) -> None:
         room = max(OUTPUT_LIMIT - len(self.kept), 0)
         self.kept += data[:room]
         self.dropped += max(len(data) - room, 0)
 
-    def take(self) -> str:
+    def _text(self) -> str:
         text = self.kept.decode("utf-8", errors="replace")
         if self.dropped:
             text += f"\n... ({self.dropped} bytes more)"
         self.kept, self.dropped = bytearray(), 0
         return text
+
+    def feed(self, data: bytes) -> None:
+        with self.cond:
+            data, self.pending, room = self.pending + data, b"", len(self.tag) + 20
+            while data:
+                i = data.find(self.tag)
+                j = data.find(b"\x1e", i + len(self.tag)) if i >= 0 else -1
+                if i < 0:  # no marker; one may begin at the end
+                    k = data.rfind(b"\x1e")
+                    k = k if k >= 0 and len(data) - k <= room else len(data)
+                    self._add(data[:k])
+                    self.pending = data[k:]
+                    break
+                if j < 0 and len(data) - i <= room:  # a marker not complete yet
+                    self._add(data[:i])
+                    self.pending = data[i:]
+                    break
+                seq = data[i + len(self.tag):j] if j >= 0 else b""
+                if not seq.isdigit():  # printed, not a marker
+                    self._add(data[:i + len(self.tag)])
+                    data = data[i + len(self.tag):]
+                    continue
+                self._add(data[:i])
+                self.segments[int(seq)] = self._text()
+                data = data[j + 1:]
+            self.cond.notify_all()
+
+    def close(self) -> None:
+        with self.cond:
+            self._add(self.pending)
+            self.pending, self.closed = b"", True
+            self.cond.notify_all()
+
+    def segment(self, seq: int, wait: float = 2.0) -> str:
+        """What was printed before marker ``seq`` (since the marker before it)."""
+        with self.cond:
+            self.cond.wait_for(lambda: seq in self.segments or self.closed, wait)
+            return self.segments.pop(seq, "")
+
+    def rest(self) -> str:
+        with self.cond:
+            self._add(self.pending)
+            self.pending = b""
+            return self._text()
+
+
+def _read_messages(stream, q: queue.Queue) -> None:
+    try:
+        while True:
+            head = stream.read(12)
+            if len(head) < 12 or not head.isdigit():
+                break
+            data = stream.read(int(head))
+            message = json.loads(data)
+            q.put(message if isinstance(message, dict) else None)
+    except (OSError, ValueError):
+        pass
+    q.put(None)
+
+
+def _read_output(stream, out: _Output) -> None:
+    try:
+        while True:
+            data = stream.read1(65536)
+            if not data:
+                break
+            out.feed(data)
+    except (OSError, ValueError):
+        pass
+    out.close()
 
 
 def _how_it_ended(code) -> str:
@@ -190,160 +167,203 @@ def _how_it_ended(code) -> str:
 
 
 class _Child:
-    """One child process grading ``names`` of the file at ``path``."""
+    """One child interpreter running ``files`` ([(path in the copy, names)])."""
 
-    def __init__(self, path: Path, names: list[str]):
-        ctx = _context()
-        self.msg, msg_w = ctx.Pipe(duplex=False)
-        ack_r, self.ack = ctx.Pipe(duplex=False)
-        self.out, out_w = ctx.Pipe(duplex=False)
-        self.process = ctx.Process(target=_child, args=(str(path), list(names), msg_w, ack_r, out_w),
-                                   name=f"grade {path.name}")
-        self.output = _Output()
-        self.out_open = True
-        main = sys.modules.get("__main__")
-        # the child would import the parent's __main__ again (a teacher's script, a notebook's kernel)
-        sys.modules["__main__"] = types.ModuleType("__main__")
+    def __init__(self, root: Path, files: list, payload: bytes, others: list[str], token: str):
+        nonce = secrets.token_hex(8)
+        self.process = processes.start(root / "workspace", root / "home", root / "tmp", token)
+        self.output, self.messages = _Output(nonce), queue.Queue()
+        head = {"nonce": nonce, "files": files, "copy": str(root / "workspace"), "others": others,
+                "package": str(Path(processes.wdail_np.__file__).resolve().parent), "pickle_bytes": len(payload)}
+        threading.Thread(target=_read_messages, args=(self.process.stdout, self.messages), daemon=True).start()
+        threading.Thread(target=_read_output, args=(self.process.stderr, self.output), daemon=True).start()
         try:
-            self.process.start()
-        finally:
-            sys.modules["__main__"] = main
-            for conn in (msg_w, ack_r, out_w):
-                conn.close()
-        os.set_blocking(self.out.fileno(), False)
-
-    def drain(self) -> None:
-        while self.out_open:
-            try:
-                data = os.read(self.out.fileno(), 65536)
-            except BlockingIOError:
-                return
-            except OSError:
-                data = b""
-            if not data:
-                self.out_open = False
-                return
-            self.output.add(data)
+            self.process.stdin.write(json.dumps(head).encode() + b"\n" + payload)
+            self.process.stdin.close()
+        except OSError:
+            pass
 
     def next(self, seconds: float):
         """The child's next message (a dict), "timeout" after ``seconds``, or "died"."""
-        deadline = time.monotonic() + seconds
-        while True:
-            if self.msg.poll(0):
-                try:
-                    message = json.loads(self.msg.recv_bytes())
-                except (EOFError, OSError, ValueError):
-                    message = None
-                self.drain()  # all the child printed before it sent the message: it waits for the ack
-                if not isinstance(message, dict):
-                    return "died"
-                try:
-                    self.ack.send_bytes(b"ok")
-                except OSError:
-                    pass
-                return message
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                self.drain()
-                return "timeout"
-            ready = wait([self.msg, self.process.sentinel] + ([self.out] if self.out_open else []), remaining)
-            if self.out in ready:
-                self.drain()
-            if self.process.sentinel in ready and not self.msg.poll(0):
-                self.drain()
-                return "died"
+        try:
+            message = self.messages.get(timeout=seconds)
+        except queue.Empty:
+            return "timeout"
+        if message is None:
+            return "died"
+        message["printed"] = self.output.segment(message.get("seq", -1))
+        return message
 
     def ended(self) -> str:
-        self.process.join(1.0)
-        return _how_it_ended(self.process.exitcode)
-
-    def stop(self, grace: float = 0.0) -> None:
-        """Wait up to ``grace`` seconds for the child to exit, then kill its process group."""
-        p = self.process
-        if grace > 0 and p.is_alive():
-            wait([p.sentinel], grace)
         try:
-            if os.getpgid(p.pid) == p.pid:
-                os.killpg(p.pid, signal.SIGKILL)  # and whatever the student's code started
-        except (ProcessLookupError, PermissionError, OSError):
+            self.process.wait(2.0)
+        except Exception:  # still running: it is killed below
             pass
-        if p.is_alive():
-            p.kill()
-        p.join(10.0)
-        for conn in (self.msg, self.ack, self.out):
-            conn.close()
+        return _how_it_ended(self.process.poll())
+
+    def stop(self) -> None:
+        processes.kill(self.process)
+        for stream in (self.process.stdout, self.process.stderr):
+            try:
+                stream.close()
+            except OSError:
+                pass
 
 
-def _from_json(d: dict, output: str) -> Result:
-    fields = {f.name for f in dataclasses.fields(Result)}
-    d = {k: v for k, v in d.items() if k in fields}
-    return Result(**{**d, "mistakes": tuple(d.get("mistakes", ())), "output": output})
+def _copy(folder: Path, into: Path) -> list[str]:
+    """Copy the regular files of ``folder`` into ``into``; notes on what was left out."""
+    notes, size = [], 0
+    into.mkdir(parents=True)
+    for p in sorted(folder.rglob("*")):
+        rel = p.relative_to(folder)
+        if "__pycache__" in rel.parts or any(part.startswith(".") for part in rel.parts):
+            continue
+        if p.is_symlink():
+            notes.append(f"{rel} is a link to {p.resolve()}" + (": its text is graded" if p.suffix == ".py" else ""))
+            if p.suffix != ".py" or not p.is_file():
+                continue
+        if p.is_dir():
+            (into / rel).mkdir(parents=True, exist_ok=True)
+        elif p.is_file():
+            size += p.stat().st_size
+            if size > COPY_LIMIT:
+                notes.append(f"{rel} left out: the workspace is bigger than {COPY_LIMIT // 2 ** 20} MB")
+                continue
+            (into / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(p, into / rel)
+    return notes
+
+
+_PAYLOADS: dict = {}
+
+
+class _Pickler(pickle.Pickler):
+    """Activations travel by name (the child takes the package's own, ``child._Unpickler``)."""
+
+    def persistent_id(self, obj):
+        return ("activation", obj.name) if isinstance(obj, Activation) else None
+
+
+def _payload(tasks: list, seed) -> bytes:
+    """The cases' arguments of ``tasks``, pickled for the child (once per run)."""
+    key = (seed, tuple(t.name for t in tasks))
+    if key not in _PAYLOADS:
+        buffer = io.BytesIO()
+        _Pickler(buffer, protocol=pickle.HIGHEST_PROTOCOL).dump(
+            {t.name: [(c.args, c.kwargs, c.errstate) for c in t.prepare(seed)[0]] for t in tasks})
+        _PAYLOADS[key] = buffer.getvalue()
+    return _PAYLOADS[key]
 
 
 def _failed(task, diagnosis: str, output: str = "", seconds: float | None = None) -> Result:
     return Result(task.chapter, task.name, "fail", diagnosis=diagnosis, output=output, seconds=seconds)
 
 
-def grade_file(path: str | Path, tasks: list, timeout: float = DEFAULT_TIMEOUT) -> list[Result]:
-    """The ``Result`` of each of ``tasks`` (functions of the file at ``path``, which exists),
-    graded in child processes (see the module docstring)."""
-    path = Path(path)
+def _result(task, message: dict, seed, output: str) -> Result:
+    if message.get("stopped"):
+        return _failed(task, f"stopped the grading: {message['stopped']}", output, message.get("seconds"))
+    if not message.get("defined"):
+        return Result(task.chapter, task.name, "skipped", diagnosis=f"{message.get('file')} defines no function "
+                      f"{task.name}", output=output)
+    cases = task.prepare(seed)[0]
+    sent = message.get("outcomes") if isinstance(message.get("outcomes"), list) else []
+    calls = [task.received(s if isinstance(s, dict) else {}, c) for s, c in zip(sent, cases)]
+    r = grade_outcomes(task, calls, seed)
+    seconds = message.get("seconds")
+    return Result(**{**r.__dict__, "output": output, "seconds": seconds if isinstance(seconds, float) else None})
+
+
+def grade_workspace(folder, files: list, timeout: float = DEFAULT_TIMEOUT, seed=None, others=(),
+                    watch: tuple = ((), ())) -> Graded:
+    """The ``Result`` of each task of ``files`` ([(path of a workspace file, [tasks])]), graded in
+    a fresh child of its own (see the module docstring). ``others``: the class's other
+    workspaces (reading them is noted); ``watch``: (folders listed whole, folders listed at
+    their top) whose changes during the grading are reported."""
+    folder = Path(folder)
+    tasks = [t for _, ts in files for t in ts]
     by_name = {t.name: t for t in tasks}
-    todo, results, first = [t.name for t in tasks], {}, True
-    limit = f"{timeout:g} s"
+    payload = _payload(tasks, seed)
+    root = Path(tempfile.mkdtemp(prefix="wdail-grade-"))
+    token = secrets.token_hex(12)
+    notes = _copy(folder, root / "workspace")
+    for d in ("home", "tmp"):
+        (root / d).mkdir()
+    before = Snapshot(*watch)
+    todo = [(str(root / "workspace" / Path(p).name), [t.name for t in ts]) for p, ts in files]
+    results, flags, limit = {}, {}, f"{timeout:g} s"
+    try:
+        while todo:
+            child = _Child(root, todo, payload, [str(o) for o in others], token)
+            try:
+                _run(child, todo, by_name, results, flags, timeout, limit, seed)
+            finally:
+                child.stop()
+    finally:
+        survivors = processes.sweep(token, str(root))
+        notes += [f"left a process running after its grading (killed): {s}" for s in survivors]
+        home = sorted(str(p.relative_to(root / "home")) for p in (root / "home").rglob("*"))
+        notes += [f"wrote into its home folder: {h}" for h in home[:5]]
+        notes += [f"a file outside its copy was {c}" for c in changed(before, Snapshot(*watch))[:10]]
+        shutil.rmtree(root, ignore_errors=True)
+    out = []
+    for t in tasks:
+        r = results[t.name]
+        out.append(Result(**{**r.__dict__, "flags": tuple(dict.fromkeys(r.flags + tuple(flags.get(t.name, ()))))}))
+    return Graded(out, notes)
+
+
+def _run(child: _Child, todo: list, by_name: dict, results: dict, flags: dict, timeout, limit, seed) -> None:
+    """Read ``child``'s messages until it is done or stops; ``todo`` loses what is graded."""
+    ready = child.next(STARTUP_LIMIT)
+    if not isinstance(ready, dict) or ready.get("kind") != "ready":
+        why = "did not start" if ready == "timeout" else f"failed to start ({child.ended()})"
+        for _, names in todo:
+            for name in names:
+                results[name] = _failed(by_name[name], f"the grader's child process {why}")
+        todo.clear()
+        return
     while todo:
-        child = _Child(path, todo)
-        grace = 0.0
-        try:
-            ready = child.next(STARTUP_LIMIT)
-            if not isinstance(ready, dict) or ready.get("kind") != "ready":
-                why = "did not start" if ready == "timeout" else f"failed to start ({child.ended()})"
-                for name in todo:
-                    results[name] = _failed(by_name[name], f"the grader's child process {why}")
-                break
-            loaded = child.next(timeout)
-            if loaded == "timeout":
-                why = f"importing it timed out after {limit}: does it loop forever (or wait) at import?"
-            elif loaded == "died":
-                why = f"{child.ended()} while importing it"
-            elif loaded.get("kind") == "load":
-                why = str(loaded.get("error"))
-            else:
-                why = None
-            at_import = child.output.take()
-            if why is not None:
-                for i, name in enumerate(todo):
-                    results[name] = _failed(by_name[name], f"{path.name} cannot be loaded: {why}",
-                                            output=at_import if first and i == 0 else "")
-                break
-            prefix = f"(at import) {at_import}\n" if first and at_import else ""
-            first, current, started = False, None, time.monotonic()
-            while True:
-                message = child.next(timeout)
-                if message in ("timeout", "died"):
-                    name = current or todo[0]
-                    why = (f"timed out after {limit}: does it loop forever?" if message == "timeout"
-                           else f"{child.ended()} while it was graded (a crash, a signal, no memory left?)")
-                    results[name] = _failed(by_name[name], why, prefix + child.output.take(),
-                                            time.monotonic() - started)
-                    todo.remove(name)
-                    break  # a fresh child grades the rest
-                kind = message.get("kind")
-                if kind == "start" and message.get("name") in todo:
-                    current, started = message["name"], time.monotonic()
-                    child.output.take()  # between two functions: the grader's own, nothing to show
-                elif kind == "result" and isinstance(message.get("result"), dict):
-                    r = _from_json(message["result"], prefix + child.output.take())
-                    prefix, current = "", None
-                    if r.name in todo:
-                        results[r.name] = r
-                        todo.remove(r.name)
-                elif kind == "done":
-                    grace = EXIT_GRACE
-                    for name in todo:  # never the case: the child grades every name it is given
-                        results[name] = _failed(by_name[name], "the grader's child process skipped it")
-                    todo = []
-                    break
-        finally:
-            child.stop(grace)
-    return [results[t.name] for t in tasks]
+        path, names = todo[0]
+        loaded = child.next(timeout)
+        file = Path(path).name
+        if isinstance(loaded, dict) and loaded.get("kind") == "loaded":
+            why = None
+        elif loaded == "timeout":
+            why = f"importing it timed out after {limit}: does it loop forever (or wait) at import?"
+        elif loaded == "died":
+            why = f"{child.ended()} while importing it"
+        else:
+            why = str(loaded.get("error"))
+        at_import = loaded.get("printed", "") if isinstance(loaded, dict) else child.output.rest()
+        import_notes = loaded.get("notes", []) if isinstance(loaded, dict) else []
+        if why is not None:
+            for i, name in enumerate(names):
+                results[name] = _failed(by_name[name], f"{file} cannot be loaded: {why}", at_import if i == 0 else "")
+            flags.setdefault(names[0], []).extend(import_notes)
+            todo.pop(0)
+            if loaded in ("timeout", "died"):
+                return  # a fresh child goes on with the next file
+            continue
+        prefix = f"(at import) {at_import}\n" if at_import else ""
+        flags.setdefault(names[0], []).extend(import_notes)
+        started = time.monotonic()
+        while names:
+            message = child.next(timeout)
+            if message in ("timeout", "died"):
+                name = names.pop(0)
+                why = (f"timed out after {limit}: does it loop forever?" if message == "timeout"
+                       else f"{child.ended()} while it was graded (a crash, a signal, no memory left?)")
+                results[name] = _failed(by_name[name], why, prefix + child.output.rest(), time.monotonic() - started)
+                if not names:
+                    todo.pop(0)
+                return
+            kind = message.get("kind")
+            if kind == "start":
+                started = time.monotonic()
+            elif kind == "result" and message.get("name") == names[0]:
+                name = names.pop(0)
+                message["file"] = file
+                results[name] = _result(by_name[name], message, seed, prefix + message.get("printed", ""))
+                flags.setdefault(name, []).extend(str(n) for n in message.get("notes", []))
+                prefix = ""
+        todo.pop(0)

@@ -12,7 +12,8 @@ import numpy as np
 
 from . import mistakes as M
 from .engine import BadOutput, Case, Task
-from .reference import (MLP, GaussianPolicy, activation_forward, clipped_surrogate, gaussian_log_prob, gradient_penalty,
+from .wire import Opaque, Record
+from .reference import (MLP, GaussianPolicy, InputGradCache, activation_forward, clipped_surrogate, gaussian_log_prob, gradient_penalty,
                         input_gradient, input_gradient_backward, linear_forward, numerical_gradient,
                         numerical_vjp, random_params, wgan_gp_loss)
 
@@ -24,16 +25,29 @@ def _rng(name: str, k: int = 0) -> np.random.Generator:
 
 
 # -- reading outputs -------------------------------------------------------------------------
+def _kind(x) -> str:
+    return x.type if isinstance(x, Opaque) else "named tuple " + x.type if isinstance(x, Record) else type(x).__name__
+
+
 def _array(x, what: str) -> np.ndarray:
+    """``x`` if it is a float64 numpy array; else a BadOutput saying what it is instead."""
     if x is None:
         raise BadOutput(f"{what} is None")
-    try:
-        return np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise BadOutput(f"{what} is a {type(x).__name__}, not an array") from None
+    if not isinstance(x, np.ndarray) or type(x) is not np.ndarray:
+        raise BadOutput(f"{what} is a {_kind(x)}, not a numpy array")
+    if x.dtype != np.float64:
+        raise BadOutput(f"{what} has dtype {x.dtype}; the grader works in float64 (and so does training)")
+    return x
 
 
 def _scalar(x, what: str) -> np.ndarray:
+    """``x`` if it is one float64 number (a Python float or int, a numpy float64, an array of one)."""
+    if x is None:
+        raise BadOutput(f"{what} is None")
+    if isinstance(x, (float, int)) and not isinstance(x, bool):
+        return np.asarray(float(x))
+    if isinstance(x, np.generic):
+        x = np.asarray(x)
     a = _array(x, what)
     if a.size != 1:
         raise BadOutput(f"{what} has shape {a.shape}; it must be a single number")
@@ -145,6 +159,13 @@ def _read_input_gradient(out, args):
     ``input_gradient`` can feed the package's ``input_gradient_backward`` in training)."""
     g, cache = _tuple(out, 2, "(g, cache)")
     g = _array(g, "g")
+    if isinstance(cache, Record) and cache.type == "InputGradCache":  # sent by a grading child: the
+        # arrays by value; the activations, which the network fixes, are the case's own
+        fields = {**cache.fields, "acts": input_gradient(*args)[1].acts}
+        try:
+            cache = InputGradCache(**{k: v for k, v in fields.items() if k in InputGradCache._fields})
+        except TypeError as e:
+            raise BadOutput(f"the cache is not an InputGradCache(hs, zs, ss, us, params, acts, D): {e}") from None
     dg = np.random.default_rng(0).standard_normal(g.shape)
     try:
         dx, grads = input_gradient_backward(dg, cache)

@@ -21,13 +21,16 @@ file is skipped.
 from __future__ import annotations
 
 import os
+import secrets
 import types
 from pathlib import Path
 from typing import Callable
 
-from .engine import Result, format_results, grade_function
+from .engine import Result, grade_function
 from .reference import TRAINING_FUNCTIONS, StudentExit, TimeLimitExceeded, exit_raises, time_limit
-from .sandbox import DEFAULT_TIMEOUT, describe, exec_file, grade_file
+from .outside import watched_places
+from .report import format_results
+from .sandbox import DEFAULT_TIMEOUT, Graded, describe, exec_file, grade_workspace
 from .tasks import TASKS
 
 __all__ = ["CHAPTERS", "DEFAULT_TIMEOUT", "DEFAULT_WORKSPACE", "TASKS", "TEMPLATES", "TRAINING_FUNCTIONS",
@@ -131,31 +134,51 @@ def load_module(workspace: str, chapter: str) -> types.ModuleType:
     return exec_file(path, f"wdail_homework_{path.stem}")
 
 
-def _grade_chapter(workspace: str, chapter: str, names=None, timeout: float = DEFAULT_TIMEOUT) -> list[Result]:
-    tasks = [t for t in TASKS.values() if t.chapter == chapter and (names is None or t.name in names)]
-    path = chapter_file(workspace, chapter)
-    if not tasks:
-        return []
-    if not path.is_file():
-        return [Result(chapter, t.name, "skipped", diagnosis=f"no {path.name} (homework init adds it)") for t in tasks]
-    return grade_file(path, tasks, timeout)
+def draw_seed(seed) -> int | None:
+    """The seed of the hidden cases: ``seed`` itself (an int >= 0), None for the public cases
+    alone, a fresh random one for "random"; anything else is a HomeworkError."""
+    if seed is None:
+        return None
+    if seed == "random":
+        return secrets.randbelow(10 ** 6)
+    try:
+        value = int(seed)
+    except (TypeError, ValueError):
+        value = -1
+    if value < 0 or str(seed).strip().lstrip("+") != str(value):
+        raise HomeworkError(f"--seed must be a whole number >= 0, got {seed!r}")
+    return value
 
 
 def grade(workspace: str = DEFAULT_WORKSPACE, chapter: str | None = None, log: Callable | None = print,
-          names=None, timeout: float = DEFAULT_TIMEOUT) -> list[Result]:
+          names=None, timeout: float = DEFAULT_TIMEOUT, seed="random", others=(), watch=None) -> Graded:
     """Grade the workspace's functions (of one chapter, or all) and print the report card.
-    ``names`` restricts the grading to those functions; each file is imported, and each function
-    graded, in a child process with ``timeout`` seconds for each (``sandbox``)."""
+    ``names`` restricts the grading to those functions; the workspace is graded by a fresh child
+    interpreter of its own, with ``timeout`` seconds for each function (``sandbox``), on the
+    public cases and on hidden ones drawn from ``seed`` ("random": a fresh seed, printed; None:
+    the public cases alone). ``others``: the class's other workspaces; ``watch``: where writes
+    are looked for (default: this workspace, the package, site-packages and the home folder)."""
     ws = Path(workspace)
     if not ws.is_dir():
         raise _missing_workspace(ws)
     check_timeout(timeout)
+    seed = draw_seed(seed)
     chapters = list(CHAPTERS) if chapter is None else [chapter_id(chapter)]
-    results = []
+    skipped, files = {}, []
     for c in chapters:
-        results += _grade_chapter(str(ws), c, names, timeout)
+        tasks = [t for t in TASKS.values() if t.chapter == c and (names is None or t.name in names)]
+        path = chapter_file(str(ws), c)
+        if tasks and path.is_file():
+            files.append((str(path), tasks))
+        for t in tasks if not path.is_file() else ():
+            skipped[t.name] = Result(c, t.name, "skipped", diagnosis=f"no {path.name} (homework init adds it)")
+    graded = grade_workspace(ws, files, timeout, seed, others, watch or watched_places([str(ws)])) if files \
+        else Graded()
+    by_name = {**skipped, **{r.name: r for r in graded}}
+    results = Graded([by_name[n] for n in TASKS if n in by_name], graded.notes)
     if log:
-        log(f"homework in {ws}\n" + format_results(results))
+        hidden = "" if seed is None else f"; hidden cases from seed {seed} (--seed {seed} draws them again)"
+        log(f"homework in {ws}{hidden}\n" + format_results(results))
     return results
 
 
