@@ -30,16 +30,21 @@ def format_results(results: list[Result], width: int = 100) -> str:
         err = "-" if r.rel_error is None else f"{r.rel_error:.1e}"
         rows.append((r.chapter, r.name, r.status.upper() if r.status == "fail" else r.status, err, r.diagnosis))
     w = [max(len(row[i]) for row in rows) for i in range(4)]
+    result_flags = {r.name: r.flags for r in results}
     lines = []
     for row, printed in zip(rows, [""] + [r.output for r in results]):
         head = "  ".join(c.ljust(w[i]) for i, c in enumerate(row[:4]))
         wrapped = textwrap.wrap(row[4], max(width - len(head) - 2, 30)) or [""]
         lines.append(f"{head}  {wrapped[0]}".rstrip())
         lines += [" " * (len(head) + 2) + more for more in wrapped[1:]]
+        flagged = result_flags.get(row[1], ())
+        if flagged:
+            lines += [" " * (w[0] + 2) + "FLAG " + shorten_output(f, 1, max(width - w[0] - 7, 30))[0] for f in flagged]
         if printed:
             lines.append(" " * (w[0] + 2) + "printed:")
             lines += [" " * (w[0] + 4) + "| " + p for p in shorten_output(printed, width=max(width - w[0] - 6, 30))]
     attempted = sum(r.attempted for r in results)
     correct = sum(r.passed for r in results)
+    lines += [f"NOTE {n}" for n in getattr(results, "notes", ())]
     lines.append(f"{attempted} of {len(results)} attempted, {correct} correct")
     return "\n".join(lines)

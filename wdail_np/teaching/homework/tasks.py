@@ -1,6 +1,7 @@
-"""The graded functions of every chapter: their cases and how their outputs are read.
+"""The graded functions of every chapter: their public cases and how their outputs are read.
 
-Every case is float64, built from a fixed seed; networks are tanh with random non-trivial
+Every public case is float64, built from a fixed seed (the hidden ones, drawn afresh for every
+run, are in ``hidden``); networks are tanh with random non-trivial
 weights *and* biases (``random_params``), so a missing f′ or f″ cannot hide behind zeros or ReLU.
 Gradient outputs are compared with central finite differences (``numerical_gradient``,
 ``numerical_vjp``), every output with the package's own implementation (``reference.REFERENCE``).
@@ -12,9 +13,10 @@ import numpy as np
 
 from . import mistakes as M
 from .engine import BadOutput, Case, Task
+from .hidden import HIDDEN
 from .wire import Opaque, Record
-from .reference import (MLP, GaussianPolicy, InputGradCache, activation_forward, clipped_surrogate, gaussian_log_prob, gradient_penalty,
-                        input_gradient, input_gradient_backward, linear_forward, numerical_gradient,
+from .reference import (MLP, GaussianPolicy, InputGradCache, activation_forward, clipped_surrogate, gaussian_log_prob,
+                        gradient_penalty, input_gradient, input_gradient_backward, linear_forward, numerical_gradient,
                         numerical_vjp, random_params, wgan_gp_loss)
 
 RAISE_ON_OVERFLOW = {"over": "raise", "divide": "raise", "invalid": "raise", "under": "ignore"}
@@ -347,6 +349,6 @@ TABLE = [
 ]
 """(chapter, name, equation, cases, how to read the output) of every graded function."""
 
-TASKS: dict[str, Task] = {name: Task(chapter, name, eq, cases, read, M.MISTAKES[name])
+TASKS: dict[str, Task] = {name: Task(chapter, name, eq, cases, read, M.MISTAKES[name], HIDDEN[name])
                           for chapter, name, eq, cases, read in TABLE}
 """Every graded function by name, in the chapters' order."""

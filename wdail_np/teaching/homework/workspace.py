@@ -26,6 +26,7 @@ import types
 from pathlib import Path
 from typing import Callable
 
+from . import flags
 from .engine import Result, grade_function
 from .reference import TRAINING_FUNCTIONS, StudentExit, TimeLimitExceeded, exit_raises, time_limit
 from .outside import watched_places
@@ -174,6 +175,13 @@ def grade(workspace: str = DEFAULT_WORKSPACE, chapter: str | None = None, log: C
             skipped[t.name] = Result(c, t.name, "skipped", diagnosis=f"no {path.name} (homework init adds it)")
     graded = grade_workspace(ws, files, timeout, seed, others, watch or watched_places([str(ws)])) if files \
         else Graded()
+    scanned = {}
+    for path, tasks in files:
+        seen = flags.scan(Path(path).read_text(encoding="utf-8", errors="replace"),
+                          (TEMPLATES / Path(path).name).read_text(encoding="utf-8"))
+        scanned.update({t.name: seen.get(t.name, []) + seen[""] for t in tasks})
+    graded = Graded([Result(**{**r.__dict__, "flags": tuple(dict.fromkeys((*scanned.get(r.name, ()), *r.flags)))})
+                     for r in graded], graded.notes)
     by_name = {**skipped, **{r.name: r for r in graded}}
     results = Graded([by_name[n] for n in TASKS if n in by_name], graded.notes)
     if log:
