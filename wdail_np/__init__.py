@@ -1,7 +1,17 @@
 """wdail_np: WDAIL (Zhang et al., DDCLS 2020), GAIL and BC in numpy, every gradient by hand."""
 import os as _os
+import sys as _sys
 
 __version__ = "0.1.0"
+
+# ``python -m wdail_np`` puts the current folder first on the path, so that a file there named
+# like a module (a student's numpy.py, in the workspace being graded) would be imported in place
+# of it. While ``-m`` locates the package sys.argv is ["-m"]: then the current folder is taken
+# off the path, unless the package is found there (a source checkout run from its root).
+if _sys.argv[:1] == ["-m"]:
+    _root = _os.path.dirname(_os.path.dirname(_os.path.abspath(__file__)))
+    _cwd = _os.getcwd()
+    _sys.path[:] = [p for p in _sys.path if _os.path.abspath(p or ".") != _cwd or _cwd == _root]
 
 # Our matrices are small (batch <= 2048, width <= 256). A multi-threaded BLAS that has to share
 # two cores with the simulator (or another run) stalls: we measured a PPO update 16x slower with

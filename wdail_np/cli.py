@@ -25,7 +25,8 @@ from .imitation.rewards import REWARD_INPUTS
 from .experiments.experts import expert_main
 from .io.files import write_json
 from .experiments.overrides import guarded
-from .teaching.homework.gradebook import grade_class
+from .teaching.homework.gradebook import grade_class, workspaces
+from .teaching.homework.gradescope import build_bundle
 from .teaching.homework.sandbox import DEFAULT_TIMEOUT
 from .teaching.homework.workspace import DEFAULT_WORKSPACE, grade, init as homework_init, load_workspace, \
     TRAINING_FUNCTIONS, check_timeout, workspace_files
@@ -76,15 +77,22 @@ def _train(args) -> int:
 
 
 def _homework(args) -> int:
+    if args.action == "gradescope":
+        print(build_bundle(args.out, points=args.points, timeout=args.timeout))
+        return 0
     homework_init(args.dir)
     return 0
 
 
 def _grade(args) -> int:
-    if len(args.dir) == 1 and args.csv is None and not glob.has_magic(args.dir[0]):
-        results = grade(args.dir[0], args.chapter, timeout=args.timeout)  # one workspace: its report card
+    seed = "random" if args.seed is None else args.seed
+    if len(args.dir) == 1 and args.csv is None and not glob.has_magic(args.dir[0]) and args.jobs == 1 \
+            and args.points is None and args.class_timeout is None:
+        workspaces(args.dir)  # a file or a missing folder: one line
+        results = grade(args.dir[0], args.chapter, timeout=args.timeout, seed=seed)  # one workspace: its card
     else:
-        book = grade_class(args.dir, args.chapter, args.csv, args.timeout, log=lambda s: print(s, flush=True))
+        book = grade_class(args.dir, args.chapter, args.csv, args.timeout, log=lambda s: print(s, flush=True),
+                           seed=seed, jobs=args.jobs, class_timeout=args.class_timeout, points=args.points)
         results = [r for rs in book.values() for r in rs]
     return 1 if any(r.status == "fail" for r in results) else 0
 
@@ -347,6 +355,14 @@ def _add_homework(sub) -> None:
     hi = hw_sub.add_parser("init", help="copy the stubs into DIR; a file that exists is never overwritten")
     hi.add_argument("--dir", default=DEFAULT_WORKSPACE, help=f"the workspace (default {DEFAULT_WORKSPACE})")
     hi.set_defaults(func=_homework)
+    hg = hw_sub.add_parser("gradescope", help="build a Gradescope autograder bundle (setup.sh, run_autograder, "
+                                              "the grader) for grades that count (GRADING.md)")
+    hg.add_argument("--out", required=True, metavar="ZIP", help="the bundle to write, e.g. autograder.zip")
+    hg.add_argument("--points", default=None, metavar="FILE", help="points per function (JSON; default: the "
+                                                                   "package's points.json)")
+    hg.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
+                    help=f"time limit of each function (default {DEFAULT_TIMEOUT:g})")
+    hg.set_defaults(func=_homework)
 
     gd = sub.add_parser("grade", help="grade the homework: finite differences, the reference, the classic mistakes")
     gd.add_argument("chapter", nargs="?", default=None, help="ch01, ch02, ch03, ch04, ch06 or ch09 (default: all)")
@@ -354,8 +370,15 @@ def _add_homework(sub) -> None:
                     help=f"the workspace (default {DEFAULT_WORKSPACE}); several, or a glob ('class/*'), grade a "
                          "class: a line per workspace")
     gd.add_argument("--csv", default=None, metavar="FILE",
-                    help="write the gradebook: a row per workspace and function (status, relative error, "
-                         "seconds, diagnosis)")
+                    help="write the gradebook: FILE a row per student (points, failing cases, flags), "
+                         "FILE_functions.csv a row per function, FILE_similar.csv the similar pairs")
+    gd.add_argument("--seed", default=None, metavar="N",
+                    help="seed of the hidden cases (default: a random one, printed; the same N draws the same cases)")
+    gd.add_argument("-j", "--jobs", type=int, default=1, metavar="N", help="workspaces graded at a time (default 1)")
+    gd.add_argument("--class-timeout", type=float, default=None, metavar="SECONDS",
+                    help="time limit of the whole class: the workspaces not started by then are not graded")
+    gd.add_argument("--points", default=None, metavar="FILE",
+                    help="points per function, a JSON file you can edit (default: the package's points.json)")
     gd.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT, metavar="SECONDS",
                     help=f"time limit of each function's grading and each file's import (default {DEFAULT_TIMEOUT:g})")
     gd.set_defaults(func=_grade)

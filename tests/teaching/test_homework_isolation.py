@@ -124,7 +124,7 @@ def test_no_student_code_stops_the_grader(tmp_path, capsys):
         time.sleep(0.05)
     assert not _running(sleeper), "the process the student's code started outlived the grading"
     # the functions after it are graded by a fresh child
-    assert r["tanh_backward"].passed and r["tanh_backward"].output == "tanh_backward was called\n"
+    assert r["tanh_backward"].passed and set(r["tanh_backward"].output.splitlines()) == {"tanh_backward was called"}
     assert r["mlp_backward"].status == "skipped"
     # None and NaN
     assert r["input_gradient"].status == "fail" and "got NoneType" in r["input_gradient"].diagnosis

@@ -112,6 +112,8 @@ class Result:
     mistakes: tuple = ()
     output: str = ""
     seconds: float | None = None
+    case: str = ""
+    """The label of the first case that failed (its shapes, and its seed if it is a hidden one)."""
     flags: tuple = ()
     """What the copy flags (``flags``) and the grading child's audit hook found in this function."""
 
@@ -306,7 +308,7 @@ def grade_outcomes(task: Task, calls: list, seed: int | None = None) -> Result:
     """The ``Result`` of ``task``'s function from its outcomes, (outcome, arguments changed)
     per case in ``task.prepare(seed)``'s order: here every check and diagnosis is made."""
     cases, refs, wrong = task.prepare(seed)
-    outs, errs, unmeasured, problems = [], [], False, []
+    outs, errs, unmeasured, problems, first, failing = [], [], False, [], "", []
     if len(calls) < len(cases) and not (calls and isinstance(calls[0][0], Raised)
                                         and calls[0][0].type == "NotImplementedError"):
         return Result(task.chapter, task.name, "fail", diagnosis=f"ran {len(calls)} of {len(cases)} cases")
@@ -317,6 +319,8 @@ def grade_outcomes(task: Task, calls: list, seed: int | None = None) -> Result:
             return Result(task.chapter, task.name, "skipped", diagnosis="not attempted yet" + why)
         outs.append(out)
         err, unmeasurable, probs = _compare(case, out, refs[i], changed)
+        first = first or (case.label if probs else "")
+        failing += [case.label] if probs else []
         problems += probs
         unmeasured |= unmeasurable
         errs += [] if err is None else [err]
@@ -334,4 +338,7 @@ def grade_outcomes(task: Task, calls: list, seed: int | None = None) -> Result:
         where = None if unmeasured else locate(task.signature, cases, outs, refs)
         moved = [p for p in problems if p.startswith("changes ")]
         diagnosis = "; ".join(([where] if where else [problems[0]]) + (moved[:1] if where and moved else []))
-    return Result(task.chapter, task.name, "fail", worst, diagnosis, detail, tuple(names))
+    if "(case " not in diagnosis:
+        diagnosis += (f"; wrong only in case {'; '.join(failing)}" if len(failing) < len(cases)
+                      else f"; first failing case: {first}")
+    return Result(task.chapter, task.name, "fail", worst, diagnosis, detail, tuple(names), case=first)

@@ -21,14 +21,14 @@ from wdail_np.checks.gradcheck import TOLERANCE, numerical_gradient, numerical_v
 from wdail_np.nn.layers import Activation, activation_backward, activation_forward, linear_backward, linear_forward
 from wdail_np.nn.mlp import MLP
 from wdail_np.rl.policy import GaussianPolicy
-from wdail_np.io.files import write_csv
+from wdail_np.io.files import write_csv, write_text_atomic
 from wdail_np.rl.ppo import clipped_surrogate
 from wdail_np.rl.rollout import gae
 
 __all__ = ["Activation", "REFERENCE", "TRAINING_FUNCTIONS", "MLP", "GaussianPolicy", "InputGradCache", "TOLERANCE", "activation_forward",
            "clipped_surrogate", "gaussian_log_prob", "linear_forward", "numerical_gradient", "numerical_vjp",
            "random_params", "rel_error", "rewards", "StudentExit", "TimeLimitExceeded", "exit_raises", "time_limit",
-           "write_csv"]
+           "write_csv", "write_text_atomic"]
 
 
 REFERENCE = {

@@ -50,7 +50,7 @@ OUTPUT_LIMIT = 2000
 COPY_LIMIT = 20 * 2 ** 20
 """Bytes of a workspace copied for its grading (files past this are left out)."""
 
-__all__ = ["DEFAULT_TIMEOUT", "OUTPUT_LIMIT", "Graded", "describe", "exec_file", "grade_workspace"]
+__all__ = ["DEFAULT_TIMEOUT", "OUTPUT_LIMIT", "Graded", "copy_files", "describe", "exec_file", "grade_workspace"]
 
 
 class Graded(list):
@@ -210,7 +210,7 @@ class _Child:
                 pass
 
 
-def _copy(folder: Path, into: Path) -> list[str]:
+def copy_files(folder: Path, into: Path) -> list[str]:
     """Copy the regular files of ``folder`` into ``into``; notes on what was left out."""
     notes, size = [], 0
     into.mkdir(parents=True)
@@ -285,7 +285,7 @@ def grade_workspace(folder, files: list, timeout: float = DEFAULT_TIMEOUT, seed=
     payload = _payload(tasks, seed)
     root = Path(tempfile.mkdtemp(prefix="wdail-grade-"))
     token = secrets.token_hex(12)
-    notes = _copy(folder, root / "workspace")
+    notes = copy_files(folder, root / "workspace")
     for d in ("home", "tmp"):
         (root / d).mkdir()
     before = Snapshot(*watch)

@@ -69,7 +69,13 @@ def init(workspace: str = DEFAULT_WORKSPACE, log: Callable | None = print) -> di
     ws = Path(workspace)
     if ws.exists() and not ws.is_dir():
         raise HomeworkError(f"homework folder {str(ws)!r} is a file, not a folder")
-    ws.mkdir(parents=True, exist_ok=True)
+    if not ws.exists() and any(p.is_symlink() for p in (ws, *ws.parents)):
+        raise HomeworkError(f"homework folder {str(ws)!r} goes through a link that leads nowhere (a loop of links, "
+                            "or one whose target is gone); name a real folder")
+    try:
+        ws.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise HomeworkError(f"homework folder {str(ws)!r} cannot be created: {e.strerror or e}") from None
     done = {"created": [], "kept": []}
     for stem in CHAPTERS.values():
         target = ws / f"{stem}.py"
@@ -152,14 +158,20 @@ def draw_seed(seed) -> int | None:
 
 
 def grade(workspace: str = DEFAULT_WORKSPACE, chapter: str | None = None, log: Callable | None = print,
-          names=None, timeout: float = DEFAULT_TIMEOUT, seed="random", others=(), watch=None) -> Graded:
+          names=None, timeout: float = DEFAULT_TIMEOUT, seed="random", others=(), watch=None,
+          source: str | None = None) -> Graded:
     """Grade the workspace's functions (of one chapter, or all) and print the report card.
     ``names`` restricts the grading to those functions; the workspace is graded by a fresh child
     interpreter of its own, with ``timeout`` seconds for each function (``sandbox``), on the
     public cases and on hidden ones drawn from ``seed`` ("random": a fresh seed, printed; None:
     the public cases alone). ``others``: the class's other workspaces; ``watch``: where writes
-    are looked for (default: this workspace, the package, site-packages and the home folder)."""
+    are looked for (default: this workspace, the package, site-packages and the home folder);
+    ``source``: where the files are read from (a copy of the workspace taken before a class was
+    graded, so that no classmate's code can change them), default the workspace itself."""
     ws = Path(workspace)
+    if ws.is_file():
+        raise HomeworkError(f"--dir {str(ws)!r} is a file, not a homework folder: --dir takes the folder that holds "
+                            "the chapter files")
     if not ws.is_dir():
         raise _missing_workspace(ws)
     check_timeout(timeout)
@@ -168,7 +180,7 @@ def grade(workspace: str = DEFAULT_WORKSPACE, chapter: str | None = None, log: C
     skipped, files = {}, []
     for c in chapters:
         tasks = [t for t in TASKS.values() if t.chapter == c and (names is None or t.name in names)]
-        path = chapter_file(str(ws), c)
+        path = chapter_file(str(source or ws), c)
         if tasks and path.is_file():
             files.append((str(path), tasks))
         for t in tasks if not path.is_file() else ():
