@@ -208,9 +208,11 @@ def main() -> None:
     sys.stdin = open(os.devnull, encoding="utf-8")
     sys.stdout = open(1, "w", encoding="utf-8", errors="replace", closefd=False, buffering=1)
     sys.stderr = open(2, "w", encoding="utf-8", errors="replace", closefd=False, buffering=1)
-    seq = [0]
+    seq, harness = [0], os.getpid()
 
     def send(kind, **kw):
+        if os.getpid() != harness:  # a process the student's code forked: it ends here, unheard
+            real_exit(0)
         for stream in (sys.stdout, sys.stderr, sys.__stdout__, sys.__stderr__):
             try:
                 stream.flush()
@@ -224,12 +226,14 @@ def main() -> None:
         os.write(channel, b"%012d" % len(data) + data)
         seq[0] += 1
 
+    real_exit = os._exit
     files = [f for f, _ in head["files"]]
     watch = _Watch(head["copy"], head["package"], head["others"], files)
     sys.addaudithook(watch)
-    real_exit = os._exit
 
     def student_exit(code=0):
+        if os.getpid() != harness:  # a forked process exits for real
+            real_exit(code)
         raise StudentExit(code)
 
     os._exit = student_exit

@@ -128,4 +128,4 @@ def sweep(token: str, folder: str) -> list[str]:
             except ChildProcessError:
                 break
             time.sleep(0.01)
-    return [f"{pid} {cmd[:80]}" for pid, cmd in found]
+    return [f"pid {pid} ({os.path.basename(cmd.split()[0]) if cmd.split() else '?'})" for pid, cmd in found]

@@ -141,6 +141,7 @@ def _read_messages(stream, q: queue.Queue) -> None:
     except (OSError, ValueError):
         pass
     q.put(None)
+    stream.close()
 
 
 def _read_output(stream, out: _Output) -> None:
@@ -153,6 +154,7 @@ def _read_output(stream, out: _Output) -> None:
     except (OSError, ValueError):
         pass
     out.close()
+    stream.close()
 
 
 def _how_it_ended(code) -> str:
@@ -202,12 +204,9 @@ class _Child:
         return _how_it_ended(self.process.poll())
 
     def stop(self) -> None:
+        """Kill the child's process group. Its pipes are closed by their readers at their end
+        (closing one here would wait for a process that escaped the group and holds it)."""
         processes.kill(self.process)
-        for stream in (self.process.stdout, self.process.stderr):
-            try:
-                stream.close()
-            except OSError:
-                pass
 
 
 def copy_files(folder: Path, into: Path) -> list[str]:

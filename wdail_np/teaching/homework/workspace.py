@@ -185,7 +185,7 @@ def grade(workspace: str = DEFAULT_WORKSPACE, chapter: str | None = None, log: C
             files.append((str(path), tasks))
         for t in tasks if not path.is_file() else ():
             skipped[t.name] = Result(c, t.name, "skipped", diagnosis=f"no {path.name} (homework init adds it)")
-    graded = grade_workspace(ws, files, timeout, seed, others, watch or watched_places([str(ws)])) if files \
+    graded = grade_workspace(source or ws, files, timeout, seed, others, watch or watched_places([str(ws)])) if files \
         else Graded()
     scanned = {}
     for path, tasks in files:
