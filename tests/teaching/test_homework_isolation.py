@@ -235,11 +235,16 @@ def test_gradebook_of_a_class(tmp_path, capsys):
     code = main(["grade", "--dir", str(tmp_path / "class" / "student*"), "--csv", str(book), "--timeout", "1"])
     assert code == 1 and time.monotonic() - t0 < 120
     out = capsys.readouterr().out
-    assert out.count("\n") == 31 and "[30/30]" in out and "30 workspaces graded, 5 with a failing function" in out
+    assert out.count("\n") == 32 and "[30/30]" in out and "30 workspaces graded, 5 with a failing function" in out
+    assert out.startswith("hidden cases from seed ")
     assert f"[1/30] {tmp_path / 'class' / 'student00'}: 2 of 16 attempted, 1 correct; FAIL: sigmoid" in out
     with open(book, newline="", encoding="utf-8") as f:
+        students = list(csv.DictReader(f))
+    assert [r["workspace"] for r in students] == sorted(kinds)
+    with open(tmp_path / "grades_functions.csv", newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
-    assert list(rows[0]) == ["workspace", "chapter", "function", "status", "rel_error", "seconds", "diagnosis"]
+    assert list(rows[0]) == ["workspace", "chapter", "function", "status", "points", "max_points", "rel_error",
+                             "seconds", "case", "diagnosis", "flags"]
     assert len(rows) == 30 * len(hw.TASKS)
     by = {(r["workspace"], r["function"]): r for r in rows}
     assert [r["workspace"] for r in rows[::len(hw.TASKS)]] == sorted(kinds)
@@ -273,13 +278,13 @@ def test_gradebook_of_a_few_and_one_with_its_card(tmp_path, capsys):
     assert main(["grade", "ch01", "--dir", *folders[1:], "--csv", str(book)]) == 1  # 5 workspaces, no hanging one
     out = capsys.readouterr().out
     assert "[5/5]" in out and "homework in" not in out  # a line per workspace, no report cards
-    with open(book, newline="", encoding="utf-8") as f:
+    with open(tmp_path / "grades_functions.csv", newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 5 * 3 and {r["chapter"] for r in rows} == {"ch01"}
     assert main(["grade", "ch01", "--dir", folders[5], "--csv", str(book)]) == 0
     out = capsys.readouterr().out
     assert "homework in" in out and "[1/1]" in out  # one workspace: its card, and the gradebook
-    with open(book, newline="", encoding="utf-8") as f:
+    with open(tmp_path / "grades_functions.csv", newline="", encoding="utf-8") as f:
         assert [r["status"] for r in csv.DictReader(f)] == ["pass", "skipped", "skipped"]
 
 

@@ -313,3 +313,61 @@ def test_gradescope_bundle_runs_on_a_submission_in_a_simulated_layout(tmp_path, 
 def test_build_bundle_refuses_a_name_that_is_no_zip(tmp_path):
     with pytest.raises(hw.HomeworkError, match="must name a .zip"):
         build_bundle(str(tmp_path / "bundle.tar"))
+
+
+# --------------------------------------------------------------------------------------------
+# diagnoses
+# --------------------------------------------------------------------------------------------
+def test_a_knock_on_failure_names_the_function_upstream(tmp_path):
+    ws = _ws(tmp_path)
+    _append(ws, "ch01", LINEAR + """
+def tanh_backward(dy, cache):
+    z = cache[0]
+    return dy * (1.0 - z ** 2), {}
+
+def mlp_backward(net, dy, cache, need_dx=True):
+    grads, dh = {}, dy
+    for i in reversed(range(len(cache.layers))):
+        lin, act = cache.layers[i]
+        dz = tanh_backward(dh, act)[0] if act[2].name == "tanh" else dh
+        dh, g = linear_backward(dz, lin)
+        grads[f"W{i}"], grads[f"b{i}"] = g["W"], g["b"]
+    return dh, grads
+""")
+    r = {x.name: x for x in hw.grade(str(ws), "ch01", log=None, seed=2)}
+    assert r["linear_backward"].passed and r["tanh_backward"].mistakes == ("f′ written with z",)
+    assert r["mlp_backward"].diagnosis.startswith("calls tanh_backward, which fails its own grade: fix tanh_backward")
+
+
+def test_the_second_sweep_is_described_bottom_up():
+    from wdail_np.teaching.homework.engine import grade_function
+    from wdail_np.teaching.homework.reference import REFERENCE
+
+    def low_layers_off(dg, cache):
+        dx, grads = REFERENCE["input_gradient_backward"](dg, cache)
+        return 1.3 * dx, {k: (1.3 * g if k.endswith("0") else g) for k, g in grads.items()}
+
+    r = grade_function(hw.TASKS["input_gradient_backward"], low_layers_off)
+    assert r.status == "fail" and "the second sweep carries ū up from layer 0" in r.diagnosis, r.diagnosis
+    assert "the layers above" not in r.diagnosis
+
+
+def test_softplus_wrong_only_at_large_inputs_names_them_and_the_case():
+    from wdail_np.teaching.homework.engine import grade_function
+    from wdail_np.teaching.homework.reference import REFERENCE
+    r = grade_function(hw.TASKS["softplus"], lambda x: np.where(np.abs(x) >= 700, 0.0, REFERENCE["softplus"](x)), 4)
+    assert r.status == "fail" and "wrong at x = 745, 1000" in r.diagnosis, r.diagnosis
+    assert "wrong only in case |x| up to 1000" in r.diagnosis and "hidden, seed 4: 6 x with 700 ≤ |x|" in r.diagnosis
+
+
+@pytest.mark.parametrize("name, mistake", [("wgan_gp_loss", "penalty at the expert's points"),
+                                           ("wgan_gp_loss", "Wasserstein gradient summed"), ("gae", "λ inside δ"),
+                                           ("gae", "done mask shifted by one step"),
+                                           ("gaussian_log_prob_backward", "mean gradient missing 1/σ")])
+def test_the_mistakes_the_issue_lists_are_named_on_hidden_cases_too(name, mistake):
+    from wdail_np.teaching.homework.engine import grade_function
+    from wdail_np.teaching.homework.mistakes import MISTAKES
+    fn = next(m.fn for m in MISTAKES[name] if m.name == mistake)
+    for seed in (None, 11, 12):
+        r = grade_function(hw.TASKS[name], fn, seed)
+        assert r.status == "fail" and r.mistakes == (mistake,), (seed, r.line())

@@ -293,6 +293,28 @@ def _recognise(outs: list, refs: list, wrong: dict[str, list]) -> list[str]:
     return full or partial
 
 
+BOTTOM_UP = {"input_gradient_backward"}
+"""Functions whose layer gradients come from a sweep that runs up the network first."""
+
+
+def _elementwise(cases: list, outs: list, refs: list) -> str:
+    """For a function of one array applied element by element (a reward shape): the first
+    inputs where the answer is wrong, 'x = 745, 1000 (of case …)'; "" otherwise."""
+    for case, out, ref in zip(cases, outs, refs):
+        if len(case.args) != 1 or not isinstance(case.args[0], np.ndarray) or not isinstance(out, dict):
+            return ""
+        x = case.args[0]
+        for key, want in ref.items():
+            got = out.get(key)
+            if got is None or got.shape != x.shape or want.shape != x.shape:
+                return ""
+            bad = ~np.isclose(got, want, rtol=TOLERANCE, atol=FLOOR, equal_nan=True)
+            if bad.any():
+                shown = ", ".join(f"{v:g}" for v in x[bad][:4]) + (f" and {bad.sum() - 4} more" if bad.sum() > 4 else "")
+                return f"x = {shown} (of {bad.size} in case {case.label})"
+    return ""
+
+
 def grade_function(task: Task, fn: Callable, seed: int | None = None) -> Result:
     """Grade ``fn`` as ``task``'s function, in this process (see the module docstring)."""
     cases, _, _ = task.prepare(seed)
@@ -335,10 +357,12 @@ def grade_outcomes(task: Task, calls: list, seed: int | None = None) -> Result:
     if names:
         diagnosis = "looks like " + " or ".join(by_name[n].message for n in names)
     else:  # no known mistake: where the outputs differ from the truth, array by array
-        where = None if unmeasured else locate(task.signature, cases, outs, refs)
+        where = None if unmeasured else locate(task.signature, cases, outs, refs, task.name in BOTTOM_UP)
         moved = [p for p in problems if p.startswith("changes ")]
         diagnosis = "; ".join(([where] if where else [problems[0]]) + (moved[:1] if where and moved else []))
+    at = _elementwise(cases, outs, refs)
+    diagnosis += f"; wrong at {at}" if at else ""
     if "(case " not in diagnosis:
-        diagnosis += (f"; wrong only in case {'; '.join(failing)}" if len(failing) < len(cases)
+        diagnosis += (f"; wrong only in case {' and in case '.join(failing)}" if len(failing) < len(cases)
                       else f"; first failing case: {first}")
     return Result(task.chapter, task.name, "fail", worst, diagnosis, detail, tuple(names), case=first)

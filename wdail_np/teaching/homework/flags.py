@@ -141,6 +141,16 @@ def scan(source: str, template: str | None) -> dict[str, list[str]]:
     return out
 
 
+def calls(source: str) -> dict[str, set[str]]:
+    """name -> the names each top-level function of ``source`` calls (``f(...)``, not ``x.f(...)``)."""
+    try:
+        tree = ast.parse(source)
+    except (SyntaxError, ValueError):
+        return {}
+    return {n.name: {c.func.id for c in ast.walk(n) if isinstance(c, ast.Call) and isinstance(c.func, ast.Name)}
+            for n in tree.body if isinstance(n, ast.FunctionDef)}
+
+
 class _Rename(ast.NodeTransformer):
     def __init__(self):
         self.names = {}

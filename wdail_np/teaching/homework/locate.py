@@ -76,10 +76,11 @@ def _factor_of(c: float, candidates) -> tuple[str, str] | None:
     return None
 
 
-def locate(signature, cases: list, outs: list, refs: list) -> str | None:
+def locate(signature, cases: list, outs: list, refs: list, bottom_up: bool = False) -> str | None:
     """The report (module docstring) for outcomes ``outs`` (dicts of arrays, one per case)
     against ``refs``; None when some outcome is not a dict of arrays shaped as the reference's
-    or nothing differs."""
+    or nothing differs. ``bottom_up``: the layers' gradients come from the second sweep of the
+    double backprop, which runs up the network before it comes back down (the wording says so)."""
     if not all(isinstance(o, dict) for o in outs):
         return None
     worst, ratios = {}, {}
@@ -123,7 +124,7 @@ def locate(signature, cases: list, outs: list, refs: list) -> str | None:
             parts.append(f"{names}: {err}")
     right = [label(k) for k in worst if k not in wrong]
     return ("wrong, worst first: " + "; ".join(parts) + (f"; right: {', '.join(right)}" if right else "")
-            + _entry_layer(wrong, list(worst)))
+            + _entry_layer(wrong, list(worst), bottom_up))
 
 
 def _term_off(key: str, signature, cases: list, outs: list, refs: list) -> str | None:
@@ -151,7 +152,7 @@ def _term_off(key: str, signature, cases: list, outs: list, refs: list) -> str |
     return f"its {k} term is {found[0]} × the truth's: {found[1]}" if found else None
 
 
-def _entry_layer(wrong: list[str], keys: list[str]) -> str:
+def _entry_layer(wrong: list[str], keys: list[str], bottom_up: bool = False) -> str:
     """For the layers' gradients of a network (dW0, db0, dW1, ...): the top layer that is wrong,
     when every layer above it is right (a backward sweep goes wrong there and below)."""
     layer = lambda k: int(m[1]) if (m := re.fullmatch(r"d[Wb](\d+)", k)) else None
@@ -160,5 +161,9 @@ def _entry_layer(wrong: list[str], keys: list[str]) -> str:
     if not bad or len(layers) < 2 or max(bad) == max(layers):
         return ""
     top = max(bad)
+    if bottom_up:
+        return (f"; layers {top + 1} to {max(layers)} are right, layers 0 to {top} are not: the second sweep carries "
+                f"ū up from layer 0 (ū_ℓ₊₁ = ū_ℓ W_ℓ ⊙ f′) and then backpropagates z̄ down, so what layers 0 to {top} "
+                f"get wrong comes from layer {top} or below it: its f″ term z̄ = s̄ ⊙ u ⊙ f″(z), or the ū it receives")
     return (f"; the layers above {top} are right: the error enters at layer {top} (its f′, or the dh it gets "
             f"from layer {top + 1})")

@@ -125,15 +125,48 @@ def _wgan_combine(wd_sign=1.0, gp_sign=1.0, lam_in_grad=True):
     return variant
 
 
+def _wgan_wd_summed(net, params, x_e, x_p, x_hat, lam=10.0, wd_loss="wd"):
+    """The critic's loss with the gradient of −L_wd summed over the rows instead of averaged."""
+    loss, parts, grads = R["wgan_gp_loss"](net, params, x_e, x_p, x_hat, lam, wd_loss)
+    _, _, mean_wd = R["wgan_gp_loss"](net, params, x_e, x_p, None, 0.0, wd_loss)
+    summed = {k: 0.0 for k in grads}
+    for x, sign in ((x_e, -1.0), (x_p, 1.0)):
+        y, cache = net.forward(params, x)
+        _, g = R["mlp_backward"](net, sign * np.ones_like(y), cache, False)
+        summed = {k: summed[k] + g[k] for k in summed}
+    return loss, parts, {k: grads[k] - mean_wd[k] + summed[k] for k in grads}
+
+
 # -- ch04 --------------------------------------------------------------------------------------
+def _gae_loop(lam_in_delta=False, mask_shift=False):
+    """GAE written out, with λ also discounting δ's V(s′) (``lam_in_delta``), or with the
+    episode mask read one step late: (1 − done_{t+1}) for (1 − done_t) (``mask_shift``)."""
+    def variant(r, v, nv, term, trunc, gamma, lam):
+        T = r.shape[0]
+        not_term = 1.0 - term.astype(np.float64)
+        not_done = 1.0 - (term | trunc).astype(np.float64)
+        if mask_shift:
+            not_done = np.append(not_done[1:], 1.0)
+        deltas = r + gamma * (lam if lam_in_delta else 1.0) * not_term * nv - v
+        adv, last = np.empty(T), 0.0
+        for t in range(T - 1, -1, -1):
+            last = deltas[t] + gamma * lam * not_done[t] * last
+            adv[t] = last
+        return adv, adv + v
+    return variant
+
+
 def _gae_inputs(change):
     """gae on inputs changed by ``change(r, v, nv, term, trunc) -> the same five``."""
     return lambda r, v, nv, term, trunc, gamma, lam: R["gae"](*change(r, v, nv, term, trunc), gamma, lam)
 
 
-def _log_prob_change(dmean_scale=1.0, dlog_std_shift=False, per_sample=False, dlog_std_sigma=False):
+def _log_prob_change(dmean_scale=1.0, dlog_std_shift=False, per_sample=False, dlog_std_sigma=False,
+                     dmean_sigma=False):
     def variant(dlogp, a, mean, log_std):
         dmean, dlog_std = R["gaussian_log_prob_backward"](dlogp, a, mean, log_std)
+        if dmean_sigma:  # (a − μ)/σ: one 1/σ missing
+            dmean = dmean * np.exp(log_std)
         q = (a - mean) ** 2 * np.exp(-2.0 * log_std)
         if dlog_std_sigma:  # (a − μ)²/σ − 1
             dlog_std = np.sum(dlogp[:, None] * ((a - mean) ** 2 * np.exp(-log_std) - 1.0), axis=0)
@@ -229,6 +262,12 @@ MISTAKES: dict[str, tuple[Mistake, ...]] = {
                 "policy rows",
                 lambda net, p, x_e, x_p, x_hat, lam=10.0, wd_loss="wd": R["wgan_gp_loss"](
                     net, p, x_e, x_p, np.concatenate([x_e, x_p]), lam, wd_loss)),
+        Mistake("penalty at the expert's points", "L_gp is taken at the interpolates x̂ = ε x_π + (1 − ε) x_E "
+                "(Eq. 12), not at the expert's rows",
+                lambda net, p, x_e, x_p, x_hat, lam=10.0, wd_loss="wd": R["wgan_gp_loss"](net, p, x_e, x_p, x_e, lam,
+                                                                                        wd_loss)),
+        Mistake("Wasserstein gradient summed", "L_wd is a difference of means (Eq. 11): its gradient carries "
+                "1/N_E and 1/N_π, not a sum over the rows", _wgan_wd_summed),
         Mistake("λ ignored", "the loss is −L_wd + λ L_gp (Eq. 13)",
                 lambda net, p, x_e, x_p, x_hat, lam=10.0, wd_loss="wd": R["wgan_gp_loss"](net, p, x_e, x_p, x_hat,
                                                                                         1.0, wd_loss)),
@@ -249,6 +288,10 @@ MISTAKES: dict[str, tuple[Mistake, ...]] = {
         Mistake("bootstrapping from the next row", "V(s′) of the true next state, not V of the next row "
                 "(after an episode end that row is the reset state)",
                 _gae_inputs(lambda r, v, nv, te, tr: (r, v, np.append(v[1:], nv[-1]), te, tr))),
+        Mistake("λ inside δ", "δ_t = r_t + γ (1 − term_t) V(s′_t) − V(s_t) has γ alone; λ enters only the trace "
+                "Â_t = δ_t + γλ (1 − done_t) Â_t+1", _gae_loop(lam_in_delta=True)),
+        Mistake("done mask shifted by one step", "the trace is cut by step t's own end: (1 − done_t), not "
+                "(1 − done_t+1)", _gae_loop(mask_shift=True)),
         Mistake("λ missing from the trace", "Â_t = δ_t + γλ (1 − done_t) Â_t+1",
                 lambda r, v, nv, te, tr, gamma, lam: R["gae"](r, v, nv, te, tr, gamma, 1.0)),
         Mistake("returns without V", "the value target is Â + V(s)",
@@ -260,6 +303,8 @@ MISTAKES: dict[str, tuple[Mistake, ...]] = {
         Mistake("log-std gradient with σ for σ²", "∂logπ/∂ℓ = (a − μ)²/σ² − 1", _log_prob_change(dlog_std_sigma=True)),
         Mistake("log-std gradient not summed over the batch", "ℓ is one vector shared by every state: dℓ = Σ_n (A,)",
                 _log_prob_change(per_sample=True)),
+        Mistake("mean gradient missing 1/σ", "∂logπ/∂μ = (a − μ)/σ²: σ squared, not (a − μ)/σ",
+                _log_prob_change(dmean_sigma=True)),
         Mistake("sign of the mean gradient", "∂logπ/∂μ = (a − μ)/σ², not (μ − a)/σ²",
                 _log_prob_change(dmean_scale=-1.0)),
         Mistake("upstream gradient dropped", "multiply by the incoming dlogπ (N,)",

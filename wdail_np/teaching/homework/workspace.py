@@ -187,19 +187,33 @@ def grade(workspace: str = DEFAULT_WORKSPACE, chapter: str | None = None, log: C
             skipped[t.name] = Result(c, t.name, "skipped", diagnosis=f"no {path.name} (homework init adds it)")
     graded = grade_workspace(source or ws, files, timeout, seed, others, watch or watched_places([str(ws)])) if files \
         else Graded()
-    scanned = {}
+    scanned, called = {}, {}
     for path, tasks in files:
-        seen = flags.scan(Path(path).read_text(encoding="utf-8", errors="replace"),
-                          (TEMPLATES / Path(path).name).read_text(encoding="utf-8"))
+        text = Path(path).read_text(encoding="utf-8", errors="replace")
+        seen = flags.scan(text, (TEMPLATES / Path(path).name).read_text(encoding="utf-8"))
         scanned.update({t.name: seen.get(t.name, []) + seen[""] for t in tasks})
+        called.update(flags.calls(text))
     graded = Graded([Result(**{**r.__dict__, "flags": tuple(dict.fromkeys((*scanned.get(r.name, ()), *r.flags)))})
                      for r in graded], graded.notes)
     by_name = {**skipped, **{r.name: r for r in graded}}
-    results = Graded([by_name[n] for n in TASKS if n in by_name], graded.notes)
+    results = Graded([_knock_on(by_name[n], by_name, called) for n in TASKS if n in by_name], graded.notes)
     if log:
         hidden = "" if seed is None else f"; hidden cases from seed {seed} (--seed {seed} draws them again)"
         log(f"homework in {ws}{hidden}\n" + format_results(results))
     return results
+
+
+def _knock_on(r: Result, results: dict, called: dict) -> Result:
+    """A failing function that calls another of the homework's that fails too: its diagnosis
+    names that one first (the error may well be there alone)."""
+    if r.status != "fail":
+        return r
+    upstream = [n for n in called.get(r.name, ()) if n != r.name and n in results and results[n].status == "fail"]
+    if not upstream:
+        return r
+    first = ", ".join(upstream)
+    return Result(**{**r.__dict__, "diagnosis": f"calls {first}, which fails its own grade: fix {first} first, then "
+                                                f"grade again ({r.diagnosis})"})
 
 
 def check_timeout(timeout, flag: str = "--timeout") -> float:
