@@ -16,7 +16,7 @@ exchange, and it goes from the grader to the child). Then the child
 
 Before each message it writes a marker (with the nonce) to the output pipe, so that the parent
 knows which function printed what. ``os._exit`` raises instead of exiting, so that its line is
-known. This module imports only the standard library, numpy and ``wire``.
+known. This module imports only the standard library, numpy, the package's activations and ``wire``.
 """
 from __future__ import annotations
 
@@ -29,6 +29,10 @@ import sys
 import time
 import types
 import warnings
+
+import numpy as np
+
+from wdail_np.nn.layers import ACTIVATIONS
 
 from .wire import arrays, encode
 
@@ -172,7 +176,6 @@ def _call(fn, case, watch: _Watch, path: str) -> dict:
     not an Exception (an exit, Ctrl-C) propagates."""
     args, kwargs, errstate = case
     args, kwargs = copy.deepcopy(args), copy.deepcopy(kwargs)
-    import numpy as np
     watch.armed = True
     try:
         with warnings.catch_warnings(), np.errstate(**(errstate or {"all": "ignore"})):
@@ -194,7 +197,6 @@ class _Unpickler(pickle.Unpickler):
     """The cases' arguments as the parent pickled them, activations by name (``sandbox._Pickler``)."""
 
     def persistent_load(self, pid):
-        from wdail_np.nn.layers import ACTIVATIONS
         return ACTIVATIONS[pid[1]]
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .engine import Case
+from .inputs import RAISE_ON_OVERFLOW, penalty_value, stream
 from .reference import (MLP, GaussianPolicy, activation_forward, clipped_surrogate, gaussian_log_prob,
                         gradient_penalty, input_gradient, linear_forward, numerical_gradient, numerical_vjp,
                         random_params, wgan_gp_loss)
@@ -96,7 +97,6 @@ def _input_gradient(seed):
 
 
 def _second_sweep(seed):
-    from .tasks import penalty_value
     cases = []
     for k, depth in enumerate((3, 4)):
         net, params, x, _, sizes, n = _critic("input_gradient_backward", seed, k, depth)
@@ -140,7 +140,6 @@ def _wgan(seed):
 
 
 def _gae(seed):
-    from .tasks import _stream
     cases = []
     for k in range(2):
         rng = _rng("gae", seed, k)
@@ -149,7 +148,7 @@ def _gae(seed):
         gamma, lam = float(rng.choice([0.9, 0.99])), float(rng.choice([0.8, 0.95]))
         words = ", ".join(f"{how} at {t}" for t, how in sorted(ends.items()))
         cases.append(Case(_label(seed, f"T = {T}: {words}; γ = {gamma:g}, λ = {lam:g}"),
-                          (*_stream(rng, T, ends), gamma, lam)))
+                          (*stream(rng, T, ends), gamma, lam)))
     return cases
 
 
@@ -191,7 +190,6 @@ def _bc(seed):
 
 def _shape(name):
     def build(seed):
-        from .tasks import RAISE_ON_OVERFLOW
         rng = _rng(name, seed, 0)
         moderate = rng.uniform(-40.0, 40.0, _batch(rng) + 20)
         extreme = rng.uniform(700.0, 1000.0, 6) * np.array([-1, 1, -1, 1, -1, 1])

@@ -16,6 +16,7 @@ the token in their environment or their working folder inside the workspace's co
 """
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import signal
@@ -35,11 +36,9 @@ KEPT_VARIABLES = ("PATH", "SYSTEMROOT", "WINDIR", "COMSPEC", "LANG", "LC_ALL", "
 
 def _import_paths() -> list[str]:
     paths = [str(Path(wdail_np.__file__).resolve().parent.parent), str(Path(np.__file__).resolve().parent.parent)]
-    try:
-        import threadpoolctl
-        paths.append(str(Path(threadpoolctl.__file__).resolve().parent))
-    except ImportError:
-        pass
+    spec = importlib.util.find_spec("threadpoolctl")  # optional: where it is, without importing it
+    if spec is not None and spec.origin:
+        paths.append(str(Path(spec.origin).resolve().parent))
     return list(dict.fromkeys(paths))
 
 

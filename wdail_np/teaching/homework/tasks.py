@@ -14,13 +14,11 @@ import numpy as np
 from . import mistakes as M
 from .engine import BadOutput, Case, Task
 from .hidden import HIDDEN
+from .inputs import RAISE_ON_OVERFLOW, penalty_value, stream
 from .wire import Opaque, Record
 from .reference import (MLP, GaussianPolicy, InputGradCache, activation_forward, clipped_surrogate, gaussian_log_prob,
                         gradient_penalty, input_gradient, input_gradient_backward, linear_forward, numerical_gradient,
                         numerical_vjp, random_params, wgan_gp_loss)
-
-RAISE_ON_OVERFLOW = {"over": "raise", "divide": "raise", "invalid": "raise", "under": "ignore"}
-
 
 def _rng(name: str, k: int = 0) -> np.random.Generator:
     return np.random.default_rng([14, sum(map(ord, name)), k])
@@ -142,11 +140,6 @@ def _critic_problem(name, k, sizes, n):
     return net, random_params(net, rng), rng.standard_normal((n, sizes[0])), rng
 
 
-def penalty_value(net, params, x, lam=10.0) -> float:
-    """λ L_gp at x as a plain function of the parameters (what finite differences perturb)."""
-    return gradient_penalty(input_gradient(net, params, x)[0], lam)[0]
-
-
 def _input_gradient_cases():
     cases = []
     for k, (sizes, n) in enumerate(zip(CRITIC_SIZES, (7, 5))):
@@ -240,22 +233,10 @@ def _read_wgan(out, args):
 
 
 # -- ch04: PPO ----------------------------------------------------------------------------------
-def _stream(rng, T, ends):
-    """A stream of T steps whose episodes end at ``ends`` {t: "terminated" | "truncated"}."""
-    terminated, truncated = np.zeros(T, dtype=bool), np.zeros(T, dtype=bool)
-    for t, how in ends.items():
-        (terminated if how == "terminated" else truncated)[t] = True
-    values = rng.standard_normal(T)
-    next_values = np.append(values[1:], rng.standard_normal())
-    done = terminated | truncated
-    next_values[done] = rng.standard_normal(done.sum())  # V of the true final state, not of the reset
-    return rng.standard_normal(T), values, next_values, terminated, truncated
-
-
 def _gae_cases():
     rng = _rng("gae")
-    a = _stream(rng, 40, {9: "terminated", 24: "truncated", 33: "terminated"})
-    b = _stream(rng, 12, {5: "truncated", 11: "terminated"})
+    a = stream(rng, 40, {9: "terminated", 24: "truncated", 33: "terminated"})
+    b = stream(rng, 12, {5: "truncated", 11: "terminated"})
     return [Case("T = 40: terminated at 9 and 33, truncated at 24, the stream ends at 39", (*a, 0.99, 0.95)),
             Case("T = 12: truncated at 5, the stream ends terminated", (*b, 0.99, 0.95))]
 
