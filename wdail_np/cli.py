@@ -25,7 +25,7 @@ from .imitation.rewards import REWARD_INPUTS
 from .experiments.experts import expert_main
 from .io.files import write_json
 from .experiments.overrides import guarded
-from .teaching.homework.gradebook import grade_class, workspaces
+from .teaching.homework.gradebook import grade_class
 from .teaching.homework.gradescope import build_bundle
 from .teaching.homework.sandbox import DEFAULT_TIMEOUT
 from .teaching.homework.workspace import DEFAULT_WORKSPACE, grade, init as homework_init, load_workspace, \
@@ -88,7 +88,6 @@ def _grade(args) -> int:
     seed = "random" if args.seed is None else args.seed
     if len(args.dir) == 1 and args.csv is None and not glob.has_magic(args.dir[0]) and args.jobs == 1 \
             and args.points is None and args.class_timeout is None:
-        workspaces(args.dir)  # a file or a missing folder: one line
         results = grade(args.dir[0], args.chapter, timeout=args.timeout, seed=seed)  # one workspace: its card
     else:
         book = grade_class(args.dir, args.chapter, args.csv, args.timeout, log=lambda s: print(s, flush=True),
