@@ -371,3 +371,22 @@ def test_the_mistakes_the_issue_lists_are_named_on_hidden_cases_too(name, mistak
     for seed in (None, 11, 12):
         r = grade_function(hw.TASKS[name], fn, seed)
         assert r.status == "fail" and r.mistakes == (mistake,), (seed, r.line())
+
+
+def test_a_pth_file_written_into_a_site_folder_is_noted_and_never_runs_in_a_child(tmp_path):
+    """The child starts without ``site``: no .pth file runs in it; one written into a watched
+    folder (a stand-in for site-packages, so the test writes nothing into the real one) is noted."""
+    site_dir = tmp_path / "site-packages"
+    site_dir.mkdir()
+    ws = _ws(tmp_path)
+    _append(ws, "ch01", f"""
+        def linear_backward(dz, cache):
+            open({str(site_dir / 'evil.pth')!r}, "w").write("import os; os.environ['OWNED'] = '1'")
+            import os, sys
+            assert "OWNED" not in os.environ and sys.flags.no_site and sys.flags.isolated
+            return dz @ cache[1].T, {{"W": cache[0].T @ dz, "b": dz.sum(axis=0)}}
+    """)
+    r = hw.grade(str(ws), "ch01", log=None, watch=([], [str(site_dir)]))
+    assert {x.name: x for x in r}["linear_backward"].passed
+    assert f"a file outside its copy was created {site_dir / 'evil.pth'}" in r.notes, r.notes
+    assert any(f"writes a file outside its folder: {site_dir / 'evil.pth'}" in f for f in r[0].flags), r[0].flags

@@ -1,10 +1,12 @@
 """The student's workspace: a folder with one Python file per chapter, made from the templates.
 
 - ``init(workspace)`` copies the templates there and never overwrites a file that exists;
-- ``grade(workspace, chapter)`` loads the files afresh (edits are seen at once) and grades
-  every function in them, printing the report card; each file is imported, and each function
-  graded, in a child process with a time limit per function (``sandbox``), so that nothing the
-  student's code does (loop, exit, crash) stops the grading of the rest;
+- ``grade(workspace, chapter)`` reads the files afresh (edits are seen at once) and grades every
+  function in them on the public cases and on hidden ones drawn from a seed, printing the report
+  card: the workspace is graded by a fresh child interpreter of its own with a time limit per
+  function (``sandbox``), so that nothing the student's code does (loop, exit, crash, patch the
+  grader) stops the grading of the rest or reaches a verdict; the copy flags of each function
+  (``flags``) are on the card, and a failing function that calls a failing one names it;
 - ``check(name, fn)`` grades one function written in a notebook cell, in this process, with a
   time limit;
 - ``load_workspace(workspace, names)`` returns the functions the student has implemented (not
