@@ -390,3 +390,23 @@ def test_a_pth_file_written_into_a_site_folder_is_noted_and_never_runs_in_a_chil
     assert {x.name: x for x in r}["linear_backward"].passed
     assert f"a file outside its copy was created {site_dir / 'evil.pth'}" in r.notes, r.notes
     assert any(f"writes a file outside its folder: {site_dir / 'evil.pth'}" in f for f in r[0].flags), r[0].flags
+
+
+HONEST = Path(__file__).resolve().parents[1] / "data" / "honest_homework"
+
+
+def test_an_honest_class_is_graded_right_with_no_flag_and_quickly(tmp_path, capsys):
+    """Four copies of an honest workspace (no import of the package's implementations): every
+    function passes, no flag, no note; the copies are, of course, each other's similar pairs."""
+    root = tmp_path / "class"
+    for i in range(4):
+        shutil.copytree(HONEST, root / f"s{i}")
+    book = tmp_path / "grades.csv"
+    t0 = time.monotonic()
+    assert main(["grade", "--dir", str(root / "*"), "--csv", str(book), "-j", "2"]) == 0
+    elapsed = time.monotonic() - t0
+    out = capsys.readouterr().out
+    assert "64 of 64 functions correct" in out and elapsed < 60, (elapsed, out[-300:])
+    with open(book, newline="", encoding="utf-8") as f:
+        students = list(csv.DictReader(f))
+    assert [(s["points"], s["max_points"], s["flags"]) for s in students] == [("101", "101", "")] * 4

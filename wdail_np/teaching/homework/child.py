@@ -9,7 +9,8 @@ exchange, and it goes from the grader to the child). Then the child
 1. keeps its stdout as the channel of messages and sends what the student's code prints
    (file descriptors 1 and 2) to the parent's second pipe; stdin becomes empty;
 2. installs an audit hook noting writes outside the copy, reads of the package's or other
-   workspaces' files, exec/eval/compile and call-stack inspection (reported as flags);
+   workspaces' files (imports aside: the static scan judges those), exec/eval/compile and
+   call-stack inspection (reported as flags);
 3. executes each file as a fresh module and calls each function on copies of every case's
    arguments, sending for each case the value returned (or the exception raised) and the
    arguments' arrays after the call.
@@ -122,7 +123,8 @@ class _Watch:
             return
         self.busy = True
         try:
-            if event == "open" and isinstance(args[0], (str, bytes, os.PathLike)):
+            importing = sys._getframe(1).f_code.co_filename.startswith("<frozen importlib")
+            if event == "open" and isinstance(args[0], (str, bytes, os.PathLike)) and not importing:
                 path = os.path.realpath(os.fsdecode(args[0]))
                 mode, flags = args[1], args[2] if len(args) > 2 else 0
                 writes = (isinstance(mode, str) and any(c in mode for c in "wax+")) or (

@@ -38,6 +38,8 @@ STUDENT_COLUMNS = ("workspace", "points", "max_points", "passed", "failed", "ski
 FUNCTION_COLUMNS = ("workspace", "chapter", "function", "status", "points", "max_points", "rel_error", "seconds",
                     "case", "diagnosis", "flags")
 SIMILAR_COLUMNS = ("function", "workspace_a", "workspace_b", "alike")
+SHOWN_PAIRS = 20
+"""Similar pairs printed (all of them are in the CSV)."""
 
 
 def workspaces(dirs: list[str]) -> list[str]:
@@ -207,8 +209,11 @@ def grade_class(dirs: list[str], chapter: str | None = None, csv: str | None = N
         else:
             write_text_atomic(companion(csv, "similar"), ",".join(SIMILAR_COLUMNS) + "\n")
     if log:
-        for name, a, b, alike in pairs:
+        for name, a, b, alike in pairs[:SHOWN_PAIRS]:
             log(f"similar: {name} in {a} and {b} ({alike:.0%} alike after renaming)")
+        if len(pairs) > SHOWN_PAIRS:
+            log(f"similar: ... and {len(pairs) - SHOWN_PAIRS} more pairs" + (f" ({companion(csv, 'similar')})" if csv
+                                                                             else ""))
         all_results = [r for rs in book.values() for r in rs]
         failing = sum(any(r.status == "fail" for r in rs) for rs in book.values())
         log(f"{len(folders)} workspaces graded, {failing} with a failing function; "
