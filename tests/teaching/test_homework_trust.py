@@ -410,3 +410,26 @@ def test_an_honest_class_is_graded_right_with_no_flag_and_quickly(tmp_path, caps
     with open(book, newline="", encoding="utf-8") as f:
         students = list(csv.DictReader(f))
     assert [(s["points"], s["max_points"], s["flags"]) for s in students] == [("101", "101", "")] * 4
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or not hasattr(os, "fork"), reason="Linux: the subreaper")
+def test_a_daemon_that_clears_its_environment_and_leaves_the_folder_is_still_killed(tmp_path):
+    ws = _ws(tmp_path)
+    pids = tmp_path / "pids"
+    _append(ws, "ch01", f"""
+        import os
+
+        def linear_backward(dz, cache):
+            if os.fork() == 0:
+                os.setsid()
+                if os.fork() == 0:
+                    os.chdir("/")
+                    open({str(pids)!r}, "a").write(str(os.getpid()) + " ")
+                    os.execve("/bin/sleep", ["sleep", "60"], {{}})
+                os._exit(0)
+            return dz @ cache[1].T, {{"W": cache[0].T @ dz, "b": dz.sum(axis=0)}}
+    """)
+    r = hw.grade(str(ws), "ch01", log=None, timeout=5)
+    assert r[0].passed and any("left a process running after its grading (killed)" in n for n in r.notes), r.notes
+    time.sleep(0.3)
+    assert not any(_running(int(p)) for p in pids.read_text().split())

@@ -91,8 +91,10 @@ class _Watch:
 
     WRITE_FLAGS = os.O_WRONLY | os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_TRUNC
 
-    def __init__(self, copy_root: str, package: str, others: list[str], files: list[str]):
+    def __init__(self, copy_root: str, package: str, others: list[str], files: list[str], graders: str = ""):
         self.copy_root, self.package = os.path.realpath(copy_root), os.path.realpath(package)
+        self.own = os.path.dirname(self.copy_root) + os.sep  # its copy, home and temp folder
+        self.graders = graders  # where every workspace's temporary copy lives (a prefix)
         self.others = [os.path.realpath(o) for o in others]
         self.files = set(files)
         self.notes, self.armed, self.busy = [], False, False
@@ -134,7 +136,8 @@ class _Watch:
                     self.note(f"writes a file outside its folder: {path}")
                 elif path.startswith(self.package + os.sep) and path.endswith(".py"):
                     self.note(f"reads the package's files: {os.path.relpath(path, os.path.dirname(self.package))}")
-                elif any(path.startswith(o + os.sep) for o in self.others):
+                elif any(path.startswith(o + os.sep) for o in self.others) or (
+                        self.graders and path.startswith(self.graders) and not path.startswith(self.own)):
                     self.note(f"reads another workspace's files: {path}")
             elif event in ("exec", "compile") and self._from_student(1):
                 self.note("runs code built at run time (exec, eval or compile)")
@@ -232,7 +235,7 @@ def main() -> None:
 
     real_exit = os._exit
     files = [f for f, _ in head["files"]]
-    watch = _Watch(head["copy"], head["package"], head["others"], files)
+    watch = _Watch(head["copy"], head["package"], head["others"], files, head.get("graders", ""))
     sys.addaudithook(watch)
 
     def student_exit(code=0):

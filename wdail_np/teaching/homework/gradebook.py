@@ -109,14 +109,20 @@ def _all_flags(results) -> list[str]:
     return out + [f"workspace: {n}" for n in getattr(results, "notes", [])]
 
 
+def _cell(text: str) -> str:
+    """A cell a spreadsheet shows as text: what a student's code wrote never runs as a formula."""
+    text = " ".join(str(text).split())
+    return "'" + text if text[:1] in ("=", "+", "-", "@") else text
+
+
 def rows(workspace: str, results: list[Result], points: dict | None = None) -> list[dict]:
     """The per-function rows of one workspace."""
     points = points or {n: 1.0 for n in TASKS}
     return [{"workspace": workspace, "chapter": r.chapter, "function": r.name, "status": r.status,
              "points": f"{points[r.name] if r.passed else 0.0:g}", "max_points": f"{points[r.name]:g}",
              "rel_error": "" if r.rel_error is None else f"{r.rel_error:.3e}",
-             "seconds": "" if r.seconds is None else f"{r.seconds:.3f}", "case": r.case,
-             "diagnosis": " ".join(r.diagnosis.split()), "flags": " | ".join(r.flags)} for r in results]
+             "seconds": "" if r.seconds is None else f"{r.seconds:.3f}", "case": _cell(r.case),
+             "diagnosis": _cell(r.diagnosis), "flags": _cell(" | ".join(r.flags))} for r in results]
 
 
 def student_row(workspace: str, results: list[Result], points: dict, seconds: float) -> dict:
@@ -124,7 +130,8 @@ def student_row(workspace: str, results: list[Result], points: dict, seconds: fl
     return {"workspace": workspace, "points": f"{sum(points[r.name] for r in results if r.passed):g}",
             "max_points": f"{sum(points[r.name] for r in results):g}", "passed": sum(r.passed for r in results),
             "failed": sum(r.status == "fail" for r in results), "skipped": sum(r.status == "skipped" for r in results),
-            "failing": "; ".join(failing), "flags": " | ".join(_all_flags(results)), "seconds": f"{seconds:.1f}"}
+            "failing": _cell("; ".join(failing)), "flags": _cell(" | ".join(_all_flags(results))),
+            "seconds": f"{seconds:.1f}"}
 
 
 def _check_csv(csv: str, folders: list[str]) -> None:

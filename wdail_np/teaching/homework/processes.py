@@ -12,10 +12,14 @@ environment.
 ``kill`` ends the child's process group (``os.killpg`` where there is one; ``taskkill /T`` on
 Windows) and ``sweep`` looks for processes that escaped it (a double fork, a new session) by
 the token in their environment or their working folder inside the workspace's copy
-(``/proc`` on Linux, ``ps`` elsewhere), kills them and says which.
+(``/proc`` on Linux, ``ps`` elsewhere), kills them and says which. On Linux the grading process
+is also made the reaper of its descendants' orphans (``PR_SET_CHILD_SUBREAPER``), so that a
+daemon that cleared its environment and left the folder is still found: a process whose parent
+is the grader, started after the workspace's child, and no grading child itself.
 """
 from __future__ import annotations
 
+import ctypes
 import importlib.util
 import json
 import os
@@ -30,6 +34,9 @@ import numpy as np
 import wdail_np
 
 TOKEN_VARIABLE = "WDAIL_GRADE_TOKEN"
+LIVE: set[int] = set()
+"""The grading children running now (a sweep never takes one for a survivor)."""
+_REAPER = []
 KEPT_VARIABLES = ("PATH", "SYSTEMROOT", "WINDIR", "COMSPEC", "LANG", "LC_ALL", "TZ")
 """The parent's environment variables a child gets (the rest are dropped)."""
 
@@ -48,8 +55,20 @@ def boot_code() -> str:
             "from wdail_np.teaching.homework.child import main; main()")
 
 
+def _become_reaper() -> None:
+    """Once, on Linux: orphans of this process's descendants are re-parented to it."""
+    if _REAPER or not sys.platform.startswith("linux"):
+        return
+    _REAPER.append(True)
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(36, 1, 0, 0, 0)  # PR_SET_CHILD_SUBREAPER
+    except (OSError, AttributeError):
+        pass
+
+
 def start(cwd: Path, home: Path, tmp: Path, token: str) -> subprocess.Popen:
     """The child process, in ``cwd`` with ``home`` as its home and ``tmp`` as its temporary folder."""
+    _become_reaper()
     env = {k: os.environ[k] for k in KEPT_VARIABLES if k in os.environ}
     env.update({"HOME": str(home), "USERPROFILE": str(home), "TMPDIR": str(tmp), "TEMP": str(tmp), "TMP": str(tmp),
                 TOKEN_VARIABLE: token, "WDAIL_BLAS_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
@@ -58,8 +77,10 @@ def start(cwd: Path, home: Path, tmp: Path, token: str) -> subprocess.Popen:
         own = {"start_new_session": True}
     else:
         own = {"creationflags": getattr(subprocess, "CREATE_NEW_PROCESS_GROUP", 0)}
-    return subprocess.Popen([sys.executable, "-I", "-S", "-B", "-c", boot_code()], stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=str(cwd), env=env, **own)
+    p = subprocess.Popen([sys.executable, "-I", "-S", "-B", "-c", boot_code()], stdin=subprocess.PIPE,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=str(cwd), env=env, **own)
+    LIVE.add(p.pid)
+    return p
 
 
 def kill(p: subprocess.Popen) -> None:
@@ -79,21 +100,52 @@ def kill(p: subprocess.Popen) -> None:
         p.wait(10.0)
     except subprocess.TimeoutExpired:
         pass
+    LIVE.discard(p.pid)
 
 
-def _proc_candidates(token: bytes, folder: str):
+def _proc_candidates(token: bytes, folder: str, since: float):
+    me = os.getpid()
     for entry in os.scandir("/proc"):
-        if not entry.name.isdigit() or int(entry.name) == os.getpid():
+        if not entry.name.isdigit() or int(entry.name) == me or int(entry.name) in LIVE:
             continue
         try:
+            with open(f"/proc/{entry.name}/stat", "rb") as f:
+                stat = f.read().rsplit(b")", 1)[1].split()
+            if stat[0] in (b"Z", b"X"):
+                continue  # dead already (an orphan of ours is reaped below)
+            orphan = int(stat[1]) == me and int(stat[19]) >= since and int(stat[2]) != os.getpgrp()
             with open(f"/proc/{entry.name}/environ", "rb") as f:
                 marked = token in f.read()
             inside = os.path.realpath(f"/proc/{entry.name}/cwd").startswith(folder)
-            if marked or inside:
+            if marked or inside or orphan:
                 with open(f"/proc/{entry.name}/cmdline", "rb") as f:
                     yield int(entry.name), f.read().replace(b"\0", b" ").decode(errors="replace").strip()
         except OSError:
             continue
+
+
+def _reap_orphans(since: float) -> None:
+    """Reap the dead orphans re-parented to this process (``_become_reaper``) since ``since``:
+    those outside this process's own group (a process it started itself is in it, unless it
+    started it in a session of its own, as it starts the grading children: those are ``LIVE``)."""
+    if not _REAPER or not os.path.isdir("/proc"):
+        return
+    for entry in os.scandir("/proc"):
+        if not entry.name.isdigit() or int(entry.name) in LIVE:
+            continue
+        try:
+            with open(f"/proc/{entry.name}/stat", "rb") as f:
+                stat = f.read().rsplit(b")", 1)[1].split()
+            if (stat[0] == b"Z" and int(stat[1]) == os.getpid() and int(stat[19]) >= since
+                    and int(stat[2]) != os.getpgrp() and int(entry.name) not in _popen_pids()):
+                os.waitpid(int(entry.name), os.WNOHANG)
+        except (OSError, IndexError, ValueError, ChildProcessError):
+            continue
+
+
+def _popen_pids() -> set[int]:
+    """Children this process started with subprocess and will wait for itself."""
+    return {p.pid for p in getattr(subprocess, "_active", None) or []}
 
 
 def _ps_candidates(token: str):
@@ -107,17 +159,28 @@ def _ps_candidates(token: str):
             yield int(pid), rest.split(f" {TOKEN_VARIABLE}=")[0].split(" ")[0]
 
 
-def sweep(token: str, folder: str) -> list[str]:
-    """Kill the processes left behind by one workspace's grading; '<pid> <command>' of each."""
+def started_at(pid: int) -> float:
+    """When ``pid`` started, in clock ticks since boot (Linux; 0 elsewhere): what ``sweep`` compares."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as f:
+            return float(f.read().rsplit(b")", 1)[1].split()[19])
+    except (OSError, IndexError, ValueError):
+        return 0.0
+
+
+def sweep(token: str, folder: str, since: float = float("inf")) -> list[str]:
+    """Kill the processes left behind by one workspace's grading (whose first child started at
+    ``since``, ``started_at``); 'pid N (command)' of each."""
     if os.name == "nt":
         return []  # taskkill /T has ended the tree; Windows has no fork to escape it with
-    found = list(_proc_candidates(token.encode(), os.path.realpath(folder)) if os.path.isdir("/proc")
+    found = list(_proc_candidates(token.encode(), os.path.realpath(folder), since) if os.path.isdir("/proc")
                  else _ps_candidates(token))
     for pid, _ in found:
         try:
             os.kill(pid, signal.SIGKILL)
         except OSError:
             pass
+    _reap_orphans(since)
     deadline = time.monotonic() + 2.0
     for pid, _ in found:  # reap the ones that are ours (a child of this process)
         while time.monotonic() < deadline:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import pickle
 import queue
 import secrets
@@ -176,7 +177,8 @@ class _Child:
         self.process = processes.start(root / "workspace", root / "home", root / "tmp", token)
         self.output, self.messages = _Output(nonce), queue.Queue()
         head = {"nonce": nonce, "files": files, "copy": str(root / "workspace"), "others": others,
-                "package": str(Path(processes.wdail_np.__file__).resolve().parent), "pickle_bytes": len(payload)}
+                "package": str(Path(processes.wdail_np.__file__).resolve().parent), "pickle_bytes": len(payload),
+                "graders": os.path.join(os.path.realpath(tempfile.gettempdir()), "wdail-")}
         threading.Thread(target=_read_messages, args=(self.process.stdout, self.messages), daemon=True).start()
         threading.Thread(target=_read_output, args=(self.process.stderr, self.output), daemon=True).start()
         try:
@@ -289,16 +291,17 @@ def grade_workspace(folder, files: list, timeout: float = DEFAULT_TIMEOUT, seed=
         (root / d).mkdir()
     before = Snapshot(*watch)
     todo = [(str(root / "workspace" / Path(p).name), [t.name for t in ts]) for p, ts in files]
-    results, flags, limit = {}, {}, f"{timeout:g} s"
+    results, flags, limit, since = {}, {}, f"{timeout:g} s", None
     try:
         while todo:
             child = _Child(root, todo, payload, [str(o) for o in others], token)
+            since = processes.started_at(child.process.pid) if since is None else since
             try:
                 _run(child, todo, by_name, results, flags, timeout, limit, seed)
             finally:
                 child.stop()
     finally:
-        survivors = processes.sweep(token, str(root))
+        survivors = processes.sweep(token, str(root), float("inf") if since is None else since)
         notes += [f"left a process running after its grading (killed): {s}" for s in survivors]
         home = sorted(str(p.relative_to(root / "home")) for p in (root / "home").rglob("*"))
         notes += [f"wrote into its home folder: {h}" for h in home[:5]]
