@@ -156,6 +156,11 @@ def _gae_loop(lam_in_delta=False, mask_shift=False):
     return variant
 
 
+def _gae_gamma(r, v, nv, term, trunc, gamma, lam):
+    """GAE whose trace decays by λ alone: Â_t = δ_t + λ (1 − done_t) Â_t+1."""
+    return R["gae"](r, v, nv, term, trunc, gamma, lam / gamma)
+
+
 def _gae_inputs(change):
     """gae on inputs changed by ``change(r, v, nv, term, trunc) -> the same five``."""
     return lambda r, v, nv, term, trunc, gamma, lam: R["gae"](*change(r, v, nv, term, trunc), gamma, lam)
@@ -230,6 +235,8 @@ MISTAKES: dict[str, tuple[Mistake, ...]] = {
         Mistake("f′ at the output", "f′ is evaluated at the pre-activation z (or written in y: 1 − y²), not at y",
                 _mlp_backward_with(F_PRIME_AT_OUTPUT)),
         Mistake("missing f′", "dz = dh ⊙ f′(z) at every tanh layer", _mlp_backward_with(NO_F_PRIME)),
+        Mistake("tanh′ at the output layer", "the output layer is linear (identity, f′ = 1): tanh′ belongs to "
+                "the hidden layers only", _mlp_backward_with(lambda act, z: 1.0 - np.tanh(z) ** 2)),
         Mistake("transposed W", "dW_ℓ = h_ℓᵀ dz_ℓ has W_ℓ's shape", _with_grads(R["mlp_backward"], _transposed)),
     ),
     "input_gradient": (
@@ -266,6 +273,10 @@ MISTAKES: dict[str, tuple[Mistake, ...]] = {
                 "(Eq. 12), not at the expert's rows",
                 lambda net, p, x_e, x_p, x_hat, lam=10.0, wd_loss="wd": R["wgan_gp_loss"](net, p, x_e, x_p, x_e, lam,
                                                                                         wd_loss)),
+        Mistake("penalty at the policy's points", "L_gp is taken at the interpolates x̂ = ε x_π + (1 − ε) x_E "
+                "(Eq. 12), not at the policy's rows",
+                lambda net, p, x_e, x_p, x_hat, lam=10.0, wd_loss="wd": R["wgan_gp_loss"](net, p, x_e, x_p, x_p, lam,
+                                                                                        wd_loss)),
         Mistake("Wasserstein gradient summed", "L_wd is a difference of means (Eq. 11): its gradient carries "
                 "1/N_E and 1/N_π, not a sum over the rows", _wgan_wd_summed),
         Mistake("λ ignored", "the loss is −L_wd + λ L_gp (Eq. 13)",
@@ -292,6 +303,8 @@ MISTAKES: dict[str, tuple[Mistake, ...]] = {
                 "Â_t = δ_t + γλ (1 − done_t) Â_t+1", _gae_loop(lam_in_delta=True)),
         Mistake("done mask shifted by one step", "the trace is cut by step t's own end: (1 − done_t), not "
                 "(1 − done_t+1)", _gae_loop(mask_shift=True)),
+        Mistake("γ missing from the trace", "Â_t = δ_t + γλ (1 − done_t) Â_t+1: the trace decays by γλ, not λ",
+                _gae_gamma),
         Mistake("λ missing from the trace", "Â_t = δ_t + γλ (1 − done_t) Â_t+1",
                 lambda r, v, nv, te, tr, gamma, lam: R["gae"](r, v, nv, te, tr, gamma, 1.0)),
         Mistake("returns without V", "the value target is Â + V(s)",
