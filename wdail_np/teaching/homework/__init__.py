@@ -17,7 +17,8 @@ written in a cell. Modules (about 3,400 lines, and 290 of stubs):
   non-trivial parameters, finite differences, the package's reference, the edge cases), and how
   its outputs are read (types and dtypes checked); ``hidden``: the hidden cases drawn from a
   seed; ``inputs``: what both are built from;
-- ``mistakes``: the known-wrong variants a failing answer is compared with to name its mistake;
+- ``mistakes``: the known-wrong variants a failing answer is compared with to name its mistake
+  (``variants``: how they are built);
 - ``locate``: where a wrong answer no known mistake explains is wrong (array, layer, factor);
 - ``engine``: the checks and the diagnosis of one function's outcomes; ``report``: the card;
 - ``sandbox``: a workspace graded by a fresh isolated interpreter of its own (``child``, which
