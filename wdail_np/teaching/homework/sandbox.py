@@ -50,6 +50,8 @@ OUTPUT_LIMIT = 2000
 """Characters kept of what one function (or one import) prints."""
 COPY_LIMIT = 20 * 2 ** 20
 """Bytes of a workspace copied for its grading (files past this are left out)."""
+COPY_FILES = 2000
+"""Files of a workspace copied for its grading (the rest are left out)."""
 
 __all__ = ["DEFAULT_TIMEOUT", "OUTPUT_LIMIT", "Graded", "copy_files", "describe", "exec_file", "grade_workspace"]
 
@@ -212,26 +214,33 @@ class _Child:
 
 
 def copy_files(folder: Path, into: Path) -> list[str]:
-    """Copy the regular files of ``folder`` into ``into``; notes on what was left out."""
-    notes, size = [], 0
+    """Copy the regular files of ``folder`` into ``into`` (links to folders not followed, at most
+    ``COPY_FILES`` files and ``COPY_LIMIT`` bytes); notes on what was left out or followed."""
+    notes, size, count = [], 0, 0
     into.mkdir(parents=True)
-    for p in sorted(folder.rglob("*")):
-        rel = p.relative_to(folder)
-        if "__pycache__" in rel.parts or any(part.startswith(".") for part in rel.parts):
-            continue
-        if p.is_symlink():
-            notes.append(f"{rel} is a link to {p.resolve()}" + (": its text is graded" if p.suffix == ".py" else ""))
-            if p.suffix != ".py" or not p.is_file():
-                continue
-        if p.is_dir():
-            (into / rel).mkdir(parents=True, exist_ok=True)
-        elif p.is_file():
-            size += p.stat().st_size
-            if size > COPY_LIMIT:
-                notes.append(f"{rel} left out: the workspace is bigger than {COPY_LIMIT // 2 ** 20} MB")
-                continue
-            (into / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(p, into / rel)
+    for top, dirs, files in os.walk(folder, followlinks=False, onerror=lambda e: notes.append(
+            f"{Path(e.filename).name if e.filename else '?'} cannot be read ({e.strerror})")):
+        dirs[:] = sorted(d for d in dirs if not d.startswith(".") and d != "__pycache__")
+        for name in sorted(f for f in files if not f.startswith(".")):
+            p = Path(top) / name
+            rel = p.relative_to(folder)
+            try:
+                if p.is_symlink():
+                    notes.append(f"{rel} is a link to {p.resolve()}" + (": its text is graded" if p.suffix == ".py"
+                                                                        and p.is_file() else ""))
+                    if p.suffix != ".py":
+                        continue
+                if not p.is_file():
+                    continue
+                size, count = size + p.stat().st_size, count + 1
+                if size > COPY_LIMIT or count > COPY_FILES:
+                    notes.append(f"{rel} left out: the workspace holds more than {COPY_FILES} files or "
+                                 f"{COPY_LIMIT // 2 ** 20} MB")
+                    continue
+                (into / rel).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(p, into / rel)
+            except (OSError, RuntimeError) as e:  # unreadable, a loop of links, gone meanwhile
+                notes.append(f"{rel} cannot be copied ({getattr(e, 'strerror', None) or type(e).__name__})")
     return notes
 
 
@@ -303,7 +312,10 @@ def grade_workspace(folder, files: list, timeout: float = DEFAULT_TIMEOUT, seed=
     finally:
         survivors = processes.sweep(token, str(root), float("inf") if since is None else since)
         notes += [f"left a process running after its grading (killed): {s}" for s in survivors]
-        home = sorted(str(p.relative_to(root / "home")) for p in (root / "home").rglob("*"))
+        try:
+            home = sorted(os.listdir(root / "home"))
+        except OSError:
+            home = ["(its home folder cannot be read)"]
         notes += [f"wrote into its home folder: {h}" for h in home[:5]]
         notes += [f"a file outside its copy was {c}" for c in changed(before, Snapshot(*watch))[:10]]
         shutil.rmtree(root, ignore_errors=True)
