@@ -26,6 +26,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -36,6 +37,9 @@ import wdail_np
 TOKEN_VARIABLE = "WDAIL_GRADE_TOKEN"
 LIVE: set[int] = set()
 """The grading children running now (a sweep never takes one for a survivor)."""
+_STARTING = threading.Lock()
+"""Held while a child is started and while a sweep looks: a child being started (forked, not
+yet in LIVE) is never taken for another workspace's survivor when workspaces run side by side."""
 _REAPER = []
 KEPT_VARIABLES = ("PATH", "SYSTEMROOT", "WINDIR", "COMSPEC", "LANG", "LC_ALL", "TZ")
 """The parent's environment variables a child gets (the rest are dropped)."""
@@ -77,9 +81,10 @@ def start(cwd: Path, home: Path, tmp: Path, token: str) -> subprocess.Popen:
         own = {"start_new_session": True}
     else:
         own = {"creationflags": getattr(subprocess, "CREATE_NEW_PROCESS_GROUP", 0)}
-    p = subprocess.Popen([sys.executable, "-I", "-S", "-B", "-c", boot_code()], stdin=subprocess.PIPE,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=str(cwd), env=env, **own)
-    LIVE.add(p.pid)
+    with _STARTING:
+        p = subprocess.Popen([sys.executable, "-I", "-S", "-B", "-c", boot_code()], stdin=subprocess.PIPE,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=str(cwd), env=env, **own)
+        LIVE.add(p.pid)
     return p
 
 
@@ -173,13 +178,14 @@ def sweep(token: str, folder: str, since: float = float("inf")) -> list[str]:
     ``since``, ``started_at``); 'pid N (command)' of each."""
     if os.name == "nt":
         return []  # taskkill /T has ended the tree; Windows has no fork to escape it with
-    found = list(_proc_candidates(token.encode(), os.path.realpath(folder), since) if os.path.isdir("/proc")
-                 else _ps_candidates(token))
-    for pid, _ in found:
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except OSError:
-            pass
+    with _STARTING:
+        found = list(_proc_candidates(token.encode(), os.path.realpath(folder), since) if os.path.isdir("/proc")
+                     else _ps_candidates(token))
+        for pid, _ in found:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
     _reap_orphans(since)
     deadline = time.monotonic() + 2.0
     for pid, _ in found:  # reap the ones that are ours (a child of this process)
