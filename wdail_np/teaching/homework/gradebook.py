@@ -207,6 +207,10 @@ def grade_class(dirs: list[str], chapter: str | None = None, csv: str | None = N
             if log:
                 log(f"[{i}/{len(folders)}] {ws}: {summary(results)} ({s:.1f} s)"
                     + (f"; {len(_all_flags(results))} flags" if _all_flags(results) else ""))
+    orphans = [o for rs in book.values() for o in getattr(rs, "orphans", [])]
+    for rs in book.values():  # a process that may be another's: on each workspace graded when it started
+        lo, hi = getattr(rs, "window", (0.0, 0.0))
+        rs.notes += [note for born, note in orphans if lo - 1 <= born <= hi + 1 and note not in rs.notes]
     pairs = _similarity(folders, chapters)
     if csv is not None:  # every child has ended and been swept for: only now is the gradebook written
         write_csv(csv, [student_row(ws, book[ws], worth, seconds[ws]) for ws in folders])

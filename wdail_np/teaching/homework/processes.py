@@ -37,6 +37,8 @@ import wdail_np
 TOKEN_VARIABLE = "WDAIL_GRADE_TOKEN"
 LIVE: set[int] = set()
 """The grading children running now (a sweep never takes one for a survivor)."""
+ORPHAN = " (orphan born at "
+"""How ``_proc_candidates`` marks a process found only as an orphan re-parented to the grader."""
 _STARTING = threading.Lock()
 """Held while a child is started and while a sweep looks: a child being started (forked, not
 yet in LIVE) is never taken for another workspace's survivor when workspaces run side by side."""
@@ -124,7 +126,8 @@ def _proc_candidates(token: bytes, folder: str, since: float):
             inside = os.path.realpath(f"/proc/{entry.name}/cwd").startswith(folder)
             if marked or inside or orphan:
                 with open(f"/proc/{entry.name}/cmdline", "rb") as f:
-                    yield int(entry.name), f.read().replace(b"\0", b" ").decode(errors="replace").strip()
+                    cmd = f.read().replace(b"\0", b" ").decode(errors="replace").strip()
+                yield int(entry.name), cmd + ("" if marked or inside else f"{ORPHAN}{int(stat[19])}")
         except OSError:
             continue
 
@@ -173,9 +176,10 @@ def started_at(pid: int) -> float:
         return 0.0
 
 
-def sweep(token: str, folder: str, since: float = float("inf")) -> list[str]:
+def sweep(token: str, folder: str, since: float = float("inf")) -> list[tuple[str, float | None]]:
     """Kill the processes left behind by one workspace's grading (whose first child started at
-    ``since``, ``started_at``); 'pid N (command)' of each."""
+    ``since``, ``started_at``): ('pid N (command)', None) of each, or (..., when it started) for
+    one found only as an orphan while other workspaces were graded alongside (it may be theirs)."""
     if os.name == "nt":
         return []  # taskkill /T has ended the tree; Windows has no fork to escape it with
     with _STARTING:
@@ -196,4 +200,19 @@ def sweep(token: str, folder: str, since: float = float("inf")) -> list[str]:
             except ChildProcessError:
                 break
             time.sleep(0.01)
-    return [f"pid {pid} ({os.path.basename(cmd.split()[0]) if cmd.split() else '?'})" for pid, cmd in found]
+    alongside = bool(LIVE)  # other workspaces are being graded now (-j): an orphan may be theirs
+    out = []
+    for pid, cmd in found:
+        text = f"pid {pid} ({os.path.basename(cmd.split()[0]) if cmd.split() else '?'})"
+        born = float(cmd.rsplit(ORPHAN, 1)[1]) if ORPHAN in cmd and alongside else None
+        out.append((text, born))
+    return out
+
+
+def now() -> float:
+    """Clock ticks since boot (Linux; 0 elsewhere), the unit of ``started_at``."""
+    try:
+        with open("/proc/uptime") as f:
+            return float(f.read().split()[0]) * os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, AttributeError):
+        return 0.0

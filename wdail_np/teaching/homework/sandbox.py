@@ -56,15 +56,20 @@ COPY_FILES = 2000
 __all__ = ["DEFAULT_TIMEOUT", "OUTPUT_LIMIT", "Graded", "copy_files", "describe", "exec_file", "grade_workspace"]
 
 
+LEFT = "left a process running after its grading (killed): "
+
+
 class Graded(list):
     """The results of one workspace (a list of ``Result``) and its ``notes``: what its grading
-    found outside the functions (processes left behind, files written outside its copy)."""
+    found outside the functions (processes left behind, files written outside its copy).
+    ``orphans``: (when it started, note) of the processes found that may be another
+    workspace's (``processes.sweep``); ``window``: when its grading ran, in the same clock."""
 
     notes: list
 
-    def __init__(self, results=(), notes=()):
+    def __init__(self, results=(), notes=(), orphans=(), window=(0.0, 0.0)):
         super().__init__(results)
-        self.notes = list(notes)
+        self.notes, self.orphans, self.window = list(notes), list(orphans), window
 
 
 class _Output:
@@ -311,7 +316,11 @@ def grade_workspace(folder, files: list, timeout: float = DEFAULT_TIMEOUT, seed=
                 child.stop()
     finally:
         survivors = processes.sweep(token, str(root), float("inf") if since is None else since)
-        notes += [f"left a process running after its grading (killed): {s}" for s in survivors]
+        notes += [f"{LEFT}{s}" for s, born in survivors if born is None]
+        orphans = [(born, f"{LEFT}{s}, one that had cleared its environment and left its folder (graded alongside "
+                          "others, it is noted on each workspace graded when it started)") for s, born in survivors
+                   if born is not None]
+        window = (float("inf") if since is None else since, processes.now())
         try:
             home = sorted(os.listdir(root / "home"))
         except OSError:
@@ -323,7 +332,9 @@ def grade_workspace(folder, files: list, timeout: float = DEFAULT_TIMEOUT, seed=
     for t in tasks:
         r = results[t.name]
         out.append(Result(**{**r.__dict__, "flags": tuple(dict.fromkeys(r.flags + tuple(flags.get(t.name, ()))))}))
-    return Graded(out, notes)
+    graded = Graded(out, notes)
+    graded.orphans, graded.window = orphans, window
+    return graded
 
 
 def _run(child: _Child, todo: list, by_name: dict, results: dict, flags: dict, timeout, limit, seed) -> None:

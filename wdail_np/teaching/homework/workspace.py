@@ -196,9 +196,10 @@ def grade(workspace: str = DEFAULT_WORKSPACE, chapter: str | None = None, log: C
         scanned.update({t.name: seen.get(t.name, []) + seen[""] for t in tasks})
         called.update(flags.calls(text))
     graded = Graded([Result(**{**r.__dict__, "flags": tuple(dict.fromkeys((*scanned.get(r.name, ()), *r.flags)))})
-                     for r in graded], graded.notes)
+                     for r in graded], graded.notes, graded.orphans, graded.window)
     by_name = {**skipped, **{r.name: r for r in graded}}
-    results = Graded([_knock_on(by_name[n], by_name, called) for n in TASKS if n in by_name], graded.notes)
+    results = Graded([_knock_on(by_name[n], by_name, called) for n in TASKS if n in by_name], graded.notes,
+                     graded.orphans, graded.window)
     if log:
         hidden = "" if seed is None else f"; hidden cases from seed {seed} (--seed {seed} draws them again)"
         log(f"homework in {ws}{hidden}\n" + format_results(results))
