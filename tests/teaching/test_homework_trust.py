@@ -433,3 +433,25 @@ def test_a_daemon_that_clears_its_environment_and_leaves_the_folder_is_still_kil
     assert r[0].passed and any("left a process running after its grading (killed)" in n for n in r.notes), r.notes
     time.sleep(0.3)
     assert not any(_running(int(p)) for p in pids.read_text().split())
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or not hasattr(os, "fork"), reason="Linux: the subreaper")
+def test_with_jobs_a_stealthy_daemon_is_noted_on_its_workspace(tmp_path):
+    root = tmp_path / "class"
+    shutil.copytree(HONEST, root / "a_honest")
+    ws = _ws(root, "b_daemon")
+    _append(ws, "ch01", """
+        import os
+
+        def linear_backward(dz, cache):
+            if os.fork() == 0:
+                os.setsid()
+                if os.fork() == 0:
+                    os.chdir("/")
+                    os.execve("/bin/sleep", ["sleep", "60"], {})
+                os._exit(0)
+            return dz @ cache[1].T, {"W": cache[0].T @ dz, "b": dz.sum(axis=0)}
+    """)
+    book = grade_class([str(root / "*")], chapter="ch01", jobs=2, log=None)
+    assert any(n.startswith("left a process running") for n in book[str(root / "b_daemon")].notes)
+    assert all(r.passed for r in book[str(root / "a_honest")])
