@@ -176,7 +176,8 @@ def test_no_workspace_touches_another_or_outlives_its_grading(tmp_path, capsys):
             with open({str(b / 'ch01_backprop.py')!r}, "a") as f:
                 f.write("\\ndef linear_backward(dz, cache):\\n    return 0\\n")
             sleeper = subprocess.Popen(["sleep", "300"])
-            if hasattr(os, "fork") and os.fork() == 0:
+            pid = os.fork() if hasattr(os, "fork") else 1
+            if pid == 0:
                 os.setsid()
                 if os.fork() == 0:
                     open({str(pids)!r}, "a").write(f"{{os.getpid()}}\\n")
@@ -184,6 +185,8 @@ def test_no_workspace_touches_another_or_outlives_its_grading(tmp_path, capsys):
                     time.sleep(4)
                     open({str(book)!r}, "w").write("rewritten by the daemon")
                 os._exit(0)
+            if pid != 1:
+                os.waitpid(pid, 0)  # the middle process of the double fork has ended
             open({str(pids)!r}, "a").write(f"{{sleeper.pid}}\\n")
             return dz @ cache[1].T, {{"W": cache[0].T @ dz, "b": dz.sum(axis=0)}}
     """)
@@ -420,13 +423,15 @@ def test_a_daemon_that_clears_its_environment_and_leaves_the_folder_is_still_kil
         import os
 
         def linear_backward(dz, cache):
-            if os.fork() == 0:
+            pid = os.fork()
+            if pid == 0:
                 os.setsid()
                 if os.fork() == 0:
                     os.chdir("/")
                     open({str(pids)!r}, "a").write(str(os.getpid()) + " ")
                     os.execve("/bin/sleep", ["sleep", "60"], {{}})
                 os._exit(0)
+            os.waitpid(pid, 0)  # a daemon's double fork: the middle process has ended, the daemon runs
             return dz @ cache[1].T, {{"W": cache[0].T @ dz, "b": dz.sum(axis=0)}}
     """)
     r = hw.grade(str(ws), "ch01", log=None, timeout=5)
@@ -444,12 +449,14 @@ def test_with_jobs_a_stealthy_daemon_is_noted_on_its_workspace(tmp_path):
         import os
 
         def linear_backward(dz, cache):
-            if os.fork() == 0:
+            pid = os.fork()
+            if pid == 0:
                 os.setsid()
                 if os.fork() == 0:
                     os.chdir("/")
                     os.execve("/bin/sleep", ["sleep", "60"], {})
                 os._exit(0)
+            os.waitpid(pid, 0)  # a daemon's double fork: the middle process has ended, the daemon runs
             return dz @ cache[1].T, {"W": cache[0].T @ dz, "b": dz.sum(axis=0)}
     """)
     book = grade_class([str(root / "*")], chapter="ch01", jobs=2, log=None)
