@@ -1,6 +1,7 @@
-"""The graded functions of every chapter: their cases and how their outputs are read.
+"""The graded functions of every chapter: their public cases and how their outputs are read.
 
-Every case is float64, built from a fixed seed; networks are tanh with random non-trivial
+Every public case is float64, built from a fixed seed (the hidden ones, drawn afresh for every
+run, are in ``hidden``); networks are tanh with random non-trivial
 weights *and* biases (``random_params``), so a missing f′ or f″ cannot hide behind zeros or ReLU.
 Gradient outputs are compared with central finite differences (``numerical_gradient``,
 ``numerical_vjp``), every output with the package's own implementation (``reference.REFERENCE``).
@@ -12,28 +13,41 @@ import numpy as np
 
 from . import mistakes as M
 from .engine import BadOutput, Case, Task
-from .reference import (MLP, GaussianPolicy, activation_forward, clipped_surrogate, gaussian_log_prob, gradient_penalty,
-                        input_gradient, input_gradient_backward, linear_forward, numerical_gradient,
+from .hidden import HIDDEN
+from .inputs import RAISE_ON_OVERFLOW, penalty_value, stream
+from .wire import Opaque, Record
+from .reference import (MLP, GaussianPolicy, InputGradCache, activation_forward, clipped_surrogate, gaussian_log_prob,
+                        gradient_penalty, input_gradient, input_gradient_backward, linear_forward, numerical_gradient,
                         numerical_vjp, random_params, wgan_gp_loss)
-
-RAISE_ON_OVERFLOW = {"over": "raise", "divide": "raise", "invalid": "raise", "under": "ignore"}
-
 
 def _rng(name: str, k: int = 0) -> np.random.Generator:
     return np.random.default_rng([14, sum(map(ord, name)), k])
 
 
 # -- reading outputs -------------------------------------------------------------------------
+def _kind(x) -> str:
+    return x.type if isinstance(x, Opaque) else "named tuple " + x.type if isinstance(x, Record) else type(x).__name__
+
+
 def _array(x, what: str) -> np.ndarray:
+    """``x`` if it is a float64 numpy array; else a BadOutput saying what it is instead."""
     if x is None:
         raise BadOutput(f"{what} is None")
-    try:
-        return np.asarray(x, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise BadOutput(f"{what} is a {type(x).__name__}, not an array") from None
+    if not isinstance(x, np.ndarray) or type(x) is not np.ndarray:
+        raise BadOutput(f"{what} is a {_kind(x)}, not a numpy array")
+    if x.dtype != np.float64:
+        raise BadOutput(f"{what} has dtype {x.dtype}; the grader works in float64 (and so does training)")
+    return x
 
 
 def _scalar(x, what: str) -> np.ndarray:
+    """``x`` if it is one float64 number (a Python float or int, a numpy float64, an array of one)."""
+    if x is None:
+        raise BadOutput(f"{what} is None")
+    if isinstance(x, (float, int)) and not isinstance(x, bool):
+        return np.asarray(float(x))
+    if isinstance(x, np.generic):
+        x = np.asarray(x)
     a = _array(x, what)
     if a.size != 1:
         raise BadOutput(f"{what} has shape {a.shape}; it must be a single number")
@@ -126,11 +140,6 @@ def _critic_problem(name, k, sizes, n):
     return net, random_params(net, rng), rng.standard_normal((n, sizes[0])), rng
 
 
-def penalty_value(net, params, x, lam=10.0) -> float:
-    """λ L_gp at x as a plain function of the parameters (what finite differences perturb)."""
-    return gradient_penalty(input_gradient(net, params, x)[0], lam)[0]
-
-
 def _input_gradient_cases():
     cases = []
     for k, (sizes, n) in enumerate(zip(CRITIC_SIZES, (7, 5))):
@@ -145,6 +154,13 @@ def _read_input_gradient(out, args):
     ``input_gradient`` can feed the package's ``input_gradient_backward`` in training)."""
     g, cache = _tuple(out, 2, "(g, cache)")
     g = _array(g, "g")
+    if isinstance(cache, Record) and cache.type == "InputGradCache":  # sent by a grading child: the
+        # arrays by value; the activations, which the network fixes, are the case's own
+        fields = {**cache.fields, "acts": input_gradient(*args)[1].acts}
+        try:
+            cache = InputGradCache(**{k: v for k, v in fields.items() if k in InputGradCache._fields})
+        except TypeError as e:
+            raise BadOutput(f"the cache is not an InputGradCache(hs, zs, ss, us, params, acts, D): {e}") from None
     dg = np.random.default_rng(0).standard_normal(g.shape)
     try:
         dx, grads = input_gradient_backward(dg, cache)
@@ -217,22 +233,10 @@ def _read_wgan(out, args):
 
 
 # -- ch04: PPO ----------------------------------------------------------------------------------
-def _stream(rng, T, ends):
-    """A stream of T steps whose episodes end at ``ends`` {t: "terminated" | "truncated"}."""
-    terminated, truncated = np.zeros(T, dtype=bool), np.zeros(T, dtype=bool)
-    for t, how in ends.items():
-        (terminated if how == "terminated" else truncated)[t] = True
-    values = rng.standard_normal(T)
-    next_values = np.append(values[1:], rng.standard_normal())
-    done = terminated | truncated
-    next_values[done] = rng.standard_normal(done.sum())  # V of the true final state, not of the reset
-    return rng.standard_normal(T), values, next_values, terminated, truncated
-
-
 def _gae_cases():
     rng = _rng("gae")
-    a = _stream(rng, 40, {9: "terminated", 24: "truncated", 33: "terminated"})
-    b = _stream(rng, 12, {5: "truncated", 11: "terminated"})
+    a = stream(rng, 40, {9: "terminated", 24: "truncated", 33: "terminated"})
+    b = stream(rng, 12, {5: "truncated", 11: "terminated"})
     return [Case("T = 40: terminated at 9 and 33, truncated at 24, the stream ends at 39", (*a, 0.99, 0.95)),
             Case("T = 12: truncated at 5, the stream ends terminated", (*b, 0.99, 0.95))]
 
@@ -326,6 +330,6 @@ TABLE = [
 ]
 """(chapter, name, equation, cases, how to read the output) of every graded function."""
 
-TASKS: dict[str, Task] = {name: Task(chapter, name, eq, cases, read, M.MISTAKES[name])
+TASKS: dict[str, Task] = {name: Task(chapter, name, eq, cases, read, M.MISTAKES[name], HIDDEN[name])
                           for chapter, name, eq, cases, read in TABLE}
 """Every graded function by name, in the chapters' order."""

@@ -1,10 +1,12 @@
 """The student's workspace: a folder with one Python file per chapter, made from the templates.
 
 - ``init(workspace)`` copies the templates there and never overwrites a file that exists;
-- ``grade(workspace, chapter)`` loads the files afresh (edits are seen at once) and grades
-  every function in them, printing the report card; each file is imported, and each function
-  graded, in a child process with a time limit per function (``sandbox``), so that nothing the
-  student's code does (loop, exit, crash) stops the grading of the rest;
+- ``grade(workspace, chapter)`` reads the files afresh (edits are seen at once) and grades every
+  function in them on the public cases and on hidden ones drawn from a seed, printing the report
+  card: the workspace is graded by a fresh child interpreter of its own with a time limit per
+  function (``sandbox``), so that nothing the student's code does (loop, exit, crash, patch the
+  grader) stops the grading of the rest or reaches a verdict; the copy flags of each function
+  (``flags``) are on the card, and a failing function that calls a failing one names it;
 - ``check(name, fn)`` grades one function written in a notebook cell, in this process, with a
   time limit;
 - ``load_workspace(workspace, names)`` returns the functions the student has implemented (not
@@ -21,13 +23,17 @@ file is skipped.
 from __future__ import annotations
 
 import os
+import secrets
 import types
 from pathlib import Path
 from typing import Callable
 
-from .engine import Result, format_results, grade_function
+from . import flags
+from .engine import Result, grade_function
 from .reference import TRAINING_FUNCTIONS, StudentExit, TimeLimitExceeded, exit_raises, time_limit
-from .sandbox import DEFAULT_TIMEOUT, describe, exec_file, grade_file
+from .outside import watched_places
+from .report import format_results
+from .sandbox import DEFAULT_TIMEOUT, Graded, describe, exec_file, grade_workspace
 from .tasks import TASKS
 
 __all__ = ["CHAPTERS", "DEFAULT_TIMEOUT", "DEFAULT_WORKSPACE", "TASKS", "TEMPLATES", "TRAINING_FUNCTIONS",
@@ -65,7 +71,13 @@ def init(workspace: str = DEFAULT_WORKSPACE, log: Callable | None = print) -> di
     ws = Path(workspace)
     if ws.exists() and not ws.is_dir():
         raise HomeworkError(f"homework folder {str(ws)!r} is a file, not a folder")
-    ws.mkdir(parents=True, exist_ok=True)
+    if not ws.exists() and any(p.is_symlink() for p in (ws, *ws.parents)):
+        raise HomeworkError(f"homework folder {str(ws)!r} goes through a link that leads nowhere (a loop of links, "
+                            "or one whose target is gone); name a real folder")
+    try:
+        ws.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise HomeworkError(f"homework folder {str(ws)!r} cannot be created: {e.strerror or e}") from None
     done = {"created": [], "kept": []}
     for stem in CHAPTERS.values():
         target = ws / f"{stem}.py"
@@ -131,32 +143,80 @@ def load_module(workspace: str, chapter: str) -> types.ModuleType:
     return exec_file(path, f"wdail_homework_{path.stem}")
 
 
-def _grade_chapter(workspace: str, chapter: str, names=None, timeout: float = DEFAULT_TIMEOUT) -> list[Result]:
-    tasks = [t for t in TASKS.values() if t.chapter == chapter and (names is None or t.name in names)]
-    path = chapter_file(workspace, chapter)
-    if not tasks:
-        return []
-    if not path.is_file():
-        return [Result(chapter, t.name, "skipped", diagnosis=f"no {path.name} (homework init adds it)") for t in tasks]
-    return grade_file(path, tasks, timeout)
+def draw_seed(seed) -> int | None:
+    """The seed of the hidden cases: ``seed`` itself (an int >= 0), None for the public cases
+    alone, a fresh random one for "random"; anything else is a HomeworkError."""
+    if seed is None:
+        return None
+    if seed == "random":
+        return secrets.randbelow(10 ** 6)
+    try:
+        value = int(seed)
+    except (TypeError, ValueError):
+        value = -1
+    if value < 0 or str(seed).strip().lstrip("+") != str(value):
+        raise HomeworkError(f"--seed must be a whole number >= 0, got {seed!r}")
+    return value
 
 
 def grade(workspace: str = DEFAULT_WORKSPACE, chapter: str | None = None, log: Callable | None = print,
-          names=None, timeout: float = DEFAULT_TIMEOUT) -> list[Result]:
+          names=None, timeout: float = DEFAULT_TIMEOUT, seed="random", others=(), watch=None,
+          source: str | None = None) -> Graded:
     """Grade the workspace's functions (of one chapter, or all) and print the report card.
-    ``names`` restricts the grading to those functions; each file is imported, and each function
-    graded, in a child process with ``timeout`` seconds for each (``sandbox``)."""
+    ``names`` restricts the grading to those functions; the workspace is graded by a fresh child
+    interpreter of its own, with ``timeout`` seconds for each function (``sandbox``), on the
+    public cases and on hidden ones drawn from ``seed`` ("random": a fresh seed, printed; None:
+    the public cases alone). ``others``: the class's other workspaces; ``watch``: where writes
+    are looked for (default: this workspace, the package, site-packages and the home folder);
+    ``source``: where the files are read from (a copy of the workspace taken before a class was
+    graded, so that no classmate's code can change them), default the workspace itself."""
     ws = Path(workspace)
+    if ws.is_file():
+        raise HomeworkError(f"--dir {str(ws)!r} is a file, not a homework folder: --dir takes the folder that holds "
+                            "the chapter files")
     if not ws.is_dir():
         raise _missing_workspace(ws)
     check_timeout(timeout)
+    seed = draw_seed(seed)
     chapters = list(CHAPTERS) if chapter is None else [chapter_id(chapter)]
-    results = []
+    skipped, files = {}, []
     for c in chapters:
-        results += _grade_chapter(str(ws), c, names, timeout)
+        tasks = [t for t in TASKS.values() if t.chapter == c and (names is None or t.name in names)]
+        path = chapter_file(str(source or ws), c)
+        if tasks and path.is_file():
+            files.append((str(path), tasks))
+        for t in tasks if not path.is_file() else ():
+            skipped[t.name] = Result(c, t.name, "skipped", diagnosis=f"no {path.name} (homework init adds it)")
+    graded = grade_workspace(source or ws, files, timeout, seed, others, watch or watched_places([str(ws)])) if files \
+        else Graded()
+    scanned, called = {}, {}
+    for path, tasks in files:
+        text = Path(path).read_text(encoding="utf-8", errors="replace")
+        seen = flags.scan(text, (TEMPLATES / Path(path).name).read_text(encoding="utf-8"))
+        scanned.update({t.name: seen.get(t.name, []) + seen[""] for t in tasks})
+        called.update(flags.calls(text))
+    graded = Graded([Result(**{**r.__dict__, "flags": tuple(dict.fromkeys((*scanned.get(r.name, ()), *r.flags)))})
+                     for r in graded], graded.notes, graded.orphans, graded.window)
+    by_name = {**skipped, **{r.name: r for r in graded}}
+    results = Graded([_knock_on(by_name[n], by_name, called) for n in TASKS if n in by_name], graded.notes,
+                     graded.orphans, graded.window)
     if log:
-        log(f"homework in {ws}\n" + format_results(results))
+        hidden = "" if seed is None else f"; hidden cases from seed {seed} (--seed {seed} draws them again)"
+        log(f"homework in {ws}{hidden}\n" + format_results(results))
     return results
+
+
+def _knock_on(r: Result, results: dict, called: dict) -> Result:
+    """A failing function that calls another of the homework's that fails too: its diagnosis
+    names that one first (the error may well be there alone)."""
+    if r.status != "fail":
+        return r
+    upstream = [n for n in called.get(r.name, ()) if n != r.name and n in results and results[n].status == "fail"]
+    if not upstream:
+        return r
+    first = ", ".join(upstream)
+    return Result(**{**r.__dict__, "diagnosis": f"calls {first}, which fails its own grade: fix {first} first, then "
+                                                f"grade again ({r.diagnosis})"})
 
 
 def check_timeout(timeout, flag: str = "--timeout") -> float:
