@@ -153,6 +153,30 @@ def test_copying_is_flagged(tmp_path):
         assert any(says in f for f in every), (says, every)
 
 
+def test_the_package_reached_through_an_object_it_is_given_is_flagged():
+    """net.backward for mlp_backward, act.df for tanh_backward, compute_reward for a reward shape:
+    the package's answer without naming its implementation."""
+    src = textwrap.dedent("""
+        def mlp_backward(net, dy, cache, need_dx=True):
+            return net.backward(dy, cache, need_dx)
+
+        def tanh_backward(dy, z, act):
+            return dy * act.df(z)
+
+        def sigmoid(x):
+            return compute_reward("sigmoid", x)
+
+        def linear_backward(dz, cache):
+            h, W = cache
+            return dz @ W.T, h.T @ dz, dz.sum(axis=0)
+    """)
+    found = flags.scan(src, None)
+    assert any("calls .backward, the package's answer to mlp_backward" in f for f in found["mlp_backward"])
+    assert any("calls .df, the package's answer to tanh_backward" in f for f in found["tanh_backward"])
+    assert any("asks the package for sigmoid" in f for f in found["sigmoid"])
+    assert not found["linear_backward"], found["linear_backward"]
+
+
 def test_the_templates_raise_no_flag():
     for stem in hw.CHAPTERS.values():
         text = (hw.TEMPLATES / f"{stem}.py").read_text(encoding="utf-8")

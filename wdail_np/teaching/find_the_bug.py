@@ -70,7 +70,7 @@ def _suspect_04(rewards, values, next_values, terminated, truncated, gamma, lam)
 
 
 def _suspect_07(net, params, x_expert, x_policy, x_hat, lam=10.0, wd_loss="wd"):
-    at = x_expert if x_hat is not None else None
+    at = None if x_hat is None else x_hat.mean(axis=0, keepdims=True)
     return wgan_gp_loss(net, params, x_expert, x_policy, at, lam, wd_loss)
 
 

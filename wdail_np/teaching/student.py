@@ -28,6 +28,7 @@ import textwrap
 from dataclasses import dataclass
 from typing import Callable
 
+from .homework.flags import ROUTE_ATTRIBUTES
 from .homework.reference import REFERENCE
 from .homework.tasks import TASKS
 from .homework.workspace import CHAPTERS, HomeworkError, load_workspace
@@ -191,11 +192,6 @@ def _attributes(fn) -> set:
             if ins.opname in ("LOAD_ATTR", "LOAD_METHOD")}
 
 
-ROUTE_ATTRIBUTES = {
-    "mlp_backward": ("backward",),         # net.backward: the package's MLP.backward, the reference itself
-    "tanh_backward": ("df", "df_y"),       # act.df: tanh's derivative from the package, the exercise's answer
-}
-"""Attributes whose call is the package's answer by another road than the reference's name."""
 
 
 def _route_objects(name: str) -> list:

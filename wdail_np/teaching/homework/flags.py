@@ -41,6 +41,26 @@ STACK = {"_getframe", "currentframe", "getouterframes", "getframeinfo", "_curren
 PROCESSES = {"system", "popen", "Popen", "fork", "forkpty", "spawnv", "spawnl", "execv", "execve", "execvp",
              "startfile", "posix_spawn", "setsid", "check_output", "check_call"}
 STACK_ATTRS = {"f_back", "tb_frame", "f_globals", "f_locals", "gi_frame", "cr_frame", "f_code"}
+ROUTE_ATTRIBUTES = {
+    "mlp_backward": ("backward",),         # net.backward: the package's MLP.backward, the reference itself
+    "tanh_backward": ("df", "df_y"),       # act.df: tanh's derivative from the package, the exercise's answer
+}
+"""Attributes whose call is the package's answer by another road than the reference's name."""
+SHAPE_ROUTES = {"compute_reward", "SHAPES"}
+"""Names that hand out a reward shape's answer (``compute_reward("sigmoid", x)``, ``SHAPES["exp"]``)."""
+SHAPE_FUNCTIONS = {"sigmoid", "exp", "softplus", "neg_exp", "log_sigmoid"}
+
+
+def _routes(name: str, node: ast.AST) -> list[str]:
+    """Flags for a function that reaches the package's answer through an object it is given."""
+    found = []
+    for n in ast.walk(node):
+        if isinstance(n, ast.Attribute) and n.attr in ROUTE_ATTRIBUTES.get(name, ()):
+            found.append(f"calls .{n.attr}, the package's answer to {name} (line {n.lineno})")
+        elif name in SHAPE_FUNCTIONS and isinstance(n, (ast.Name, ast.Attribute)) and \
+                (n.id if isinstance(n, ast.Name) else n.attr) in SHAPE_ROUTES:
+            found.append(f"asks the package for {name} (compute_reward / SHAPES, line {n.lineno})")
+    return found[:1]
 
 
 def _imports(tree: ast.AST) -> set[str]:
@@ -137,7 +157,8 @@ def scan(source: str, template: str | None) -> dict[str, list[str]]:
         else:
             key = ""
         have = out.setdefault(key, [])
-        have += [f for f in _flags_of(node, allowed) if f.split(" (line")[0] not in {h.split(" (line")[0] for h in have}]
+        found = _flags_of(node, allowed) + (_routes(key, node) if key else [])
+        have += [f for f in found if f.split(" (line")[0] not in {h.split(" (line")[0] for h in have}]
     return out
 
 
