@@ -927,7 +927,7 @@ NEW_MESSAGES = (
     "ends in a path separator, as a folder does",
     "writing would replace it",
     "for a device or drops its",
-    "must be a whole number >= 1 (the BLAS threads of",
+    "must be a whole number from 1 to 1024 (the BLAS threads",
 )
 
 
@@ -961,14 +961,14 @@ def test_a_reader_that_is_gone_ends_the_command_quietly(tmp_path, command):
     assert p.returncode == 141 and p.stderr == "", (p.returncode, p.stderr)
 
 
-@pytest.mark.parametrize("value", ["abc", "0", "-2", "", "1.5"])
+@pytest.mark.parametrize("value", ["abc", "0", "-2", "", "1.5", "1025", "99999999999999999999"])
 def test_a_thread_count_that_is_not_one_is_one_line(value):
     """WDAIL_BLAS_THREADS=abc stopped the package's import with a traceback."""
     p = subprocess.run([sys.executable, "-m", "wdail_np", "gradcheck"], capture_output=True, text=True, timeout=120,
                        cwd=ROOT, env={**child_env(), "WDAIL_BLAS_THREADS": value})
     assert p.returncode == 2 and p.stdout == "", p
-    assert p.stderr == (f"error: WDAIL_BLAS_THREADS={value!r} must be a whole number >= 1 (the BLAS threads of each "
-                        "process; default 1): set a number, or unset it\n"), p.stderr
+    assert p.stderr == (f"error: WDAIL_BLAS_THREADS={value!r} must be a whole number from 1 to 1024 (the BLAS "
+                        "threads of each process; default 1): set a number, or unset it\n"), p.stderr
     p = subprocess.run([sys.executable, "-c", "import wdail_np"], capture_output=True, text=True, timeout=120,
                        cwd=ROOT, env={**child_env(), "WDAIL_BLAS_THREADS": value})
     assert p.returncode == 0 and p.stderr == "", p.stderr  # a library's import never fails on it

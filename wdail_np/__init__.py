@@ -8,10 +8,10 @@ __version__ = "0.1.0"
 # OpenBLAS's 2 threads than with 1 on a loaded 2-core machine. So wdail_np uses one BLAS thread,
 # unless WDAIL_BLAS_THREADS says otherwise. The environment variables work only before numpy's
 # first import; threadpoolctl also fixes a numpy that is already loaded (e.g. in a notebook).
-# A value that is not a whole number >= 1 is left alone here (the command line refuses it in one
+# A value that is not a whole number from 1 to 1024 is left alone here (the command line refuses it in one
 # line, __main__), so that importing the package never fails on it.
 _threads = _os.environ.get("WDAIL_BLAS_THREADS", "1").strip()
-if _threads.isdecimal() and int(_threads) >= 1:
+if _threads.isdecimal() and 1 <= int(_threads) <= 1024:  # more overflows threadpoolctl's C int
     for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         _os.environ.setdefault(_var, _threads)
     try:

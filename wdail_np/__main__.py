@@ -1,6 +1,20 @@
 import os
 import sys
 
+# a standard stream closed by the shell (``>&-``, ``2>&-``, ``<&-``): Python sets it to None, so the
+# first print (or the exit's flush) raised a traceback, and the next file opened would take its
+# number: a child process would write its output into that file. The null device takes its place.
+for _fd, _name, _flags in ((0, "stdin", os.O_RDONLY), (1, "stdout", os.O_WRONLY), (2, "stderr", os.O_WRONLY)):
+    if getattr(sys, _name) is None:
+        try:
+            _null = os.open(os.devnull, _flags)
+            if _null != _fd:
+                os.dup2(_null, _fd)
+                os.close(_null)
+            setattr(sys, _name, open(_fd, "r" if _fd == 0 else "w", closefd=False))
+        except OSError:
+            setattr(sys, _name, open(os.devnull, "r" if _fd == 0 else "w"))
+
 try:  # a current folder that was deleted: one line, before any library looks for its files there
     os.getcwd()
 except OSError:
@@ -9,9 +23,9 @@ except OSError:
     raise SystemExit(2)
 
 _threads = os.environ.get("WDAIL_BLAS_THREADS")
-if _threads is not None and not (_threads.strip().isdecimal() and int(_threads) >= 1):
-    sys.stderr.write(f"error: WDAIL_BLAS_THREADS={_threads!r} must be a whole number >= 1 (the BLAS threads of "
-                     "each process; default 1): set a number, or unset it\n")
+if _threads is not None and not (_threads.strip().isdecimal() and 1 <= int(_threads) <= 1024):
+    sys.stderr.write(f"error: WDAIL_BLAS_THREADS={_threads!r} must be a whole number from 1 to 1024 (the BLAS threads "
+                     "of each process; default 1): set a number, or unset it\n")
     raise SystemExit(2)
 
 for _stream in (sys.stdout, sys.stderr):  # a terminal that cannot show "±" or "≥" gets "\xb1", not a crash

@@ -1,0 +1,51 @@
+"""The command line driven by a careless or hostile user, round two (issue 45's red team): inputs the
+first two hostile sets did not hold. Each test failed before the fix it names."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from test_hostile import ENV, call_cli, child_env, ROOT
+
+ROUND2_MESSAGES = (
+    "must be a whole number from 1 to 1024 (the BLAS threads",
+)
+
+
+def test_each_round2_message_is_in_troubleshooting_by_its_own_words():
+    code = "".join(p.read_text(encoding="utf-8") for p in (ROOT / "wdail_np").rglob("*.py"))
+    page = (ROOT / "wdail_np" / "docs" / "troubleshooting.md").read_text(encoding="utf-8")
+    missing_code = [m for m in ROUND2_MESSAGES if m not in code]
+    missing_page = [m for m in ROUND2_MESSAGES if m not in page]
+    assert not missing_code and not missing_page, (missing_code, missing_page)
+
+
+CLOSED = ("import os, runpy, sys\nfor fd, name in {fds}:\n    os.close(fd)\n    setattr(sys, name, None)\n"
+          "sys.argv = ['wdail_np', *sys.argv[1:]]\nrunpy.run_module('wdail_np', run_name='__main__')\n")
+
+
+@pytest.mark.parametrize("fds", ["((1, 'stdout'),)", "((0, 'stdin'), (1, 'stdout'))"], ids=["stdout", "stdin_stdout"])
+def test_a_closed_stdout_is_not_a_traceback(tmp_path, fds):
+    """``python -m wdail_np train ... >&-``: Python starts with sys.stdout None; the run finished, then
+    ``sys.stdout.flush()`` at the exit raised AttributeError with a traceback (exit code 1). The run's files
+    must be whole and no file of the run may have taken the closed stream's number."""
+    out = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-c", CLOSED.format(fds=fds), "train", "--algo", "bc", "--env", ENV,
+                        "--steps", "50", "--out", str(out)], capture_output=True, text=True, timeout=300, cwd=ROOT,
+                       env=child_env())
+    assert p.returncode == 0 and p.stderr == "", (p.returncode, p.stderr)
+    assert sorted(os.listdir(out)) == ["config.json", "policy.npz", "progress.csv", "summary.json"]
+    assert "interrupted" not in (out / "summary.json").read_text() and (out / "config.json").read_text()[0] == "{"
+
+
+def test_a_closed_stdout_with_a_refusal_still_says_it_on_stderr(tmp_path):
+    p = subprocess.run([sys.executable, "-c", CLOSED.format(fds="((1, 'stdout'),)"), "train", "--algo", "bc",
+                        "--env", "Nope-v5", "--out", str(tmp_path / "r")], capture_output=True, text=True,
+                       timeout=120, cwd=ROOT, env=child_env())
+    assert p.returncode == 2 and p.stderr.startswith("error: unknown env id 'Nope-v5'") and \
+        len(p.stderr.splitlines()) == 1, p.stderr
+    assert not (tmp_path / "r").exists()
