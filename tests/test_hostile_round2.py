@@ -2,17 +2,21 @@
 first two hostile sets did not hold. Each test failed before the fix it names."""
 from __future__ import annotations
 
+import json
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from test_hostile import ENV, call_cli, child_env, ROOT
+from child_process import wait_for_line
+from test_hostile import ENV, child_env, ROOT, start, stop
 
 ROUND2_MESSAGES = (
     "must be a whole number from 1 to 1024 (the BLAS threads",
+    "the runs it had started have stopped (wdail and gail ones with a checkpoint)",
 )
 
 
@@ -49,3 +53,50 @@ def test_a_closed_stdout_with_a_refusal_still_says_it_on_stderr(tmp_path):
     assert p.returncode == 2 and p.stderr.startswith("error: unknown env id 'Nope-v5'") and \
         len(p.stderr.splitlines()) == 1, p.stderr
     assert not (tmp_path / "r").exists()
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except OSError:
+        return False
+    try:  # a zombie (not yet reaped by anyone) has finished
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return True
+
+
+@pytest.mark.skipif(os.name == "nt", reason="SIGTERM is TerminateProcess on Windows: no handler runs")
+def test_a_sweep_sent_sigterm_stops_its_runs_and_the_next_sweep_continues_them(tmp_path):
+    """``kill PID`` of a sweep: it died at once, its train runs went on orphaned (the same sweep run again
+    said 'skipped ...: in use by process N' for every cell and exited 0 while they still ran). Now each
+    run saves a checkpoint and stops, the sweep waits for them and says so in one line."""
+    out = tmp_path / "sw"
+    argv = ["sweep", "--envs", ENV, "--algos", "wdail", "--seeds", "0", "1", "--steps", "40960", "--jobs", "2",
+            "--out", out]
+    p, lines = start(argv)
+    try:
+        wait_for_line(p, lines, "  started", timeout=120)
+        wait_for_line(p, lines, "  started", timeout=120)
+        cells = sorted((out / ENV).iterdir())
+        wait = [json.loads((c / ".wdail_np.lock").read_text())["pid"] for c in cells
+                for _ in [wait_for_file(c / "checkpoint.npz")]]
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=240)
+    finally:
+        stop(p)
+    assert p.returncode == 128 + signal.SIGTERM, err
+    assert err.startswith("sweep stopped (SIGTERM): ") and len(err.splitlines()) == 1, err
+    assert not any(alive(pid) for pid in wait)  # no run outlives its sweep
+    for c in cells:
+        assert (c / "checkpoint.npz").exists() and not (c / "summary.json").exists()
+        assert not (c / ".wdail_np.sweep.lock").exists()
+
+
+def wait_for_file(path: Path, timeout: float = 120):
+    import time
+    t_end = time.time() + timeout
+    while not path.exists():
+        assert time.time() < t_end, f"no {path} within {timeout} s"
+        time.sleep(0.2)

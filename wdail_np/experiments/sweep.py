@@ -31,6 +31,7 @@ import glob
 import itertools
 import os
 import shlex
+import signal
 import subprocess
 import sys
 import time
@@ -45,6 +46,7 @@ from .run_files import CHECKPOINT
 from .locks import locked, release, try_lock
 from .runfolder import in_use
 from .validate import check_grid, check_out_folder, check_run_record
+from ..rl.training import TrainingInterrupted
 
 
 def run_name(env: str, algo: str, shape: str | None, num_trajs: int, seed: int, fixed_horizon: bool = False) -> str:
@@ -298,33 +300,90 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
     running: list[tuple[str, subprocess.Popen, float, object]] = []
     failed = []
     queue = list(pending)
-    try:
-        while queue or running:
-            while queue and len(running) < jobs:
-                folder, argv = queue.pop(0)
-                started = start_cell(folder, argv, log)
-                if started is not None:
-                    running.append((folder, *started))
-            time.sleep(POLL_SECONDS)
-            for item in list(running):
-                folder, p, t0, logf = item
-                if p.poll() is None:
-                    continue
-                running.remove(item)
+    stopped = []  # the signal that stops this sweep (SIGTERM; Ctrl-C is a KeyboardInterrupt)
+
+    def on_term(signum, frame):
+        stopped.append(signum)
+        raise KeyboardInterrupt
+
+    with _signal_handler(signal.SIGTERM, on_term):
+        try:
+            return _run_queue(queue, running, failed, jobs, out, runs, log)
+        except KeyboardInterrupt:
+            _stop_runs(running, bool(stopped), log)
+            name = "SIGTERM" if stopped else "Ctrl-C"
+            raise TrainingInterrupted(
+                f"sweep stopped ({name}): the runs it had started have stopped (wdail and gail ones with a checkpoint); "
+                "run the same "
+                "command again to continue the grid", stopped[0] if stopped else signal.SIGINT) from None
+        finally:  # the cells this sweep holds are let go once their runs have ended
+            for folder, p, _, logf in running:
                 logf.close()
                 release(os.path.join(folder, CLAIM))
-                left = len(queue) + len(running)
-                if p.returncode == 0 and is_done(folder):
-                    log(f"  finished {folder} in {time.time() - t0:.0f} s ({left} left)")
-                elif taken_by_another(folder):
-                    log(f"  skipped {folder}: another process took it meanwhile ({left} left)")
-                else:
-                    failed.append(folder)
-                    log(f"  FAILED {folder} in {time.time() - t0:.0f} s ({left} left)")
-    finally:  # Ctrl-C: the cells this sweep holds are let go (their runs stop on the same signal)
-        for folder, p, _, logf in running:
+
+
+class _signal_handler:
+    """``signal.signal(signum, handler)`` while active, from the main thread only (elsewhere, and where
+    the system has no such signal, nothing changes)."""
+
+    def __init__(self, signum, handler):
+        self.signum, self.handler, self.old = signum, handler, None
+
+    def __enter__(self):
+        try:
+            self.old = signal.signal(self.signum, self.handler)
+        except (ValueError, OSError):  # not the main thread
+            self.old = None
+        return self
+
+    def __exit__(self, *exc):
+        if self.old is not None:
+            signal.signal(self.signum, self.old)
+
+
+def _stop_runs(running, forward: bool, log) -> None:
+    """The runs still going when the sweep is stopped: with ``forward`` (a SIGTERM sent to the sweep
+    alone) each is sent SIGTERM, which finishes its iteration and saves a checkpoint; Ctrl-C reached
+    them already (the terminal signals the whole process group). Each is waited for, so no run
+    outlives the sweep unseen; a second Ctrl-C here reaches them too and stops them at once."""
+    for folder, p, _, _ in running:
+        if forward and p.poll() is None:
+            try:
+                p.send_signal(signal.SIGTERM)
+            except OSError:
+                pass
+    for folder, p, _, _ in running:
+        try:
+            p.wait()
+        except KeyboardInterrupt:  # a second Ctrl-C: they got it too and stop at once
+            p.wait()
+        log(f"  stopped {folder} (exit code {p.returncode}): resumed by the next run of this sweep")
+
+
+def _run_queue(queue, running, failed, jobs, out, runs, log) -> int:
+    """Start and watch the runs of ``queue``, ``jobs`` at a time (``sweep_main``'s loop)."""
+    while queue or running:
+        while queue and len(running) < jobs:
+            folder, argv = queue.pop(0)
+            started = start_cell(folder, argv, log)
+            if started is not None:
+                running.append((folder, *started))
+        time.sleep(POLL_SECONDS)
+        for item in list(running):
+            folder, p, t0, logf = item
+            if p.poll() is None:
+                continue
+            running.remove(item)
             logf.close()
             release(os.path.join(folder, CLAIM))
+            left = len(queue) + len(running)
+            if p.returncode == 0 and is_done(folder):
+                log(f"  finished {folder} in {time.time() - t0:.0f} s ({left} left)")
+            elif taken_by_another(folder):
+                log(f"  skipped {folder}: another process took it meanwhile ({left} left)")
+            else:
+                failed.append(folder)
+                log(f"  FAILED {folder} in {time.time() - t0:.0f} s ({left} left)")
     log(f"summary: {summarize(out, runs)}")
     if failed:
         log(f"{len(failed)} run(s) failed; see train.log in: {', '.join(failed)}")
