@@ -12,11 +12,13 @@ from pathlib import Path
 import pytest
 
 from child_process import wait_for_line
-from test_hostile import ENV, child_env, ROOT, start, stop
+from test_hostile import call_cli, ENV, child_env, ROOT, snapshot, start, stop
 
 ROUND2_MESSAGES = (
     "must be a whole number from 1 to 1024 (the BLAS threads",
     "the runs it had started have stopped (wdail and gail ones with a checkpoint)",
+    "lies inside the package's own folder",
+    "holds the package itself",
 )
 
 
@@ -100,3 +102,50 @@ def wait_for_file(path: Path, timeout: float = 120):
     while not path.exists():
         assert time.time() < t_end, f"no {path} within {timeout} s"
         time.sleep(0.2)
+
+
+PACKAGE = ROOT / "wdail_np"
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["train", "--algo", "bc", "--env", ENV, "--steps", "50", "--out", PACKAGE / "data"], "--out"),
+    (["train", "--algo", "bc", "--env", ENV, "--steps", "50", "--out", PACKAGE / "nn" / "run"], "--out"),
+    (["demo", "--steps", "2048", "--out", PACKAGE], "--out"),
+    (["sweep", "--envs", ENV, "--algos", "bc", "--steps", "50", "--out", PACKAGE / "data" / "sw"], "--out"),
+    (["bench", "--iterations", "1", "--json", PACKAGE / "cli.py"], "--json"),
+    (["horizons", "--out", PACKAGE / "data" / f"{ENV}_curve.csv"], "--out"),
+    (["plot", "RUN", "--out", PACKAGE / "io" / "curve.png"], "--out"),
+], ids=["train_data", "train_code", "demo_package", "sweep_data", "bench_source", "horizons_data", "plot_code"])
+def test_nothing_is_written_into_the_package(argv, flag, capsys, tmp_path):
+    """``train --out wdail_np/data`` wrote config.json, policy.npz, progress.csv and summary.json beside the
+    shipped demonstrations; ``bench --json wdail_np/cli.py`` would have replaced the package's own code."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "progress.csv").write_text("env_steps\n")
+    before = snapshot(PACKAGE / "data"), (PACKAGE / "cli.py").read_bytes(), sorted(os.listdir(PACKAGE)), \
+        sorted(os.listdir(PACKAGE / "nn")), sorted(os.listdir(PACKAGE / "io"))
+    r = call_cli([str(run) if a == "RUN" else str(a) for a in argv], capsys)
+    assert r.code == 2 and r.err.startswith(f"error: {flag} ") and "lies inside the package's own folder" in r.err \
+        and len(r.err.splitlines()) == 1, r.err
+    assert (snapshot(PACKAGE / "data"), (PACKAGE / "cli.py").read_bytes(), sorted(os.listdir(PACKAGE)),
+            sorted(os.listdir(PACKAGE / "nn")), sorted(os.listdir(PACKAGE / "io"))) == before
+
+
+@pytest.mark.parametrize("command", ["train", "sweep"])
+def test_a_run_folder_that_holds_the_package_is_refused(command, capsys, tmp_path):
+    """``train --out .`` in a clone's root: the run's files landed beside README.md and the package."""
+    argv = (["train", "--algo", "bc", "--env", ENV, "--steps", "50"] if command == "train" else
+            ["sweep", "--envs", ENV, "--algos", "bc", "--steps", "50", "--print-commands"])
+    r = call_cli([*argv, "--out", str(ROOT)], capsys)
+    assert r.code == 2 and "holds the package itself" in r.err and len(r.err.splitlines()) == 1, r.err
+    assert not (ROOT / "config.json").exists() and not (ROOT / ENV).exists()
+
+
+def test_the_package_still_writes_where_it_keeps_results(capsys):
+    """``sweep --out wdail_np/results/...`` (the experiments' grids) and ``expert --out wdail_np/data/X.npz``
+    (how the shipped demonstrations are recorded) pass the check."""
+    from wdail_np.experiments.paths import check_not_the_package
+    check_not_the_package("--out", str(PACKAGE / "results" / "exp9"), True, "the sweep's folder")
+    check_not_the_package("--out", str(PACKAGE / "data" / "Ant-v5.npz"), False, "the demo file to write (FILE.npz)")
+    with pytest.raises(ValueError, match="lies inside the package's own folder"):
+        check_not_the_package("--out", str(PACKAGE / "data" / "Ant-v5.npz"), False, "the JSON file to write")

@@ -14,7 +14,12 @@ first). The checks, in order:
 - **kind and existence**: a file where a file belongs and a folder where a folder belongs; what is
   read must exist (``io.files.check_file`` for files: a FIFO or a device is refused unopened);
 - **writability**: what is written goes into a folder that exists or can be created, under a
-  folder this user may write (a read-only file system included).
+  folder this user may write (a read-only file system included);
+- **not the package**: nothing is written into the package's own files (``wdail_np/``, its shipped
+  demonstrations in ``wdail_np/data`` included), nor a run folder made of a folder that holds it
+  (``train --out .`` in a clone's root), except where the package keeps what commands make:
+  ``wdail_np/results/`` (the experiments' sweeps, figures, tables) and, for ``expert --out``,
+  ``wdail_np/data/`` (how the shipped demonstrations are recorded).
 
 A refusal is a ValueError of one line that names the flag and says what to do; nothing has been
 created or changed by then. The ``grade`` and ``homework`` commands check their own paths
@@ -28,7 +33,7 @@ import stat
 import sys
 from typing import NamedTuple
 
-from ..io.files import check_file
+from ..io.files import check_file, PACKAGE_DIR
 
 IN_FILE, IN_FOLDER = "in_file", "in_folder"
 OUT_FILE, OUT_FOLDER = "out_file", "out_folder"
@@ -45,6 +50,10 @@ NAME_ROOM = 10
 WINDOWS_RESERVED = {"con", "prn", "aux", "nul", *(f"com{i}" for i in range(1, 10)), *(f"lpt{i}" for i in range(1, 10))}
 """Names Windows keeps for devices, with any extension (``NUL.png`` is the null device)."""
 WINDOWS_FORBIDDEN = '<>:"|?*'
+WRITABLE_IN_PACKAGE = ("results",)
+"""The package's folders that commands write into (``wdail_np/results``: sweeps, figures, tables)."""
+EXPERT_DATA = "data"
+"""... and ``expert --out``'s own: the shipped demonstrations are recorded into ``wdail_np/data``."""
 MISSING_HINT = {"--homework": "; create it with 'python -m wdail_np homework init --dir {value}'"}
 
 
@@ -126,7 +135,31 @@ def check_path_arg(flag: str, value, role: str, what: str, suffixes: tuple = ())
             raise ValueError(f"{e} (check {flag})") from None
     if role in (OUT_FILE, OUT_FOLDER, UPDATE_FILE, UPDATE_FOLDER):
         check_writable(flag, value, folder and st is not None)
+        check_not_the_package(flag, value, folder, what)
     return value
+
+
+def real(path: str) -> str:
+    """``path`` with every symbolic link of the part that exists resolved (the rest as given)."""
+    return os.path.normcase(os.path.realpath(os.path.abspath(path)))
+
+
+def check_not_the_package(flag: str, value: str, folder: bool, what: str, package=None) -> None:
+    """``value`` writes neither inside the package (but in ``WRITABLE_IN_PACKAGE``; ``expert --out``
+    also in ``EXPERT_DATA``) nor, as a folder, around it: a run folder that holds the package."""
+    package = real(os.fspath(PACKAGE_DIR if package is None else package))
+    target = real(value)
+    allowed = [os.path.join(package, n) for n in WRITABLE_IN_PACKAGE]
+    if flag == "--out" and what.startswith("the demo file"):
+        allowed.append(os.path.join(package, EXPERT_DATA))
+    inside = target == package or target.startswith(package + os.sep)
+    if inside and not any(target.startswith(a + os.sep) for a in allowed):
+        raise ValueError(f"{flag} {value!r} lies inside the package's own folder {package!r} (its code and shipped "
+                         "data): name a path of your own outside it, e.g. runs/NAME (the package's commands write "
+                         f"only into {os.path.join('wdail_np', WRITABLE_IN_PACKAGE[0])})")
+    if folder and package.startswith(target.rstrip(os.sep) + os.sep):
+        raise ValueError(f"{flag} {value!r} holds the package itself ({package!r}): a run there would write its "
+                         "files beside the package's code; name a folder of your own, e.g. runs/NAME")
 
 
 def check_text(flag: str, value: str, what: str) -> None:
