@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -149,3 +150,18 @@ def test_the_package_still_writes_where_it_keeps_results(capsys):
     check_not_the_package("--out", str(PACKAGE / "data" / "Ant-v5.npz"), False, "the demo file to write (FILE.npz)")
     with pytest.raises(ValueError, match="lies inside the package's own folder"):
         check_not_the_package("--out", str(PACKAGE / "data" / "Ant-v5.npz"), False, "the JSON file to write")
+
+
+def test_a_folder_named_like_an_option_is_run_and_named_pastably(tmp_path, capsys, monkeypatch):
+    """``sweep --out=-sw``: every run FAILED (each train read ``--out -sw/...`` as an option:
+    'argument --out: expected one argument'), and the recorded command and the suggested resume
+    command named ``-sw`` where no command line can take it."""
+    monkeypatch.chdir(tmp_path)
+    r = call_cli(["sweep", "--envs", ENV, "--algos", "bc", "--steps", "50", "--jobs", "1", "--out=-sw"], capsys)
+    assert r.code == 0 and "FAILED" not in r.out, r
+    assert (tmp_path / "-sw" / ENV / "bc-n4-s0" / "summary.json").exists()
+    from wdail_np import cli
+    recorded = json.loads((tmp_path / "-sw" / "sweep_commands.json").read_text())[0]["command"]
+    assert cli.build_parser().parse_args(shlex.split(recorded)[3:]).out == "./-sw"
+    from wdail_np.experiments.run_files import resume_command
+    assert cli.build_parser().parse_args(shlex.split(resume_command("-run"))[3:]).resume == "./-run"

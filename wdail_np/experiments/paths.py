@@ -33,7 +33,7 @@ import stat
 import sys
 from typing import NamedTuple
 
-from ..io.files import check_file, PACKAGE_DIR
+from ..io.files import check_file, not_an_option, PACKAGE_DIR
 
 IN_FILE, IN_FOLDER = "in_file", "in_folder"
 OUT_FILE, OUT_FOLDER = "out_file", "out_folder"
@@ -127,7 +127,8 @@ def check_path_arg(flag: str, value, role: str, what: str, suffixes: tuple = ())
                 stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else "not a regular file")
         raise ValueError(f"{flag} {value!r} is {kind}: writing would replace it; name {what}")
     if st is None and role in (IN_FOLDER, UPDATE_FOLDER):
-        raise ValueError(f"{flag} {value!r}: no such folder" + MISSING_HINT.get(flag, "").format(value=shlex.quote(value)))
+        raise ValueError(f"{flag} {value!r}: no such folder" + MISSING_HINT.get(flag, "").format(
+            value=shlex.quote(not_an_option(value))))
     if role in (IN_FILE, UPDATE_FILE):
         try:
             check_file(value, what)  # missing, a FIFO, a device: refused by stat, never opened

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..imitation.demos import spread_warning
 from ..io.files import fmt_line, write_json
-from ..io.files import read_npz
+from ..io.files import not_an_option, read_npz
 
 CHECKPOINT = "checkpoint.npz"
 BEST_POLICY = "policy_best.npz"
@@ -20,7 +20,7 @@ RUN_FILES = ("config.json", "progress.csv", "policy.npz", BEST_POLICY, "summary.
 
 
 def resume_command(out: str) -> str:
-    return f"python -m wdail_np train --resume {shlex.quote(out)}"
+    return f"python -m wdail_np train --resume {shlex.quote(not_an_option(out))}"
 
 
 def describe_existing(out: str) -> str:

@@ -39,7 +39,7 @@ import time
 from .. import __version__
 from ..imitation.config import default_subsample, OBS_NORMS
 from ..io.limits import check_choice, check_int, MAX_WORKERS
-from ..io.files import distinct_paths, portable_path, read_json, write_csv, write_json
+from ..io.files import distinct_paths, not_an_option, portable_path, read_json, write_csv, write_json
 from .provenance import code_commit, shipped_sha256
 from .resume import saved_setting
 from .run_files import CHECKPOINT
@@ -59,7 +59,7 @@ def grid(envs, algos, shapes, num_trajs, seeds, steps, out, subsample=None, fixe
     """[(folder, argv), ...] for every run of the grid (shapes apply to wdail only). ``subsample``
     None: each task's default (``config.default_subsample``), written into every run's command.
     ``workers``: each wdail / gail run's rollout worker processes (None: train's default, 1)."""
-    runs = []
+    runs, out = [], not_an_option(out)  # a folder '-runs' would be read by each train as an option
     for env, algo, n, seed in itertools.product(envs, algos, num_trajs, seeds):
         for shape in (shapes if algo == "wdail" else [None]):
             folder = os.path.join(out, run_name(env, algo, shape, n, seed, fixed_horizon))
@@ -287,7 +287,8 @@ def sweep_main(envs, algos, shapes, num_trajs, seeds, steps, jobs, out, subsampl
             print(shlex.join([sys.executable, "-m", "wdail_np", *run_argv(folder, argv)]))
         return 0
     # --out as the repository sees it (by its name alone when outside): no machine path in the record
-    cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, portable_path(out), subsample,
+    cmd = command_line(envs, algos, shapes, num_trajs, seeds, steps, jobs, not_an_option(portable_path(out)),
+                       subsample,
                        fixed_horizon, critic_loss, reward_input, critic_epochs, obs_norm, workers, num_envs)
     record_command(out, {"command": cmd, "version": __version__, "code_commit": code_commit(),
                          "started": time.strftime("%Y-%m-%d %H:%M:%S"),

@@ -50,7 +50,7 @@ from ..imitation.demos import demos_from_state
 from ..rl.envs import env_dims, make_env
 from ..rl.evaluation import EVAL_SEED_OFFSET, evaluate_policy, normalized_score
 from ..io.files import fmt_line, write_csv, write_json
-from ..io.files import remove_stale_temporaries
+from ..io.files import not_an_option, remove_stale_temporaries
 from ..io.limits import check_choice
 from ..rl.training import Checkpoints, TrainingInterrupted, restore, rounded_steps_note
 from ..io.checkpoint import save_checkpoint
@@ -138,7 +138,7 @@ def _train_adversarial(cfg, out, overwrite, log, checkpoint_every, resume, overr
     try:
         run = hooks.wrap(lambda: train(cfg, demos, overrides, hooks))
     except HomeworkFunctionError as e:  # a student's function raised or hung: the checkpoint is between iterations
-        again = f"{resume_command(out)}" + (f" --homework {shlex.quote(e.workspace)}" if e.workspace else "")
+        again = f"{resume_command(out)}" + (f" --homework {shlex.quote(not_an_option(e.workspace))}" if e.workspace else "")
         raise HomeworkFunctionError(f"{e}; the run stops, its last checkpoint is kept in "
                                     f"{ckpt}: fix the function, then resume with: {again}",
                                     e.name, e.workspace) from None

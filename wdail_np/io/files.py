@@ -38,6 +38,13 @@ def portable_path(path, root=None) -> str:
         return p.name
 
 
+def not_an_option(path) -> str:
+    """``path`` as a command names it: one that starts with ``-`` (``--out=-runs``) gets ``./`` in front,
+    so that a command line, ours or one a message suggests, never takes it for an option."""
+    path = os.fspath(path)
+    return os.path.join(os.curdir, path) if path.startswith("-") else path
+
+
 _WHAT_TO_DO = {
     errno.EEXIST: "exists already (a file where a folder belongs?): name another path",
     errno.EISDIR: "is a folder where a file belongs: name a file",
