@@ -20,6 +20,7 @@ ROUND2_MESSAGES = (
     "the runs it had started have stopped (wdail and gail ones with a checkpoint)",
     "lies inside the package's own folder",
     "holds the package itself",
+    "the standard output cannot be written (",
 )
 
 
@@ -165,3 +166,40 @@ def test_a_folder_named_like_an_option_is_run_and_named_pastably(tmp_path, capsy
     assert cli.build_parser().parse_args(shlex.split(recorded)[3:]).out == "./-sw"
     from wdail_np.experiments.run_files import resume_command
     assert cli.build_parser().parse_args(shlex.split(resume_command("-run"))[3:]).resume == "./-run"
+
+
+def cli_child(argv, env=None, **kw):
+    return subprocess.run([sys.executable, "-m", "wdail_np", *map(str, argv)], capture_output=True, text=True,
+                          timeout=300, cwd=ROOT, env={**child_env(), **(env or {})}, **kw)
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs /dev/full (a device that is always full)")
+@pytest.mark.parametrize("argv", [["gradcheck"], ["train", "--algo", "bc", "--env", ENV, "--steps", "50", "--out", "RUN"]],
+                         ids=["gradcheck", "train"])
+def test_a_full_stdout_is_named_as_the_output(tmp_path, argv):
+    """``... > /dev/full``: 'error: a file cannot be written: the disk is full', which names no file."""
+    with open("/dev/full", "w") as full:
+        p = subprocess.run([sys.executable, "-m", "wdail_np", *[str(tmp_path / "r") if a == "RUN" else a
+                                                               for a in argv]],
+                           stdout=full, stderr=subprocess.PIPE, text=True, timeout=300, cwd=ROOT, env=child_env())
+    assert p.returncode == 2 and p.stderr.startswith("error: the standard output cannot be written (") \
+        and len(p.stderr.splitlines()) == 1, p.stderr
+
+
+@pytest.fixture(scope="module")
+def bc_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bc") / "run"
+    assert cli_child(["train", "--algo", "bc", "--env", ENV, "--steps", "200", "--out", out]).returncode == 0
+    return out
+
+
+@pytest.mark.parametrize("env", [{"MPLBACKEND": "bogus"}, {"MPLBACKEND": "qtagg"}, {"MPLCONFIGDIR": "FILE"},
+                                 {"MPLCONFIGDIR": "MISSING/sub"}], ids=["backend_typo", "backend_gui",
+                                                                         "configdir_file", "configdir_missing"])
+def test_matplotlib_settings_for_other_sessions_do_not_disturb_plot(tmp_path, bc_run, env):
+    """MPLBACKEND=bogus: 'error: Key backend: 'bogus' is not a valid value ...' naming no variable;
+    MPLCONFIGDIR naming a file: matplotlib's warning with a raw '[Errno 17] File exists'."""
+    (tmp_path / "f").write_text("x")
+    env = {k: v.replace("FILE", str(tmp_path / "f")).replace("MISSING", str(tmp_path / "m")) for k, v in env.items()}
+    p = cli_child(["plot", bc_run, "--out", tmp_path / "c.png"], env=env)
+    assert p.returncode == 0 and p.stderr == "" and (tmp_path / "c.png").exists(), p.stderr

@@ -34,6 +34,44 @@ for _stream in (sys.stdout, sys.stderr):  # a terminal that cannot show "±" or 
     except (AttributeError, OSError, ValueError):  # not a text stream of io's, or one that cannot be reset
         pass
 
+# Every figure of the command line is a file drawn with Agg: a MPLBACKEND meant for one's own sessions
+# (a typo, a GUI backend not installed) stopped plot and report with matplotlib's line that names no
+# variable, and an MPLCONFIGDIR that is no folder this user can write printed matplotlib's warning with
+# its raw "[Errno 17] File exists". Neither changes what a command draws: Agg, and matplotlib's default
+# folder for its cache.
+os.environ["MPLBACKEND"] = "Agg"
+_mpl_config = os.environ.get("MPLCONFIGDIR")
+if _mpl_config is not None and not (os.path.isdir(_mpl_config) and os.access(_mpl_config, os.W_OK | os.X_OK)):
+    del os.environ["MPLCONFIGDIR"]
+
+
+
+class _MarkedStdout:
+    """sys.stdout, whose write errors say they are its own (``OSError.wdail_stdout``): ``> /dev/full``
+    or a full disk under a redirected stdout is then named as the output, not as "a file"."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _mark(self, call, *args):
+        try:
+            return call(*args)
+        except OSError as e:
+            e.wdail_stdout = True
+            raise
+
+    def write(self, text):
+        return self._mark(self._stream.write, text)
+
+    def flush(self):
+        return self._mark(self._stream.flush)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+sys.stdout = _MarkedStdout(sys.stdout)
+
 from .cli import main  # noqa: E402
 
 code = main()
@@ -42,4 +80,9 @@ try:  # what is still buffered, flushed here: a reader gone (| head) is quiet, n
 except BrokenPipeError:
     os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
     code = 141
+except OSError as _e:  # the last output did not fit (> /dev/full): one line, and the exit's flush writes nowhere
+    sys.stderr.write(f"error: the standard output cannot be written ({_e.strerror or _e}): send it where it can "
+                     "be written (> FILE on a disk with space), or to the null device\n")
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    code = 2
 raise SystemExit(code)

@@ -139,6 +139,14 @@ def _horizons(args) -> int:
     return horizons_main(args.out)
 
 
+def _to_null() -> None:
+    """stdout pointed at the null device: the exit's flush neither fails again nor prints "Exception ignored"."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, with its refusals as everything else's: one line on stderr, exit code 2."""
 
@@ -386,6 +394,11 @@ def main(argv=None) -> int:
             pass
         return 141
     except OSError as e:  # a path the checks could not foresee (a disk filling up, a file changed meanwhile)
+        if getattr(e, "wdail_stdout", False):  # not a file: the output itself (> /dev/full, a full disk)
+            _to_null()
+            print(f"error: the standard output cannot be written ({e.strerror or e}): send it where it can be "
+                  "written (> FILE on a disk with space), or to the null device", file=sys.stderr)
+            return 2
         print(f"error: {os_error_text(e)}", file=sys.stderr)
         return 2
     except (ValueError, RuntimeError, FloatingPointError) as e:
