@@ -203,3 +203,18 @@ def test_matplotlib_settings_for_other_sessions_do_not_disturb_plot(tmp_path, bc
     env = {k: v.replace("FILE", str(tmp_path / "f")).replace("MISSING", str(tmp_path / "m")) for k, v in env.items()}
     p = cli_child(["plot", bc_run, "--out", tmp_path / "c.png"], env=env)
     assert p.returncode == 0 and p.stderr == "" and (tmp_path / "c.png").exists(), p.stderr
+
+
+INTERRUPT_AT = ("import runpy, sys\nclass Hook:\n    def find_spec(self, name, path=None, target=None):\n"
+                "        if name == {module!r}:\n            raise KeyboardInterrupt\n"
+                "sys.meta_path.insert(0, Hook())\nsys.argv = ['-m', 'gradcheck']\n"
+                "runpy.run_module('wdail_np', run_name='__main__', alter_sys=True)\n")
+
+
+@pytest.mark.parametrize("module", ["numpy", "wdail_np.cli", "wdail_np.experiments.train"])
+def test_ctrl_c_while_the_libraries_load_is_one_line(module):
+    """Ctrl-C in the first second of a command (while numpy and the package load): a
+    KeyboardInterrupt traceback through importlib. The Ctrl-C is made to land in that import here."""
+    p = subprocess.run([sys.executable, "-c", INTERRUPT_AT.format(module=module)], capture_output=True, text=True,
+                       timeout=120, cwd=ROOT, env=child_env())
+    assert p.returncode == 130 and p.stderr == "error: interrupted\n", (p.returncode, p.stderr)

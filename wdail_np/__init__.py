@@ -24,3 +24,10 @@ if _threads.isdecimal() and 1 <= int(_threads) <= 1024:  # more overflows thread
         pass
     except OSError:  # the deleted current folder (__main__ says so in one line): the variables still apply
         pass
+    except KeyboardInterrupt:  # Ctrl-C while numpy loads: the command line's one line, a library's traceback
+        import sys as _sys
+
+        if _sys.argv[:1] != ["-m"]:  # "-m" while ``python -m wdail_np`` imports the package
+            raise
+        _sys.stderr.write("error: interrupted\n")
+        raise SystemExit(130) from None

@@ -72,7 +72,11 @@ class _MarkedStdout:
 
 sys.stdout = _MarkedStdout(sys.stdout)
 
-from .cli import main  # noqa: E402
+try:  # Ctrl-C while the libraries load (a second or two): one line, as Ctrl-C anywhere later
+    from .cli import main  # noqa: E402
+except KeyboardInterrupt:
+    sys.stderr.write("error: interrupted\n")
+    raise SystemExit(130) from None
 
 code = main()
 try:  # what is still buffered, flushed here: a reader gone (| head) is quiet, not "Exception ignored" at exit
