@@ -21,6 +21,7 @@ ROUND2_MESSAGES = (
     "lies inside the package's own folder",
     "holds the package itself",
     "the standard output cannot be written (",
+    "which only a shell expands, and only unquoted",
 )
 
 
@@ -218,3 +219,24 @@ def test_ctrl_c_while_the_libraries_load_is_one_line(module):
     p = subprocess.run([sys.executable, "-c", INTERRUPT_AT.format(module=module)], capture_output=True, text=True,
                        timeout=120, cwd=ROOT, env=child_env())
     assert p.returncode == 130 and p.stderr == "error: interrupted\n", (p.returncode, p.stderr)
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["train", "--algo", "bc", "--env", ENV, "--steps", "50", "--out", "~/wdail_np_red_team_run"], "--out"),
+    (["train", "--algo", "bc", "--env", ENV, "--steps", "50", "--out", "r", "--demos", "~/d.npz"], "--demos"),
+    (["plot", "~nosuchuser_x/run", "--out", "c.png"], "plot"),
+], ids=["out", "demos", "other_user"])
+def test_a_tilde_no_shell_expanded_is_refused(tmp_path, capsys, monkeypatch, argv, flag):
+    """``--out "~/runs"`` (quoted): a folder named '~' was made in the current folder and the run went there."""
+    monkeypatch.chdir(tmp_path)
+    r = call_cli(argv, capsys)
+    assert r.code == 2 and r.err.startswith(f"error: {flag} '~") and "which only a shell expands" in r.err \
+        and len(r.err.splitlines()) == 1, r.err
+    assert os.listdir(tmp_path) == []
+
+
+def test_a_folder_really_named_tilde_is_used(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "~").mkdir()
+    r = call_cli(["train", "--algo", "bc", "--env", ENV, "--steps", "50", "--out", "~/run"], capsys)
+    assert r.code == 0 and (tmp_path / "~" / "run" / "summary.json").exists(), r

@@ -9,6 +9,7 @@ first). The checks, in order:
   every message and every suggested command that names the path unpastable), text of the file
   system's encoding (bytes that are not would make the messages themselves fail), and on Windows
   none of the characters its file names cannot hold;
+- **a ``~`` no shell expanded** (``--out "~/runs"``): refused, not made into a folder named ``~``;
 - **length**: the whole path and each of its names within what the system allows (``limits``),
   with room for the files a command writes inside a folder;
 - **kind and existence**: a file where a file belongs and a folder where a folder belongs; what is
@@ -102,6 +103,7 @@ def check_path_arg(flag: str, value, role: str, what: str, suffixes: tuple = ())
     if value is None:
         return value
     check_text(flag, value, what)
+    check_tilde(flag, value)
     folder = role in (IN_FOLDER, OUT_FOLDER, UPDATE_FOLDER)
     if not folder and value.endswith(("/", os.sep)):
         raise ValueError(f"{flag} {value!r} ends in a path separator, as a folder does: name {what}")
@@ -187,6 +189,19 @@ def check_text(flag: str, value: str, what: str) -> None:
                                                                           and name[-1] in ". "):
                 raise ValueError(f"{flag} {value!r}: Windows keeps the name {name!r} for a device or drops its "
                                  "trailing dot or space: choose another name")
+
+
+def check_tilde(flag: str, value: str) -> None:
+    """``'~/runs'`` quoted (or from a config, a script's variable): no shell expanded the ``~``, so the
+    command would make a folder named ``~`` in the current one. Refused unless that folder exists."""
+    first = value.replace("\\", "/").split("/")[0]
+    if first.startswith("~") and not os.path.lexists(first):
+        home = os.path.expanduser(first)
+        rest = value[len(first):]
+        hint = (f"{home + rest!r} (or {value} without quotes)" if home != first else
+                f"the folder's full path (this system has no user {first[1:]!r})")
+        raise ValueError(f"{flag} {value!r} starts with {first!r}, which only a shell expands, and only unquoted: "
+                         f"write {hint}")
 
 
 def limits(existing: str) -> tuple[int, int]:
