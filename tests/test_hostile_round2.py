@@ -22,6 +22,8 @@ ROUND2_MESSAGES = (
     "holds the package itself",
     "the standard output cannot be written (",
     "which only a shell expands, and only unquoted",
+    "is a run folder (it holds config.json), not a sweep's folder",
+    "holds no finished run (no summary.json under it): nothing to",
 )
 
 
@@ -240,3 +242,20 @@ def test_a_folder_really_named_tilde_is_used(tmp_path, capsys, monkeypatch):
     (tmp_path / "~").mkdir()
     r = call_cli(["train", "--algo", "bc", "--env", ENV, "--steps", "50", "--out", "~/run"], capsys)
     assert r.code == 0 and (tmp_path / "~" / "run" / "summary.json").exists(), r
+
+
+@pytest.mark.parametrize("what", ["run_folder", "empty"])
+def test_summarize_of_a_folder_without_a_sweep_writes_nothing(tmp_path, bc_run, capsys, what):
+    """``sweep --summarize --out RUN`` (a run folder, perhaps one being trained) or an empty folder: an
+    empty summary.csv was written into it, 'wrote .../summary.csv', exit code 0."""
+    import shutil
+    target = tmp_path / "t"
+    if what == "run_folder":
+        shutil.copytree(bc_run, target)
+    else:
+        target.mkdir()
+    before = sorted(os.listdir(target))
+    r = call_cli(["sweep", "--summarize", "--out", str(target)], capsys)
+    assert r.code == 2 and len(r.err.splitlines()) == 1 and ("is a run folder" if what == "run_folder" else
+                                                            "holds no finished run") in r.err, r.err
+    assert sorted(os.listdir(target)) == before

@@ -15,7 +15,7 @@ from .experiments.grids import grids_main
 from .experiments.horizons import horizons_main
 from .experiments.report import CLAIMS_MD, FIGURES, report_main
 from .experiments.benchmark import ALGO_FOLDERS, benchmark_main
-from .experiments.sweep import grid_runs, summarize, sweep_main
+from .experiments.sweep import check_summarizable, grid_runs, summarize, sweep_main
 from .experiments.validate import validate_args
 from .experiments.resume import resume_run
 from .experiments.train import DEFAULT_CHECKPOINT_EVERY, train_main, TrainingInterrupted
@@ -114,6 +114,7 @@ def _bench(args) -> int:
 
 def _sweep(args) -> int:
     if args.summarize:
+        check_summarizable(args.out)
         print(f"wrote {summarize(args.out, grid_runs(args))}")
         return 0
     return sweep_main(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.jobs, args.out,

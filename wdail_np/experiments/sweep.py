@@ -186,6 +186,20 @@ def grid_runs(args) -> list:
                 workers=getattr(args, "workers", None), num_envs=getattr(args, "num_envs", None))
 
 
+def check_summarizable(out: str) -> None:
+    """``sweep --summarize --out DIR`` names a sweep's folder with a finished run under it: a run folder (a
+    typo for its parent, or a run still being trained) or a folder without runs got an empty summary.csv,
+    written into it without a word."""
+    if not os.path.isdir(out):
+        raise ValueError(f"sweep --out {out!r}: no such folder (nothing to summarise)")
+    if os.path.lexists(os.path.join(out, "config.json")):
+        raise ValueError(f"sweep --out {out!r} is a run folder (it holds config.json), not a sweep's folder: pass the "
+                         "folder the sweep's --out named (nothing was written)")
+    if not glob.glob(os.path.join(glob.escape(out), "**", "summary.json"), recursive=True):
+        raise ValueError(f"sweep --out {out!r} holds no finished run (no summary.json under it): nothing to "
+                         "summarise (nothing was written); check --out")
+
+
 def summarize(out: str, runs=None) -> str:
     """Every summary.json under ``out`` into ``out/summary.csv``; with ``runs`` (the grid), a
     grid folder whose run has other settings is left out, with a note on stderr."""
