@@ -197,11 +197,13 @@ def bc_run(tmp_path_factory):
 
 
 @pytest.mark.parametrize("env", [{"MPLBACKEND": "bogus"}, {"MPLBACKEND": "qtagg"}, {"MPLCONFIGDIR": "FILE"},
-                                 {"MPLCONFIGDIR": "MISSING/sub"}], ids=["backend_typo", "backend_gui",
-                                                                         "configdir_file", "configdir_missing"])
+                                 {"MPLCONFIGDIR": "MISSING/sub"}, {"HOME": "FILE", "XDG_CONFIG_HOME": "FILE/x",
+                                                                   "XDG_CACHE_HOME": "FILE/y"}],
+                         ids=["backend_typo", "backend_gui", "configdir_file", "configdir_missing", "home_a_file"])
 def test_matplotlib_settings_for_other_sessions_do_not_disturb_plot(tmp_path, bc_run, env):
     """MPLBACKEND=bogus: 'error: Key backend: 'bogus' is not a valid value ...' naming no variable;
-    MPLCONFIGDIR naming a file: matplotlib's warning with a raw '[Errno 17] File exists'."""
+    MPLCONFIGDIR naming a file: matplotlib's warning with a raw '[Errno 17] File exists'; HOME a file:
+    the same with '[Errno 20] Not a directory'."""
     (tmp_path / "f").write_text("x")
     env = {k: v.replace("FILE", str(tmp_path / "f")).replace("MISSING", str(tmp_path / "m")) for k, v in env.items()}
     p = cli_child(["plot", bc_run, "--out", tmp_path / "c.png"], env=env)

@@ -45,6 +45,18 @@ if _mpl_config is not None and not (os.path.isdir(_mpl_config) and os.access(_mp
     del os.environ["MPLCONFIGDIR"]
 
 
+def _not_about_the_cache_folder(record) -> bool:
+    """matplotlib's warning that it keeps its cache in a temporary folder (HOME a file, a read-only home):
+    two lines with a raw "[Errno 20]" about a cache the command line does not need; left out."""
+    m = record.getMessage()
+    return not (m.startswith("mkdir -p failed for path") or m.startswith("Matplotlib created a temporary cache"))
+
+
+import logging  # noqa: E402
+
+logging.getLogger("matplotlib").addFilter(_not_about_the_cache_folder)
+
+
 
 class _MarkedStdout:
     """sys.stdout, whose write errors say they are its own (``OSError.wdail_stdout``): ``> /dev/full``
