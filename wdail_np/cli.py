@@ -15,7 +15,7 @@ from .experiments.grids import grids_main
 from .experiments.horizons import horizons_main
 from .experiments.report import CLAIMS_MD, FIGURES, report_main
 from .experiments.benchmark import ALGO_FOLDERS, benchmark_main
-from .experiments.sweep import grid_runs, summarize, sweep_main
+from .experiments.sweep import check_summarizable, grid_runs, summarize, sweep_main
 from .experiments.validate import validate_args
 from .experiments.resume import resume_run
 from .experiments.train import DEFAULT_CHECKPOINT_EVERY, train_main, TrainingInterrupted
@@ -121,6 +121,7 @@ def _bench(args) -> int:
 
 def _sweep(args) -> int:
     if args.summarize:
+        check_summarizable(args.out)
         print(f"wrote {summarize(args.out, grid_runs(args))}")
         return 0
     return sweep_main(args.envs, args.algos, args.shapes, args.num_trajs, args.seeds, args.steps, args.jobs, args.out,
@@ -144,6 +145,14 @@ def _grids(args) -> int:
 
 def _horizons(args) -> int:
     return horizons_main(args.out)
+
+
+def _to_null() -> None:
+    """stdout pointed at the null device: the exit's flush neither fails again nor prints "Exception ignored"."""
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 class _Parser(argparse.ArgumentParser):
@@ -408,6 +417,11 @@ def main(argv=None) -> int:
             pass
         return 141
     except OSError as e:  # a path the checks could not foresee (a disk filling up, a file changed meanwhile)
+        if getattr(e, "wdail_stdout", False):  # not a file: the output itself (> /dev/full, a full disk)
+            _to_null()
+            print(f"error: the standard output cannot be written ({e.strerror or e}): send it where it can be "
+                  "written (> FILE on a disk with space), or to the null device", file=sys.stderr)
+            return 2
         print(f"error: {os_error_text(e)}", file=sys.stderr)
         return 2
     except (ValueError, RuntimeError, FloatingPointError) as e:
