@@ -1,4 +1,4 @@
-"""The command line driven by a careless or hostile user, round two (issue 45's red team): inputs the
+"""The command line driven by a careless or hostile user, round two: inputs the
 first two hostile sets did not hold. Each test failed before the fix it names."""
 from __future__ import annotations
 

@@ -372,7 +372,7 @@ def test_the_scans_can_fail(tmp_path):
     assert not imports_before_asked(cells, "gae") and not formulas_before_asked(cells, "gae")
 
 
-_OTHER_ROADS = {  # a walkthrough found each of these accepted as "yours" (issue 44)
+_OTHER_ROADS = {  # a walkthrough found each of these accepted as "yours"
     "linear_backward": ["def f(dz, cache):\n    from wdail_np.nn.layers import linear_backward as lb\n    return lb(dz, cache)\n",
                         "def f(dz, cache):\n    import wdail_np.nn.layers as L\n    return L.linear_backward(dz, cache)\n",
                         "from wdail_np.nn import layers\ndef f(dz, cache):\n    return layers.linear_backward(dz, cache)\n"],

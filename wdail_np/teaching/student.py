@@ -21,13 +21,13 @@ from __future__ import annotations
 import ast
 import dis
 import functools
-import importlib
 import inspect
 import os
 import textwrap
 from dataclasses import dataclass
 from typing import Callable
 
+from ..imitation import rewards
 from .homework.flags import ROUTE_ATTRIBUTES
 from .homework.reference import REFERENCE
 from .homework.tasks import TASKS
@@ -161,7 +161,7 @@ def _package_reads(code, g: dict) -> list:
             module = None
             if str(ins.argval).startswith("wdail_np"):
                 try:
-                    module = importlib.import_module(ins.argval)
+                    module = __import__(ins.argval, fromlist=["_"])  # the module the import names
                 except ImportError:
                     module = None
         elif ins.opname == "IMPORT_FROM" and module is not None:
@@ -197,7 +197,6 @@ def _attributes(fn) -> set:
 def _route_objects(name: str) -> list:
     """Package objects that hand out the reference's answer without naming it (``compute_reward("sigmoid", x)``)."""
     if name in ("sigmoid", "exp", "softplus", "neg_exp", "log_sigmoid"):
-        from ..imitation import rewards
         return [rewards.compute_reward, rewards.SHAPES, rewards.SHAPES[name]]
     return []
 
