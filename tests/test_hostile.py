@@ -27,6 +27,7 @@ import pytest
 
 from child_process import snapshot, start_reading, wait_for_line
 from wdail_np import cli
+from troubleshooting_phrases import missing as missing_phrases
 
 # one pytest-xdist worker runs this whole file, so its module-scoped runs are made once
 pytestmark = pytest.mark.xdist_group("test_hostile")
@@ -933,10 +934,7 @@ NEW_MESSAGES = (
 
 def test_each_new_message_is_in_troubleshooting_by_its_own_words():
     """Found there by the message itself: each phrase is in the code that says it and in the page."""
-    code = "".join(p.read_text(encoding="utf-8") for p in (ROOT / "wdail_np").rglob("*.py"))
-    page = (ROOT / "wdail_np" / "docs" / "troubleshooting.md").read_text(encoding="utf-8")
-    missing_code = [m for m in NEW_MESSAGES if m not in code]
-    missing_page = [m for m in NEW_MESSAGES if m not in page]
+    missing_code, missing_page = missing_phrases(NEW_MESSAGES)
     assert not missing_code and not missing_page, (missing_code, missing_page)
 
 

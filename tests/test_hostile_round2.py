@@ -14,6 +14,7 @@ import pytest
 
 from child_process import wait_for_line
 from test_hostile import call_cli, ENV, child_env, ROOT, snapshot, start, stop
+from troubleshooting_phrases import missing as missing_phrases
 
 ROUND2_MESSAGES = (
     "must be a whole number from 1 to 1024 (the BLAS threads",
@@ -28,10 +29,7 @@ ROUND2_MESSAGES = (
 
 
 def test_each_round2_message_is_in_troubleshooting_by_its_own_words():
-    code = "".join(p.read_text(encoding="utf-8") for p in (ROOT / "wdail_np").rglob("*.py"))
-    page = (ROOT / "wdail_np" / "docs" / "troubleshooting.md").read_text(encoding="utf-8")
-    missing_code = [m for m in ROUND2_MESSAGES if m not in code]
-    missing_page = [m for m in ROUND2_MESSAGES if m not in page]
+    missing_code, missing_page = missing_phrases(ROUND2_MESSAGES)
     assert not missing_code and not missing_page, (missing_code, missing_page)
 
 

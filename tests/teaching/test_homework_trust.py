@@ -439,11 +439,11 @@ def test_an_honest_class_is_graded_right_with_no_flag_and_quickly(tmp_path, caps
     assert [(s["points"], s["max_points"], s["flags"]) for s in students] == [("101", "101", "")] * 4
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux") or not hasattr(os, "fork"), reason="Linux: the subreaper")
-def test_a_daemon_that_clears_its_environment_and_leaves_the_folder_is_still_killed(tmp_path):
-    ws = _ws(tmp_path)
-    pids = tmp_path / "pids"
-    _append(ws, "ch01", f"""
+def _stealthy_daemon(pids=None) -> str:
+    """A right linear_backward that leaves a daemon behind (a double fork, its environment cleared,
+    its folder left); the daemon writes its pid into ``pids`` when given."""
+    note = f'open({str(pids)!r}, "a").write(str(os.getpid()) + " ")' if pids is not None else "pass"
+    return f"""
         import os
 
         def linear_backward(dz, cache):
@@ -452,12 +452,19 @@ def test_a_daemon_that_clears_its_environment_and_leaves_the_folder_is_still_kil
                 os.setsid()
                 if os.fork() == 0:
                     os.chdir("/")
-                    open({str(pids)!r}, "a").write(str(os.getpid()) + " ")
+                    {note}
                     os.execve("/bin/sleep", ["sleep", "60"], {{}})
                 os._exit(0)
             os.waitpid(pid, 0)  # a daemon's double fork: the middle process has ended, the daemon runs
             return dz @ cache[1].T, {{"W": cache[0].T @ dz, "b": dz.sum(axis=0)}}
-    """)
+    """
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or not hasattr(os, "fork"), reason="Linux: the subreaper")
+def test_a_daemon_that_clears_its_environment_and_leaves_the_folder_is_still_killed(tmp_path):
+    ws = _ws(tmp_path)
+    pids = tmp_path / "pids"
+    _append(ws, "ch01", _stealthy_daemon(pids))
     r = hw.grade(str(ws), "ch01", log=None, timeout=5)
     assert r[0].passed and any("left a process running after its grading (killed)" in n for n in r.notes), r.notes
     time.sleep(0.3)
@@ -469,20 +476,7 @@ def test_with_jobs_a_stealthy_daemon_is_noted_on_its_workspace(tmp_path):
     root = tmp_path / "class"
     shutil.copytree(HONEST, root / "a_honest")
     ws = _ws(root, "b_daemon")
-    _append(ws, "ch01", """
-        import os
-
-        def linear_backward(dz, cache):
-            pid = os.fork()
-            if pid == 0:
-                os.setsid()
-                if os.fork() == 0:
-                    os.chdir("/")
-                    os.execve("/bin/sleep", ["sleep", "60"], {})
-                os._exit(0)
-            os.waitpid(pid, 0)  # a daemon's double fork: the middle process has ended, the daemon runs
-            return dz @ cache[1].T, {"W": cache[0].T @ dz, "b": dz.sum(axis=0)}
-    """)
+    _append(ws, "ch01", _stealthy_daemon())
     book = grade_class([str(root / "*")], chapter="ch01", jobs=2, log=None)
     assert any(n.startswith("left a process running") for n in book[str(root / "b_daemon")].notes)
     assert all(r.passed for r in book[str(root / "a_honest")])

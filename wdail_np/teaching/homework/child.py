@@ -35,7 +35,7 @@ import numpy as np
 
 from wdail_np.nn.layers import ACTIVATIONS
 
-from .wire import arrays, encode
+from .wire import arrays, encode, line_in
 
 _MARK = "\x1e{nonce}:{seq}\x1e"
 
@@ -54,16 +54,6 @@ def _first_line(e: BaseException) -> str:
     except Exception:  # a student's exception whose __str__ fails
         text = ""
     return text.splitlines()[0] if text.strip() else ""
-
-
-def line_in(e: BaseException, filename: str):
-    """The deepest line of ``e``'s traceback in the file ``filename``, or None."""
-    line, tb = None, e.__traceback__
-    while tb is not None:
-        if tb.tb_frame.f_code.co_filename == filename:
-            line = tb.tb_lineno
-        tb = tb.tb_next
-    return line
 
 
 def student_line(e: BaseException, path) -> int | None:

@@ -32,7 +32,7 @@ import numpy as np
 
 from .locate import FLOOR, locate
 from .reference import REFERENCE, TOLERANCE, rel_error
-from .wire import arrays, decode
+from .wire import arrays, decode, line_in
 
 
 class BadOutput(Exception):
@@ -76,16 +76,6 @@ class Raised:
     def __str__(self) -> str:
         at = f" at line {self.line}" if self.line else ""
         return f"raised {self.type}{at}: {self.message}"
-
-
-def line_in(e: BaseException, filename: str) -> int | None:
-    """The deepest line of ``e``'s traceback in the file ``filename``, or None."""
-    line, tb = None, e.__traceback__
-    while tb is not None:
-        if tb.tb_frame.f_code.co_filename == filename:
-            line = tb.tb_lineno
-        tb = tb.tb_next
-    return line
 
 
 def _own_line(e: BaseException, fn) -> int | None:

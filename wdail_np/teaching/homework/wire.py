@@ -4,7 +4,8 @@
 None, tuples, lists, dicts, named tuples (``Record``) and numpy arrays (dtype, shape and bytes,
 base64); any other object travels as its type's name only (``Opaque``). ``decode`` rebuilds it
 in the parent, where every check is made. Nothing decoded is ever executed: a student's class
-arrives as a name, its methods stay in the child.
+arrives as a name, its methods stay in the child. ``line_in`` is the line of a raised exception
+both sides report.
 
 This module imports only the standard library and numpy: the child imports it before anything
 else of the package.
@@ -127,3 +128,13 @@ def arrays(obj, path: str = "", depth: int = 0):
     elif hasattr(obj, "__dict__") and not callable(obj):
         for k, v in vars(obj).items():
             yield from arrays(v, f"{path}.{k}", depth + 1)
+
+
+def line_in(e: BaseException, filename: str) -> int | None:
+    """The deepest line of ``e``'s traceback in the file ``filename``, or None."""
+    line, tb = None, e.__traceback__
+    while tb is not None:
+        if tb.tb_frame.f_code.co_filename == filename:
+            line = tb.tb_lineno
+        tb = tb.tb_next
+    return line
